@@ -1,0 +1,138 @@
+"""``run-pipeline``: argument parsing, progress display, one-line errors and exit codes.
+
+Exit codes: 0 success, 2 config error, 3 asset error, 4 render error,
+5 output error, 130 interrupted (Ctrl-C; finished frames stay valid, a re-run
+resumes), 1 anything unexpected (the traceback only with ``--debug``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+from pipeline import __version__
+from pipeline.errors import ConfigError, MimikaError
+
+EXIT_INTERRUPTED = 130
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH such as 512x512, got {text!r}") from None
+    return width, height
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="run-pipeline",
+        description="Render a facial-expression job: deform the head with Dr.Jit, render each "
+        "frame with Mitsuba 3, write JPG + EXR frames and a manifest under OUTPUT/<job>/.",
+        epilog="Re-running a job skips frames whose inputs did not change. "
+        "Example: run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256",
+    )
+    p.add_argument("config", help="job config (YAML), e.g. configs/happiness.yaml")
+    p.add_argument("--output", metavar="DIR",
+                   help="output root; the job writes to DIR/<job>/ (default: ./outputs or outputs.root)")
+    p.add_argument("--frames", metavar="SPEC",
+                   help="1-based frames to render: '1-24', '1,5,9', '10-' (default: all)")
+    p.add_argument("--resolution", metavar="WxH", type=_resolution,
+                   help="image size in pixels, e.g. 256x256 (default: render.resolution)")
+    p.add_argument("--spp", type=_positive, metavar="N",
+                   help="samples per pixel (default: render.spp; multijitter rounds up to a square)")
+    p.add_argument("--variant", choices=("auto", "llvm", "cuda", "scalar"),
+                   help="Mitsuba/Dr.Jit backend; auto picks CUDA, then LLVM, then scalar")
+    p.add_argument("--export-meshes", action="store_true",
+                   help="also write each posed skin mesh as meshes/<job>.NNNN.ply")
+    p.add_argument("--dry-run", action="store_true",
+                   help="validate the config, build the rig, print the plan; render nothing")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    p.add_argument("--version", action="version", version=f"mimika {__version__}")
+    return p
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    keys = ("output", "frames", "resolution", "spp", "variant")
+    out = {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
+    if args.export_meshes:
+        out["export_meshes"] = True
+    return out
+
+
+def _progress_factory(quiet: bool):
+    if quiet:
+        return None
+
+    def factory(total: int):
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="frame", dynamic_ncols=True, file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, "
+                   "{rate_fmt}]{postfix}")
+
+        def tick(done: int, index: int) -> None:
+            bar.set_postfix_str(f"frame {index + 1}", refresh=False)
+            bar.update(done - bar.n)
+            if done == total:
+                bar.close()
+
+        return tick
+
+    return factory
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    from pipeline import config as config_module
+    from pipeline import jit
+
+    jit.prepare_llvm()
+    started = time.perf_counter()
+    try:
+        cfg = config_module.load(args.config, _overrides(args))
+        from pipeline import runner
+
+        summary = runner.run(cfg, dry_run=args.dry_run, progress=_progress_factory(args.quiet))
+    except KeyboardInterrupt:
+        print("run-pipeline: interrupted; finished frames are kept, run again to resume",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except ConfigError as exc:
+        for problem in exc.problems:
+            print(f"run-pipeline: {problem}", file=sys.stderr)
+        return exc.exit_code
+    except MimikaError as exc:
+        if args.debug:
+            raise
+        print(f"run-pipeline: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except Exception as exc:  # a bug or a library failure: one line unless --debug
+        if args.debug:
+            raise
+        print(f"run-pipeline: unexpected {type(exc).__name__}: {exc} (use --debug for details)",
+              file=sys.stderr)
+        return 1
+    if not args.dry_run:
+        elapsed = time.perf_counter() - started
+        print(f"run-pipeline: {cfg.job}: rendered {len(summary.rendered)} frame(s), skipped "
+              f"{len(summary.skipped)} already done, in {elapsed:.1f} s ({summary.variant}) "
+              f"-> {summary.job_dir}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

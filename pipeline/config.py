@@ -1,0 +1,629 @@
+"""Load a job's YAML, validate all of it in one pass, and return a frozen ``JobConfig``.
+
+Every value keeps the place it came from, so that any later stage can report
+``file:line:col: key.path: message`` (see ``JobConfig.where``). Unknown keys are
+errors with a close-match hint. Nothing here imports numpy, Dr.Jit or Mitsuba:
+a config is checked completely before any work starts.
+
+Minimal config::
+
+    job: happiness
+    head: {asset: ../assets/head}
+    zones:
+      brow_left: {shape: rectangle, x: [0.012, 0.055], up: [0.022, 0.05], depth: [0.06, 0.14]}
+    expression:
+      poses: {apex: {brow_left: 0.4}}
+      keyframes:
+        - {time: 0.0, pose: neutral, curve: quadratic}
+        - {time: 1.0, pose: apex}
+        - {time: 2.0, pose: neutral}
+    timeline: {fps: 12, frames: 24}
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pipeline.errors import ConfigError
+
+Path_ = tuple[str | int, ...]
+
+CURVES = ("linear", "quadratic", "smoothstep", "cubic", "step")
+VARIANTS = ("auto", "cuda", "llvm", "scalar")
+LIGHTING = ("three-point", "studio")
+OUTPUT_KINDS = ("jpg", "exr")
+ZONE_SHAPES = ("rectangle", "triangle")
+NEUTRAL_POSE = "neutral"
+
+
+# --------------------------------------------------------------------------- dataclasses
+
+
+@dataclass(frozen=True)
+class ZoneConfig:
+    """A seed deformation zone (section 1.6): which vertices, and which rule moves them.
+
+    Coordinates are head space (``pipeline.conventions``): ``x`` and ``up`` in metres,
+    ``depth`` as a range of head-space z (metres, +z out of the face).
+    ``points`` are the triangle's (x, up) corners, root A first.
+    """
+
+    name: str
+    shape: str
+    x: tuple[float, float] | None = None
+    up: tuple[float, float] | None = None
+    depth: tuple[float, float] | None = None
+    points: tuple[tuple[float, float], ...] | None = None
+    group: str | None = None
+    where: str = ""
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """One key of the expression timeline: a time, the channel values and the curve
+    of the segment that leaves this key."""
+
+    time: float
+    values: dict[str, float]
+    pose: str | None
+    curve: str
+    where: str = ""
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Pinhole camera looking at ``target`` (head space, metres) from ``distance``."""
+
+    fov: float = 24.0
+    distance: float = 0.75
+    yaw: float = 0.0
+    pitch: float = 0.0
+    target: tuple[float, float, float] = (0.0, -0.02, 0.03)
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Film, sampler and integrator settings; see DESIGN.md "Sampling efficiency"."""
+
+    resolution: tuple[int, int] = (512, 512)
+    spp: int = 16
+    variant: str = "auto"
+    seed: int = 0
+    max_depth: int = 3
+    lighting: str = "three-point"
+    background: tuple[float, float, float] = (0.03, 0.03, 0.03)
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """Which writers run and how; paths are under ``root/<job>/``."""
+
+    root: str
+    kinds: tuple[str, ...] = OUTPUT_KINDS
+    jpg_quality: int = 95
+    exr_half: bool = True
+    export_meshes: bool = False
+
+
+@dataclass(frozen=True)
+class JobConfig:
+    """A validated job. ``source`` is the YAML path; ``config_hash`` is over its
+    normalised content (not its formatting)."""
+
+    source: str
+    job: str
+    asset: str
+    zones: tuple[ZoneConfig, ...]
+    poses: dict[str, dict[str, float]]
+    keyframes: tuple[Keyframe, ...]
+    fps: float
+    n_frames: int
+    frame_indices: tuple[int, ...]
+    camera: CameraConfig
+    render: RenderConfig
+    output: OutputConfig
+    config_hash: str
+    marks: dict[Path_, tuple[int, int]] = field(default_factory=dict, repr=False, compare=False)
+
+    def where(self, *path: str | int) -> str:
+        """``file:line:col: key.path`` for a config key, for errors raised downstream."""
+        return _where(self.source, self.marks, tuple(path))
+
+
+# --------------------------------------------------------------------------- YAML with marks
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys (a silent overwrite hides typos)."""
+
+
+def _load_with_marks(text: str, source: str) -> tuple[Any, dict[Path_, tuple[int, int]]]:
+    """Parse YAML, returning plain data and a map key path -> (line, col), 1-based."""
+    try:
+        root = yaml.compose(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        if mark is not None:
+            raise ConfigError(
+                [f"{source}:{mark.line + 1}:{mark.column + 1}: malformed YAML: {problem}"]
+            ) from None
+        raise ConfigError([f"{source}: malformed YAML: {problem}"]) from None
+    marks: dict[Path_, tuple[int, int]] = {}
+    problems: list[str] = []
+
+    def build(node: yaml.Node, path: Path_) -> Any:
+        marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+        if isinstance(node, yaml.MappingNode):
+            out: dict[Any, Any] = {}
+            for key_node, value_node in node.value:
+                key = key_node.value if isinstance(key_node, yaml.ScalarNode) else str(key_node)
+                if key in out:
+                    line, col = key_node.start_mark.line + 1, key_node.start_mark.column + 1
+                    dotted = _dotted(path + (key,))
+                    problems.append(f"{source}:{line}:{col}: {dotted}: duplicate key")
+                out[key] = build(value_node, path + (key,))
+            return out
+        if isinstance(node, yaml.SequenceNode):
+            return [build(child, path + (i,)) for i, child in enumerate(node.value)]
+        return _scalar(node)
+
+    data = build(root, ()) if root is not None else None
+    if problems:
+        raise ConfigError(problems)
+    return data, marks
+
+
+def _scalar(node: yaml.ScalarNode) -> Any:
+    """Resolve one scalar with SafeLoader's implicit tags (int, float, bool, null, str)."""
+    loader = _Loader("")
+    try:
+        return loader.construct_object(node, deep=True)
+    finally:
+        loader.dispose()
+
+
+def _dotted(path: Path_) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "<root>"
+
+
+def _where(source: str, marks: dict[Path_, tuple[int, int]], path: Path_) -> str:
+    probe = path
+    while probe not in marks and probe:
+        probe = probe[:-1]
+    line, col = marks.get(probe, (1, 1))
+    return f"{source}:{line}:{col}: {_dotted(path)}"
+
+
+# --------------------------------------------------------------------------- validation
+
+
+class _Checker:
+    """Collects every problem of one config, each with its position."""
+
+    def __init__(self, source: str, marks: dict[Path_, tuple[int, int]]):
+        self.source = source
+        self.marks = marks
+        self.problems: list[str] = []
+
+    def fail(self, path: Path_, message: str) -> None:
+        self.problems.append(f"{_where(self.source, self.marks, path)}: {message}")
+
+    def where(self, path: Path_) -> str:
+        return _where(self.source, self.marks, path)
+
+    def mapping(self, value: Any, path: Path_, allowed: tuple[str, ...]) -> dict[str, Any]:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            self.fail(path, f"expected a mapping, got {_kind(value)}")
+            return {}
+        for key in value:
+            if key not in allowed:
+                hint = difflib.get_close_matches(str(key), allowed, n=1)
+                extra = f" (did you mean '{hint[0]}'?)" if hint else f" (allowed: {', '.join(allowed)})"
+                self.fail(path + (key,), f"unknown key '{key}'{extra}")
+        return value
+
+    def number(
+        self,
+        value: Any,
+        path: Path_,
+        lo: float | None = None,
+        hi: float | None = None,
+        integer: bool = False,
+    ) -> float | int | None:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(path, f"expected {'an integer' if integer else 'a number'}, got {_kind(value)}")
+            return None
+        if integer and not isinstance(value, int):
+            self.fail(path, f"expected an integer, got {value!r}")
+            return None
+        if value != value or value in (float("inf"), float("-inf")):
+            self.fail(path, f"expected a finite number, got {value!r}")
+            return None
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            self.fail(path, f"{value!r} is out of range [{lo}, {hi}]")
+            return None
+        return value
+
+    def choice(self, value: Any, path: Path_, options: tuple[str, ...]) -> str | None:
+        if not isinstance(value, str) or value not in options:
+            hint = difflib.get_close_matches(str(value), options, n=1)
+            extra = f" (did you mean '{hint[0]}'?)" if hint else ""
+            self.fail(path, f"{value!r} is not one of {', '.join(options)}{extra}")
+            return None
+        return value
+
+    def pair(self, value: Any, path: Path_, ordered: bool = True) -> tuple[float, float] | None:
+        if not isinstance(value, list) or len(value) != 2:
+            self.fail(path, f"expected [min, max], got {_kind(value)}")
+            return None
+        lo, hi = (self.number(v, path + (i,)) for i, v in enumerate(value))
+        if lo is None or hi is None:
+            return None
+        if ordered and lo >= hi:
+            self.fail(path, f"min {lo} must be below max {hi}")
+            return None
+        return (float(lo), float(hi))
+
+    def name(self, value: Any, path: Path_) -> str | None:
+        ok = isinstance(value, str) and value and all(c.isalnum() or c in "_-." for c in value)
+        if not ok:
+            self.fail(path, f"expected a name of letters, digits, '_', '-', '.', got {value!r}")
+            return None
+        return value
+
+
+def _kind(value: Any) -> str:
+    return {dict: "a mapping", list: "a list", str: "a string", type(None): "nothing"}.get(
+        type(value), f"{type(value).__name__} {value!r}"
+    )
+
+
+TOP_KEYS = ("job", "head", "zones", "expression", "timeline", "camera", "render", "outputs")
+
+
+def load(
+    path: str | os.PathLike[str],
+    overrides: dict[str, Any] | None = None,
+) -> JobConfig:
+    """Read and validate a job config.
+
+    Parameters
+    ----------
+    path
+        The YAML file. Relative paths inside it are relative to its folder.
+    overrides
+        CLI values that replace config values after parsing: ``resolution``
+        ``(W, H)``, ``spp``, ``variant``, ``frames`` (a frame spec string such as
+        ``"1-24"`` or ``"1,5,9"``, 1-based), ``output`` (output root),
+        ``export_meshes``.
+
+    Returns
+    -------
+    JobConfig
+        Frozen, fully checked; raises ``ConfigError`` listing every problem.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError([f"{source}: config file not found"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError([f"{source}: cannot read config: {exc}"]) from None
+    data, marks = _load_with_marks(text, source)
+    return validate(data, marks, source, Path(path).resolve().parent, overrides or {})
+
+
+def validate(
+    data: Any,
+    marks: dict[Path_, tuple[int, int]],
+    source: str,
+    base_dir: Path,
+    overrides: dict[str, Any],
+) -> JobConfig:
+    """Check parsed YAML data; see ``load``."""
+    ck = _Checker(source, marks)
+    top = ck.mapping(data, (), TOP_KEYS)
+    if data is None or not isinstance(data, dict):
+        if not ck.problems:
+            ck.fail((), "the config is empty")
+        raise ConfigError(ck.problems)
+
+    for required in ("job", "head", "expression"):
+        if required not in top:
+            ck.fail((), f"missing required key '{required}'")
+
+    job = ck.name(top.get("job", "job"), ("job",)) or "job"
+
+    head = ck.mapping(top.get("head"), ("head",), ("asset",))
+    asset = ""
+    if "asset" in head:
+        if not isinstance(head["asset"], str):
+            ck.fail(("head", "asset"), f"expected a path, got {_kind(head['asset'])}")
+        else:
+            resolved = (base_dir / head["asset"]).resolve()
+            if not (resolved / "asset.json").is_file():
+                ck.fail(("head", "asset"), f"no head asset at {resolved} (asset.json missing)")
+            asset = str(resolved)
+    elif head or "head" in top:
+        ck.fail(("head",), "missing required key 'asset'")
+
+    zones = _zones(ck, top.get("zones"))
+    zone_names = tuple(z.name for z in zones)
+    poses, keyframes = _expression(ck, top.get("expression"), zone_names)
+    fps, n_frames = _timeline(ck, top.get("timeline"), keyframes)
+    camera = _camera(ck, top.get("camera"))
+    render = _render(ck, top.get("render"), overrides)
+    output = _outputs(ck, top.get("outputs"), base_dir, overrides)
+    frame_indices = _frame_selection(ck, overrides.get("frames"), n_frames)
+
+    if ck.problems:
+        raise ConfigError(ck.problems)
+
+    canonical = json.dumps(data, sort_keys=True, default=str)
+    config_hash = hashlib.sha256(canonical.encode()).hexdigest()[:16]
+    return JobConfig(
+        source=source,
+        job=job,
+        asset=asset,
+        zones=zones,
+        poses=poses,
+        keyframes=keyframes,
+        fps=fps,
+        n_frames=n_frames,
+        frame_indices=frame_indices,
+        camera=camera,
+        render=render,
+        output=output,
+        config_hash=config_hash,
+        marks=marks,
+    )
+
+
+def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
+    zones = []
+    for name, spec in ck.mapping(value, ("zones",), tuple(value or ())).items():
+        path: Path_ = ("zones", name)
+        if ck.name(name, path) is None:
+            continue
+        spec = ck.mapping(spec, path, ("shape", "x", "up", "depth", "points", "group"))
+        shape = ck.choice(spec.get("shape"), path + ("shape",), ZONE_SHAPES)
+        group = spec.get("group")
+        if group is not None and ck.name(group, path + ("group",)) is None:
+            group = None
+        x = up = depth = points = None
+        if shape == "rectangle" and group is None:
+            for key in ("x", "up", "depth"):
+                if key not in spec:
+                    ck.fail(path, f"a rectangle zone needs '{key}' (or a 'group')")
+            x = ck.pair(spec["x"], path + ("x",)) if "x" in spec else None
+            up = ck.pair(spec["up"], path + ("up",)) if "up" in spec else None
+        if shape == "triangle":
+            raw = spec.get("points")
+            if not isinstance(raw, list) or len(raw) != 3:
+                ck.fail(path + ("points",), "a triangle zone needs 'points': three [x, up] corners, root first")
+            else:
+                corners = [ck.pair(p, path + ("points", i), ordered=False) for i, p in enumerate(raw)]
+                if all(c is not None for c in corners):
+                    (ax, ay), (bx, by), (cx, cy) = corners  # type: ignore[misc]
+                    if abs((bx - ax) * (cy - ay) - (by - ay) * (cx - ax)) < 1e-12:
+                        ck.fail(path + ("points",), "the triangle's corners are collinear")
+                    else:
+                        points = tuple(corners)  # type: ignore[arg-type]
+        if "depth" in spec:
+            depth = ck.pair(spec["depth"], path + ("depth",))
+        elif group is None and shape is not None:
+            ck.fail(path, "a zone needs a 'depth' range [z_min, z_max] (or a 'group')")
+        if shape is not None:
+            zones.append(
+                ZoneConfig(name, shape, x, up, depth, points, group, where=ck.where(path))
+            )
+    return tuple(zones)
+
+
+def _expression(
+    ck: _Checker, value: Any, channels: tuple[str, ...]
+) -> tuple[dict[str, dict[str, float]], tuple[Keyframe, ...]]:
+    expr = ck.mapping(value, ("expression",), ("poses", "keyframes"))
+    poses: dict[str, dict[str, float]] = {NEUTRAL_POSE: {}}
+    raw_poses = ck.mapping(expr.get("poses"), ("expression", "poses"), tuple(expr.get("poses") or ()))
+    for pose_name, pose in raw_poses.items():
+        path: Path_ = ("expression", "poses", pose_name)
+        if ck.name(pose_name, path) is None:
+            continue
+        if pose_name == NEUTRAL_POSE:
+            ck.fail(path, f"'{NEUTRAL_POSE}' is built in (every channel at 0)")
+            continue
+        poses[pose_name] = _channel_values(ck, pose, path, channels)
+
+    keyframes: list[Keyframe] = []
+    raw_keys = expr.get("keyframes")
+    kpath: Path_ = ("expression", "keyframes")
+    if not isinstance(raw_keys, list) or not raw_keys:
+        ck.fail(kpath, "expected a non-empty list of keyframes")
+        return poses, ()
+    for i, key in enumerate(raw_keys):
+        path = kpath + (i,)
+        key = ck.mapping(key, path, ("time", "pose", "values", "curve"))
+        time = ck.number(key.get("time"), path + ("time",), lo=0.0) if "time" in key else None
+        if "time" not in key:
+            ck.fail(path, "missing required key 'time' (seconds)")
+        curve = ck.choice(key.get("curve", "linear"), path + ("curve",), CURVES) or "linear"
+        pose = key.get("pose")
+        values: dict[str, float] = {}
+        if pose is not None:
+            if pose not in poses:
+                hint = difflib.get_close_matches(str(pose), list(poses), n=1)
+                extra = f" (did you mean '{hint[0]}'?)" if hint else ""
+                ck.fail(path + ("pose",), f"unknown pose {pose!r}{extra}; defined: {', '.join(poses)}")
+            else:
+                values.update(poses[pose])
+        if "values" in key:
+            values.update(_channel_values(ck, key["values"], path + ("values",), channels))
+        if pose is None and "values" not in key:
+            ck.fail(path, "a keyframe needs a 'pose' or 'values'")
+        if time is not None:
+            if keyframes and time <= keyframes[-1].time:
+                ck.fail(path + ("time",), f"times must increase (previous key at {keyframes[-1].time})")
+            keyframes.append(Keyframe(float(time), values, pose, curve, where=ck.where(path)))
+    return poses, tuple(keyframes)
+
+
+def _channel_values(ck: _Checker, value: Any, path: Path_, channels: tuple[str, ...]) -> dict[str, float]:
+    out = {}
+    for channel, amount in ck.mapping(value, path, channels).items():
+        number = ck.number(amount, path + (channel,), lo=0.0, hi=1.0)
+        if channel in channels and number is not None:
+            out[channel] = float(number)
+    return out
+
+
+def _timeline(ck: _Checker, value: Any, keyframes: tuple[Keyframe, ...]) -> tuple[float, int]:
+    spec = ck.mapping(value, ("timeline",), ("fps", "frames", "duration"))
+    fps = ck.number(spec.get("fps", 24), ("timeline", "fps"), lo=0.1, hi=1000.0) or 24.0
+    if "frames" in spec and "duration" in spec:
+        ck.fail(("timeline",), "give 'frames' or 'duration', not both")
+    if "frames" in spec:
+        n_frames = ck.number(spec["frames"], ("timeline", "frames"), lo=1, hi=1_000_000, integer=True)
+    else:
+        end = keyframes[-1].time if keyframes else 0.0
+        duration = ck.number(spec.get("duration", end), ("timeline", "duration"), lo=0.0)
+        n_frames = int(round((duration or 0.0) * fps)) + 1 if duration is not None else None
+    return float(fps), int(n_frames or 1)
+
+
+def _camera(ck: _Checker, value: Any) -> CameraConfig:
+    spec = ck.mapping(value, ("camera",), ("fov", "distance", "yaw", "pitch", "target"))
+    d = CameraConfig()
+    target = d.target
+    if "target" in spec:
+        raw = spec["target"]
+        if not isinstance(raw, list) or len(raw) != 3:
+            ck.fail(("camera", "target"), "expected [x, y, z] in metres")
+        else:
+            nums = [ck.number(v, ("camera", "target", i)) for i, v in enumerate(raw)]
+            if all(n is not None for n in nums):
+                target = tuple(float(n) for n in nums)  # type: ignore[assignment]
+    return CameraConfig(
+        fov=float(ck.number(spec.get("fov", d.fov), ("camera", "fov"), lo=1.0, hi=170.0) or d.fov),
+        distance=float(
+            ck.number(spec.get("distance", d.distance), ("camera", "distance"), lo=0.05, hi=100.0)
+            or d.distance
+        ),
+        yaw=float(ck.number(spec.get("yaw", d.yaw), ("camera", "yaw"), lo=-180.0, hi=180.0) or 0.0),
+        pitch=float(ck.number(spec.get("pitch", d.pitch), ("camera", "pitch"), lo=-89.0, hi=89.0) or 0.0),
+        target=target,
+    )
+
+
+def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig:
+    keys = ("resolution", "spp", "variant", "seed", "max_depth", "lighting", "background")
+    spec = dict(ck.mapping(value, ("render",), keys))
+    d = RenderConfig()
+    resolution = d.resolution
+    raw = overrides.get("resolution", spec.get("resolution", list(d.resolution)))
+    if not isinstance(raw, list | tuple) or len(raw) != 2:
+        ck.fail(("render", "resolution"), "expected [width, height] in pixels")
+    else:
+        wh = [ck.number(v, ("render", "resolution", i), lo=8, hi=16384, integer=True) for i, v in enumerate(raw)]
+        if all(v is not None for v in wh):
+            resolution = (int(wh[0]), int(wh[1]))  # type: ignore[arg-type]
+    spp = ck.number(overrides.get("spp", spec.get("spp", d.spp)), ("render", "spp"), lo=1, hi=65536, integer=True)
+    variant = ck.choice(overrides.get("variant", spec.get("variant", d.variant)), ("render", "variant"), VARIANTS)
+    seed = ck.number(spec.get("seed", d.seed), ("render", "seed"), lo=0, hi=2**31 - 1, integer=True)
+    max_depth = ck.number(spec.get("max_depth", d.max_depth), ("render", "max_depth"), lo=1, hi=64, integer=True)
+    lighting = ck.choice(spec.get("lighting", d.lighting), ("render", "lighting"), LIGHTING)
+    background = d.background
+    if "background" in spec:
+        raw = spec["background"]
+        if not isinstance(raw, list) or len(raw) != 3:
+            ck.fail(("render", "background"), "expected linear [r, g, b] in [0, 1]")
+        else:
+            rgb = [ck.number(v, ("render", "background", i), lo=0.0, hi=1.0) for i, v in enumerate(raw)]
+            if all(v is not None for v in rgb):
+                background = tuple(float(v) for v in rgb)  # type: ignore[assignment]
+    return RenderConfig(
+        resolution=resolution,
+        spp=int(spp or d.spp),
+        variant=variant or d.variant,
+        seed=int(seed or 0),
+        max_depth=int(max_depth or d.max_depth),
+        lighting=lighting or d.lighting,
+        background=background,
+    )
+
+
+def _outputs(ck: _Checker, value: Any, base_dir: Path, overrides: dict[str, Any]) -> OutputConfig:
+    spec = ck.mapping(value, ("outputs",), ("root", "kinds", "jpg_quality", "exr_half", "export_meshes"))
+    root_value = overrides.get("output") or spec.get("root")
+    if root_value is None:
+        root = str((Path.cwd() / "outputs").resolve())
+    elif not isinstance(root_value, str):
+        ck.fail(("outputs", "root"), f"expected a folder path, got {_kind(root_value)}")
+        root = ""
+    else:
+        root = str(Path(root_value).resolve() if "output" in overrides else (base_dir / root_value).resolve())
+    kinds = spec.get("kinds", list(OUTPUT_KINDS))
+    if not isinstance(kinds, list) or not kinds:
+        ck.fail(("outputs", "kinds"), f"expected a list of writers from {', '.join(OUTPUT_KINDS)}")
+        kinds = list(OUTPUT_KINDS)
+    kinds = [k for i, k in enumerate(kinds) if ck.choice(k, ("outputs", "kinds", i), OUTPUT_KINDS)]
+    quality = ck.number(spec.get("jpg_quality", 95), ("outputs", "jpg_quality"), lo=1, hi=100, integer=True)
+    exr_half = spec.get("exr_half", True)
+    if not isinstance(exr_half, bool):
+        ck.fail(("outputs", "exr_half"), "expected true (half float) or false (float)")
+    export = overrides.get("export_meshes") or spec.get("export_meshes", False)
+    if not isinstance(export, bool):
+        ck.fail(("outputs", "export_meshes"), "expected true or false")
+    return OutputConfig(
+        root=root,
+        kinds=tuple(dict.fromkeys(kinds)),
+        jpg_quality=int(quality or 95),
+        exr_half=bool(exr_half),
+        export_meshes=bool(export),
+    )
+
+
+def parse_frame_spec(spec: str, n_frames: int) -> tuple[int, ...]:
+    """Turn a 1-based frame spec (``"1-24"``, ``"1,5,9"``, ``"3-"``) into sorted 0-based indices.
+
+    Raises ``ValueError`` with a short reason for a malformed or out-of-range spec.
+    """
+    picked: set[int] = set()
+    for part in spec.split(","):
+        part = part.strip()
+        if not part:
+            raise ValueError("empty item")
+        if "-" in part:
+            lo_text, hi_text = part.split("-", 1)
+            lo = int(lo_text) if lo_text else 1
+            hi = int(hi_text) if hi_text else n_frames
+        else:
+            lo = hi = int(part)
+        if lo < 1 or hi > n_frames or lo > hi:
+            raise ValueError(f"'{part}' is outside 1-{n_frames}")
+        picked.update(range(lo - 1, hi))
+    return tuple(sorted(picked))
+
+
+def _frame_selection(ck: _Checker, spec: Any, n_frames: int) -> tuple[int, ...]:
+    if spec is None:
+        return tuple(range(n_frames))
+    try:
+        return parse_frame_spec(str(spec), n_frames)
+    except ValueError as exc:
+        ck.problems.append(f"--frames {spec!r}: {exc}")
+        return ()

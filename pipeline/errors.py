@@ -1,0 +1,43 @@
+"""Exception types, one per failure domain; the CLI maps each to an exit code."""
+
+from __future__ import annotations
+
+
+class MimikaError(Exception):
+    """Base of every error Mimika reports to a user as one line."""
+
+    exit_code = 1
+
+
+class ConfigError(MimikaError):
+    """A config problem; the message starts with ``file:line:col: key.path:``.
+
+    Several problems found in one validation pass are joined, one per line, in
+    ``problems``; ``str(error)`` is the first one plus a count of the others.
+    """
+
+    exit_code = 2
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        first = self.problems[0] if self.problems else "invalid config"
+        more = len(self.problems) - 1
+        super().__init__(first + (f" (and {more} more problem(s))" if more > 0 else ""))
+
+
+class AssetError(MimikaError):
+    """The head asset, a zone or a muscle cannot be built from what is on disk."""
+
+    exit_code = 3
+
+
+class RenderError(MimikaError):
+    """Variant selection, the JIT backend or Mitsuba failed."""
+
+    exit_code = 4
+
+
+class OutputError(MimikaError):
+    """Writing results failed: disk full, path outside the output root, job locked."""
+
+    exit_code = 5

@@ -1,0 +1,165 @@
+"""Writers for everything a job leaves on disk; they take numpy arrays, never Mitsuba objects.
+
+Layout under ``<root>/<job>/`` (file numbers are 1-based, frame indices 0-based)::
+
+    frames/<job>.0001.jpg   sRGB JPG composited over the background colour
+    exr/<job>.0001.exr      linear EXR: R G B A (premultiplied, no background),
+                            albedo.R/G/B, normal.X/Y/Z (head space), depth.Z (camera z, m;
+                            +inf where nothing was hit; always float32)
+    meshes/<job>.0001.ply   posed skin (with --export-meshes)
+    state/0001.json         a frame's input hash and timings, written last: a frame
+                            is done when this file matches (resume skips it)
+    manifest.json           config hash, versions, variant, resolution, spp, timings
+
+Every file is written to a temporary name in its folder and renamed into place,
+so a killed job never leaves a half-written frame behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import io
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import OutputError
+
+
+def frame_name(job: str, index: int, ext: str) -> str:
+    """``<job>.0001.<ext>`` for 0-based frame ``index``."""
+    return f"{job}.{index + 1:04d}.{ext}"
+
+
+def inside(root: Path, *parts: str) -> Path:
+    """``root/parts...``, refusing anything that would resolve outside ``root``."""
+    root = Path(root).resolve()
+    path = root.joinpath(*parts).resolve()
+    if not path.is_relative_to(root):
+        raise OutputError(f"{path}: refusing to write outside the output folder {root}")
+    return path
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """Run ``write(tmp)`` on a temporary file beside ``path``, then rename it into place.
+
+    Raises ``OutputError`` on any OS error (disk full included); the temporary
+    file is removed and an existing ``path`` is left untouched.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        write(tmp)
+        with open(tmp, "rb") as handle:
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        reason = "disk full" if exc.errno == errno.ENOSPC else exc.strerror or str(exc)
+        raise OutputError(f"{path}: cannot write: {reason}") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    atomic_write(path, lambda tmp: tmp.write_bytes(data))
+
+
+def write_json(path: Path, data: Any) -> None:
+    write_bytes(path, (json.dumps(data, indent=2, sort_keys=True) + "\n").encode())
+
+
+def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB transfer, ``(..., 3) float`` -> ``(..., 3) uint8``."""
+    c = np.clip(linear, 0.0, 1.0)
+    encoded = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+    return np.round(encoded * 255.0).astype(np.uint8)
+
+
+def jpg_bytes(linear_rgb: np.ndarray, quality: int = 95) -> bytes:
+    """Encode ``(H, W, 3)`` linear colour as an sRGB JPG."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(srgb_from_linear(linear_rgb), "RGB").save(
+        buffer, format="JPEG", quality=quality, subsampling=0, optimize=False
+    )
+    return buffer.getvalue()
+
+
+def write_jpg(path: Path, linear_rgb: np.ndarray, quality: int = 95) -> None:
+    write_bytes(path, jpg_bytes(linear_rgb, quality))
+
+
+def exr_channels(
+    rgba: np.ndarray, albedo: np.ndarray, normal: np.ndarray, depth: np.ndarray, half: bool
+) -> dict[str, np.ndarray]:
+    """The EXR layer set as ``name -> (H, W)`` arrays (layers named ``layer.X``)."""
+    dtype = np.float16 if half else np.float32
+    channels = {name: rgba[..., i].astype(dtype) for i, name in enumerate("RGBA")}
+    channels.update({f"albedo.{c}": albedo[..., i].astype(dtype) for i, c in enumerate("RGB")})
+    channels.update({f"normal.{c}": normal[..., i].astype(dtype) for i, c in enumerate("XYZ")})
+    channels["depth.Z"] = depth.astype(np.float32)
+    return {k: np.ascontiguousarray(v) for k, v in channels.items()}
+
+
+def write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
+    """One scanline EXR with ZIP compression holding every channel."""
+    import OpenEXR
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+
+    def write(tmp: Path) -> None:
+        with OpenEXR.File(header, channels) as exr:
+            exr.write(str(tmp))
+
+    atomic_write(path, write)
+
+
+def read_exr(path: Path) -> dict[str, np.ndarray]:
+    """All channels of an EXR as ``name -> (H, W)`` arrays."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path), separate_channels=True) as exr:
+        return {name: np.array(ch.pixels) for name, ch in exr.channels().items()}
+
+
+def write_ply(path: Path, positions: np.ndarray, faces: np.ndarray) -> None:
+    """Posed mesh as binary PLY via trimesh, vertex order kept."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(positions, faces, process=False)
+    write_bytes(path, mesh.export(file_type="ply"))
+
+
+def read_state(path: Path) -> dict[str, Any] | None:
+    """A frame's state record, or None if absent or unreadable (then the frame reruns)."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+@contextlib.contextmanager
+def job_lock(job_dir: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the job folder; a second process is refused."""
+    job_dir.mkdir(parents=True, exist_ok=True)
+    handle = open(job_dir / ".lock", "w")
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OutputError(f"{job_dir}: another run-pipeline process is writing this job") from None
+        yield
+    finally:
+        handle.close()

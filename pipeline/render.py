@@ -1,0 +1,145 @@
+"""Frame loop side of Mitsuba: variant choice, one scene built once, poses in, pixels out.
+
+Takes a rig, the camera/render config and per-frame poses ``(V, 3)``; gives a
+``Frame`` of numpy arrays. The scene is loaded once; each frame only writes the
+skin's vertex buffer and calls ``params.update()`` (Mitsuba recomputes vertex
+normals and rebuilds its BVH there). Sampler seed and the box filter are fixed,
+so a config renders the same pixels on every run on one machine.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pipeline import jit, scene
+from pipeline.config import CameraConfig, RenderConfig
+from pipeline.errors import RenderError
+from pipeline.rig import Rig
+
+VARIANTS = {"cuda": "cuda_ad_rgb", "llvm": "llvm_ad_rgb", "scalar": "scalar_rgb"}
+AOV_SPP = 4
+"""Samples for the albedo/normal/depth pass: these converge far faster than shading."""
+
+
+def select_variant(requested: str) -> str:
+    """Mitsuba variant for ``auto|cuda|llvm|scalar``: auto takes CUDA, then LLVM, then scalar.
+
+    Raises ``RenderError`` when an explicitly requested backend is unavailable.
+    """
+    jit.prepare_llvm()
+    import drjit as dr
+    import mitsuba as mi
+
+    available = set(mi.variants())
+    has = {
+        "cuda": dr.has_backend(dr.JitBackend.CUDA) and VARIANTS["cuda"] in available,
+        "llvm": dr.has_backend(dr.JitBackend.LLVM) and VARIANTS["llvm"] in available,
+        "scalar": VARIANTS["scalar"] in available,
+    }
+    if has["llvm"]:
+        jit.backend(prefer_cuda=False)  # fails cleanly on a libLLVM that would crash the JIT
+    if requested == "auto":
+        for name in ("cuda", "llvm", "scalar"):
+            if has[name]:
+                return VARIANTS[name]
+        raise RenderError("no Mitsuba variant is usable on this machine")
+    if not has[requested]:
+        hint = jit.INSTALL_HINT if requested == "llvm" else "try --variant auto"
+        raise RenderError(f"Mitsuba variant '{VARIANTS[requested]}' is not usable here; {hint}")
+    return VARIANTS[requested]
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered frame, linear float32, ``(H, W, C)`` with row 0 on top.
+
+    rgba : (H, W, 4)
+        Premultiplied radiance and coverage (no background).
+    albedo : (H, W, 3)
+    normal : (H, W, 3)
+        World-space (= head-space) shading normal, zero where nothing was hit.
+    depth : (H, W)
+        Camera-space z distance in metres; +inf where nothing was hit.
+    timings : dict
+        Seconds spent in ``update`` (vertex upload + BVH), ``render``, ``aov``.
+    """
+
+    rgba: np.ndarray
+    albedo: np.ndarray
+    normal: np.ndarray
+    depth: np.ndarray
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def composited(self, background: tuple[float, float, float]) -> np.ndarray:
+        """``(H, W, 3)`` colour over a constant linear background."""
+        alpha = self.rgba[..., 3:4]
+        return self.rgba[..., :3] + (1.0 - alpha) * np.asarray(background, np.float32)
+
+
+class Renderer:
+    """Holds the loaded scene and renders poses of the skin into ``Frame`` objects."""
+
+    def __init__(self, rig: Rig, camera: CameraConfig, render: RenderConfig, variant: str):
+        import mitsuba as mi
+
+        self.variant = variant
+        try:
+            mi.set_variant(variant)
+            self._mi = mi
+            self.scene = mi.load_dict(scene.scene_dict(mi, rig, camera, render))
+        except Exception as exc:  # Mitsuba reports plugin/file problems as RuntimeError
+            raise RenderError(f"building the Mitsuba scene failed: {exc}") from None
+        self.params = mi.traverse(self.scene)
+        self.spp = render.spp
+        self.seed = render.seed
+        self.aov_integrator = mi.load_dict(
+            {"type": "aov", "aovs": "albedo:albedo,normal:sh_normal,distance:depth"}
+        )
+        self._depth_from_distance = _cosine_to_axis(render.resolution, camera.fov)
+
+    def frame(self, pose: np.ndarray) -> Frame:
+        """Render one pose of the skin.
+
+        Parameters
+        ----------
+        pose : (V, 3) float32
+            Skin vertex positions, head space, in the rig's vertex order.
+        """
+        mi = self._mi
+        start = time.perf_counter()
+        self.params[scene.SKIN_POSITIONS] = mi.Float(np.ascontiguousarray(pose, np.float32).ravel())
+        self.params.update()
+        updated = time.perf_counter()
+        rgba = np.array(mi.render(self.scene, self.params, spp=self.spp, seed=self.seed), np.float32)
+        rendered = time.perf_counter()
+        aov = np.array(
+            mi.render(self.scene, integrator=self.aov_integrator, spp=AOV_SPP, seed=self.seed),
+            np.float32,
+        )
+        finished = time.perf_counter()
+        distance = aov[..., 6]
+        hit = distance > 0
+        depth = np.where(hit, distance * self._depth_from_distance, np.inf).astype(np.float32)
+        return Frame(
+            rgba=rgba,
+            albedo=aov[..., 0:3],
+            normal=aov[..., 3:6],
+            depth=depth,
+            timings={"update": updated - start, "render": rendered - updated, "aov": finished - rendered},
+        )
+
+
+def _cosine_to_axis(resolution: tuple[int, int], fov_x: float) -> np.ndarray:
+    """``(H, W)`` cosine between each pixel-centre ray and the view axis, which turns
+    Mitsuba's ray distance into camera-space z."""
+    width, height = resolution
+    tan_half = math.tan(math.radians(fov_x) / 2)
+    xs = ((np.arange(width) + 0.5) / width * 2 - 1) * tan_half
+    ys = (1 - (np.arange(height) + 0.5) / height * 2) * tan_half * height / width
+    x, y = np.meshgrid(xs, ys)
+    return (1.0 / np.sqrt(1.0 + x * x + y * y)).astype(np.float32)

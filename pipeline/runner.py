@@ -1,0 +1,214 @@
+"""Wires the stages: config -> rig -> timeline -> deform -> render -> outputs.
+
+The only module that knows the whole chain. Frames are independent (posed from
+rest), so any subset renders in any order; a frame whose state record matches
+its input hash and whose files exist is skipped, which makes a re-run resume.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import platform
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import __version__, deform, jit, outputs, rig, timeline
+from pipeline.config import JobConfig
+
+DEFORM_CHUNK = 64
+"""Frames posed per Dr.Jit launch: bounds memory at T x V x 3 floats per launch."""
+
+
+@dataclass
+class RunSummary:
+    """What a run did: frames rendered and skipped, where, and how long each stage took."""
+
+    job_dir: Path
+    variant: str
+    rendered: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of everything that can change a pixel, for the manifest."""
+    versions = {"mimika": __version__, "python": platform.python_version()}
+    for name in ("mitsuba", "drjit", "numpy", "trimesh", "OpenEXR", "pillow"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "absent"
+    return versions
+
+
+def frame_input_hash(config: JobConfig, asset_hash: str, factors: np.ndarray, versions: dict) -> str:
+    """Hash of everything that decides one frame's files."""
+    digest = hashlib.sha256()
+    for part in (
+        asset_hash,
+        repr(config.camera),
+        repr(config.render),
+        repr((config.output.kinds, config.output.jpg_quality, config.output.exr_half)),
+        repr(config.output.export_meshes),
+        repr(sorted(versions.items())),
+    ):
+        digest.update(part.encode())
+    digest.update(np.ascontiguousarray(factors, np.float32).tobytes())
+    return digest.hexdigest()[:20]
+
+
+def frame_files(config: JobConfig, index: int) -> dict[str, str]:
+    """Files (relative to the job folder) that frame ``index`` produces."""
+    files = {}
+    if "jpg" in config.output.kinds:
+        files["jpg"] = f"frames/{outputs.frame_name(config.job, index, 'jpg')}"
+    if "exr" in config.output.kinds:
+        files["exr"] = f"exr/{outputs.frame_name(config.job, index, 'exr')}"
+    if config.output.export_meshes:
+        files["ply"] = f"meshes/{outputs.frame_name(config.job, index, 'ply')}"
+    return files
+
+
+def _is_done(job_dir: Path, index: int, input_hash: str, files: dict[str, str]) -> bool:
+    state = outputs.read_state(job_dir / "state" / f"{index + 1:04d}.json")
+    if state is None or state.get("input_hash") != input_hash:
+        return False
+    return all((job_dir / rel).is_file() for rel in files.values())
+
+
+Progress = Callable[[int, int], None]
+
+
+def run(
+    config: JobConfig,
+    dry_run: bool = False,
+    progress: Callable[[int], Progress] | None = None,
+    log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
+) -> RunSummary:
+    """Render the job's selected frames.
+
+    Parameters
+    ----------
+    config
+        A validated job.
+    dry_run
+        Build the rig and plan the frames, render nothing, write nothing.
+    progress
+        Called with the number of frames to render; returns a callback that is
+        called after each frame with (frames done, frame index).
+    log
+        Where one-line status messages go.
+    """
+    from pipeline import render
+
+    seconds: dict[str, float] = {}
+    started = time.perf_counter()
+    variant = render.select_variant(config.render.variant)
+    the_rig = rig.build(config)
+    seconds["rig"] = time.perf_counter() - started
+
+    all_factors = timeline.factors(config.keyframes, the_rig.channel_names, config.n_frames, config.fps)
+    job_dir = outputs.inside(Path(config.output.root), config.job)
+    versions = package_versions()
+    hashes = {i: frame_input_hash(config, the_rig.asset_hash, all_factors[i], versions)
+              for i in config.frame_indices}
+    summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds)
+
+    if dry_run:
+        todo = [i for i in config.frame_indices
+                if not _is_done(job_dir, i, hashes[i], frame_files(config, i))]
+        log(f"{config.job}: {len(config.frame_indices)} frame(s) selected, {len(todo)} to render, "
+            f"{config.render.resolution[0]}x{config.render.resolution[1]} at {config.render.spp} spp, "
+            f"variant {variant}, {the_rig.n_vertices} skin vertices, zones: "
+            f"{', '.join(the_rig.channel_names) or 'none'}; output {job_dir}")
+        summary.skipped = [i for i in config.frame_indices if i not in todo]
+        return summary
+
+    with outputs.job_lock(job_dir):
+        todo = []
+        for i in config.frame_indices:
+            (summary.skipped if _is_done(job_dir, i, hashes[i], frame_files(config, i)) else todo).append(i)
+        if summary.skipped:
+            log(f"{config.job}: {len(summary.skipped)} frame(s) already done, skipping them")
+        tick = progress(len(todo)) if progress else None
+        renderer = None
+        backend = jit.backend(prefer_cuda=variant.startswith("cuda"))
+        for start in range(0, len(todo), DEFORM_CHUNK):
+            chunk = todo[start:start + DEFORM_CHUNK]
+            t0 = time.perf_counter()
+            poses = deform.zones(the_rig.skin.positions, the_rig.zone_masks, the_rig.zone_basis,
+                                 all_factors[chunk], backend=backend)
+            deform_each = (time.perf_counter() - t0) / len(chunk)
+            seconds["deform"] = seconds.get("deform", 0.0) + deform_each * len(chunk)
+            if renderer is None:
+                t0 = time.perf_counter()
+                renderer = render.Renderer(the_rig, config.camera, config.render, variant)
+                seconds["scene"] = time.perf_counter() - t0
+            for pose, index in zip(poses, chunk, strict=True):
+                _render_one(config, renderer, the_rig, job_dir, index, pose, all_factors[index],
+                            hashes[index], deform_each, seconds)
+                summary.rendered.append(index)
+                if tick:
+                    tick(len(summary.rendered), index)
+        seconds["total"] = time.perf_counter() - started
+        _write_manifest(config, job_dir, the_rig, variant, versions, all_factors, seconds)
+    return summary
+
+
+def _render_one(config, renderer, the_rig, job_dir, index, pose, factors, input_hash, deform_s, seconds):
+    frame = renderer.frame(pose)
+    t0 = time.perf_counter()
+    files = frame_files(config, index)
+    if "jpg" in files:
+        outputs.write_jpg(outputs.inside(job_dir, files["jpg"]),
+                          frame.composited(config.render.background), config.output.jpg_quality)
+    if "exr" in files:
+        channels = outputs.exr_channels(frame.rgba, frame.albedo, frame.normal, frame.depth,
+                                        config.output.exr_half)
+        outputs.write_exr(outputs.inside(job_dir, files["exr"]), channels)
+    if "ply" in files:
+        outputs.write_ply(outputs.inside(job_dir, files["ply"]), pose, the_rig.skin.faces)
+    write_s = time.perf_counter() - t0
+    timings = dict(frame.timings, deform=deform_s, write=write_s)
+    for key, value in timings.items():
+        seconds[key] = seconds.get(key, 0.0) + value
+    outputs.write_json(job_dir / "state" / f"{index + 1:04d}.json", {
+        "frame": index + 1,
+        "time": index / config.fps,
+        "input_hash": input_hash,
+        "files": files,
+        "factors": dict(zip(the_rig.channel_names, map(float, factors), strict=True)),
+        "seconds": timings,
+    })
+
+
+def _write_manifest(config, job_dir, the_rig, variant, versions, all_factors, seconds) -> None:
+    frames = []
+    for index in range(config.n_frames):
+        state = outputs.read_state(job_dir / "state" / f"{index + 1:04d}.json")
+        if state is not None:
+            frames.append(state)
+    width, height = config.render.resolution
+    outputs.write_json(job_dir / "manifest.json", {
+        "job": config.job,
+        "config": str(Path(config.source).resolve()),
+        "config_hash": config.config_hash,
+        "asset": config.asset,
+        "asset_hash": the_rig.asset_hash,
+        "versions": versions,
+        "variant": variant,
+        "resolution": [width, height],
+        "spp": config.render.spp,
+        "seed": config.render.seed,
+        "fps": config.fps,
+        "n_frames": config.n_frames,
+        "channels": list(the_rig.channel_names),
+        "frames": frames,
+        "last_run_seconds": seconds,
+    })

@@ -1,0 +1,195 @@
+"""The Mitsuba scene as a plain dict: head parts, materials, lights, camera.
+
+Takes the rig (meshes, textures) and the camera/render config; gives the dict
+for ``mi.load_dict``. The skin is a ``mi.Mesh`` filled from numpy, so its vertex
+order is the rig's and ``render.py`` can replace ``skin.vertex_positions`` per
+frame without reloading anything.
+
+World space is head space (``pipeline.conventions``): the head is not moved,
+the camera orbits it. Texture coordinates: the asset stores OBJ-convention UVs
+(v = 0 at the bottom of the image); Mitsuba's bitmap puts row 0 (the top of a
+PNG) at v = 0, so v is flipped here, once. Mitsuba's ``normalmap`` takes its
+bitangent as n x dp/du, which is image-up for these UVs: OpenGL (Y+) normal maps.
+
+Lighting presets (positions in head space, metres; radiance linear RGB):
+
+=============  =================================================================
+three-point    key: 0.45 m^2 soft box above-front, to the subject's right;
+               fill: weak, low front-left; rim: behind the subject's left side
+studio         one large soft box straight ahead-above plus a weak wrap from below
+=============  =================================================================
+
+Emitters get ``sampling_weight`` proportional to power (radiance x area) so that
+light samples go where the light is; there is no background emitter, the film is
+RGBA and the background colour is composited through alpha by ``render.py``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pipeline.config import CameraConfig, RenderConfig
+from pipeline.rig import MeshPart, Rig
+
+
+@dataclass(frozen=True)
+class Light:
+    """A rectangular area light: centre (head space, m), size (m), RGB radiance."""
+
+    name: str
+    position: tuple[float, float, float]
+    size: tuple[float, float]
+    radiance: tuple[float, float, float]
+
+    @property
+    def power(self) -> float:
+        return float(np.mean(self.radiance)) * self.size[0] * self.size[1]
+
+
+LIGHTING: dict[str, tuple[Light, ...]] = {
+    "three-point": (
+        Light("key", (-0.40, 0.42, 0.85), (0.60, 0.60), (16.0, 15.2, 14.4)),
+        Light("fill", (0.55, -0.20, 0.80), (0.60, 0.60), (3.0, 3.1, 3.3)),
+        Light("rim", (0.70, 0.30, -0.55), (0.30, 0.50), (14.0, 14.0, 14.5)),
+    ),
+    "studio": (
+        Light("softbox", (0.0, 0.35, 0.95), (1.20, 1.00), (7.0, 7.0, 7.0)),
+        Light("wrap", (0.0, -0.60, 0.60), (1.00, 0.50), (1.2, 1.2, 1.25)),
+    ),
+}
+
+HEAD_CENTRE = (0.0, 0.0, 0.0)
+
+
+def camera_origin(camera: CameraConfig) -> np.ndarray:
+    """Camera position: ``distance`` from ``target`` at ``yaw`` (about +Y, positive
+    toward the subject's left) and ``pitch`` (positive from above), degrees."""
+    yaw, pitch = math.radians(camera.yaw), math.radians(camera.pitch)
+    direction = np.array(
+        [math.sin(yaw) * math.cos(pitch), math.sin(pitch), math.cos(yaw) * math.cos(pitch)]
+    )
+    return np.asarray(camera.target) + camera.distance * direction
+
+
+def skin_bsdf(rig: Rig) -> dict[str, Any]:
+    """Normal-mapped principled skin with the albedo (and roughness) textures."""
+    tex = rig.textures
+    principled: dict[str, Any] = {
+        "type": "principled",
+        "base_color": {"type": "bitmap", "filename": str(tex["skin_albedo"])},
+        "roughness": 0.52,
+        "specular": 0.45,
+        "sheen": 0.2,
+    }
+    if "skin_roughness" in tex:
+        principled["roughness"] = {
+            "type": "bitmap",
+            "filename": str(tex["skin_roughness"]),
+            "raw": True,
+        }
+    if "skin_normal" not in tex:
+        return principled
+    return {
+        "type": "normalmap",
+        "normalmap": {"type": "bitmap", "filename": str(tex["skin_normal"]), "raw": True},
+        "bsdf": principled,
+    }
+
+
+def part_bsdf(part: MeshPart, rig: Rig) -> dict[str, Any]:
+    """Material of a static part by its role (eye, teeth, mouth, cornea)."""
+    if part.role == "eye" and "eye_albedo" in rig.textures:
+        return {
+            "type": "principled",
+            "base_color": {"type": "bitmap", "filename": str(rig.textures["eye_albedo"])},
+            "roughness": 0.08,
+            "specular": 0.6,
+        }
+    if part.role == "cornea":
+        return {"type": "dielectric", "int_ior": 1.376, "ext_ior": 1.0}
+    if part.role == "teeth":
+        return {"type": "principled", "base_color": {"type": "rgb", "value": [0.80, 0.76, 0.66]},
+                "roughness": 0.3, "specular": 0.5}
+    if part.role == "mouth":
+        return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.20, 0.05, 0.05]}}
+    return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}
+
+
+def mesh(mi: Any, part: MeshPart, bsdf: dict[str, Any]) -> Any:
+    """A ``mi.Mesh`` holding the part's arrays in their own order (no merging)."""
+    props = mi.Properties()
+    props["bsdf"] = mi.load_dict(bsdf)
+    has_uv = part.uvs is not None
+    shape = mi.Mesh(part.name, len(part.positions), len(part.faces), props,
+                    has_vertex_normals=False, has_vertex_texcoords=has_uv)
+    params = mi.traverse(shape)
+    params["vertex_positions"] = mi.Float(part.positions.ravel())
+    params["faces"] = mi.UInt32(part.faces.ravel())
+    if has_uv:
+        flipped = part.uvs.copy()
+        flipped[:, 1] = 1.0 - flipped[:, 1]
+        params["vertex_texcoords"] = mi.Float(flipped.ravel())
+    params.update()
+    return shape
+
+
+def sensor(mi: Any, camera: CameraConfig, render: RenderConfig) -> dict[str, Any]:
+    """Perspective camera (horizontal ``fov``), RGBA box-filtered film, multijitter sampler."""
+    width, height = render.resolution
+    return {
+        "type": "perspective",
+        "fov": camera.fov,
+        "fov_axis": "x",
+        "near_clip": 0.01,
+        "far_clip": 100.0,
+        "to_world": mi.ScalarTransform4f().look_at(
+            origin=camera_origin(camera).tolist(), target=list(camera.target), up=[0, 1, 0]
+        ),
+        "film": {
+            "type": "hdrfilm",
+            "width": width,
+            "height": height,
+            "pixel_format": "rgba",
+            "rfilter": {"type": "box"},
+        },
+        "sampler": {"type": "multijitter", "sample_count": render.spp, "seed": render.seed},
+    }
+
+
+def light_dict(mi: Any, light: Light) -> dict[str, Any]:
+    """One rectangle emitter facing the head centre, weighted by its power."""
+    to_world = mi.ScalarTransform4f().look_at(
+        origin=list(light.position), target=list(HEAD_CENTRE), up=[0, 1, 0]
+    ) @ mi.ScalarTransform4f().scale([light.size[0] / 2, light.size[1] / 2, 1.0])
+    return {
+        "type": "rectangle",
+        "to_world": to_world,
+        "emitter": {
+            "type": "area",
+            "radiance": {"type": "rgb", "value": list(light.radiance)},
+            "sampling_weight": light.power,
+        },
+    }
+
+
+def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) -> dict[str, Any]:
+    """The whole scene; the skin's id is ``skin`` (see ``SKIN_POSITIONS``)."""
+    scene: dict[str, Any] = {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": render.max_depth, "hide_emitters": True},
+        "sensor": sensor(mi, camera, render),
+        "skin": mesh(mi, rig.skin, skin_bsdf(rig)),
+    }
+    for part in rig.parts:
+        scene[part.name] = mesh(mi, part, part_bsdf(part, rig))
+    for light in LIGHTING[render.lighting]:
+        scene[light.name] = light_dict(mi, light)
+    return scene
+
+
+SKIN_POSITIONS = "skin.vertex_positions"
+"""``mi.traverse`` key of the skin's vertex buffer."""

@@ -1,0 +1,140 @@
+"""Keyframes -> per-frame contraction factors ``(T, K)``.
+
+Frame ``i`` (0-based) is at time ``i / fps`` seconds. Between two keys the
+channel value blends from the earlier key ``A`` to the later ``B`` with a weight
+``w = curve(f)``, ``f`` the fraction of the segment elapsed: ``(1 - w) A + w B``.
+The curve is the one named on the earlier key (``curve: quadratic``). Before the
+first key and after the last, values hold. A channel a key does not mention is 0
+there (a key is a whole pose).
+
+Curves (seed eqs. 1.1-1.3 and common additions), each maps [0, 1] onto [0, 1]:
+``linear`` w = f (eq. 1.1/1.2), ``quadratic`` w = f^2 (eq. 1.3), ``smoothstep``
+w = 3f^2 - 2f^3, ``step`` w = 0 until the next key, ``cubic`` monotone cubic
+Hermite through the neighbouring keys (Fritsch-Carlson slopes, so no overshoot).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from pipeline.config import Keyframe
+
+
+def linear(f: np.ndarray) -> np.ndarray:
+    """Seed eq. 1.1/1.2: constant rate."""
+    return f
+
+
+def quadratic(f: np.ndarray) -> np.ndarray:
+    """Seed eq. 1.3: ``(1 - f^2) A + f^2 B``, slow start, accelerating."""
+    return f * f
+
+
+def smoothstep(f: np.ndarray) -> np.ndarray:
+    """Ease in and out, zero slope at both keys."""
+    return f * f * (3.0 - 2.0 * f)
+
+
+def step(f: np.ndarray) -> np.ndarray:
+    """Hold the earlier key's value for the whole segment."""
+    return np.zeros_like(f)
+
+
+CURVES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "linear": linear,
+    "quadratic": quadratic,
+    "smoothstep": smoothstep,
+    "step": step,
+}
+"""Segment curves by the name used in YAML; ``cubic`` is handled per channel."""
+
+
+def frame_times(n_frames: int, fps: float) -> np.ndarray:
+    """Times of frames 0..n_frames-1 in seconds: ``(T,) float64``."""
+    return np.arange(n_frames, dtype=np.float64) / fps
+
+
+def _monotone_slopes(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Fritsch-Carlson slopes at each key, so the Hermite spline never overshoots."""
+    n = len(times)
+    slopes = np.zeros(n)
+    if n < 2:
+        return slopes
+    secants = np.diff(values) / np.diff(times)
+    for i in range(1, n - 1):
+        left, right = secants[i - 1], secants[i]
+        if left * right > 0:
+            h0, h1 = times[i] - times[i - 1], times[i + 1] - times[i]
+            w0, w1 = 2 * h1 + h0, h1 + 2 * h0
+            slopes[i] = (w0 + w1) / (w0 / left + w1 / right)
+    # Ends keep zero slope: an expression settles into its first and last key.
+    return slopes
+
+
+def channel_curve(
+    times: np.ndarray, key_times: np.ndarray, key_values: np.ndarray, curves: Sequence[str]
+) -> np.ndarray:
+    """Evaluate one channel at ``times``.
+
+    Parameters
+    ----------
+    times : (T,) float64
+        Seconds.
+    key_times : (N,) float64
+        Strictly increasing key times, seconds.
+    key_values : (N,) float64
+        The channel at each key.
+    curves : (N,) str
+        Curve of the segment leaving each key (the last is unused).
+
+    Returns
+    -------
+    (T,) float64
+    """
+    out = np.empty_like(times)
+    segment = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, len(key_times) - 1)
+    slopes = None
+    for i, t in enumerate(times):
+        k = segment[i]
+        if t <= key_times[0]:
+            out[i] = key_values[0]
+            continue
+        if k >= len(key_times) - 1:
+            out[i] = key_values[-1]
+            continue
+        t0, t1 = key_times[k], key_times[k + 1]
+        a, b = key_values[k], key_values[k + 1]
+        f = np.array((t - t0) / (t1 - t0))
+        if curves[k] == "cubic":
+            if slopes is None:
+                slopes = _monotone_slopes(key_times, key_values)
+            h = t1 - t0
+            h00, h10 = 2 * f**3 - 3 * f**2 + 1, f**3 - 2 * f**2 + f
+            h01, h11 = -2 * f**3 + 3 * f**2, f**3 - f**2
+            out[i] = h00 * a + h10 * h * slopes[k] + h01 * b + h11 * h * slopes[k + 1]
+        else:
+            w = CURVES[curves[k]](f)
+            out[i] = (1.0 - w) * a + w * b
+    return out
+
+
+def factors(
+    keyframes: Sequence[Keyframe], channel_names: Sequence[str], n_frames: int, fps: float
+) -> np.ndarray:
+    """Per-frame contraction factors from the keyframes.
+
+    Returns
+    -------
+    (T, K) float32
+        ``T = n_frames``, ``K = len(channel_names)``, values in [0, 1].
+    """
+    times = frame_times(n_frames, fps)
+    key_times = np.array([k.time for k in keyframes], np.float64)
+    curves = [k.curve for k in keyframes]
+    out = np.zeros((n_frames, len(channel_names)), np.float64)
+    for j, name in enumerate(channel_names):
+        values = np.array([k.values.get(name, 0.0) for k in keyframes], np.float64)
+        out[:, j] = channel_curve(times, key_times, values, curves)
+    return np.clip(out, 0.0, 1.0).astype(np.float32)

@@ -1,0 +1,217 @@
+"""Meshing of SDFs: narrow-band sampling, marching cubes, decimation, clean-up, OBJ I/O.
+
+Meshes are plain arrays: ``positions : (V, 3) float32`` and ``faces : (F, 3) uint32`` with
+counter-clockwise winding seen from outside (outward normals), as Mitsuba's one-sided
+materials need.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import fast_simplification
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from skimage.measure import marching_cubes
+
+Array = np.ndarray
+SDF = Callable[[Array], Array]
+
+
+def grid_axes(lo, hi, step: float) -> list[Array]:
+    """Sample coordinates per axis; x is centred on 0 so the grid is mirror-symmetric."""
+    axes = []
+    for a in range(3):
+        n = int(np.ceil((hi[a] - lo[a]) / step)) + 1
+        if a == 0:
+            n += n % 2  # even count: samples at +-(i + 1/2) * step, none on the midline
+            axes.append(((np.arange(n) - (n - 1) / 2) * step).astype(np.float32))
+        else:
+            axes.append((lo[a] + np.arange(n) * step).astype(np.float32))
+    return axes
+
+
+def sample_narrow_band(
+    fn: SDF, axes: list[Array], block: int = 8, margin: float = 2.0, chunk: int = 400_000
+) -> Array:
+    """Evaluate ``fn`` on a grid, exactly only in blocks near the zero set.
+
+    Blocks whose centre is farther from the surface than ``margin`` times their
+    half-diagonal get the centre value everywhere, which keeps the sign right (all that
+    marching cubes needs there) at a fraction of the cost.
+
+    Returns
+    -------
+    vol : (nx, ny, nz) float32
+    """
+    shape = tuple(len(a) for a in axes)
+    nb = [int(np.ceil(s / block)) for s in shape]
+    step = float(axes[1][1] - axes[1][0])
+    centres = np.stack(
+        np.meshgrid(
+            *[
+                np.asarray(axes[a][0] + (np.arange(nb[a]) * block + (block - 1) / 2) * step)
+                for a in range(3)
+            ],
+            indexing="ij",
+        ),
+        axis=-1,
+    ).reshape(-1, 3)
+    dc = _chunked(fn, centres.astype(np.float32), chunk).reshape(nb)
+    radius = block * step * np.sqrt(3.0) / 2.0
+    active = np.abs(dc) < margin * radius + 2 * step
+    vol = np.repeat(np.repeat(np.repeat(dc, block, 0), block, 1), block, 2)
+    vol = np.ascontiguousarray(vol[: shape[0], : shape[1], : shape[2]], dtype=np.float32)
+    ids = np.argwhere(active)
+    off = np.stack(np.meshgrid(*[np.arange(block)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    per = max(1, chunk // off.shape[0])
+    for s in range(0, len(ids), per):
+        idx = (ids[s : s + per, None, :] * block + off[None]).reshape(-1, 3)
+        ok = np.all(idx < np.array(shape), axis=1)
+        idx = idx[ok]
+        pts = np.stack([axes[a][idx[:, a]] for a in range(3)], axis=1)
+        vol[idx[:, 0], idx[:, 1], idx[:, 2]] = fn(pts)
+    return vol
+
+
+def _chunked(fn: SDF, p: Array, chunk: int) -> Array:
+    return np.concatenate([fn(p[s : s + chunk]) for s in range(0, len(p), chunk)])
+
+
+def sdf_to_mesh(fn: SDF, lo, hi, step: float, narrow: bool = True) -> tuple[Array, Array]:
+    """Marching cubes of the zero set of ``fn`` inside the box ``[lo, hi]``.
+
+    Returns
+    -------
+    positions : (V, 3) float32
+    faces : (F, 3) uint32
+        Outward winding.
+    """
+    axes = grid_axes(lo, hi, step)
+    if narrow:
+        vol = sample_narrow_band(fn, axes)
+    else:
+        g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        vol = _chunked(fn, g, 400_000).reshape(tuple(len(a) for a in axes))
+    verts, faces, _, _ = marching_cubes(vol, 0.0, spacing=(step, step, step))
+    verts = verts + np.array([axes[0][0], axes[1][0], axes[2][0]])
+    # skimage orients triangles toward increasing values; SDFs grow outward, so flip.
+    faces = faces[:, ::-1]
+    return verts.astype(np.float32), faces.astype(np.uint32)
+
+
+def sdf_gradient(fn: SDF, p: Array, h: float = 1e-4) -> Array:
+    """Central-difference gradient, ``(N, 3) float32``."""
+    g = np.empty_like(p)
+    for a in range(3):
+        e = np.zeros(3, np.float32)
+        e[a] = h
+        g[:, a] = (fn(p + e) - fn(p - e)) / (2 * h)
+    return g
+
+
+def project_to_surface(fn: SDF, p: Array, iters: int = 3) -> Array:
+    """Newton steps along the gradient so points land on the zero set."""
+    p = p.astype(np.float32).copy()
+    for _ in range(iters):
+        d = fn(p)
+        g = sdf_gradient(fn, p)
+        g2 = np.maximum(np.einsum("ij,ij->i", g, g), 1e-6)
+        step = (d / g2)[:, None] * g
+        # Large steps mean a vertex strayed toward another sheet (lip slit): do not jump.
+        step = np.clip(step, -0.0004, 0.0004)
+        p -= step
+    return p
+
+
+def decimate(positions: Array, faces: Array, target_vertices: int, agg: float = 5.0):
+    """Quadric decimation (fast_simplification) to about ``target_vertices`` vertices."""
+    target_faces = int(2 * target_vertices)
+    pts, tri = fast_simplification.simplify(
+        positions.astype(np.float64), faces.astype(np.int64), target_count=target_faces, agg=agg
+    )
+    return pts.astype(np.float32), tri.astype(np.uint32)
+
+
+def remove_unreferenced(positions: Array, faces: Array) -> tuple[Array, Array, Array]:
+    """Drop vertices no face uses.
+
+    Returns
+    -------
+    positions : (V', 3), faces : (F, 3), old_index : (V',) int64
+    """
+    used = np.zeros(len(positions), bool)
+    used[faces.ravel()] = True
+    old = np.flatnonzero(used)
+    remap = np.full(len(positions), -1, np.int64)
+    remap[old] = np.arange(len(old))
+    return positions[old], remap[faces].astype(np.uint32), old
+
+
+def largest_component(positions: Array, faces: Array, min_fraction: float = 0.01):
+    """Keep connected components with at least ``min_fraction`` of the faces."""
+    n = len(positions)
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, labels = connected_components(g, directed=False)
+    face_label = labels[faces[:, 0]]
+    counts = np.bincount(face_label)
+    keep = counts[face_label] >= min_fraction * len(faces)
+    return remove_unreferenced(positions, faces[keep])[:2]
+
+
+def face_normals(positions: Array, faces: Array, normalize: bool = True) -> Array:
+    v = positions[faces]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    if normalize:
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
+    return n
+
+
+def vertex_normals(positions: Array, faces: Array) -> Array:
+    """Angle-weighted vertex normals (the weighting Mitsuba uses when it recomputes them).
+
+    Returns
+    -------
+    normals : (V, 3) float32
+    """
+    p = positions.astype(np.float64)
+    v = p[faces]
+    fn = face_normals(p, faces)
+    out = np.zeros_like(p)
+    for i in range(3):
+        a = v[:, (i + 1) % 3] - v[:, i]
+        b = v[:, (i + 2) % 3] - v[:, i]
+        cosang = np.einsum("ij,ij->i", a, b) / np.maximum(
+            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-20
+        )
+        ang = np.arccos(np.clip(cosang, -1.0, 1.0))
+        np.add.at(out, faces[:, i], fn * ang[:, None])
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-20)
+    return out.astype(np.float32)
+
+
+def boundary_edges(faces: Array) -> Array:
+    """Edges used by exactly one face, ``(B, 2)`` with the face's orientation."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]).astype(np.int64)
+    key = np.sort(e, axis=1)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return e[cnt[inv.ravel()] == 1]
+
+
+def write_obj(path: Path, positions: Array, faces: Array, uv: Array | None = None, header=""):
+    """Write an OBJ whose vertex order is kept by loaders (one ``vt`` per ``v``).
+
+    Text formatting is fixed (6 decimals = micrometres) so rebuilds are byte-identical.
+    """
+    lines = [f"# {header}\n"] if header else []
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in positions.tolist()]
+    f1 = faces.astype(np.int64) + 1
+    if uv is not None:
+        lines += [f"vt {u:.6f} {v:.6f}\n" for u, v in uv.tolist()]
+        lines += [f"f {a}/{a} {b}/{b} {c}/{c}\n" for a, b, c in f1.tolist()]
+    else:
+        lines += [f"f {a} {b} {c}\n" for a, b, c in f1.tolist()]
+    Path(path).write_text("".join(lines).replace("-0.000000", "0.000000"))

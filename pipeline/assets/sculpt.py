@@ -1,0 +1,386 @@
+"""The head as one signed-distance function, plus the separate parts' SDFs.
+
+``head_sdf`` composes smooth unions/subtractions of simple primitives. It is evaluated
+three times in a build: on the narrow band of the marching-cubes grid, at the render
+mesh's vertices (to pull decimated vertices back onto the sculpt) and at texel positions
+(to bake the normal map), so it must stay a pure function of ``(p, HeadParams)``.
+
+The mouth is carved as a thin slit between two lip tubes that opens into a pocket; the
+build later cuts the pocket's deep end away so the skin has one opening, behind which the
+mouth-cavity part sits. Eye sockets are carved with a clearance around eyeball + cornea,
+and the lids are the flesh left between the socket and a larger hollow, opened by the
+palpebral fissure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import HeadParams
+from .sdf import (
+    capsule,
+    ellipsoid,
+    length,
+    rotation,
+    round_box,
+    round_cone,
+    smax,
+    smin,
+    sphere,
+    subtract,
+    torus,
+)
+
+Array = np.ndarray
+F32 = np.float32
+
+
+def _mirror(p: Array) -> Array:
+    """Fold x to |x| so bilateral features are written once (for the subject's left)."""
+    q = p.copy()
+    q[:, 0] = np.abs(q[:, 0])
+    return q
+
+
+def arch_z(hp: HeadParams, x: Array) -> Array:
+    """Depth of the lip front line at lateral offset ``x`` (the dental arch)."""
+    return hp.mouth_z - hp.arch_k * x * x
+
+
+def mouth_line_y(hp: HeadParams, x: Array) -> Array:
+    """Height of the closed-mouth line; corners sit a little lower than the midline."""
+    s = np.clip(np.abs(x) / hp.mouth_half_width, 0.0, 1.0)
+    return hp.mouth_y - 0.0010 * s**2
+
+
+def lip_tube(
+    p: Array,
+    hp: HeadParams,
+    dy: float,
+    dz: float,
+    half_width: float,
+    ry_out: float,
+    ry_in: float,
+    rz: float,
+    upper: bool,
+) -> Array:
+    """A lip: a tube with elliptic cross-section swept along the mouth arch.
+
+    ``ry_out`` is the radius away from the mouth line (up for the upper lip), ``ry_in``
+    toward it; both taper to the corners. The upper lip's outer radius carries the
+    cupid's bow.
+    """
+    x = p[:, 0]
+    t = np.clip(x, -half_width, half_width)
+    s = t / half_width
+    taper = np.sqrt(np.maximum(1.0 - s * s, 0.0))
+    fall = 0.30 + 0.70 * taper**0.8
+    yc = mouth_line_y(hp, t) + dy
+    zc = arch_z(hp, t) + dz - 0.0035 * s * s
+    ro = ry_out * fall
+    if upper:
+        bow = 0.0011 * np.exp(-(((np.abs(t) - 0.0058) / 0.0035) ** 2)) - 0.0007 * np.exp(
+            -((t / 0.0022) ** 2)
+        )
+        ro = ro + bow * taper
+    ri = ry_in * fall
+    rzz = rz * (0.45 + 0.55 * taper)
+    qy = p[:, 1] - yc
+    away = qy > 0 if upper else qy < 0
+    ry = np.where(away, ro, ri)
+    qz = p[:, 2] - zc
+    qx = x - t
+    rmin = np.minimum(ry, rzz)
+    k = np.sqrt((qy / ry) ** 2 + (qz / rzz) ** 2 + (qx / rmin) ** 2)
+    return ((k - 1.0) * rmin).astype(F32)
+
+
+def fissure_sdf2(hp: HeadParams, dx: Array, dy: Array) -> Array:
+    """2D pseudo-distance to the palpebral fissure (almond) in the eye's frontal plane.
+
+    ``dx`` is the lateral offset from the eyeball centre (positive away from the nose),
+    ``dy`` the vertical one; negative inside the opening.
+    """
+    wm, wl = hp.fissure_medial, hp.fissure_lateral
+    xm = 0.5 * (wl - wm)
+    w = 0.5 * (wl + wm)
+    s = np.clip((dx - xm) / w, -1.0, 1.0)
+    yc = hp.canthus_medial_y + (hp.canthus_lateral_y - hp.canthus_medial_y) * (s + 1.0) * 0.5
+    a = np.maximum(1.0 - s * s, 0.0)
+    up = yc + hp.fissure_up * a**0.62 * (1.0 - 0.18 * s)
+    lo = yc - hp.fissure_down * a**0.80 * (1.0 + 0.12 * s)
+    return np.maximum(np.maximum(dy - up, lo - dy), np.abs(dx - xm) - w).astype(F32)
+
+
+def lid_margin(hp: HeadParams, dx: Array, upper: bool) -> Array:
+    """Height of the upper/lower lid margin above the eye centre at lateral offset ``dx``."""
+    wm, wl = hp.fissure_medial, hp.fissure_lateral
+    xm = 0.5 * (wl - wm)
+    w = 0.5 * (wl + wm)
+    s = np.clip((dx - xm) / w, -1.0, 1.0)
+    yc = hp.canthus_medial_y + (hp.canthus_lateral_y - hp.canthus_medial_y) * (s + 1.0) * 0.5
+    a = np.maximum(1.0 - s * s, 0.0)
+    if upper:
+        return yc + hp.fissure_up * a**0.62 * (1.0 - 0.18 * s)
+    return yc - hp.fissure_down * a**0.80 * (1.0 + 0.12 * s)
+
+
+def eye_shape(p: Array, hp: HeadParams, side: int) -> Array:
+    """Eyeball sphere smoothly joined with the corneal bulge (for ``side`` = +1 or -1)."""
+    c = np.array(hp.eye_centre(side), dtype=F32)
+    cc = c + np.array([0.0, 0.0, hp.cornea_offset], dtype=F32)
+    return smin(sphere(p, c, hp.eye_radius), sphere(p, cc, hp.cornea_radius), 0.002)
+
+
+def cornea_sdf(p: Array, hp: HeadParams, side: int) -> Array:
+    """Closed lens: the corneal cap outside the eyeball, closed half a millimetre inside it."""
+    c = np.array(hp.eye_centre(side), dtype=F32)
+    outer = eye_shape(p, hp, side) + F32(0.0001)
+    return np.maximum(outer, -sphere(p, c, hp.eye_radius - 0.0006))
+
+
+def _eye_region(p: Array, hp: HeadParams, d: Array) -> Array:
+    """Carve hollows, lids, sockets and fissures for both eyes into ``d``."""
+    for side in (1, -1):
+        c = np.array(hp.eye_centre(side), dtype=F32)
+        shape = eye_shape(p, hp, side)
+        lids_outer = shape - F32(hp.socket_gap + hp.lid_thickness)
+        # The hollow is offset upward a little: the upper lid tucks under the brow.
+        d = smax(d, -lids_outer, 0.0055)
+        q = p - c
+        dx = q[:, 0] * side
+        fiss = fissure_sdf2(hp, dx, q[:, 1])
+        front = -q[:, 2] - F32(0.002)
+        near = length(q) - F32(hp.eye_radius + 0.0065)
+        tunnel = np.maximum(np.maximum(fiss, front), near)
+        d = smax(d, -tunnel, 0.0011)
+        d = subtract(d, shape - F32(hp.socket_gap), 0.0004)
+        # Upper-lid crease (supratarsal fold), a shallow groove above the margin.
+        groove = ellipsoid(
+            p,
+            c + np.array([side * 0.0010, 0.0094, 0.0112], dtype=F32),
+            (0.0115, 0.0011, 0.0030),
+            rotation(rx=-35.0, rz=side * -6.0),
+        )
+        d = smax(d, -groove, 0.0012)
+    return d
+
+
+def _nose(p: Array, hp: HeadParams) -> Array:
+    tip = np.array(hp.nose_tip, dtype=F32)
+    nasion = np.array(hp.nasion, dtype=F32)
+    q = _mirror(p)
+    bridge = round_cone(
+        p,
+        nasion + np.array([0, 0, -0.004], F32),
+        tip + np.array([0, 0.004, -0.006], F32),
+        0.0062,
+        0.0075,
+    )
+    # Flatten the bridge's sides: a wedge keeps it narrow at the top and wide at the base.
+    side_plane = q[:, 0] - (0.0045 + 0.30 * (nasion[1] - p[:, 1]))
+    bridge = smax(bridge, side_plane.astype(F32), 0.004)
+    tipball = ellipsoid(p, tip + np.array([0, 0.0, -0.0085], F32), (0.0105, 0.0085, 0.0088))
+    ala = ellipsoid(q, (0.0145, -0.0335, 0.0935), (0.0068, 0.0060, 0.0078), rotation(ry=20.0))
+    columella = capsule(p, (0, -0.0365, 0.1055), (0, -0.0395, 0.0960), 0.0032)
+    nose = smin(smin(bridge, tipball, 0.008), ala, 0.004)
+    nose = smin(nose, columella, 0.004)
+    return nose
+
+
+def _nostrils(p: Array) -> Array:
+    q = _mirror(p)
+    return ellipsoid(
+        q, (0.0068, -0.0385, 0.1000), (0.0033, 0.0022, 0.0058), rotation(rx=-12.0, ry=22.0)
+    )
+
+
+def _ears(p: Array, hp: HeadParams) -> Array:
+    q = _mirror(p)
+    c = np.array([hp.ear_x, hp.ear_y, hp.ear_z], dtype=F32)
+    # Local frame: x' out of the head (flared back by 20 deg), y' up (tilted back 15 deg).
+    r = rotation(rx=15.0, ry=-20.0)
+    base = ellipsoid(q, c, (0.0055, 0.0300, 0.0165), r)
+    rim = torus(
+        q * np.array([1.0, 0.56, 1.0], F32),
+        c * np.array([1.0, 0.56, 1.0], F32) + np.array([0.0025, -0.0010 * 0.56, -0.0010], F32),
+        0.0138,
+        0.0032,
+        rotation(rx=15.0 * 0.56, ry=-20.0 - 90.0),
+    )
+    ear = smin(base, rim, 0.003)
+    lobe = ellipsoid(q, c + np.array([0.0010, -0.0235, 0.0040], F32), (0.0048, 0.0085, 0.0075), r)
+    ear = smin(ear, lobe, 0.004)
+    concha = ellipsoid(q, c + np.array([0.0075, -0.0040, 0.0035], F32), (0.0050, 0.0115, 0.0085), r)
+    ear = smax(ear, -concha, 0.0025)
+    scapha = ellipsoid(q, c + np.array([0.0065, 0.0105, -0.0010], F32), (0.0030, 0.0080, 0.0090), r)
+    ear = smax(ear, -scapha, 0.002)
+    tragus = ellipsoid(q, c + np.array([0.0030, -0.0060, 0.0125], F32), (0.0030, 0.0045, 0.0030), r)
+    ear = smin(ear, tragus, 0.002)
+    return ear
+
+
+def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
+    """Signed distance to the skin surface.
+
+    Parameters
+    ----------
+    p : (N, 3) float32
+        Points in head space, metres.
+    hp : HeadParams
+    parts : dict, optional
+        If given, filled with component distances ``(N,) float32`` the texture painter uses
+        to find regions (``lip_upper``, ``lip_lower``, ``nose``, ``ears``, ``brow``).
+
+    Returns
+    -------
+    d : (N,) float32
+    """
+    p = np.ascontiguousarray(p, dtype=F32)
+    q = _mirror(p)
+    cranium = ellipsoid(p, (0.0, 0.0280, -0.0090), (0.0740, 0.0895, 0.0985))
+    forehead = ellipsoid(p, (0.0, 0.0330, 0.0200), (0.0640, 0.0600, 0.0690))
+    midface = ellipsoid(p, (0.0, -0.0150, 0.0260), (0.0630, 0.0560, 0.0590))
+    malar = ellipsoid(q, (0.0400, -0.0210, 0.0560), (0.0250, 0.0200, 0.0230), rotation(ry=18.0))
+    zyg = capsule(q, (0.0520, -0.0120, 0.0420), (0.0650, -0.0150, 0.0020), 0.0085)
+    lowerface = ellipsoid(p, (0.0, -0.0620, 0.0340), (0.0500, 0.0440, 0.0520))
+    muzzle = ellipsoid(p, (0.0, -0.0600, 0.0560), (0.0380, 0.0340, 0.0375))
+    mandible = capsule(q, (0.0490, -0.0790, -0.0030), (0.0180, -0.1010, 0.0640), 0.0115)
+    ramus = capsule(q, (0.0490, -0.0790, -0.0030), (0.0530, -0.0300, 0.0040), 0.0110)
+    chin = ellipsoid(p, (0.0, -0.0965, 0.0780), (0.0185, 0.0155, 0.0150))
+    neck = round_cone(p, (0.0, -0.0600, -0.0200), (0.0, -0.1600, -0.0300), 0.0500, 0.0540)
+
+    d = smin(cranium, forehead, 0.020)
+    d = smin(d, midface, 0.022)
+    d = smin(d, malar, 0.014)
+    d = smin(d, zyg, 0.010)
+    d = smin(d, lowerface, 0.020)
+    d = smin(d, muzzle, 0.014)
+    d = smin(d, mandible, 0.014)
+    d = smin(d, ramus, 0.012)
+    d = smin(d, chin, 0.012)
+    d = smin(d, neck, 0.022)
+    # Submental hollow between chin and neck and the temples' flattening.
+    d = smax(d, -ellipsoid(p, (0.0, -0.132, 0.060), (0.040, 0.018, 0.030)), 0.012)
+    d = smax(d, -ellipsoid(q, (0.0800, 0.0300, 0.0400), (0.0120, 0.0250, 0.0220)), 0.012)
+
+    brow = ellipsoid(
+        q, (0.0285, 0.0170, 0.0790), (0.0230, 0.0070, 0.0105), rotation(rx=10.0, ry=25.0, rz=-8.0)
+    )
+    glabella = ellipsoid(p, (0.0, 0.0130, 0.0820), (0.0120, 0.0080, 0.0090))
+    d = smin(d, brow, 0.012)
+    d = smin(d, glabella, 0.010)
+
+    d = _eye_region(p, hp, d)
+
+    nose = _nose(p, hp)
+    d = smin(d, nose, 0.0065)
+
+    # Nasolabial fold: a groove from the ala past the mouth corner, with the cheek fat
+    # pad bulging lateral to it.
+    fold = capsule(q, (0.0205, -0.0365, 0.0905), (0.0305, -0.0680, 0.0795), 0.0016)
+    pad = ellipsoid(q, (0.0330, -0.0420, 0.0760), (0.0140, 0.0150, 0.0090), rotation(ry=30.0))
+    d = smin(d, pad, 0.008)
+    d = smax(d, -fold, 0.0035)
+
+    # Philtrum: two columns from the lip's bow peaks to the columella, a groove between.
+    pcol = capsule(q, (0.0050, -0.0495, 0.0985), (0.0030, -0.0405, 0.0960), 0.0013)
+    d = smin(d, pcol, 0.0025)
+
+    lip_u = lip_tube(p, hp, 0.0036, -0.0042, hp.mouth_half_width, 0.0046, 0.0038, 0.0072, True)
+    lip_l = lip_tube(
+        p, hp, -0.0047, -0.0052, hp.mouth_half_width - 0.001, 0.0058, 0.0050, 0.0080, False
+    )
+    d = smin(d, lip_u, 0.0022)
+    d = smin(d, lip_l, 0.0025)
+    # Mentolabial sulcus under the lower lip.
+    sulcus = capsule(p, (-0.014, -0.0742, 0.0905), (0.014, -0.0742, 0.0905), 0.0022)
+    d = smax(d, -sulcus, 0.005)
+
+    d = smax(d, -mouth_opening(p, hp), 0.0006)
+    d = smax(d, -_nostrils(p), 0.0018)
+
+    ears = _ears(p, hp)
+    d = smin(d, ears, 0.005)
+
+    if parts is not None:
+        parts.update(lip_upper=lip_u, lip_lower=lip_l, nose=nose, ears=ears, brow=brow, chin=chin)
+    return d.astype(F32)
+
+
+def mouth_opening(p: Array, hp: HeadParams) -> Array:
+    """The slit between the lips plus the pocket behind it (subtracted from the head)."""
+    x = p[:, 0]
+    t = np.clip(x, -hp.mouth_half_width, hp.mouth_half_width)
+    s = np.abs(t) / hp.mouth_half_width
+    half = hp.slit_half * np.sqrt(np.maximum(1.0 - s**4, 0.0)) + 0.0002
+    dy = np.abs(p[:, 1] - mouth_line_y(hp, t)) - half
+    dx = np.abs(x) - hp.mouth_half_width
+    slit = np.maximum(dy, dx).astype(F32)
+    slit = np.maximum(slit, arch_z(hp, t) - 0.026 - p[:, 2])
+    return np.minimum(slit, mouth_pocket(p, hp))
+
+
+def mouth_pocket(p: Array, hp: HeadParams) -> Array:
+    """Pocket behind the lips, following the arch; its deep end is cut from the skin."""
+    x = p[:, 0]
+    t = np.clip(x, -0.021, 0.021)
+    zc = arch_z(hp, t) - 0.0125
+    q = np.stack([x - t, p[:, 1] - (hp.mouth_y - 0.0005), p[:, 2] - zc], axis=1)
+    return (length(q / np.array([1.0, 0.72, 1.0], F32)) * 0.72 - 0.0050).astype(F32)
+
+
+def pocket_cut_mask(p: Array, hp: HeadParams) -> Array:
+    """True for skin points deep in the mouth pocket that are removed to open the skin."""
+    deep = p[:, 2] < arch_z(hp, np.clip(p[:, 0], -0.03, 0.03)) - 0.0090
+    return deep & (mouth_pocket(p, hp) < 0.0012) & (np.abs(p[:, 0]) < 0.028)
+
+
+def mouth_cavity_sdf(p: Array, hp: HeadParams) -> Array:
+    """Closed cup behind the lips (inner wall faces the viewer) with a tongue on its floor."""
+    x = p[:, 0]
+    c = np.array([0.0, hp.mouth_y - 0.0040, hp.mouth_z - 0.0420], dtype=F32)
+    outer = ellipsoid(p, c, (0.0290, 0.0200, 0.0330))
+    inner = ellipsoid(p, c, (0.0265, 0.0178, 0.0305))
+    cup = np.maximum(outer, -inner)
+    # Open the cup toward the lips; the cut plane follows the arch behind the lip pocket.
+    front = p[:, 2] - (arch_z(hp, np.clip(x, -0.03, 0.03)) - 0.0105)
+    cup = np.maximum(cup, front)
+    tongue = ellipsoid(p, c + np.array([0.0, -0.0095, 0.0050], F32), (0.0215, 0.0085, 0.0265))
+    tongue = np.maximum(tongue, front + F32(0.004))
+    return smin(cup, tongue, 0.004).astype(F32)
+
+
+TOOTH_WIDTHS = (0.0086, 0.0068, 0.0078, 0.0070, 0.0068, 0.0100)
+"""Mesio-distal widths, central incisor to first molar (upper jaw), metres."""
+
+
+def teeth_sdf(p: Array, hp: HeadParams, upper: bool) -> Array:
+    """A row of rounded tooth blocks along an arch just behind the lips."""
+    scale = 1.0 if upper else 0.82
+    z0 = hp.mouth_z - (0.0110 if upper else 0.0135)
+    k = 24.0
+    y_edge = hp.mouth_y + (0.0010 if upper else -0.0012)
+    d = np.full(len(p), np.inf, dtype=F32)
+    xs = 0.0
+    for i, w in enumerate(TOOTH_WIDTHS):
+        w = w * scale
+        for side in (1, -1):
+            xc = side * (xs + 0.5 * w)
+            zc = z0 - k * xc * xc
+            ang = np.degrees(np.arctan(2 * k * xc))
+            h = (0.0100 if i < 3 else 0.0075) * (1.0 if upper else 0.9)
+            depth = 0.0055 + 0.0012 * i
+            yc = y_edge + (0.5 * h if upper else -0.5 * h)
+            if i >= 3:
+                yc += 0.0012 if upper else -0.0012
+            tooth = round_box(
+                p,
+                (xc, yc, zc - 0.4 * depth),
+                (0.48 * w, 0.5 * h, 0.5 * depth),
+                0.0016,
+                rotation(ry=ang),
+            )
+            d = smin(d, tooth, 0.0004)
+        xs += w
+    return d

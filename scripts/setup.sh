@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Set up everything Mimika needs on a fresh Debian machine: the system libLLVM that
+# Dr.Jit's LLVM backend loads, a virtualenv in .venv, and the Python packages.
+# Idempotent: a second run only checks. Needs root (or sudo) for apt-get.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PYTHON=${PYTHON:-python3}
+SUDO=""
+if [ "$(id -u)" != 0 ] && command -v sudo >/dev/null 2>&1; then SUDO=sudo; fi
+APT_UPDATED=""
+apt_install() {
+    if [ -z "$APT_UPDATED" ]; then $SUDO apt-get update -qq; APT_UPDATED=1; fi
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "$@" >/dev/null
+}
+
+# Dr.Jit rejects libLLVM 14 and crashes inside libLLVM 15 (see DESIGN.md): need >= 16.
+has_llvm() {
+    ls /usr/lib/*-linux-gnu/libLLVM*.so* /usr/lib/llvm-*/lib/libLLVM*.so* 2>/dev/null \
+        | grep -Eq 'libLLVM[-.]?(1[6-9]|[2-9][0-9])'
+}
+if ! has_llvm; then
+    echo "setup: installing libllvm19 for Dr.Jit's LLVM backend" >&2
+    apt_install libllvm19
+fi
+
+if [ ! -x .venv/bin/python ]; then
+    if ! "$PYTHON" -m venv .venv 2>/dev/null; then
+        echo "setup: installing python3-venv" >&2
+        rm -rf .venv
+        apt_install python3-venv
+        "$PYTHON" -m venv .venv
+    fi
+fi
+
+stamp=.venv/.mimika-installed
+if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
+    echo "setup: installing Python packages into .venv" >&2
+    .venv/bin/python -m pip install -q --upgrade pip
+    .venv/bin/python -m pip install -q -e '.[dev]'
+    touch "$stamp"
+fi

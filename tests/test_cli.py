@@ -1,0 +1,108 @@
+"""The command line end to end: outputs, resume, and one-line errors with exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from helpers import REPO, TOY_CONFIG, make_toy_asset, write_config
+from pipeline import cli, outputs
+
+
+@pytest.fixture
+def toy(tmp_path: Path) -> dict[str, str]:
+    return {"asset": str(make_toy_asset(tmp_path / "asset")), "root": str(tmp_path / "out")}
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pipeline.cli", *args], capture_output=True,
+                          text=True, cwd=REPO, timeout=600)
+
+
+def test_cli_happiness_two_frames_end_to_end(tmp_path):
+    result = run_cli("configs/happiness.yaml", "--frames", "1,12", "--resolution", "64x64",
+                     "--spp", "4", "--output", str(tmp_path), "--export-meshes", "--quiet")
+    assert result.returncode == 0, result.stderr
+    job = tmp_path / "happiness"
+    for index in (0, 11):
+        assert (job / "frames" / outputs.frame_name("happiness", index, "jpg")).stat().st_size > 500
+        assert (job / "exr" / outputs.frame_name("happiness", index, "exr")).is_file()
+        assert (job / "meshes" / outputs.frame_name("happiness", index, "ply")).is_file()
+    assert not (job / "frames" / "happiness.0002.jpg").exists()
+    manifest = json.loads((job / "manifest.json").read_text())
+    assert manifest["resolution"] == [64, 64] and manifest["spp"] == 4
+    assert manifest["variant"].endswith("_rgb")
+    assert {"mitsuba", "drjit", "mimika"} <= set(manifest["versions"])
+    assert [f["frame"] for f in manifest["frames"]] == [1, 12]
+    assert all(f["seconds"]["render"] > 0 for f in manifest["frames"])
+    channels = outputs.read_exr(job / "exr" / "happiness.0012.exr")
+    assert {"R", "G", "B", "A", "depth.Z", "normal.X", "normal.Y", "normal.Z"} <= set(channels)
+    assert channels["R"].shape == (64, 64)
+
+
+def test_cli_rerun_skips_done_frames_and_redoes_changed_ones(tmp_path, toy, capsys):
+    path = write_config(tmp_path, **toy)
+    assert cli.main([str(path), "--quiet"]) == 0
+    jpg = Path(toy["root"]) / "toy" / "frames" / "toy.0003.jpg"
+    first = jpg.stat().st_mtime_ns
+    assert cli.main([str(path), "--quiet"]) == 0
+    assert "skipped 5 already done" in capsys.readouterr().err
+    assert jpg.stat().st_mtime_ns == first
+    # A lost file is rendered again; the others stay.
+    jpg.unlink()
+    assert cli.main([str(path), "--quiet"]) == 0
+    assert "rendered 1 frame(s), skipped 4" in capsys.readouterr().err
+    # A changed expression changes the frame's inputs: only affected frames rerun.
+    path.write_text(TOY_CONFIG.format(**toy).replace("brow: 0.5", "brow: 0.6"))
+    assert cli.main([str(path), "--quiet"]) == 0
+    assert "rendered 3 frame(s), skipped 2" in capsys.readouterr().err
+
+
+def test_cli_same_config_twice_gives_identical_jpg_bytes(tmp_path, toy):
+    path = write_config(tmp_path, **toy)
+    assert cli.main([str(path), "--quiet", "--frames", "3", "--output", str(tmp_path / "a")]) == 0
+    assert cli.main([str(path), "--quiet", "--frames", "3", "--output", str(tmp_path / "b")]) == 0
+    a = (tmp_path / "a" / "toy" / "frames" / "toy.0003.jpg").read_bytes()
+    b = (tmp_path / "b" / "toy" / "frames" / "toy.0003.jpg").read_bytes()
+    assert a == b
+
+
+def test_cli_dry_run_writes_nothing(tmp_path, toy, capsys):
+    assert cli.main([str(write_config(tmp_path, **toy)), "--dry-run"]) == 0
+    assert "5 frame(s) selected, 5 to render" in capsys.readouterr().err
+    assert not Path(toy["root"]).exists()
+
+
+@pytest.mark.parametrize(
+    "edit, code, message",
+    [
+        (lambda t: t.replace("spp: 4", "spp: 0"), 2, r"job.yaml:\d+:\d+: render.spp: 0 is out of range"),
+        (lambda t: t.replace("pose: apex", "pose: apx"), 2, r"unknown pose 'apx' \(did you mean 'apex'\?\)"),
+        (lambda t: t + "extra: [\n", 2, "malformed YAML"),
+        (lambda t: t.replace("x: [-0.04, 0.04]", "x: [0.9, 0.95]"), 3, "zone 'brow' selects no vertex"),
+    ],
+)
+def test_cli_bad_input_is_one_line_and_nonzero(tmp_path, toy, capsys, edit, code, message):
+    path = write_config(tmp_path, edit(TOY_CONFIG.format(**toy)))
+    assert cli.main([str(path), "--quiet"]) == code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0]
+    assert __import__("re").search(message, err[0]), err[0]
+
+
+def test_cli_missing_config_and_bad_frames(tmp_path, toy, capsys):
+    assert cli.main([str(tmp_path / "none.yaml")]) == 2
+    assert "config file not found" in capsys.readouterr().err
+    assert cli.main([str(write_config(tmp_path, **toy)), "--frames", "9"]) == 2
+    assert "--frames '9': '9' is outside 1-5" in capsys.readouterr().err
+
+
+def test_cli_help_explains_every_option():
+    text = cli.parser().format_help()
+    for option in ("--output", "--frames", "--resolution", "--spp", "--variant",
+                   "--export-meshes", "--dry-run"):
+        assert option in text

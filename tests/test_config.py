@@ -1,0 +1,106 @@
+"""Config validation: every problem found in one pass, each with file:line:col and key path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from helpers import TOY_CONFIG, make_toy_asset, write_config
+from pipeline import config
+from pipeline.errors import ConfigError
+
+
+@pytest.fixture
+def toy(tmp_path: Path) -> dict[str, str]:
+    return {"asset": str(make_toy_asset(tmp_path / "asset")), "root": str(tmp_path / "out")}
+
+
+def problems_of(tmp_path: Path, text: str) -> list[str]:
+    with pytest.raises(ConfigError) as info:
+        config.load(write_config(tmp_path, text))
+    return info.value.problems
+
+
+def test_config_toy_loads(tmp_path, toy):
+    cfg = config.load(write_config(tmp_path, **toy))
+    assert cfg.job == "toy"
+    assert [z.name for z in cfg.zones] == ["brow", "corner"]
+    assert cfg.n_frames == 5 and cfg.frame_indices == (0, 1, 2, 3, 4)
+    assert cfg.keyframes[1].values == {"brow": 0.5, "corner": 0.4}
+    assert cfg.keyframes[0].curve == "quadratic"
+    assert cfg.render.resolution == (32, 32)
+
+
+def test_config_unknown_key_names_line_and_hint(tmp_path, toy):
+    text = TOY_CONFIG.format(**toy).replace("render: {resolution", "render: {resolutoin")
+    (problem,) = problems_of(tmp_path, text)
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if "resolutoin" in ln)
+    assert problem.startswith(f"{tmp_path / 'job.yaml'}:{line}:")
+    assert "render.resolutoin" in problem and "did you mean 'resolution'" in problem
+
+
+def test_config_reports_every_problem_in_one_pass(tmp_path, toy):
+    text = (
+        TOY_CONFIG.format(**toy)
+        .replace("brow: 0.5", "brow: 1.5")
+        .replace("curve: linear", "curve: bouncy")
+        .replace("spp: 4", "spp: -1")
+    )
+    found = problems_of(tmp_path, text)
+    assert len(found) == 3
+    assert any("expression.poses.apex.brow: 1.5 is out of range [0.0, 1.0]" in p for p in found)
+    assert any("expression.keyframes[1].curve: 'bouncy' is not one of" in p for p in found)
+    assert any("render.spp: -1 is out of range" in p for p in found)
+
+
+def test_config_unknown_channel_in_pose(tmp_path, toy):
+    text = TOY_CONFIG.format(**toy).replace("brow: 0.5", "brwo: 0.5")
+    (problem,) = problems_of(tmp_path, text)
+    assert "expression.poses.apex.brwo: unknown key 'brwo' (did you mean 'brow'?)" in problem
+
+
+def test_config_malformed_yaml_gives_position(tmp_path):
+    found = problems_of(tmp_path, "job: x\nhead: {asset: [unclosed\n")
+    assert len(found) == 1 and "malformed YAML" in found[0]
+    assert found[0].startswith(f"{tmp_path / 'job.yaml'}:")
+
+
+def test_config_missing_asset_is_reported(tmp_path, toy):
+    text = TOY_CONFIG.format(asset=str(tmp_path / "nowhere"), root=toy["root"])
+    (problem,) = problems_of(tmp_path, text)
+    assert ":2:" in problem and "head.asset" in problem and "no head asset" in problem
+
+
+def test_config_duplicate_key_is_an_error(tmp_path, toy):
+    text = TOY_CONFIG.format(**toy) + "job: again\n"
+    (problem,) = problems_of(tmp_path, text)
+    assert "job: duplicate key" in problem
+
+
+def test_config_key_times_must_increase(tmp_path, toy):
+    text = TOY_CONFIG.format(**toy).replace("time: 1.0", "time: 0.25")
+    (problem,) = problems_of(tmp_path, text)
+    assert "expression.keyframes[2].time: times must increase" in problem
+
+
+def test_config_overrides_replace_values(tmp_path, toy):
+    cfg = config.load(write_config(tmp_path, **toy),
+                      {"resolution": (48, 40), "spp": 9, "frames": "2-3", "output": str(tmp_path / "o")})
+    assert cfg.render.resolution == (48, 40) and cfg.render.spp == 9
+    assert cfg.frame_indices == (1, 2)
+    assert cfg.output.root == str((tmp_path / "o").resolve())
+
+
+@pytest.mark.parametrize(
+    "spec, expected",
+    [("1-3", (0, 1, 2)), ("1,5,9", (0, 4, 8)), ("8-", (7, 8, 9)), ("-2", (0, 1)), ("2,2,1-2", (0, 1))],
+)
+def test_frame_spec_parses(spec, expected):
+    assert config.parse_frame_spec(spec, 10) == expected
+
+
+@pytest.mark.parametrize("spec", ["0", "11", "3-2", "a", "1,,2"])
+def test_frame_spec_rejects(spec):
+    with pytest.raises(ValueError):
+        config.parse_frame_spec(spec, 10)

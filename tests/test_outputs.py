@@ -1,0 +1,65 @@
+"""Writers: atomic files, EXR layers that reopen with OpenEXR, sRGB JPG, path containment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from helpers import rng
+from pipeline import outputs
+from pipeline.errors import OutputError
+
+
+def test_exr_round_trip_has_every_channel(tmp_path):
+    r = rng()
+    h, w = 6, 5
+    rgba, albedo, normal = r.random((h, w, 4)), r.random((h, w, 3)), r.random((h, w, 3)) - 0.5
+    depth = r.random((h, w)).astype(np.float32)
+    depth[0, 0] = np.inf
+    path = tmp_path / "f.exr"
+    outputs.write_exr(path, outputs.exr_channels(rgba, albedo, normal, depth, half=True))
+    back = outputs.read_exr(path)
+    assert set(back) == {"R", "G", "B", "A", "albedo.R", "albedo.G", "albedo.B",
+                         "normal.X", "normal.Y", "normal.Z", "depth.Z"}
+    assert back["R"].dtype == np.float16 and back["depth.Z"].dtype == np.float32
+    np.testing.assert_allclose(back["G"], rgba[..., 1], atol=1e-3)
+    np.testing.assert_array_equal(back["depth.Z"], depth)
+    assert list(tmp_path.iterdir()) == [path]  # no temporary left behind
+
+
+def test_srgb_transfer_endpoints_and_midpoint():
+    out = outputs.srgb_from_linear(np.array([0.0, 0.0031308, 0.21586, 1.0, 2.0]))
+    np.testing.assert_array_equal(out, [0, 10, 128, 255, 255])
+
+
+def test_jpg_is_deterministic():
+    image = rng().random((16, 16, 3)).astype(np.float32)
+    assert outputs.jpg_bytes(image) == outputs.jpg_bytes(image)
+
+
+def test_inside_refuses_escape(tmp_path):
+    assert outputs.inside(tmp_path, "job", "a.jpg") == (tmp_path / "job" / "a.jpg").resolve()
+    with pytest.raises(OutputError, match="outside the output folder"):
+        outputs.inside(tmp_path, "..", "elsewhere")
+
+
+def test_failed_write_leaves_old_file_and_no_temp(tmp_path):
+    path = tmp_path / "x.json"
+    outputs.write_json(path, {"a": 1})
+
+    def broken(tmp):
+        tmp.write_bytes(b"partial")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OutputError, match="disk full"):
+        outputs.atomic_write(path, broken)
+    assert path.read_text().strip().startswith("{") and len(list(tmp_path.iterdir())) == 1
+
+
+def test_job_lock_refuses_second_holder(tmp_path):
+    with outputs.job_lock(tmp_path):
+        with pytest.raises(OutputError, match="another run-pipeline process"):
+            with outputs.job_lock(tmp_path):
+                pass
+    with outputs.job_lock(tmp_path):  # released again
+        pass

@@ -1,0 +1,98 @@
+"""Zone selection (seed 1.6) and the zone rules' displacement bases (seed ch. 3, eq. 1.12)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from helpers import make_toy_asset, write_config
+from pipeline import config, rig
+from pipeline.config import ZoneConfig
+from pipeline.errors import AssetError
+
+
+def grid(n: int = 21) -> np.ndarray:
+    """(n*n, 3) points on the plane z = 0.1 spanning x, y in [-0.1, 0.1]."""
+    x, y = np.meshgrid(np.linspace(-0.1, 0.1, n), np.linspace(-0.1, 0.1, n))
+    return np.stack([x.ravel(), y.ravel(), np.full(n * n, 0.1)], -1).astype(np.float32)
+
+
+def test_rectangle_selects_inside_bounds_and_depth():
+    p = np.float32([[0.0, 0.0, 0.1], [0.0, 0.0, -0.1], [0.2, 0.0, 0.1], [0.01, 0.02, 0.1]])
+    zone = ZoneConfig("r", "rectangle", x=(-0.05, 0.05), up=(-0.05, 0.05), depth=(0.0, 0.2))
+    np.testing.assert_array_equal(rig.select_rectangle(p, zone), [True, False, False, True])
+
+
+def test_triangle_selection_is_the_line_side_test():
+    p = grid()
+    corners = ((0.0013, 0.0031), (0.0827, 0.0213), (0.0771, -0.0609))
+    zone = ZoneConfig("t", "triangle", points=corners, depth=(0.0, 0.2))
+    inside = rig.select_triangle(p, zone)
+    # Same set by barycentric coordinates, an independent inside test.
+    a, b, c = (np.array(v) for v in corners)
+    m = np.column_stack([b - a, c - a])
+    lam = np.linalg.solve(m, (p[:, :2] - a).T).T
+    expected = (lam >= -1e-9).all(1) & (lam.sum(1) <= 1 + 1e-9)
+    np.testing.assert_array_equal(inside, expected)
+    # Either winding of the corners selects the same vertices.
+    flipped = ZoneConfig("t", "triangle", points=(corners[0], corners[2], corners[1]), depth=(0.0, 0.2))
+    np.testing.assert_array_equal(rig.select_triangle(p, flipped), inside)
+
+
+def test_rectangle_rule_reproduces_seed_example():
+    # Seed ch. 3: z += (z_root - z) Cf, y += -0.1 (z_root - z) Cf in Blender axes.
+    # Root at up 0.05, vertex at up 0.03, Cf 0.5: up rises 0.01 m; depth (into the
+    # head, -z here) changes by -0.001 m, i.e. the vertex comes 1 mm forward.
+    p = np.float32([[0.0, 0.05, 0.10], [0.0, 0.03, 0.10], [0.5, 0.0, 0.0]])
+    mask = np.array([True, True, False])
+    basis = rig.rectangle_basis(p, mask)
+    moved = p + 0.5 * basis
+    np.testing.assert_allclose(moved[1], [0.0, 0.04, 0.101], atol=1e-7)
+    np.testing.assert_array_equal(moved[0], p[0])  # the root itself does not move
+    np.testing.assert_array_equal(basis[2], 0.0)
+
+
+def test_triangle_rule_is_eq_1_12():
+    # A = (0, 0), B = (0.1, 0.05), C = (0.1, -0.05): S = (0.1, 0), |CS| = 0.05.
+    corners = np.array([[0.0, 0.0], [0.1, 0.05], [0.1, -0.05]])
+    p = np.float32([[0.0, 0.0, 0.1], [0.05, 0.0, 0.1], [0.06, 0.02, 0.12]])
+    basis = rig.triangle_basis(p, np.ones(3, bool), corners)
+    np.testing.assert_array_equal(basis[0], 0.0)  # the root vertex stays
+    # On the axis AS, Cf1 = Cf: V' = V + Cf (V - A).
+    np.testing.assert_allclose(basis[1], [0.05, 0.0, 0.0], atol=1e-7)
+    # 0.02 from AS: Cf1 = Cf (0.05 - 0.02) / 0.05 = 0.6 Cf, all three components.
+    np.testing.assert_allclose(basis[2], 0.6 * np.float32([0.06, 0.02, 0.02]), atol=1e-7)
+
+
+def test_rig_build_on_toy_asset(tmp_path):
+    cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root=str(tmp_path)))
+    built = rig.build(cfg)
+    assert built.channel_names == ("brow", "corner")
+    assert built.zone_masks.shape == (2, built.n_vertices)
+    assert built.zone_basis.shape == (2, built.n_vertices, 3)
+    assert built.zone_masks.sum(1).min() > 10
+    assert not built.zone_basis.flags.writeable
+    # The basis is zero outside each zone.
+    assert np.all(built.zone_basis[~built.zone_masks] == 0)
+
+
+def test_rig_unknown_group_names_the_zone(tmp_path):
+    asset = make_toy_asset(tmp_path / "a")
+    text = (
+        f"job: g\nhead: {{asset: {asset}}}\nzones:\n  z: {{shape: rectangle, group: nope}}\n"
+        "expression: {keyframes: [{time: 0, values: {z: 0.5}}]}\n"
+    )
+    cfg = config.load(write_config(tmp_path, text))
+    with pytest.raises(AssetError, match=r"job.yaml:4:.*zones.z: unknown vertex group 'nope'"):
+        rig.build(cfg)
+
+
+def test_rig_group_zone_uses_asset_group(tmp_path):
+    asset = make_toy_asset(tmp_path / "a")
+    text = (
+        f"job: g\nhead: {{asset: {asset}}}\nzones:\n  z: {{shape: rectangle, group: front}}\n"
+        "expression: {keyframes: [{time: 0, values: {z: 0.5}}]}\n"
+    )
+    built = rig.build(config.load(write_config(tmp_path, text)))
+    front = rig.load_groups(asset)["front"]
+    np.testing.assert_array_equal(np.flatnonzero(built.zone_masks[0]), front)

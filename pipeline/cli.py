@@ -55,6 +55,11 @@ def parser() -> argparse.ArgumentParser:
                    help="samples per pixel (default: render.spp; multijitter rounds up to a square)")
     p.add_argument("--variant", choices=("auto", "llvm", "cuda", "scalar"),
                    help="Mitsuba/Dr.Jit backend; auto picks CUDA, then LLVM, then scalar")
+    p.add_argument("--mode", choices=("textured", "clay", "wireframe", "zones"),
+                   help="render mode: textured skin (default), grey clay, mesh edges over clay, "
+                   "or each zone/muscle as a colour")
+    p.add_argument("--denoise", action="store_true",
+                   help="denoise each frame with Intel Open Image Denoise (albedo + normal guided)")
     p.add_argument("--export-meshes", action="store_true",
                    help="also write each posed skin mesh as meshes/<job>.NNNN.ply")
     p.add_argument("--dry-run", action="store_true",
@@ -66,8 +71,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _overrides(args: argparse.Namespace) -> dict:
-    keys = ("output", "frames", "resolution", "spp", "variant")
+    keys = ("output", "frames", "resolution", "spp", "variant", "mode")
     out = {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
+    if args.denoise:
+        out["denoise"] = True
     if args.export_meshes:
         out["export_meshes"] = True
     return out

@@ -32,13 +32,15 @@ from typing import Any
 
 import yaml
 
+from pipeline import config_rig
 from pipeline.errors import ConfigError
 
 Path_ = tuple[str | int, ...]
 
 CURVES = ("linear", "quadratic", "smoothstep", "cubic", "step")
 VARIANTS = ("auto", "cuda", "llvm", "scalar")
-LIGHTING = ("three-point", "studio")
+LIGHTING = ("three-point", "studio", "environment")
+MODES = ("textured", "clay", "wireframe", "zones")
 OUTPUT_KINDS = ("jpg", "exr")
 ZONE_SHAPES = ("rectangle", "triangle")
 NEUTRAL_POSE = "neutral"
@@ -100,6 +102,8 @@ class RenderConfig:
     max_depth: int = 3
     lighting: str = "three-point"
     background: tuple[float, float, float] = (0.03, 0.03, 0.03)
+    mode: str = "textured"
+    denoise: bool = False
 
 
 @dataclass(frozen=True)
@@ -122,6 +126,7 @@ class JobConfig:
     job: str
     asset: str
     zones: tuple[ZoneConfig, ...]
+    mechanisms: config_rig.MechanismsConfig
     poses: dict[str, dict[str, float]]
     keyframes: tuple[Keyframe, ...]
     fps: float
@@ -292,7 +297,9 @@ def _kind(value: Any) -> str:
     )
 
 
-TOP_KEYS = ("job", "head", "zones", "expression", "timeline", "camera", "render", "outputs")
+TOP_KEYS = (
+    "job", "head", "zones", "mechanisms", "expression", "timeline", "camera", "render", "outputs",
+)
 
 
 def load(
@@ -362,8 +369,9 @@ def validate(
         ck.fail(("head",), "missing required key 'asset'")
 
     zones = _zones(ck, top.get("zones"))
-    zone_names = tuple(z.name for z in zones)
-    poses, keyframes = _expression(ck, top.get("expression"), zone_names)
+    mechanisms = config_rig.parse(ck, top.get("mechanisms"), ("mechanisms",))
+    channels = tuple(z.name for z in zones) + config_rig.channel_names(mechanisms)
+    poses, keyframes = _expression(ck, top.get("expression"), channels)
     fps, n_frames = _timeline(ck, top.get("timeline"), keyframes)
     camera = _camera(ck, top.get("camera"))
     render = _render(ck, top.get("render"), overrides)
@@ -380,6 +388,7 @@ def validate(
         job=job,
         asset=asset,
         zones=zones,
+        mechanisms=mechanisms,
         poses=poses,
         keyframes=keyframes,
         fps=fps,
@@ -530,7 +539,8 @@ def _camera(ck: _Checker, value: Any) -> CameraConfig:
 
 
 def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig:
-    keys = ("resolution", "spp", "variant", "seed", "max_depth", "lighting", "background")
+    keys = ("resolution", "spp", "variant", "seed", "max_depth", "lighting", "background", "mode",
+            "denoise")
     spec = dict(ck.mapping(value, ("render",), keys))
     d = RenderConfig()
     resolution = d.resolution
@@ -546,6 +556,10 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
     seed = ck.number(spec.get("seed", d.seed), ("render", "seed"), lo=0, hi=2**31 - 1, integer=True)
     max_depth = ck.number(spec.get("max_depth", d.max_depth), ("render", "max_depth"), lo=1, hi=64, integer=True)
     lighting = ck.choice(spec.get("lighting", d.lighting), ("render", "lighting"), LIGHTING)
+    mode = ck.choice(overrides.get("mode", spec.get("mode", d.mode)), ("render", "mode"), MODES)
+    denoise = overrides.get("denoise", spec.get("denoise", d.denoise))
+    if not isinstance(denoise, bool):
+        ck.fail(("render", "denoise"), "expected true or false")
     background = d.background
     if "background" in spec:
         raw = spec["background"]
@@ -563,6 +577,8 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
         max_depth=int(max_depth or d.max_depth),
         lighting=lighting or d.lighting,
         background=background,
+        mode=mode or d.mode,
+        denoise=bool(denoise),
     )
 
 

@@ -5,7 +5,8 @@ Layout under ``<root>/<job>/`` (file numbers are 1-based, frame indices 0-based)
     frames/<job>.0001.jpg   sRGB JPG composited over the background colour
     exr/<job>.0001.exr      linear EXR: R G B A (premultiplied, no background),
                             albedo.R/G/B, normal.X/Y/Z (head space), depth.Z (camera z, m;
-                            +inf where nothing was hit; always float32)
+                            +inf where nothing was hit; always float32), mask.<channel>
+                            (each zone/muscle channel's influence seen through the pixel)
     meshes/<job>.0001.ply   posed skin (with --export-meshes)
     state/0001.json         a frame's input hash and timings, written last: a frame
                             is done when this file matches (resume skips it)
@@ -102,14 +103,22 @@ def write_jpg(path: Path, linear_rgb: np.ndarray, quality: int = 95) -> None:
 
 
 def exr_channels(
-    rgba: np.ndarray, albedo: np.ndarray, normal: np.ndarray, depth: np.ndarray, half: bool
+    rgba: np.ndarray,
+    albedo: np.ndarray,
+    normal: np.ndarray,
+    depth: np.ndarray,
+    half: bool,
+    masks: dict[str, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
-    """The EXR layer set as ``name -> (H, W)`` arrays (layers named ``layer.X``)."""
+    """The EXR layer set as ``name -> (H, W)`` arrays (layers named ``layer.X``);
+    each mask becomes ``mask.<channel>``."""
     dtype = np.float16 if half else np.float32
     channels = {name: rgba[..., i].astype(dtype) for i, name in enumerate("RGBA")}
     channels.update({f"albedo.{c}": albedo[..., i].astype(dtype) for i, c in enumerate("RGB")})
     channels.update({f"normal.{c}": normal[..., i].astype(dtype) for i, c in enumerate("XYZ")})
     channels["depth.Z"] = depth.astype(np.float32)
+    for name, mask in (masks or {}).items():
+        channels[f"mask.{name}"] = mask.astype(dtype)
     return {k: np.ascontiguousarray(v) for k, v in channels.items()}
 
 

@@ -65,6 +65,9 @@ class Frame:
         World-space (= head-space) shading normal, zero where nothing was hit.
     depth : (H, W)
         Camera-space z distance in metres; +inf where nothing was hit.
+    masks : dict of str to (H, W)
+        Per channel, its influence on the skin seen through each pixel (0 off the
+        skin), from one sample per pixel: exact on the surface, aliased at edges.
     timings : dict
         Seconds spent in ``update`` (vertex upload + BVH), ``render``, ``aov``.
     """
@@ -73,6 +76,7 @@ class Frame:
     albedo: np.ndarray
     normal: np.ndarray
     depth: np.ndarray
+    masks: dict[str, np.ndarray] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
     def composited(self, background: tuple[float, float, float]) -> np.ndarray:
@@ -84,7 +88,14 @@ class Frame:
 class Renderer:
     """Holds the loaded scene and renders poses of the skin into ``Frame`` objects."""
 
-    def __init__(self, rig: Rig, camera: CameraConfig, render: RenderConfig, variant: str):
+    def __init__(
+        self,
+        rig: Rig,
+        camera: CameraConfig,
+        render: RenderConfig,
+        variant: str,
+        with_masks: bool = False,
+    ):
         import mitsuba as mi
 
         self.variant = variant
@@ -101,6 +112,16 @@ class Renderer:
             {"type": "aov", "aovs": "albedo:albedo,normal:sh_normal,distance:depth"}
         )
         self._depth_from_distance = _cosine_to_axis(render.resolution, camera.fov)
+        self.denoise = render.denoise
+        self.faces = rig.skin.faces
+        self.mask_names = rig.channel_names if with_masks else ()
+        self.influence = rig.zone_masks.astype(np.float32) if with_masks else None
+        self.mask_integrator = mi.load_dict(
+            {"type": "aov", "aovs": "shape:shape_index,prim:prim_index,position:position,distance:depth"}
+        )
+        # The shape_index AOV counts from 1 in scene.shapes() order (0 = no hit).
+        shapes = [shape.id() for shape in self.scene.shapes()]
+        self.skin_index = shapes.index("skin") + 1
 
     def frame(self, pose: np.ndarray) -> Frame:
         """Render one pose of the skin.
@@ -125,13 +146,53 @@ class Renderer:
         distance = aov[..., 6]
         hit = distance > 0
         depth = np.where(hit, distance * self._depth_from_distance, np.inf).astype(np.float32)
-        return Frame(
-            rgba=rgba,
-            albedo=aov[..., 0:3],
-            normal=aov[..., 3:6],
-            depth=depth,
-            timings={"update": updated - start, "render": rendered - updated, "aov": finished - rendered},
-        )
+        albedo, normal = aov[..., 0:3], aov[..., 3:6]
+        timings = {"update": updated - start, "render": rendered - updated, "aov": finished - rendered}
+        if self.denoise:
+            import pyoidn
+
+            rgba[..., :3] = pyoidn.denoise(np.ascontiguousarray(rgba[..., :3]),
+                                           np.ascontiguousarray(albedo),
+                                           np.ascontiguousarray(normal), hdr=True)
+            timings["denoise"] = time.perf_counter() - finished
+        masks = {}
+        if self.mask_names:
+            masks_start = time.perf_counter()
+            masks = self._masks(pose)
+            timings["masks"] = time.perf_counter() - masks_start
+        return Frame(rgba=rgba, albedo=albedo, normal=normal, depth=depth, masks=masks, timings=timings)
+
+    def _masks(self, pose: np.ndarray) -> dict[str, np.ndarray]:
+        """Channel influence per pixel: one sample per pixel gives the hit triangle and
+        point, and barycentric interpolation of the per-vertex influence gives the mask
+        (averaging triangle ids over several samples would be meaningless)."""
+        mi = self._mi
+        aov = np.array(mi.render(self.scene, integrator=self.mask_integrator, spp=1, seed=self.seed),
+                       np.float32)
+        on_skin = (aov[..., 5] > 0) & (np.rint(aov[..., 0]) == self.skin_index)
+        prim = np.rint(aov[..., 1][on_skin]).astype(np.int64)
+        point = aov[..., 2:5][on_skin].astype(np.float64)
+        corners = pose[self.faces[prim]].astype(np.float64)  # (P, 3, 3)
+        bary = _barycentric(point, corners)
+        out = {}
+        for k, name in enumerate(self.mask_names):
+            values = np.einsum("pc,pc->p", bary, self.influence[k][self.faces[prim]])
+            image = np.zeros(on_skin.shape, np.float32)
+            image[on_skin] = np.clip(values, 0.0, 1.0)
+            out[name] = image
+        return out
+
+
+def _barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """``(P, 3)`` barycentric coordinates of points ``(P, 3)`` in triangles ``(P, 3, 3)``."""
+    e0, e1 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    d = point - corners[:, 0]
+    d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+    d20, d21 = (d * e0).sum(1), (d * e1).sum(1)
+    denom = np.where(np.abs(d00 * d11 - d01 * d01) > 0, d00 * d11 - d01 * d01, 1.0)
+    v = (d11 * d20 - d01 * d21) / denom
+    w = (d00 * d21 - d01 * d20) / denom
+    return np.column_stack([1.0 - v - w, v, w])
 
 
 def _cosine_to_axis(resolution: tuple[int, int], fov_x: float) -> np.ndarray:

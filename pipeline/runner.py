@@ -148,7 +148,8 @@ def run(
             seconds["deform"] = seconds.get("deform", 0.0) + deform_each * len(chunk)
             if renderer is None:
                 t0 = time.perf_counter()
-                renderer = render.Renderer(the_rig, config.camera, config.render, variant)
+                renderer = render.Renderer(the_rig, config.camera, config.render, variant,
+                                           with_masks="exr" in config.output.kinds)
                 seconds["scene"] = time.perf_counter() - t0
             for pose, index in zip(poses, chunk, strict=True):
                 _render_one(config, renderer, the_rig, job_dir, index, pose, all_factors[index],
@@ -170,7 +171,7 @@ def _render_one(config, renderer, the_rig, job_dir, index, pose, factors, input_
                           frame.composited(config.render.background), config.output.jpg_quality)
     if "exr" in files:
         channels = outputs.exr_channels(frame.rgba, frame.albedo, frame.normal, frame.depth,
-                                        config.output.exr_half)
+                                        config.output.exr_half, frame.masks)
         outputs.write_exr(outputs.inside(job_dir, files["exr"]), channels)
     if "ply" in files:
         outputs.write_ply(outputs.inside(job_dir, files["ply"]), pose, the_rig.skin.faces)

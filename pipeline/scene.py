@@ -19,6 +19,16 @@ three-point    key: 0.45 m^2 soft box above-front, to the subject's right;
 studio         one large soft box straight ahead-above plus a weak wrap from below
 =============  =================================================================
 
+environment    a procedural equirectangular sky (``environment_map``): warm key
+               region above-front-right, cool fill, dark floor
+=============  =================================================================
+
+Render modes (``render.mode``): ``textured`` (albedo, roughness and normal maps),
+``clay`` (one grey material, geometry only), ``wireframe`` (the mesh's edges drawn
+into a UV-space texture over clay, so the lines deform with the surface for free
+and cost nothing per frame), ``zones`` (each zone/muscle channel's influence as a
+colour, stored as a per-vertex ``vertex_color`` attribute).
+
 Emitters get ``sampling_weight`` proportional to power (radiance x area) so that
 light samples go where the light is; there is no background emitter, the film is
 RGBA and the background colour is composited through alpha by ``render.py``.
@@ -75,8 +85,27 @@ def camera_origin(camera: CameraConfig) -> np.ndarray:
     return np.asarray(camera.target) + camera.distance * direction
 
 
-def skin_bsdf(rig: Rig) -> dict[str, Any]:
-    """Normal-mapped principled skin with the albedo (and roughness) textures."""
+CLAY = {"type": "principled", "base_color": {"type": "rgb", "value": [0.55, 0.55, 0.55]},
+        "roughness": 0.6, "specular": 0.3}
+ZONE_COLOURS = np.array(
+    [[0.90, 0.20, 0.15], [0.15, 0.55, 0.95], [0.20, 0.80, 0.25], [0.95, 0.75, 0.10],
+     [0.70, 0.25, 0.85], [0.10, 0.80, 0.80], [0.95, 0.45, 0.65], [0.55, 0.40, 0.20]],
+    np.float32,
+)
+"""Colour of channel k in ``zones`` mode is ``ZONE_COLOURS[k % 8]``."""
+WIREFRAME_TEXELS = 4096
+
+
+def skin_bsdf(rig: Rig, mode: str = "textured") -> dict[str, Any]:
+    """The skin's material for a render mode (see the module docstring)."""
+    if mode == "clay":
+        return CLAY
+    if mode == "zones":
+        return {"type": "diffuse", "reflectance": {"type": "mesh_attribute", "name": "vertex_color"}}
+    if mode == "wireframe":
+        return {"type": "principled", "roughness": 0.6, "specular": 0.3,
+                "base_color": {"type": "bitmap", "filter_type": "bilinear",
+                               "bitmap": _wireframe_bitmap(rig)}}
     tex = rig.textures
     principled: dict[str, Any] = {
         "type": "principled",
@@ -100,8 +129,10 @@ def skin_bsdf(rig: Rig) -> dict[str, Any]:
     }
 
 
-def part_bsdf(part: MeshPart, rig: Rig) -> dict[str, Any]:
+def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any]:
     """Material of a static part by its role (eye, teeth, mouth, cornea)."""
+    if mode != "textured" and part.role != "cornea":
+        return CLAY
     if part.role == "eye" and "eye_albedo" in rig.textures:
         return {
             "type": "principled",
@@ -117,6 +148,90 @@ def part_bsdf(part: MeshPart, rig: Rig) -> dict[str, Any]:
     if part.role == "mouth":
         return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.20, 0.05, 0.05]}}
     return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}
+
+
+def wireframe_texture(faces: np.ndarray, uvs: np.ndarray, size: int = WIREFRAME_TEXELS) -> np.ndarray:
+    """Clay grey with every mesh edge drawn as a dark line in UV space.
+
+    Parameters
+    ----------
+    faces : (F, 3) uint32
+    uvs : (V, 2) float32
+        OBJ convention (v up).
+
+    Returns
+    -------
+    (size, size, 3) float32
+        Linear colour, row 0 = top of the image (v = 1).
+    """
+    from PIL import Image, ImageDraw
+
+    image = Image.new("L", (size, size), 140)
+    draw = ImageDraw.Draw(image)
+    pixels = np.column_stack([uvs[:, 0] * size, (1.0 - uvs[:, 1]) * size])
+    edges = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1), axis=0)
+    for a, b in edges:
+        draw.line([tuple(pixels[a]), tuple(pixels[b])], fill=20, width=3)
+    grey = np.asarray(image, np.float32) / 255.0
+    linear = np.where(grey <= 0.04045, grey / 12.92, ((grey + 0.055) / 1.055) ** 2.4)
+    return np.repeat(linear[..., None], 3, axis=2).astype(np.float32)
+
+
+def _wireframe_bitmap(rig: Rig) -> Any:
+    import mitsuba as mi
+
+    texture = wireframe_texture(rig.skin.faces, rig.skin.uvs)
+    # Mitsuba's bitmap puts row 0 at v = 0, the texture has v = 1 on top: flip rows.
+    return mi.Bitmap(np.ascontiguousarray(texture[::-1]))
+
+
+def zone_colours(influence: np.ndarray) -> np.ndarray:
+    """Per-vertex colour for ``zones`` mode.
+
+    Parameters
+    ----------
+    influence : (K, V) float
+        How strongly channel k moves vertex v, in [0, 1].
+
+    Returns
+    -------
+    (V, 3) float32
+        Light grey where no channel acts, the channel colours blended by influence.
+    """
+    n_channels, n_vertices = influence.shape
+    base = np.full((n_vertices, 3), 0.6, np.float32)
+    if n_channels == 0:
+        return base
+    colours = ZONE_COLOURS[np.arange(n_channels) % len(ZONE_COLOURS)]
+    weight = np.clip(influence, 0.0, 1.0).astype(np.float32)
+    total = weight.sum(0)
+    tinted = (weight.T @ colours) / np.maximum(total, 1e-6)[:, None]
+    strength = np.clip(total, 0.0, 1.0)[:, None]
+    return (1.0 - strength) * base + strength * tinted
+
+
+def environment_map(width: int = 256) -> np.ndarray:
+    """A procedural HDR sky in Mitsuba's equirectangular layout, linear RGB.
+
+    Mitsuba's ``envmap`` looks a direction d up at row ``acos(d.y) / pi`` and
+    column ``atan2(d.x, -d.z) / (2 pi)`` (wrapped to [0, 1)): row 0 is +Y and the
+    centre column is +Z, toward the camera. The key lobe sits at about 45 degrees
+    elevation toward the subject's right (-X), like the three-point key.
+
+    Returns
+    -------
+    (width // 2, width, 3) float32
+    """
+    height = width // 2
+    theta = (np.arange(height) + 0.5) / height * np.pi
+    phi = (np.arange(width) + 0.5) / width * 2 * np.pi
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    up = np.cos(t)
+    sky = np.where(up > 0, 0.25 + 0.35 * up, 0.04 + 0.02 * (1 + up))[..., None] * np.float32(
+        [0.85, 0.92, 1.0]
+    )
+    lobe = np.exp(-(((t - 0.75) / 0.35) ** 2 + ((p - 1.2 * np.pi) / 0.5) ** 2))[..., None]
+    return (sky + 9.0 * lobe * np.float32([1.0, 0.93, 0.85])).astype(np.float32)
 
 
 def mesh(mi: Any, part: MeshPart, bsdf: dict[str, Any]) -> Any:
@@ -182,12 +297,18 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
         "type": "scene",
         "integrator": {"type": "path", "max_depth": render.max_depth, "hide_emitters": True},
         "sensor": sensor(mi, camera, render),
-        "skin": mesh(mi, rig.skin, skin_bsdf(rig)),
+        "skin": mesh(mi, rig.skin, skin_bsdf(rig, render.mode)),
     }
+    if render.mode == "zones":
+        colours = zone_colours(rig.zone_masks.astype(np.float32))
+        scene["skin"].add_attribute("vertex_color", 3, mi.Float(colours.ravel()))
     for part in rig.parts:
-        scene[part.name] = mesh(mi, part, part_bsdf(part, rig))
-    for light in LIGHTING[render.lighting]:
-        scene[light.name] = light_dict(mi, light)
+        scene[part.name] = mesh(mi, part, part_bsdf(part, rig, render.mode))
+    if render.lighting == "environment":
+        scene["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(environment_map())}
+    else:
+        for light in LIGHTING[render.lighting]:
+            scene[light.name] = light_dict(mi, light)
     return scene
 
 

@@ -21,11 +21,11 @@ SDF = Callable[[Array], Array]
 
 
 def grid_axes(lo, hi, step: float) -> list[Array]:
-    """Sample coordinates per axis; x is centred on 0 so the grid is mirror-symmetric."""
+    """Sample coordinates per axis; a box symmetric in x gets a mirror-symmetric x axis."""
     axes = []
     for a in range(3):
         n = int(np.ceil((hi[a] - lo[a]) / step)) + 1
-        if a == 0:
+        if a == 0 and np.isclose(lo[0], -hi[0]):
             n += n % 2  # even count: samples at +-(i + 1/2) * step, none on the midline
             axes.append(((np.arange(n) - (n - 1) / 2) * step).astype(np.float32))
         else:
@@ -97,8 +97,7 @@ def sdf_to_mesh(fn: SDF, lo, hi, step: float, narrow: bool = True) -> tuple[Arra
         vol = _chunked(fn, g, 400_000).reshape(tuple(len(a) for a in axes))
     verts, faces, _, _ = marching_cubes(vol, 0.0, spacing=(step, step, step))
     verts = verts + np.array([axes[0][0], axes[1][0], axes[2][0]])
-    # skimage orients triangles toward increasing values; SDFs grow outward, so flip.
-    faces = faces[:, ::-1]
+    # skimage's default ("descent") winding already faces increasing SDF, i.e. outward.
     return verts.astype(np.float32), faces.astype(np.uint32)
 
 

@@ -31,18 +31,21 @@ class HeadParams:
     fissure_medial: float = 0.0145
     """Palpebral fissure half-extents in the eye's frontal plane (medial / lateral)."""
     fissure_lateral: float = 0.0135
-    fissure_up: float = 0.0047
-    fissure_down: float = 0.0052
+    fissure_up: float = 0.0052
+    fissure_down: float = 0.0050
     canthus_medial_y: float = -0.0006
     canthus_lateral_y: float = 0.0011
 
     mouth_y: float = -0.0555
     """Height of the closed-mouth line (stomion) at the midline."""
-    mouth_z: float = 0.0985
+    mouth_z: float = 0.1050
     """Depth of the lips' front at the midline."""
     mouth_half_width: float = 0.0245
-    arch_k: float = 21.0
+    arch_k: float = 16.0
     """Dental/lip arch curvature: the lip line recedes by ``arch_k * x**2`` metres."""
+    lip_depth: float = 0.0100
+    """Front-to-back thickness of the lips at the midline (lip front to incisors)."""
+    teeth_arch_k: float = 26.0
     slit_half: float = 0.00085
     """Half-thickness of the carved gap between the lips (must exceed a grid step)."""
 

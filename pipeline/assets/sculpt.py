@@ -76,7 +76,7 @@ def lip_tube(
     taper = np.sqrt(np.maximum(1.0 - s * s, 0.0))
     fall = 0.30 + 0.70 * taper**0.8
     yc = mouth_line_y(hp, t) + dy
-    zc = arch_z(hp, t) + dz - 0.0035 * s * s
+    zc = arch_z(hp, t) + dz - 0.0020 * s * s
     ro = ry_out * fall
     if upper:
         bow = 0.0011 * np.exp(-(((np.abs(t) - 0.0058) / 0.0035) ** 2)) - 0.0007 * np.exp(
@@ -180,10 +180,10 @@ def _nose(p: Array, hp: HeadParams) -> Array:
     # Flatten the bridge's sides: a wedge keeps it narrow at the top and wide at the base.
     side_plane = q[:, 0] - (0.0045 + 0.30 * (nasion[1] - p[:, 1]))
     bridge = smax(bridge, side_plane.astype(F32), 0.004)
-    tipball = ellipsoid(p, tip + np.array([0, 0.0, -0.0085], F32), (0.0105, 0.0085, 0.0088))
-    ala = ellipsoid(q, (0.0145, -0.0335, 0.0935), (0.0068, 0.0060, 0.0078), rotation(ry=20.0))
-    columella = capsule(p, (0, -0.0365, 0.1055), (0, -0.0395, 0.0960), 0.0032)
-    nose = smin(smin(bridge, tipball, 0.008), ala, 0.004)
+    tipball = ellipsoid(p, tip + np.array([0, -0.0005, -0.0088], F32), (0.0098, 0.0090, 0.0088))
+    ala = ellipsoid(q, (0.0112, -0.0340, 0.0985), (0.0060, 0.0060, 0.0088), rotation(ry=30.0))
+    columella = capsule(p, (0, -0.0350, 0.1075), (0, -0.0405, 0.0990), 0.0030)
+    nose = smin(smin(bridge, tipball, 0.008), ala, 0.0085)
     nose = smin(nose, columella, 0.004)
     return nose
 
@@ -191,7 +191,7 @@ def _nose(p: Array, hp: HeadParams) -> Array:
 def _nostrils(p: Array) -> Array:
     q = _mirror(p)
     return ellipsoid(
-        q, (0.0068, -0.0385, 0.1000), (0.0033, 0.0022, 0.0058), rotation(rx=-12.0, ry=22.0)
+        q, (0.0062, -0.0398, 0.1000), (0.0030, 0.0017, 0.0052), rotation(rx=-25.0, ry=18.0)
     )
 
 
@@ -244,10 +244,11 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     malar = ellipsoid(q, (0.0400, -0.0210, 0.0560), (0.0250, 0.0200, 0.0230), rotation(ry=18.0))
     zyg = capsule(q, (0.0520, -0.0120, 0.0420), (0.0650, -0.0150, 0.0020), 0.0085)
     lowerface = ellipsoid(p, (0.0, -0.0620, 0.0340), (0.0500, 0.0440, 0.0520))
-    muzzle = ellipsoid(p, (0.0, -0.0600, 0.0560), (0.0380, 0.0340, 0.0375))
+    muzzle = ellipsoid(p, (0.0, -0.0580, 0.0600), (0.0370, 0.0340, 0.0385))
+    upper_lip_mass = ellipsoid(p, (0.0, -0.0470, 0.0860), (0.0240, 0.0120, 0.0160))
     mandible = capsule(q, (0.0490, -0.0790, -0.0030), (0.0180, -0.1010, 0.0640), 0.0115)
     ramus = capsule(q, (0.0490, -0.0790, -0.0030), (0.0530, -0.0300, 0.0040), 0.0110)
-    chin = ellipsoid(p, (0.0, -0.0965, 0.0780), (0.0185, 0.0155, 0.0150))
+    chin = ellipsoid(p, (0.0, -0.0965, 0.0800), (0.0185, 0.0155, 0.0150))
     neck = round_cone(p, (0.0, -0.0600, -0.0200), (0.0, -0.1600, -0.0300), 0.0500, 0.0540)
 
     d = smin(cranium, forehead, 0.020)
@@ -256,46 +257,47 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     d = smin(d, zyg, 0.010)
     d = smin(d, lowerface, 0.020)
     d = smin(d, muzzle, 0.014)
-    d = smin(d, mandible, 0.014)
-    d = smin(d, ramus, 0.012)
-    d = smin(d, chin, 0.012)
+    d = smin(d, upper_lip_mass, 0.010)
+    d = smin(d, mandible, 0.020)
+    d = smin(d, ramus, 0.016)
+    d = smin(d, chin, 0.016)
     d = smin(d, neck, 0.022)
     # Submental hollow between chin and neck and the temples' flattening.
     d = smax(d, -ellipsoid(p, (0.0, -0.132, 0.060), (0.040, 0.018, 0.030)), 0.012)
     d = smax(d, -ellipsoid(q, (0.0800, 0.0300, 0.0400), (0.0120, 0.0250, 0.0220)), 0.012)
 
     brow = ellipsoid(
-        q, (0.0285, 0.0170, 0.0790), (0.0230, 0.0070, 0.0105), rotation(rx=10.0, ry=25.0, rz=-8.0)
+        q, (0.0270, 0.0165, 0.0780), (0.0240, 0.0075, 0.0110), rotation(rx=8.0, ry=22.0, rz=-7.0)
     )
-    glabella = ellipsoid(p, (0.0, 0.0130, 0.0820), (0.0120, 0.0080, 0.0090))
-    d = smin(d, brow, 0.012)
-    d = smin(d, glabella, 0.010)
+    glabella = ellipsoid(p, (0.0, 0.0120, 0.0800), (0.0140, 0.0090, 0.0100))
+    d = smin(d, brow, 0.018)
+    d = smin(d, glabella, 0.016)
 
     d = _eye_region(p, hp, d)
 
     nose = _nose(p, hp)
     d = smin(d, nose, 0.0065)
 
-    # Nasolabial fold: a groove from the ala past the mouth corner, with the cheek fat
-    # pad bulging lateral to it.
-    fold = capsule(q, (0.0205, -0.0365, 0.0905), (0.0305, -0.0680, 0.0795), 0.0016)
-    pad = ellipsoid(q, (0.0330, -0.0420, 0.0760), (0.0140, 0.0150, 0.0090), rotation(ry=30.0))
-    d = smin(d, pad, 0.008)
-    d = smax(d, -fold, 0.0035)
+    # Nasolabial fold: a shallow groove from the ala past the mouth corner, with the cheek
+    # fat pad bulging lateral to it.
+    fold = capsule(q, (0.0200, -0.0370, 0.0925), (0.0310, -0.0690, 0.0835), 0.0012)
+    pad = ellipsoid(q, (0.0330, -0.0420, 0.0760), (0.0140, 0.0150, 0.0080), rotation(ry=30.0))
+    d = smin(d, pad, 0.012)
+    d = smax(d, -fold, 0.0065)
 
-    # Philtrum: two columns from the lip's bow peaks to the columella, a groove between.
-    pcol = capsule(q, (0.0050, -0.0495, 0.0985), (0.0030, -0.0405, 0.0960), 0.0013)
-    d = smin(d, pcol, 0.0025)
+    # Philtrum: two columns from the lip's bow peaks to the columella.
+    pcol = capsule(q, (0.0048, -0.0500, 0.1020), (0.0032, -0.0410, 0.0990), 0.0011)
+    d = smin(d, pcol, 0.0030)
 
-    lip_u = lip_tube(p, hp, 0.0036, -0.0042, hp.mouth_half_width, 0.0046, 0.0038, 0.0072, True)
+    lip_u = lip_tube(p, hp, 0.0030, -0.0070, hp.mouth_half_width, 0.0060, 0.0034, 0.0082, True)
     lip_l = lip_tube(
-        p, hp, -0.0047, -0.0052, hp.mouth_half_width - 0.001, 0.0058, 0.0050, 0.0080, False
+        p, hp, -0.0044, -0.0082, hp.mouth_half_width - 0.001, 0.0062, 0.0048, 0.0088, False
     )
-    d = smin(d, lip_u, 0.0022)
-    d = smin(d, lip_l, 0.0025)
+    d = smin(d, lip_u, 0.0020)
+    d = smin(d, lip_l, 0.0022)
     # Mentolabial sulcus under the lower lip.
-    sulcus = capsule(p, (-0.014, -0.0742, 0.0905), (0.014, -0.0742, 0.0905), 0.0022)
-    d = smax(d, -sulcus, 0.005)
+    sulcus = capsule(p, (-0.014, -0.0750, 0.0950), (0.014, -0.0750, 0.0950), 0.0022)
+    d = smax(d, -sulcus, 0.006)
 
     d = smax(d, -mouth_opening(p, hp), 0.0006)
     d = smax(d, -_nostrils(p), 0.0018)
@@ -308,6 +310,12 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     return d.astype(F32)
 
 
+def teeth_front_z(hp: HeadParams, x: Array, upper: bool = True) -> Array:
+    """Depth of the labial face of the upper (or lower) incisors along the dental arch."""
+    z0 = hp.mouth_z - hp.lip_depth - (0.0008 if upper else 0.0030)
+    return z0 - hp.teeth_arch_k * x * x
+
+
 def mouth_opening(p: Array, hp: HeadParams) -> Array:
     """The slit between the lips plus the pocket behind it (subtracted from the head)."""
     x = p[:, 0]
@@ -317,67 +325,76 @@ def mouth_opening(p: Array, hp: HeadParams) -> Array:
     dy = np.abs(p[:, 1] - mouth_line_y(hp, t)) - half
     dx = np.abs(x) - hp.mouth_half_width
     slit = np.maximum(dy, dx).astype(F32)
-    slit = np.maximum(slit, arch_z(hp, t) - 0.026 - p[:, 2])
+    slit = np.maximum(slit, teeth_front_z(hp, t) - 0.002 - p[:, 2])
     return np.minimum(slit, mouth_pocket(p, hp))
 
 
+POCKET_HALF_WIDTH = 0.0200
+POCKET_HALF_HEIGHT = 0.0115
+
+
 def mouth_pocket(p: Array, hp: HeadParams) -> Array:
-    """Pocket behind the lips, following the arch; its deep end is cut from the skin."""
+    """Space behind the lips that holds the teeth; its deep walls are cut from the skin."""
     x = p[:, 0]
-    t = np.clip(x, -0.021, 0.021)
-    zc = arch_z(hp, t) - 0.0125
-    q = np.stack([x - t, p[:, 1] - (hp.mouth_y - 0.0005), p[:, 2] - zc], axis=1)
-    return (length(q / np.array([1.0, 0.72, 1.0], F32)) * 0.72 - 0.0050).astype(F32)
+    front = teeth_front_z(hp, np.clip(x, -0.03, 0.03)) + F32(0.0008)
+    r = 0.0025
+    qx = np.abs(x) - (POCKET_HALF_WIDTH - r)
+    qy = np.abs(p[:, 1] - (hp.mouth_y - 0.0005)) - (POCKET_HALF_HEIGHT - r)
+    qz = np.abs(p[:, 2] - (front - 0.015)) - (0.015 - r)
+    q = np.stack([qx, qy, qz], axis=1)
+    out = length(np.maximum(q, 0.0)) + np.minimum(q.max(axis=1), 0.0) - r
+    return out.astype(F32)
 
 
 def pocket_cut_mask(p: Array, hp: HeadParams) -> Array:
-    """True for skin points deep in the mouth pocket that are removed to open the skin."""
-    deep = p[:, 2] < arch_z(hp, np.clip(p[:, 0], -0.03, 0.03)) - 0.0090
-    return deep & (mouth_pocket(p, hp) < 0.0012) & (np.abs(p[:, 0]) < 0.028)
+    """True for skin points on the pocket's deep walls: removed to open the skin mesh."""
+    front = teeth_front_z(hp, np.clip(p[:, 0], -0.03, 0.03)) + F32(0.0008)
+    return (p[:, 2] < front - 0.0025) & (mouth_pocket(p, hp) < 0.0010)
 
 
 def mouth_cavity_sdf(p: Array, hp: HeadParams) -> Array:
-    """Closed cup behind the lips (inner wall faces the viewer) with a tongue on its floor."""
+    """Closed cup behind the lips (inner wall faces the viewer) with a tongue on its floor.
+
+    Its front rim lies in the flesh around the pocket, a little in front of where the
+    skin is cut, so no line of sight through the lips reaches the head's inside.
+    """
     x = p[:, 0]
-    c = np.array([0.0, hp.mouth_y - 0.0040, hp.mouth_z - 0.0420], dtype=F32)
-    outer = ellipsoid(p, c, (0.0290, 0.0200, 0.0330))
-    inner = ellipsoid(p, c, (0.0265, 0.0178, 0.0305))
+    c = np.array([0.0, hp.mouth_y - 0.0030, hp.mouth_z - 0.0370], dtype=F32)
+    outer = ellipsoid(p, c, (0.0310, 0.0215, 0.0320))
+    inner = ellipsoid(p, c, (0.0288, 0.0195, 0.0298))
     cup = np.maximum(outer, -inner)
-    # Open the cup toward the lips; the cut plane follows the arch behind the lip pocket.
-    front = p[:, 2] - (arch_z(hp, np.clip(x, -0.03, 0.03)) - 0.0105)
+    front = p[:, 2] - (teeth_front_z(hp, np.clip(x, -0.03, 0.03)) + F32(0.0008 - 0.0015))
     cup = np.maximum(cup, front)
-    tongue = ellipsoid(p, c + np.array([0.0, -0.0095, 0.0050], F32), (0.0215, 0.0085, 0.0265))
-    tongue = np.maximum(tongue, front + F32(0.004))
+    tongue = ellipsoid(p, c + np.array([0.0, -0.0100, 0.0030], F32), (0.0205, 0.0085, 0.0250))
+    tongue = np.maximum(tongue, front + F32(0.006))
     return smin(cup, tongue, 0.004).astype(F32)
 
 
-TOOTH_WIDTHS = (0.0086, 0.0068, 0.0078, 0.0070, 0.0068, 0.0100)
+TOOTH_WIDTHS = (0.0086, 0.0068, 0.0078, 0.0070, 0.0068)
 """Mesio-distal widths, central incisor to first molar (upper jaw), metres."""
 
 
 def teeth_sdf(p: Array, hp: HeadParams, upper: bool) -> Array:
-    """A row of rounded tooth blocks along an arch just behind the lips."""
-    scale = 1.0 if upper else 0.82
-    z0 = hp.mouth_z - (0.0110 if upper else 0.0135)
-    k = 24.0
-    y_edge = hp.mouth_y + (0.0010 if upper else -0.0012)
+    """A row of rounded tooth blocks along the dental arch, just behind the lips."""
+    scale = 1.0 if upper else 0.80
+    y_edge = hp.mouth_y + (-0.0010 if upper else 0.0004)
     d = np.full(len(p), np.inf, dtype=F32)
     xs = 0.0
     for i, w in enumerate(TOOTH_WIDTHS):
         w = w * scale
         for side in (1, -1):
             xc = side * (xs + 0.5 * w)
-            zc = z0 - k * xc * xc
-            ang = np.degrees(np.arctan(2 * k * xc))
-            h = (0.0100 if i < 3 else 0.0075) * (1.0 if upper else 0.9)
-            depth = 0.0055 + 0.0012 * i
+            zf = float(teeth_front_z(hp, np.float32(xc), upper))
+            ang = np.degrees(np.arctan(2 * hp.teeth_arch_k * xc))
+            h = (0.0105 if i < 3 else 0.0080) * (1.0 if upper else 0.88)
+            depth = 0.0060 + 0.0010 * i
             yc = y_edge + (0.5 * h if upper else -0.5 * h)
             if i >= 3:
-                yc += 0.0012 if upper else -0.0012
+                yc += 0.0010 if upper else -0.0010
             tooth = round_box(
                 p,
-                (xc, yc, zc - 0.4 * depth),
-                (0.48 * w, 0.5 * h, 0.5 * depth),
+                (xc, yc, zf - 0.5 * depth),
+                (0.47 * w, 0.5 * h, 0.5 * depth),
                 0.0016,
                 rotation(ry=ang),
             )

@@ -119,9 +119,12 @@ class Renderer:
         self.mask_integrator = mi.load_dict(
             {"type": "aov", "aovs": "shape:shape_index,prim:prim_index,position:position,distance:depth"}
         )
-        # The shape_index AOV counts from 1 in scene.shapes() order (0 = no hit).
-        shapes = [shape.id() for shape in self.scene.shapes()]
-        self.skin_index = shapes.index("skin") + 1
+        # The shape_index AOV holds Dr.Jit's registry id of the hit shape (0 = no hit),
+        # not its position in scene.shapes(); ids depend on what else is alive.
+        import drjit as dr
+
+        skin = next(shape for shape in self.scene.shapes() if shape.id() == "skin")
+        self.skin_index = int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(skin))[0])
 
     def frame(self, pose: np.ndarray) -> Frame:
         """Render one pose of the skin.

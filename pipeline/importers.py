@@ -1,0 +1,814 @@
+"""Expression sources from other tools -> ``AUTrack``: AU intensities over time.
+
+Each importer reads one file and returns an ``AUTrack``: ``times (N,)`` seconds,
+AU ``keys (A,)`` and ``values (N, A)`` intensities in [0, 1], plus the warnings it
+collected. ``resample`` turns a track into per-frame AU values ``(T, A)`` at the
+frame times from ``timeline.frame_times``. Nothing here knows the rig: the caller
+passes ``modelled`` (the AU numbers the rig can show) and gets a warning for every
+key it had to drop, never an exception. Only a file that cannot be read as its
+format at all raises ``TrackFileError`` (a ``ValueError``) as ``path:line: reason``.
+
+AU keys
+    ``"12"`` bilateral, ``"L12"`` / ``"R12"`` one side (the subject's left/right,
+    +X / -X in head space, see ``conventions.py``), head and gaze AUs ``"51"`` ...
+    ``"64"``. A bilateral key and a sided key of one AU are kept apart; the consumer
+    decides how they combine. Keys are ordered by AU number, then ``""``, ``L``, ``R``.
+
+Formats (selected by file suffix in ``IMPORTERS``)::
+
+    expression: {from: poses/smile.facs}          # FACSHuman pose, load_facs
+    expression: {from: clips/blink.fani, clip_seconds: 2.0}   # load_fani
+    expression: {from: video_openface.csv, head_pose: true}   # load_openface_csv
+
+FACSHuman target names (``.facs`` and ``.fani`` keys) map to AU keys like this:
+
+    ========================  ===================================================
+    ``12``, ``L12``, ``R43``  that AU, bilateral or sided
+    ``4_a``, ``12_b``         an alternative shape (one-letter suffix): its base AU
+    ``26_tongue_out``         a descriptive variant: its base AU, and a warning that
+                              the extra (``tongue_out``) is not modelled
+    AU not in ``modelled``    ``"<name>: not modelled, ignored"``
+    anything else             ``"<name>: unknown target name, ignored"``
+    ========================  ===================================================
+
+When several targets land on one key (``12`` with ``12_a``, or ``4_a`` with
+``4_b``) the key takes their maximum, with a warning naming them: the alternatives
+are different shapes of one muscle action, and the rig has only one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import MimikaError
+
+AU_NUMBERS = range(1, 65)
+"""AU numbers an importer accepts when the caller gives no ``modelled`` set."""
+
+_SIDE_ORDER = {"": 0, "L": 1, "R": 2}
+_KEY = re.compile(r"^(?P<side>[LR]?)(?P<number>[1-9][0-9]?)$")
+_TARGET = re.compile(r"^(?P<side>[LR]?)(?P<number>[0-9]+)(?:_(?P<suffix>\w+))?$")
+_OPENFACE_AU = re.compile(r"^AU(?P<number>[0-9]+)_(?P<kind>[rc])$")
+_STEP_ATOL = 1e-12
+
+
+class TrackFileError(MimikaError, ValueError):
+    """A source file cannot be parsed; the message starts with ``path:line:``."""
+
+    exit_code = 2
+
+
+@dataclass(frozen=True)
+class AUTrack:
+    """AU intensities over time, as read from one source file.
+
+    Parameters
+    ----------
+    times : (N,) float64
+        Seconds from the start of the source, non-decreasing, N >= 1. A time may
+        appear twice in a row: that is a step, the first row is the value just
+        before that time and the second the value from that time on.
+    keys : (A,) str
+        Normalised AU keys (``"12"``, ``"L12"``, ``"R12"``, ``"51"``), no repeats.
+    values : (N, A) float32
+        Intensities in [0, 1]; linear in time between consecutive rows.
+    warnings : tuple of str
+        Everything the importer dropped, merged, guessed or clipped, one line each.
+    source : str
+        Format and path, for logs and the manifest.
+    """
+
+    times: np.ndarray
+    keys: tuple[str, ...]
+    values: np.ndarray
+    warnings: tuple[str, ...] = ()
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        times = np.array(self.times, dtype=np.float64)
+        values = np.array(self.values, dtype=np.float32)
+        keys = tuple(self.keys)
+        if times.ndim != 1 or len(times) < 1:
+            raise ValueError(f"AUTrack.times must be (N,) with N >= 1, got {times.shape}")
+        if values.shape != (len(times), len(keys)):
+            raise ValueError(
+                f"AUTrack.values must be (N, A) = {(len(times), len(keys))}, got {values.shape}"
+            )
+        if not np.all(np.isfinite(times)):
+            raise ValueError("AUTrack.times must be finite")
+        steps = np.diff(times)
+        if np.any(steps < 0):
+            raise ValueError("AUTrack.times must be non-decreasing")
+        # A step is two rows at one time; a third row there, or a step on the first
+        # row (no "before" exists), would make resampling ambiguous.
+        repeated = steps == 0
+        if np.any(repeated[1:] & repeated[:-1]) or (len(repeated) > 0 and repeated[0]):
+            raise ValueError("AUTrack.times may repeat a time once, and not at the start")
+        if not np.all((values >= 0.0) & (values <= 1.0)):
+            raise ValueError("AUTrack.values must lie in [0, 1]")
+        for key in keys:
+            parse_key(key)
+        if len(set(keys)) != len(keys):
+            raise ValueError(f"AUTrack.keys repeat: {keys}")
+        times.flags.writeable = False
+        values.flags.writeable = False
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "values", values)
+        object.__setattr__(self, "keys", keys)
+        object.__setattr__(self, "warnings", tuple(self.warnings))
+
+    def column(self, key: str) -> np.ndarray:
+        """The ``(N,) float32`` intensities of one key."""
+        return self.values[:, self.keys.index(key)]
+
+
+def au_key(number: int, side: str = "") -> str:
+    """The normalised key of AU ``number`` on ``side`` (``""``, ``"L"`` or ``"R"``)."""
+    key = f"{side}{int(number)}"
+    parse_key(key)
+    return key
+
+
+def parse_key(key: str) -> tuple[int, str]:
+    """``"L12"`` -> ``(12, "L")``; raises ``ValueError`` on anything not a normalised key."""
+    match = _KEY.match(key)
+    if match is None or int(match["number"]) not in AU_NUMBERS:
+        raise ValueError(f"not an AU key: {key!r} (expected e.g. '12', 'L12', 'R12', '51')")
+    return int(match["number"]), match["side"]
+
+
+def _key_order(key: str) -> tuple[int, int]:
+    number, side = parse_key(key)
+    return number, _SIDE_ORDER[side]
+
+
+def resample(track: AUTrack, frame_times: np.ndarray) -> np.ndarray:
+    """Intensities at ``frame_times``, linear between track rows, ends held.
+
+    At a step (a time listed twice) the value from that time on is taken.
+
+    Parameters
+    ----------
+    track : AUTrack
+        The source track.
+    frame_times : (T,) float64
+        Seconds, e.g. ``timeline.frame_times(n_frames, fps)``.
+
+    Returns
+    -------
+    (T, A) float32
+        ``A = len(track.keys)``, values in [0, 1].
+    """
+    query = np.asarray(frame_times, dtype=np.float64)
+    if query.ndim != 1:
+        raise ValueError(f"frame_times must be (T,), got {query.shape}")
+    values = track.values.astype(np.float64)
+    if len(track.times) == 1:
+        return np.repeat(values, len(query), axis=0).astype(np.float32)
+    times = track.times
+    # side="right" picks the segment that starts at a step's second row, so a frame
+    # exactly on a step sees the new value (np.interp leaves ties unspecified).
+    upper = np.clip(np.searchsorted(times, query, side="right"), 1, len(times) - 1)
+    lower = upper - 1
+    span = times[upper] - times[lower]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fraction = np.where(span > 0, (query - times[lower]) / span, 1.0)
+    fraction = np.clip(fraction, 0.0, 1.0)[:, None]
+    out = values[lower] + fraction * (values[upper] - values[lower])
+    return np.clip(out, 0.0, 1.0).astype(np.float32)
+
+
+# --------------------------------------------------------------------------- shared
+
+
+def _read_text(path: Path) -> str:
+    try:
+        # utf-8-sig: files saved by Windows tools often start with a byte-order mark.
+        return path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise TrackFileError(f"{path}:1: not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise TrackFileError(f"{path}:1: cannot read: {exc.strerror or exc}") from None
+
+
+def _line_of(text: str, *names: str) -> int:
+    """1-based line of the JSON key path ``names`` in ``text`` (best effort, for messages)."""
+    position = 0
+    for name in names:
+        found = text.find(json.dumps(name), position)
+        if found < 0:
+            break
+        position = found
+    return text.count("\n", 0, position) + 1
+
+
+def _read_json_object(path: Path, warnings: list[str]) -> tuple[str, dict[str, Any]]:
+    text = _read_text(path)
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        seen: dict[str, Any] = {}
+        for name, value in items:
+            if name in seen:
+                warnings.append(f"{name}: listed twice, the last value is used")
+            seen[name] = value
+        return seen
+
+    try:
+        data = json.loads(text, object_pairs_hook=pairs)
+    except json.JSONDecodeError as exc:
+        raise TrackFileError(f"{path}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    if not isinstance(data, dict):
+        raise TrackFileError(f"{path}:1: expected a JSON object, found {type(data).__name__}")
+    return text, data
+
+
+def _number(value: Any) -> float | None:
+    """``value`` as a finite float, or None if it is not a number (bools are not)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _accepted(modelled: Collection[int] | None) -> Collection[int]:
+    return AU_NUMBERS if modelled is None else {int(n) for n in modelled}
+
+
+def _target_key(name: str, accepted: Collection[int], warnings: list[str]) -> str | None:
+    """The AU key a FACSHuman target name stands for, or None (with a warning)."""
+    match = _TARGET.match(name)
+    if match is None:
+        warnings.append(f"{name}: unknown target name, ignored")
+        return None
+    number, suffix = int(match["number"]), match["suffix"]
+    if number not in AU_NUMBERS:
+        warnings.append(f"{name}: AU{number} is not a FACS AU number (1-64), ignored")
+        return None
+    if number not in accepted:
+        warnings.append(f"{name}: not modelled, ignored")
+        return None
+    # A one-letter suffix is an alternative shape of the same AU; merging is reported
+    # by the caller once it knows whether several targets meet on one key.
+    if suffix is not None and not (len(suffix) == 1 and suffix.isalpha()):
+        warnings.append(f"{name}: taken as AU{number}; {suffix!r} is not modelled")
+    return au_key(number, match["side"])
+
+
+def _group_targets(
+    names: Sequence[str], accepted: Collection[int], warnings: list[str]
+) -> dict[str, list[int]]:
+    """``key -> indices into names``, ordered by key; merges are reported in ``warnings``."""
+    groups: dict[str, list[int]] = {}
+    for index, name in enumerate(names):
+        key = _target_key(name, accepted, warnings)
+        if key is not None:
+            groups.setdefault(key, []).append(index)
+    for key, members in groups.items():
+        if len(members) > 1:
+            merged = ", ".join(names[i] for i in members)
+            warnings.append(f"{merged}: alternatives of AU {key} merged (maximum)")
+    return {key: groups[key] for key in sorted(groups, key=_key_order)}
+
+
+def _clip_unit(value: float, where: str, warnings: list[str]) -> float:
+    if 0.0 <= value <= 1.0:
+        return value
+    warnings.append(f"{where}: {value:g} outside [0, 1], clipped")
+    return min(max(value, 0.0), 1.0)
+
+
+# --------------------------------------------------------------------------- FACSHuman
+
+
+def load_facs(path: str | Path, modelled: Collection[int] | None = None) -> AUTrack:
+    """A FACSHuman ``.facs`` pose: ``{target_name: weight}`` as a one-row track at t = 0.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.facs`` file (a flat JSON object, weights in [0, 1]).
+    modelled : collection of int, optional
+        AU numbers the rig models; None accepts every AU number 1-64.
+
+    Returns
+    -------
+    AUTrack
+        ``times (1,) = [0.0]``, ``values (1, A)``; target names mapped as in the
+        module docstring, out-of-range weights clipped (with a warning).
+    """
+    path = Path(path)
+    warnings: list[str] = []
+    text, data = _read_json_object(path, warnings)
+    names = list(data)
+    weights = np.zeros(len(names))
+    for i, name in enumerate(names):
+        weight = _number(data[name])
+        if weight is None:
+            line = _line_of(text, name)
+            raise TrackFileError(
+                f"{path}:{line}: {name}: weight must be a number, got {data[name]!r}"
+            )
+        weights[i] = weight
+    groups = _group_targets(names, _accepted(modelled), warnings)
+    row = [max(_clip_unit(weights[i], names[i], warnings) for i in g) for g in groups.values()]
+    if not groups:
+        warnings.append("no modelled targets: the pose is neutral")
+    return AUTrack(
+        times=np.zeros(1),
+        keys=tuple(groups),
+        values=np.array([row], dtype=np.float32).reshape(1, len(groups)),
+        warnings=tuple(warnings),
+        source=f"FACSHuman .facs {path}",
+    )
+
+
+_FANI_FIELDS = (
+    "image_start",
+    "apex_start",
+    "apex_stop",
+    "image_stop",
+    "intensity_start",
+    "apex_intensity_start",
+    "apex_intensity_stop",
+    "intensity_stop",
+)
+
+
+@dataclass(frozen=True)
+class _Event:
+    """One ``.fani`` event as its four (time s, intensity) corners, times non-decreasing."""
+
+    times: np.ndarray  # (4,) float64 seconds: start, apex start, apex stop, stop
+    levels: np.ndarray  # (4,) float64 intensities at those times
+
+    def right(self, t: float, clip_end: float) -> float | None:
+        """Value from ``t`` on (None when inactive); active on ``[start, stop)``.
+
+        The stop is closed only at the clip end, so the last value is held after it.
+        """
+        start, stop = self.times[0], self.times[3]
+        if not (start <= t < stop or t == stop == clip_end):
+            return None
+        k = min(int(np.searchsorted(self.times, t, side="right")) - 1, 2)
+        return self._lerp(k, t)
+
+    def left(self, t: float) -> float | None:
+        """Value just before ``t`` (None when inactive there); active on ``(start, stop]``."""
+        if not self.times[0] < t <= self.times[3]:
+            return None
+        k = max(int(np.searchsorted(self.times, t, side="left")) - 1, 0)
+        return self._lerp(k, t)
+
+    def _lerp(self, k: int, t: float) -> float:
+        t0, t1 = self.times[k], self.times[k + 1]
+        if t1 <= t0:
+            return float(self.levels[k + 1])
+        return float(self.levels[k] + (t - t0) / (t1 - t0) * (self.levels[k + 1] - self.levels[k]))
+
+
+def _parse_event(
+    path: Path,
+    text: str,
+    name: str,
+    event_id: str,
+    event: Any,
+    clip_seconds: float,
+    warnings: list[str],
+) -> _Event:
+    line = _line_of(text, name, event_id)
+    where = f"{path}:{line}: {name}.{event_id}"
+    if not isinstance(event, dict):
+        raise TrackFileError(f"{where}: expected an object, found {type(event).__name__}")
+    missing = [f for f in _FANI_FIELDS if f not in event]
+    if missing:
+        raise TrackFileError(f"{where}: missing {', '.join(missing)}")
+    numbers: dict[str, float] = {}
+    for field_name in _FANI_FIELDS:
+        value = _number(event[field_name])
+        if value is None:
+            raise TrackFileError(
+                f"{where}.{field_name}: must be a number, got {event[field_name]!r}"
+            )
+        numbers[field_name] = value
+    fractions = [numbers[f] for f in _FANI_FIELDS[:4]]
+    if not 0.0 <= fractions[0] <= fractions[1] <= fractions[2] <= fractions[3] <= 1.0:
+        raise TrackFileError(
+            f"{where}: need 0 <= image_start <= apex_start <= apex_stop <= image_stop <= 1,"
+            f" got {fractions}"
+        )
+    if fractions[0] == fractions[3]:
+        raise TrackFileError(f"{where}: image_start equals image_stop (empty event)")
+    levels = [_clip_unit(numbers[f], f"{name}.{event_id}.{f}", warnings) for f in _FANI_FIELDS[4:]]
+    return _Event(np.array(fractions) * clip_seconds, np.array(levels))
+
+
+def _mean(values: list[float | None]) -> float:
+    active = [v for v in values if v is not None]
+    return sum(active) / len(active) if active else 0.0
+
+
+def _upper_envelope(
+    times: np.ndarray, raw: np.ndarray, groups: Sequence[Sequence[int]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Merge raw columns by maximum per group, exactly: kinks where curves cross are added.
+
+    Parameters
+    ----------
+    times : (N,) float64
+        Row times (steps allowed); every column is linear between rows.
+    raw : (N, R) float64
+        The raw columns.
+    groups : (A,) sequence of column-index lists
+        The raw columns of each output key.
+
+    Returns
+    -------
+    times : (N',) float64
+    values : (N', A) float64
+    """
+    out_times, out_rows = [times[0]], [raw[0]]
+    for i in range(len(times) - 1):
+        t0, t1 = times[i], times[i + 1]
+        if t1 > t0:
+            crossings = set()
+            for members in groups:
+                for a in members:
+                    for b in members:
+                        d0, d1 = raw[i, a] - raw[i, b], raw[i + 1, a] - raw[i + 1, b]
+                        if a < b and d0 * d1 < 0:
+                            crossings.add(t0 + (t1 - t0) * d0 / (d0 - d1))
+            for t in sorted(crossings):
+                out_times.append(t)
+                out_rows.append(raw[i] + (t - t0) / (t1 - t0) * (raw[i + 1] - raw[i]))
+        out_times.append(t1)
+        out_rows.append(raw[i + 1])
+    rows = np.array(out_rows)
+    values = np.stack([rows[:, list(m)].max(axis=1) for m in groups], axis=1)
+    return np.array(out_times), values.reshape(len(out_times), len(groups))
+
+
+def load_fani(
+    path: str | Path, clip_seconds: float, modelled: Collection[int] | None = None
+) -> AUTrack:
+    """A FACSHuman ``.fani`` animation as an exact piecewise-linear track.
+
+    The file is ``{target_name: {event_id: {image_start, apex_start, apex_stop,
+    image_stop, intensity_start, apex_intensity_start, apex_intensity_stop,
+    intensity_stop}}}`` with times as fractions of the clip. An event's value runs
+    linearly through (image_start, intensity_start), (apex_start,
+    apex_intensity_start), (apex_stop, apex_intensity_stop) and (image_stop,
+    intensity_stop); it is 0 outside ``[image_start, image_stop)`` (the stop is
+    closed only at the clip end). Where events of one target overlap, the target's
+    value is the **average over the events active at that time** (so an event that
+    starts at 0 halves an ongoing one: a visible step, kept exact as a repeated
+    time). Targets are then mapped to AU keys as in the module docstring.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fani`` file.
+    clip_seconds : float
+        Length of the clip in seconds; fraction 1.0 is this time.
+    modelled : collection of int, optional
+        AU numbers the rig models; None accepts every AU number 1-64.
+
+    Returns
+    -------
+    AUTrack
+        Rows at 0, ``clip_seconds`` and every event corner and crossing of merged
+        alternatives, so linear interpolation between rows reproduces the curves.
+    """
+    path = Path(path)
+    if not clip_seconds > 0:
+        raise ValueError(f"clip_seconds must be > 0, got {clip_seconds}")
+    warnings: list[str] = []
+    text, data = _read_json_object(path, warnings)
+    names = list(data)
+    groups = _group_targets(names, _accepted(modelled), warnings)
+    # Only mapped targets are parsed: an ignored key never stops the import.
+    kept = sorted({i for members in groups.values() for i in members})
+    events: dict[int, list[_Event]] = {}
+    for i in kept:
+        name = names[i]
+        if not isinstance(data[name], dict):
+            line = _line_of(text, name)
+            raise TrackFileError(
+                f"{path}:{line}: {name}: expected an object of events,"
+                f" found {type(data[name]).__name__}"
+            )
+        events[i] = [
+            _parse_event(path, text, name, str(event_id), event, clip_seconds, warnings)
+            for event_id, event in data[name].items()
+        ]
+    breakpoints = {0.0, float(clip_seconds)}
+    for evs in events.values():
+        for event in evs:
+            breakpoints.update(float(t) for t in event.times)
+    grid = sorted(breakpoints)
+
+    row_times: list[float] = []
+    rows: list[list[float]] = []
+    for n, t in enumerate(grid):
+        right = [_mean([e.right(t, clip_seconds) for e in events[i]]) for i in kept]
+        if n > 0:
+            left = [_mean([e.left(t) for e in events[i]]) for i in kept]
+            if not np.allclose(left, right, rtol=0.0, atol=_STEP_ATOL):
+                row_times.append(t)
+                rows.append(left)
+        row_times.append(t)
+        rows.append(right)
+    raw = np.array(rows, dtype=np.float64).reshape(len(rows), len(kept))
+    column = {name_index: c for c, name_index in enumerate(kept)}
+    times, values = _upper_envelope(
+        np.array(row_times), raw, [[column[i] for i in members] for members in groups.values()]
+    )
+    if not groups:
+        warnings.append("no modelled targets: the animation is neutral")
+    return AUTrack(
+        times=times,
+        keys=tuple(groups),
+        values=np.clip(values, 0.0, 1.0).astype(np.float32),
+        warnings=tuple(warnings),
+        source=f"FACSHuman .fani {path} ({clip_seconds:g} s)",
+    )
+
+
+# --------------------------------------------------------------------------- OpenFace
+
+_HEAD_POSE = (
+    # (column, AU for a positive angle, AU for a negative angle, head or gaze)
+    # OpenFace's camera frame: x to the image right, y down, z away from the camera;
+    # pose_R* rotate the face (which looks along -z at the camera). A non-mirrored
+    # video shows the subject's left on the image right.
+    ("pose_Ry", "52", "51", "head"),  # +Ry turns the face toward the image left = subject's right
+    ("pose_Rx", "54", "53", "head"),  # +Rx tips the face toward +y = down
+    ("pose_Rz", "55", "56", "head"),  # +Rz moves the crown toward the image right = subject's left
+    ("gaze_angle_x", "61", "62", "gaze"),  # atan2(gx, -gz) > 0: eyes toward the subject's left
+    ("gaze_angle_y", "64", "63", "gaze"),  # atan2(gy, -gz) > 0: eyes down (y is down)
+)
+
+
+def _openface_rows(path: Path, text: str) -> tuple[list[str], np.ndarray, list[int], bool]:
+    """Header names, the ``(N, C) float64`` cells, each row's line number, padded dialect."""
+    lines = text.splitlines()
+    header_index = next((i for i, line in enumerate(lines) if line.strip()), None)
+    if header_index is None:
+        raise TrackFileError(f"{path}:1: empty file")
+    header_line = lines[header_index]
+    # 2.0/2.1 pad with ", " (and pad cells with spaces); 2.2 does not. Stripping every
+    # cell reads both, and FACSvatar's re-saved CSVs too.
+    padded = ", " in header_line
+    names = [cell.strip() for cell in header_line.split(",")]
+    if len(set(names)) != len(names):
+        duplicate = next(n for n in names if names.count(n) > 1)
+        raise TrackFileError(f"{path}:{header_index + 1}: column {duplicate!r} appears twice")
+    if "timestamp" not in names:
+        raise TrackFileError(
+            f"{path}:{header_index + 1}: no 'timestamp' column; is this an OpenFace"
+            " FeatureExtraction CSV?"
+        )
+    cells: list[list[float]] = []
+    line_numbers: list[int] = []
+    for i in range(header_index + 1, len(lines)):
+        if not lines[i].strip():
+            continue
+        row = [cell.strip() for cell in lines[i].split(",")]
+        if len(row) != len(names):
+            raise TrackFileError(f"{path}:{i + 1}: expected {len(names)} cells, found {len(row)}")
+        try:
+            cells.append([float(cell) for cell in row])
+        except ValueError:
+            bad = next(c for c, cell in enumerate(row) if not _is_float(cell))
+            raise TrackFileError(
+                f"{path}:{i + 1}: column {names[bad]!r}: not a number: {row[bad]!r}"
+            ) from None
+        line_numbers.append(i + 1)
+    if not cells:
+        raise TrackFileError(f"{path}:{header_index + 1}: header but no data rows")
+    return names, np.array(cells, dtype=np.float64), line_numbers, padded
+
+
+def _is_float(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def load_openface_csv(
+    path: str | Path,
+    *,
+    modelled: Collection[int] | None = None,
+    scale: str = "auto",
+    min_confidence: float = 0.8,
+    head_pose: bool = False,
+    full_angle_deg: float = 30.0,
+    full_gaze_deg: float = 25.0,
+) -> AUTrack:
+    """An OpenFace ``FeatureExtraction`` CSV (or a FACSvatar re-save) as an AU track.
+
+    Reads OpenFace 2.0/2.1 (``", "`` separators, padded cells), 2.2 (plain commas)
+    and older files without ``face_id``. Intensities come from ``AUxx_r``; an AU
+    with only ``AUxx_c`` uses its presence as 0/1 (warned). Rows with ``success ==
+    0`` or ``confidence < min_confidence`` are kept at their timestamps but their
+    values are interpolated from the good rows around them (ends held). With
+    several faces, face 0 is used (warned).
+
+    With ``head_pose``, pose and gaze become AUs 51-64, each direction scaled so
+    that ``full_angle_deg`` (head) or ``full_gaze_deg`` (gaze) is 1.0, clipped.
+    Signs, for a subject facing a non-mirrored camera (OpenFace camera frame: x
+    right in the image, y down, z away from the camera):
+
+    ===============  =================================  =================
+    column           positive means                     AU (+ / -)
+    ===============  =================================  =================
+    ``pose_Ry``      head turns to the subject's right  52 / 51
+    ``pose_Rx``      head tips down                     54 / 53
+    ``pose_Rz``      head tilts to the subject's left   55 / 56
+    ``gaze_angle_x`` eyes turn to the subject's left    61 / 62
+    ``gaze_angle_y`` eyes turn down                     64 / 63
+    ===============  =================================  =================
+
+    (Head yaw and horizontal gaze have opposite signs for the same direction in
+    OpenFace's output; the table follows the file, not symmetry.)
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    modelled : collection of int, optional
+        AU numbers the rig models; None accepts every AU number 1-64.
+    scale : {"auto", "0-5", "0-1"}
+        Intensity range of the ``_r`` columns: OpenFace writes 0-5, FACSvatar 0-1.
+        ``auto`` picks 0-5 if any ``_r`` value exceeds 1, and says so in a warning.
+    min_confidence : float
+        Rows below this tracker confidence are skipped and interpolated over.
+    head_pose : bool
+        Also map pose and gaze columns to AUs 51-56 and 61-64.
+    full_angle_deg : float
+        Head rotation, degrees, that gives intensity 1.0.
+    full_gaze_deg : float
+        Gaze angle, degrees, that gives intensity 1.0.
+
+    Returns
+    -------
+    AUTrack
+        ``times (N,)`` the timestamps of face 0's rows, ``values (N, A)``.
+    """
+    path = Path(path)
+    if scale not in ("auto", "0-5", "0-1"):
+        raise ValueError(f"scale must be 'auto', '0-5' or '0-1', got {scale!r}")
+    if not (full_angle_deg > 0 and full_gaze_deg > 0):
+        raise ValueError("full_angle_deg and full_gaze_deg must be > 0")
+    warnings: list[str] = []
+    names, cells, line_numbers, padded = _openface_rows(path, _read_text(path))
+    col = {name: c for c, name in enumerate(names)}
+
+    if "face_id" in col:
+        faces = np.unique(cells[:, col["face_id"]])
+        if len(faces) > 1:
+            chosen = 0.0 if 0.0 in faces else float(faces.min())
+            listed = ", ".join(f"{f:g}" for f in faces)
+            warnings.append(f"{len(faces)} faces (face_id {listed}): using face_id {chosen:g}")
+            keep = cells[:, col["face_id"]] == chosen
+            cells = cells[keep]
+            line_numbers = [n for n, k in zip(line_numbers, keep, strict=True) if k]
+    times = cells[:, col["timestamp"]]
+    if not np.all(np.isfinite(times)):
+        bad = int(np.flatnonzero(~np.isfinite(times))[0])
+        raise TrackFileError(f"{path}:{line_numbers[bad]}: timestamp is not finite")
+    backwards = np.flatnonzero(np.diff(times) <= 0)
+    if len(backwards):
+        k = int(backwards[0]) + 1
+        raise TrackFileError(
+            f"{path}:{line_numbers[k]}: timestamp {times[k]:g} s is not after the previous"
+            f" row's {times[k - 1]:g} s"
+        )
+
+    good = np.ones(len(cells), dtype=bool)
+    if "success" in col:
+        good &= cells[:, col["success"]] != 0
+    if "confidence" in col:
+        good &= cells[:, col["confidence"]] >= min_confidence
+    if "success" not in col and "confidence" not in col:
+        warnings.append("no success/confidence columns: every row is used")
+    if not good.any():
+        raise TrackFileError(
+            f"{path}:{line_numbers[0]}: no row has success != 0 and confidence >="
+            f" {min_confidence:g}"
+        )
+    if not good.all():
+        warnings.append(
+            f"{int((~good).sum())} of {len(good)} rows skipped (success == 0 or confidence <"
+            f" {min_confidence:g}): values interpolated over them"
+        )
+
+    aus: dict[int, dict[str, int]] = {}
+    for name, c in col.items():
+        match = _OPENFACE_AU.match(name)
+        if match:
+            aus.setdefault(int(match["number"]), {})[match["kind"]] = c
+    accepted = _accepted(modelled)
+    intensity_columns = [kinds["r"] for kinds in aus.values() if "r" in kinds]
+    divisor = 1.0
+    if scale == "0-5":
+        divisor = 5.0
+    elif scale == "auto" and intensity_columns:
+        largest = float(np.nanmax(cells[good][:, intensity_columns]))
+        if largest > 1.0:
+            divisor = 5.0
+            warnings.append(f"intensity scale: auto-detected 0-5 (largest AU_r value {largest:g})")
+        else:
+            warnings.append(f"intensity scale: auto-detected 0-1 (largest AU_r value {largest:g})")
+
+    keys: list[str] = []
+    columns: list[np.ndarray] = []
+    clipped: list[str] = []
+    for number in sorted(aus):
+        label = f"AU{number:02d}"
+        if number not in AU_NUMBERS or number not in accepted:
+            warnings.append(f"{label}: not modelled, ignored")
+            continue
+        kinds = aus[number]
+        if "r" in kinds:
+            values = cells[:, kinds["r"]] / divisor
+            if np.nanmax(values[good]) > 1.0:
+                clipped.append(label)
+        else:
+            warnings.append(f"{label}: only presence ({label}_c) in the file, used as 0/1")
+            values = (cells[:, kinds["c"]] > 0.5).astype(np.float64)
+        keys.append(str(number))
+        columns.append(values)
+    if clipped:
+        warnings.append(f"{', '.join(clipped)}: intensities above 1 for scale {scale}, clipped")
+
+    if head_pose:
+        for name, positive, negative, kind in _HEAD_POSE:
+            if name not in col:
+                warnings.append(f"{name}: no such column, AUs {positive}/{negative} left out")
+                continue
+            full = full_angle_deg if kind == "head" else full_gaze_deg
+            ratio = np.degrees(cells[:, col[name]]) / full
+            for key, signed in ((positive, ratio), (negative, -ratio)):
+                if int(key) not in accepted:
+                    warnings.append(f"{name}: AU{key} not modelled, ignored")
+                    continue
+                keys.append(key)
+                columns.append(signed)
+    if not keys:
+        raise TrackFileError(f"{path}:{line_numbers[0]}: no AU columns (AUxx_r or AUxx_c)")
+
+    values = np.stack(columns, axis=1)
+    good_rows = good & np.all(np.isfinite(values), axis=1)
+    if not good_rows.any():
+        raise TrackFileError(f"{path}:{line_numbers[0]}: no row with finite AU values")
+    for a in range(values.shape[1]):
+        values[~good_rows, a] = np.interp(times[~good_rows], times[good_rows], values[good_rows, a])
+    order = sorted(range(len(keys)), key=lambda a: _key_order(keys[a]))
+    dialect = ("padded" if padded else "unpadded") + ("" if "face_id" in col else ", no face_id")
+    return AUTrack(
+        times=times,
+        keys=tuple(keys[a] for a in order),
+        values=np.clip(values[:, order], 0.0, 1.0).astype(np.float32),
+        warnings=tuple(warnings),
+        source=f"OpenFace CSV ({dialect}) {path}",
+    )
+
+
+IMPORTERS: dict[str, Callable[..., AUTrack]] = {
+    ".facs": load_facs,
+    ".fani": load_fani,
+    ".csv": load_openface_csv,
+}
+"""Importer by file suffix; adding a format means adding one entry."""
+
+
+def load_track(path: str | Path, **options: Any) -> AUTrack:
+    """Read ``path`` with the importer its suffix selects in ``IMPORTERS``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.facs``, ``.fani`` or OpenFace ``.csv`` file.
+    **options
+        Passed to the importer (``clip_seconds`` is required for ``.fani``).
+
+    Returns
+    -------
+    AUTrack
+    """
+    path = Path(path)
+    importer = IMPORTERS.get(path.suffix.lower())
+    if importer is None:
+        known = ", ".join(sorted(IMPORTERS))
+        raise TrackFileError(f"{path}:1: unknown expression source format (known: {known})")
+    return importer(path, **options)

@@ -1,0 +1,207 @@
+"""Muscle displacement bases: Waters linear muscles and elliptic sphincters, in numpy.
+
+Works on rest positions ``(V, 3) float32`` in head space (``pipeline.conventions``)
+and gives each muscle's displacement at contraction factor Cf = 1, ``(V, 3) float32``.
+Both rules are linear in Cf, so a frame's displacement is ``Cf * basis``; the rig
+builds the bases once (``pipeline.rig``) and ``pipeline.deform`` only scales and sums.
+
+Linear muscle (Waters 1987, seed eqs. 1.8-1.11), attachment A (bone), insertion I::
+
+    dV      = -Cf * k * delta * AV                  (1.8, with a strength k)
+    delta_A = (cos a - cos b) / (1 - cos b)         (1.9, alpha/beta as corrected)
+    delta_R = cos((|AV| - R_S) / (R_E - R_S) * pi/2)   (1.10)
+    delta   = delta_A * delta_R  if |AV| > R_S, delta_A otherwise, 0 beyond R_E or b (1.11)
+
+``a`` is the angle between AV and AI, ``b`` the zone half-angle, R_S and R_E the
+radii of arcs S and E. ``k`` is set so the insertion moves ``pull`` metres at Cf = 1.
+The displacement is continuous everywhere in this raw form: it is proportional to
+|AV| (so it fades to 0 at A), delta_A is 0 on the cone's edge, delta_R is 1 on S and
+0 on E. ``smooth=True`` also makes it C1 there: delta_A goes through a smoothstep and
+delta_R becomes the raised cosine ``(1 + cos(pi x)) / 2``, whose slope is 0 on S and E.
+
+Sphincter: centre C, semi-axes (a_x, a_y) in the frontal (x, up) plane,
+``r^2 = (dx/a_x)^2 + (dy/a_y)^2``, weight ``w = cos(r pi/2)`` (raw) or
+``(1 + cos(pi r))/2`` (smooth) inside r < 1, and at Cf = 1
+``dV = w * (-s_x dx, -s_y dy, pucker)``: the ring of skin squeezes toward the centre
+and (for the lips) pushes forward.
+
+A restriction weight ``(V,)`` in [0, 1] (vertex group, excluded groups, and a depth cut
+behind the muscle's front) multiplies every basis, so no muscle pulls the back of the
+head or the inside of the mouth through the skin.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+DEPTH_BAND = 0.004
+"""Width (metres) of the smooth fade at a muscle's depth cut."""
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """``3x^2 - 2x^3`` on x clipped to [0, 1]: C1, 0 and 1 at the ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def linear_falloff(
+    positions: np.ndarray,
+    attachment: np.ndarray,
+    insertion: np.ndarray,
+    angle: float,
+    start: float,
+    end: float,
+    smooth: bool = True,
+) -> np.ndarray:
+    """Waters' falloff ``delta`` (eqs. 1.9-1.11) of every vertex.
+
+    Parameters
+    ----------
+    positions : (V, 3) float
+        Rest positions, head space, metres.
+    attachment, insertion : (3,) float
+        A and I, metres.
+    angle : float
+        Zone half-angle beta, radians, in (0, pi/2).
+    start, end : float
+        Radii of arcs S and E, metres from A, ``0 <= start < end``.
+    smooth : bool
+        C1 falloffs (smoothstep on delta_A, raised cosine for delta_R).
+
+    Returns
+    -------
+    (V,) float64
+        ``delta`` in [0, 1]; 0 outside the cone and beyond arc E.
+    """
+    p = np.asarray(positions, np.float64)
+    a = np.asarray(attachment, np.float64)
+    ai = np.asarray(insertion, np.float64) - a
+    av = p - a
+    dist = np.linalg.norm(av, axis=1)
+    axis = ai / np.linalg.norm(ai)
+    cos_alpha = np.where(dist > 0, av @ axis / np.maximum(dist, 1e-30), 1.0)
+    cos_beta = np.cos(angle)
+    delta_a = np.clip((cos_alpha - cos_beta) / (1.0 - cos_beta), 0.0, 1.0)
+    x = np.clip((dist - start) / (end - start), 0.0, 1.0)
+    if smooth:
+        delta_a = smoothstep(delta_a)
+        delta_r = 0.5 * (1.0 + np.cos(np.pi * x))
+    else:
+        delta_r = np.cos(0.5 * np.pi * x)
+    delta = np.where(dist > start, delta_a * delta_r, delta_a)
+    return np.where(dist < end, delta, 0.0)
+
+
+def linear_basis(
+    positions: np.ndarray,
+    attachment: np.ndarray,
+    insertion: np.ndarray,
+    angle: float,
+    start: float,
+    end: float,
+    pull: float,
+    restriction: np.ndarray | None = None,
+    smooth: bool = True,
+) -> np.ndarray:
+    """Displacement of every vertex at Cf = 1 (eq. 1.8): ``-k * delta * AV``.
+
+    ``k = pull / (delta(I) * |AI|)`` makes the insertion move ``pull`` metres.
+
+    Parameters
+    ----------
+    positions : (V, 3) float
+    attachment, insertion : (3,) float
+    angle, start, end, smooth
+        See ``linear_falloff`` (``start``/``end`` in metres).
+    pull : float
+        Metres the insertion moves toward A at Cf = 1.
+    restriction : (V,) float or None
+        Per-vertex factor in [0, 1] (1 = free to move).
+
+    Returns
+    -------
+    (V, 3) float32
+
+    Raises
+    ------
+    ValueError
+        If the insertion gets no pull (it lies on arc E or beyond), or ``k`` would
+        exceed 1 (vertices would overshoot the attachment).
+    """
+    a = np.asarray(attachment, np.float64)
+    i = np.asarray(insertion, np.float64)
+    length = float(np.linalg.norm(i - a))
+    if length <= 0:
+        raise ValueError("attachment and insertion coincide")
+    delta_i = float(linear_falloff(i[None], a, i, angle, start, end, smooth)[0])
+    if delta_i <= 1e-6:
+        raise ValueError("the insertion lies on or beyond arc E, so it would not move")
+    strength = pull / (delta_i * length)
+    if strength > 1.0:
+        raise ValueError(
+            f"pull {pull} m needs strength {strength:.2f} > 1 (vertices would pass the attachment)"
+        )
+    delta = linear_falloff(positions, a, i, angle, start, end, smooth)
+    if restriction is not None:
+        delta = delta * restriction
+    basis = -strength * delta[:, None] * (np.asarray(positions, np.float64) - a)
+    return basis.astype(np.float32)
+
+
+def sphincter_basis(
+    positions: np.ndarray,
+    centre: np.ndarray,
+    semi_axes: tuple[float, float],
+    squeeze: tuple[float, float],
+    pucker: float,
+    restriction: np.ndarray | None = None,
+    smooth: bool = True,
+) -> np.ndarray:
+    """Elliptic squeeze toward ``centre`` at Cf = 1.
+
+    Parameters
+    ----------
+    positions : (V, 3) float
+    centre : (3,) float
+        Metres, head space.
+    semi_axes : (2,) float
+        Ellipse semi-axes along x and up, metres.
+    squeeze : (2,) float
+        Fraction of the (x, up) offset from the centre removed where the weight is 1.
+    pucker : float
+        Metres forward (+z) at weight 1.
+    restriction : (V,) float or None
+    smooth : bool
+        Raised-cosine weight (C1 at the rim) instead of ``cos(r pi/2)``.
+
+    Returns
+    -------
+    (V, 3) float32
+    """
+    p = np.asarray(positions, np.float64)
+    d = p - np.asarray(centre, np.float64)
+    r = np.sqrt((d[:, 0] / semi_axes[0]) ** 2 + (d[:, 1] / semi_axes[1]) ** 2)
+    x = np.clip(r, 0.0, 1.0)
+    weight = 0.5 * (1.0 + np.cos(np.pi * x)) if smooth else np.cos(0.5 * np.pi * x)
+    weight = np.where(r < 1.0, weight, 0.0)
+    if restriction is not None:
+        weight = weight * restriction
+    basis = np.zeros_like(p)
+    basis[:, 0] = -squeeze[0] * d[:, 0]
+    basis[:, 1] = -squeeze[1] * d[:, 1]
+    basis[:, 2] = pucker
+    return (weight[:, None] * basis).astype(np.float32)
+
+
+def depth_restriction(z: np.ndarray, z_min: float, smooth: bool = True) -> np.ndarray:
+    """1 in front of ``z_min`` (head-space z), 0 behind; a smoothstep over
+    ``DEPTH_BAND`` when ``smooth`` so the cut leaves no step in the skin.
+
+    Returns
+    -------
+    (V,) float64
+    """
+    z = np.asarray(z, np.float64)
+    if smooth:
+        return smoothstep((z - (z_min - DEPTH_BAND)) / DEPTH_BAND)
+    return (z >= z_min).astype(np.float64)

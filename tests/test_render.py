@@ -1,0 +1,140 @@
+"""Rendering: variant choice, per-frame updates of one scene, AOVs, masks, denoising."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import drjit as dr
+import numpy as np
+import pytest
+
+from helpers import REPO, make_toy_asset, write_config
+from pipeline import config, deform, render, rig, timeline
+from pipeline.errors import RenderError
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("toy")
+    path = write_config(folder, asset=str(make_toy_asset(folder / "asset")), root=str(folder / "out"))
+    cfg = config.load(path, {"resolution": (48, 48)})
+    return cfg, rig.build(cfg)
+
+
+def test_auto_variant_prefers_jit_backends():
+    variant = render.select_variant("auto")
+    expected = "cuda_ad_rgb" if dr.has_backend(dr.JitBackend.CUDA) else "llvm_ad_rgb"
+    assert variant == expected
+
+
+@pytest.mark.skipif(dr.has_backend(dr.JitBackend.CUDA), reason="this machine has CUDA")
+def test_requesting_missing_cuda_is_a_clear_error():
+    with pytest.raises(RenderError, match="cuda_ad_rgb' is not usable here"):
+        render.select_variant("cuda")
+
+
+def test_frame_layers_shapes_and_background(toy):
+    cfg, built = toy
+    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"),
+                               with_masks=True)
+    frame = renderer.frame(built.skin.positions)
+    assert frame.rgba.shape == (48, 48, 4) and frame.albedo.shape == (48, 48, 3)
+    corner = (0, 0)
+    assert frame.rgba[corner][3] == 0 and np.isinf(frame.depth[corner])
+    centre = (24, 24)
+    assert frame.rgba[centre][3] == pytest.approx(1.0)
+    # Camera at 0.6 m from the sphere centre, radius 0.1: the nearest point is 0.5 m away.
+    assert frame.depth[centre] == pytest.approx(0.5, abs=0.01)
+    np.testing.assert_allclose(frame.normal[centre], [0, 0, 1], atol=0.1)
+    composited = frame.composited((0.2, 0.3, 0.4))
+    np.testing.assert_allclose(composited[corner], [0.2, 0.3, 0.4], atol=1e-6)
+
+
+def test_masks_mark_the_zone_pixels_only(toy):
+    cfg, built = toy
+    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"),
+                               with_masks=True)
+    masks = renderer.frame(built.skin.positions).masks
+    assert set(masks) == {"brow", "corner"}
+    brow = masks["brow"]
+    assert 0.0 <= brow.min() and brow.max() == pytest.approx(1.0)
+    rows, cols = np.nonzero(brow > 0.5)
+    # The brow zone (up 0.02..0.06 m, |x| < 0.04 m) lies above the centre, straddling it.
+    assert rows.max() < 24 and cols.min() < 24 < cols.max()
+    rows, cols = np.nonzero(masks["corner"] > 0.5)
+    assert rows.min() > 24 and cols.min() > 24  # below centre, on the subject's left (image right)
+
+
+def test_scene_is_reused_and_same_pose_renders_same_pixels(toy):
+    cfg, built = toy
+    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"))
+    factors = timeline.factors(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps)
+    poses = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis, factors)
+    first = renderer.frame(poses[2]).rgba
+    renderer.frame(poses[0])
+    again = renderer.frame(poses[2]).rgba
+    np.testing.assert_array_equal(first, again)
+    assert np.abs(first - renderer.frame(poses[0]).rgba).max() > 0.01
+
+
+def test_denoise_brings_low_spp_closer_to_reference(toy):
+    cfg, built = toy
+    variant = render.select_variant("auto")
+    settings = cfg.render
+    reference = render.Renderer(built, cfg.camera, type(settings)(**{**vars(settings), "spp": 256}),
+                                variant).frame(built.skin.positions).rgba[..., :3]
+    noisy_cfg = type(settings)(**{**vars(settings), "spp": 4})
+    noisy = render.Renderer(built, cfg.camera, noisy_cfg, variant).frame(built.skin.positions)
+    denoised_cfg = type(settings)(**{**vars(settings), "spp": 4, "denoise": True})
+    denoised = render.Renderer(built, cfg.camera, denoised_cfg, variant).frame(built.skin.positions)
+    error = lambda image: float(np.sqrt(np.mean((image[..., :3] - reference) ** 2)))  # noqa: E731
+    assert error(denoised.rgba) < 0.8 * error(noisy.rgba)
+    assert "denoise" in denoised.timings
+
+
+@pytest.fixture(scope="module")
+def happiness():
+    cfg = config.load(REPO / "configs" / "happiness.yaml", {"resolution": (96, 96), "spp": 16})
+    built = rig.build(cfg)
+    return cfg, built
+
+
+def test_apex_differs_from_neutral_at_mouth_corners_only(happiness):
+    cfg, built = happiness
+    factors = timeline.factors(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps)
+    apex_index = int(np.argmax(factors.sum(1)))
+    poses = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis,
+                         factors[[0, apex_index]])
+    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"),
+                               with_masks=True)
+    neutral, apex = renderer.frame(poses[0]), renderer.frame(poses[1])
+    changed = np.abs(apex.rgba[..., :3] - neutral.rgba[..., :3]).max(-1) > 0.02
+    background = (neutral.rgba[..., 3] == 0) & (apex.rgba[..., 3] == 0)
+    np.testing.assert_array_equal(apex.rgba[background], neutral.rgba[background])
+    # Pixels near a mouth-corner zone change.
+    corners = sum(neutral.masks[name] for name in built.channel_names if name.startswith("mouth_corner"))
+    near = _dilate(corners > 0, 3)
+    assert changed[near].mean() > 0.15
+    # Far from every zone nothing changes beyond noise-free equality (same seed, same pixels).
+    any_zone = _dilate(sum(neutral.masks.values()) > 0, 6)
+    far = ~any_zone & ~background
+    assert changed[far].mean() < 0.02
+
+
+def _dilate(mask: np.ndarray, radius: int) -> np.ndarray:
+    out = mask.copy()
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            out |= np.roll(np.roll(mask, dy, 0), dx, 1)
+    return out
+
+
+def test_exr_of_cli_run_reopens_with_documented_channels(tmp_path: Path, toy):
+    from pipeline import cli, outputs
+
+    cfg, _ = toy
+    assert cli.main([cfg.source, "--quiet", "--frames", "2", "--output", str(tmp_path)]) == 0
+    channels = outputs.read_exr(tmp_path / "toy" / "exr" / "toy.0002.exr")
+    expected = {"R", "G", "B", "A", "albedo.R", "albedo.G", "albedo.B", "normal.X", "normal.Y",
+                "normal.Z", "depth.Z", "mask.brow", "mask.corner"}
+    assert set(channels) == expected

@@ -1,0 +1,59 @@
+"""Scene-building helpers that need no renderer: camera placement, colours, textures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline import scene
+from pipeline.config import CameraConfig
+
+
+def test_camera_origin_front_and_yaw_toward_subject_left():
+    front = scene.camera_origin(CameraConfig(distance=1.0, target=(0.0, 0.0, 0.0)))
+    np.testing.assert_allclose(front, [0.0, 0.0, 1.0], atol=1e-12)
+    left = scene.camera_origin(CameraConfig(distance=1.0, yaw=90.0, target=(0.0, 0.0, 0.0)))
+    np.testing.assert_allclose(left, [1.0, 0.0, 0.0], atol=1e-12)  # +X is the subject's left
+    above = scene.camera_origin(CameraConfig(distance=2.0, pitch=30.0, target=(0.0, 0.1, 0.0)))
+    np.testing.assert_allclose(above, [0.0, 0.1 + 1.0, 2.0 * np.cos(np.radians(30))], atol=1e-12)
+
+
+def test_zone_colours_tint_only_influenced_vertices():
+    influence = np.zeros((2, 4), np.float32)
+    influence[0, 1] = 1.0
+    influence[1, 2] = 0.5
+    colours = scene.zone_colours(influence)
+    np.testing.assert_allclose(colours[0], 0.6)
+    np.testing.assert_allclose(colours[3], 0.6)
+    np.testing.assert_allclose(colours[1], scene.ZONE_COLOURS[0])
+    np.testing.assert_allclose(colours[2], 0.5 * 0.6 + 0.5 * scene.ZONE_COLOURS[1], atol=1e-6)
+
+
+def test_wireframe_texture_draws_edges_in_uv_space():
+    faces = np.array([[0, 1, 2]], np.uint32)
+    uvs = np.float32([[0.1, 0.1], [0.9, 0.1], [0.1, 0.9]])
+    tex = scene.wireframe_texture(faces, uvs, size=64)
+    assert tex.shape == (64, 64, 3)
+    background = tex[5, 60, 0]
+    # v = 0.1 is near the bottom row of the image (row 0 is v = 1).
+    assert tex[int(0.9 * 64), 32, 0] < background
+    assert tex[32, int(0.1 * 64), 0] < background
+    assert tex[40, 20, 0] == pytest.approx(background)  # inside the triangle, off its edges
+
+
+def test_environment_map_is_brighter_above_and_has_key_lobe():
+    env = scene.environment_map(64)
+    assert env.shape == (32, 64, 3) and env.dtype == np.float32
+    assert env[:16].mean() > 3 * env[16:].mean()
+    row, col = np.unravel_index(np.argmax(env[..., 0]), env.shape[:2])
+    assert row < 16  # above the horizon
+    # The key lobe is toward the subject's right (-X): Mitsuba column u with
+    # atan2(x, -z) / 2pi, so -X at elevation lies in the right half past the centre.
+    assert 32 < col < 48
+
+
+def test_light_sampling_weights_follow_power():
+    lights = scene.LIGHTING["three-point"]
+    key = next(light for light in lights if light.name == "key")
+    fill = next(light for light in lights if light.name == "fill")
+    assert key.power > fill.power > 0

@@ -44,7 +44,9 @@ def parser() -> argparse.ArgumentParser:
         epilog="Re-running a job skips frames whose inputs did not change. "
         "Example: run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256",
     )
-    p.add_argument("config", help="job config (YAML), e.g. configs/happiness.yaml")
+    p.add_argument("config", nargs="?", help="job config (YAML), e.g. configs/happiness.yaml")
+    p.add_argument("--list-aus", action="store_true",
+                   help="print the FACS Action Unit catalogue (numbers, sides, channels) and exit")
     p.add_argument("--output", metavar="DIR",
                    help="output root; the job writes to DIR/<job>/ (default: ./outputs or outputs.root)")
     p.add_argument("--frames", metavar="SPEC",
@@ -103,7 +105,15 @@ def _progress_factory(quiet: bool):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    cli = parser()
+    args = cli.parse_args(argv)
+    if args.list_aus:
+        from pipeline import facs
+
+        print(facs.catalogue_text())
+        return 0
+    if args.config is None:
+        cli.error("the config argument is required (or use --list-aus)")
     from pipeline import config as config_module
     from pipeline import jit
 

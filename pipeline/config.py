@@ -2,18 +2,21 @@
 
 Every value keeps the place it came from, so that any later stage can report
 ``file:line:col: key.path: message`` (see ``JobConfig.where``). Unknown keys are
-errors with a close-match hint. Nothing here imports numpy, Dr.Jit or Mitsuba:
-a config is checked completely before any work starts.
+errors with a close-match hint. Nothing here imports Dr.Jit or Mitsuba: a config
+is checked completely before any work starts.
 
 Minimal config::
 
     job: happiness
     head: {asset: ../assets/head}
-    zones:
+    zones:                              # the seed's zones (section 1.6), head space, metres
       brow_left: {shape: rectangle, x: [0.012, 0.055], up: [0.022, 0.05], depth: [0.06, 0.14]}
+    mechanisms: {preset: default}       # muscles, jaw, eyelids (config_rig.py)
     expression:
-      poses: {apex: {brow_left: 0.4}}
-      keyframes:
+      mapping: thesis                   # emotion table: thesis (seed table 1.2) or emfacs
+      poses:                            # a pose = emotion preset + AU overrides + channels
+        apex: {emotion: happiness, intensity: 0.9, aus: {R12: D}, channels: {brow_left: 0.2}}
+      keyframes:                        # curve = the segment leaving this key
         - {time: 0.0, pose: neutral, curve: quadratic}
         - {time: 1.0, pose: apex}
         - {time: 2.0, pose: neutral}
@@ -32,7 +35,7 @@ from typing import Any
 
 import yaml
 
-from pipeline import config_rig
+from pipeline import config_rig, facs
 from pipeline.errors import ConfigError
 
 Path_ = tuple[str | int, ...]
@@ -70,12 +73,12 @@ class ZoneConfig:
 
 @dataclass(frozen=True)
 class Keyframe:
-    """One key of the expression timeline: a time, the channel values and the curve
+    """One key of the expression timeline: a time, the whole pose there and the curve
     of the segment that leaves this key."""
 
     time: float
-    values: dict[str, float]
-    pose: str | None
+    pose: Pose
+    pose_name: str | None
     curve: str
     where: str = ""
 
@@ -127,7 +130,8 @@ class JobConfig:
     asset: str
     zones: tuple[ZoneConfig, ...]
     mechanisms: config_rig.MechanismsConfig
-    poses: dict[str, dict[str, float]]
+    mapping: str
+    poses: dict[str, Pose]
     keyframes: tuple[Keyframe, ...]
     fps: float
     n_frames: int
@@ -371,7 +375,7 @@ def validate(
     zones = _zones(ck, top.get("zones"))
     mechanisms = config_rig.parse(ck, top.get("mechanisms"), ("mechanisms",))
     channels = tuple(z.name for z in zones) + config_rig.channel_names(mechanisms)
-    poses, keyframes = _expression(ck, top.get("expression"), channels)
+    mapping, poses, keyframes = _expression(ck, top.get("expression"), channels)
     fps, n_frames = _timeline(ck, top.get("timeline"), keyframes)
     camera = _camera(ck, top.get("camera"))
     render = _render(ck, top.get("render"), overrides)
@@ -389,6 +393,7 @@ def validate(
         asset=asset,
         zones=zones,
         mechanisms=mechanisms,
+        mapping=mapping,
         poses=poses,
         keyframes=keyframes,
         fps=fps,
@@ -443,11 +448,30 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
     return tuple(zones)
 
 
+POSE_KEYS = ("emotion", "intensity", "blend", "aus", "channels")
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A whole face state: Action Unit intensities plus direct channel factors.
+
+    ``aus`` keys are canonical AU keys (``AU12``, ``L12``, ``R12``, see ``pipeline.facs``);
+    an emotion preset is expanded into them here, AU overrides replace preset values.
+    ``emotion`` is the label for the labels file (``happiness``, ``happiness+surprise``).
+    """
+
+    aus: dict[str, float] = field(default_factory=dict)
+    channels: dict[str, float] = field(default_factory=dict)
+    emotion: str | None = None
+
+
 def _expression(
     ck: _Checker, value: Any, channels: tuple[str, ...]
-) -> tuple[dict[str, dict[str, float]], tuple[Keyframe, ...]]:
-    expr = ck.mapping(value, ("expression",), ("poses", "keyframes"))
-    poses: dict[str, dict[str, float]] = {NEUTRAL_POSE: {}}
+) -> tuple[str, dict[str, Pose], tuple[Keyframe, ...]]:
+    expr = ck.mapping(value, ("expression",), ("mapping", "poses", "keyframes"))
+    mapping = ck.choice(expr.get("mapping", facs.DEFAULT_MAPPING), ("expression", "mapping"),
+                        facs.MAPPINGS) or facs.DEFAULT_MAPPING
+    poses: dict[str, Pose] = {NEUTRAL_POSE: Pose()}
     raw_poses = ck.mapping(expr.get("poses"), ("expression", "poses"), tuple(expr.get("poses") or ()))
     for pose_name, pose in raw_poses.items():
         path: Path_ = ("expression", "poses", pose_name)
@@ -456,48 +480,90 @@ def _expression(
         if pose_name == NEUTRAL_POSE:
             ck.fail(path, f"'{NEUTRAL_POSE}' is built in (every channel at 0)")
             continue
-        poses[pose_name] = _channel_values(ck, pose, path, channels)
+        poses[pose_name] = _pose(ck, ck.mapping(pose, path, POSE_KEYS), path, channels, mapping)
 
     keyframes: list[Keyframe] = []
     raw_keys = expr.get("keyframes")
     kpath: Path_ = ("expression", "keyframes")
     if not isinstance(raw_keys, list) or not raw_keys:
         ck.fail(kpath, "expected a non-empty list of keyframes")
-        return poses, ()
+        return mapping, poses, ()
     for i, key in enumerate(raw_keys):
         path = kpath + (i,)
-        key = ck.mapping(key, path, ("time", "pose", "values", "curve"))
+        key = ck.mapping(key, path, ("time", "pose", "curve") + POSE_KEYS)
         time = ck.number(key.get("time"), path + ("time",), lo=0.0) if "time" in key else None
         if "time" not in key:
             ck.fail(path, "missing required key 'time' (seconds)")
         curve = ck.choice(key.get("curve", "linear"), path + ("curve",), CURVES) or "linear"
-        pose = key.get("pose")
-        values: dict[str, float] = {}
-        if pose is not None:
-            if pose not in poses:
-                hint = difflib.get_close_matches(str(pose), list(poses), n=1)
+        pose_name = key.get("pose")
+        inline = {k: v for k, v in key.items() if k in POSE_KEYS}
+        pose = _pose(ck, inline, path, channels, mapping)
+        if pose_name is not None:
+            if pose_name not in poses:
+                hint = difflib.get_close_matches(str(pose_name), list(poses), n=1)
                 extra = f" (did you mean '{hint[0]}'?)" if hint else ""
-                ck.fail(path + ("pose",), f"unknown pose {pose!r}{extra}; defined: {', '.join(poses)}")
+                ck.fail(path + ("pose",),
+                        f"unknown pose {pose_name!r}{extra}; defined: {', '.join(poses)}")
             else:
-                values.update(poses[pose])
-        if "values" in key:
-            values.update(_channel_values(ck, key["values"], path + ("values",), channels))
-        if pose is None and "values" not in key:
-            ck.fail(path, "a keyframe needs a 'pose' or 'values'")
+                base = poses[pose_name]
+                pose = Pose({**base.aus, **pose.aus}, {**base.channels, **pose.channels},
+                            pose.emotion or base.emotion or (None if pose_name == NEUTRAL_POSE
+                                                             else pose_name))
+        elif not inline:
+            ck.fail(path, "a keyframe needs a 'pose' or pose keys (emotion, aus, channels)")
         if time is not None:
             if keyframes and time <= keyframes[-1].time:
                 ck.fail(path + ("time",), f"times must increase (previous key at {keyframes[-1].time})")
-            keyframes.append(Keyframe(float(time), values, pose, curve, where=ck.where(path)))
-    return poses, tuple(keyframes)
+            keyframes.append(Keyframe(float(time), pose, pose_name, curve, where=ck.where(path)))
+    return mapping, poses, tuple(keyframes)
 
 
-def _channel_values(ck: _Checker, value: Any, path: Path_, channels: tuple[str, ...]) -> dict[str, float]:
-    out = {}
-    for channel, amount in ck.mapping(value, path, channels).items():
-        number = ck.number(amount, path + (channel,), lo=0.0, hi=1.0)
+def _emotion_name(ck: _Checker, value: Any, path: Path_) -> str | None:
+    if not isinstance(value, str) or value.lower() not in facs.EMOTIONS:
+        hint = difflib.get_close_matches(str(value).lower(), facs.EMOTIONS, n=1)
+        extra = f" (did you mean '{hint[0]}'?)" if hint else ""
+        ck.fail(path, f"unknown emotion {value!r}{extra}; valid: {', '.join(facs.EMOTIONS)}")
+        return None
+    return value.lower()
+
+
+def _pose(
+    ck: _Checker, spec: dict[str, Any], path: Path_, channels: tuple[str, ...], mapping: str
+) -> Pose:
+    """Validate one pose's keys: emotion (+ intensity, blend), aus, channels."""
+    aus: dict[str, float] = {}
+    label = None
+    if "emotion" in spec:
+        emotion = _emotion_name(ck, spec["emotion"], path + ("emotion",))
+        scale = ck.number(spec.get("intensity", 1.0), path + ("intensity",), lo=0.0, hi=1.0)
+        if emotion is not None and scale is not None:
+            preset = facs.emotion_aus(emotion, mapping, float(scale))
+            label = emotion
+            if "blend" in spec:
+                blend = ck.mapping(spec["blend"], path + ("blend",), ("with", "weight"))
+                other = _emotion_name(ck, blend.get("with"), path + ("blend", "with"))
+                weight = ck.number(blend.get("weight", 0.5), path + ("blend", "weight"), lo=0.0, hi=1.0)
+                if other is not None and weight is not None:
+                    preset = facs.blend(preset, facs.emotion_aus(other, mapping, float(scale)),
+                                        float(weight))
+                    label = f"{emotion}+{other}"
+            aus.update({str(k): float(v) for k, v in preset.items()})
+    else:
+        for key in ("intensity", "blend"):
+            if key in spec:
+                ck.fail(path + (key,), f"'{key}' goes with 'emotion'")
+    for raw_key, amount in ck.mapping(spec.get("aus"), path + ("aus",), tuple(spec.get("aus") or ())).items():
+        try:
+            au = str(facs.parse_au(raw_key))
+            aus[au] = facs.intensity(amount)
+        except ValueError as exc:
+            ck.fail(path + ("aus", raw_key), str(exc))
+    values: dict[str, float] = {}
+    for channel, amount in ck.mapping(spec.get("channels"), path + ("channels",), channels).items():
+        number = ck.number(amount, path + ("channels", channel), lo=0.0, hi=1.0)
         if channel in channels and number is not None:
-            out[channel] = float(number)
-    return out
+            values[channel] = float(number)
+    return Pose(aus, values, label)
 
 
 def _timeline(ck: _Checker, value: Any, keyframes: tuple[Keyframe, ...]) -> tuple[float, int]:

@@ -118,6 +118,7 @@ class AUTrack:
             parse_key(key)
         if len(set(keys)) != len(keys):
             raise ValueError(f"AUTrack.keys repeat: {keys}")
+        values += np.float32(0.0)  # -0.0 (clipped tracker noise) prints as 0
         times.flags.writeable = False
         values.flags.writeable = False
         object.__setattr__(self, "times", times)
@@ -274,7 +275,7 @@ def _group_targets(
     for key, members in groups.items():
         if len(members) > 1:
             merged = ", ".join(names[i] for i in members)
-            warnings.append(f"{merged}: alternatives of AU {key} merged (maximum)")
+            warnings.append(f"{merged}: alternatives merged into key {key!r} (maximum)")
     return {key: groups[key] for key in sorted(groups, key=_key_order)}
 
 

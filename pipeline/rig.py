@@ -6,6 +6,13 @@ vertex selection (seed 1.6, computed once here, never per frame) and each zone's
 displacement basis, the per-vertex displacement at contraction factor 1 of the
 zone's linear rule (seed eq. 1.12 and chapter 3's rectangle rule).
 
+Mechanisms (``mechanisms:`` in the config, ``pipeline.config_rig``) are resolved here
+too: point references become head-space points, each muscle becomes a displacement
+basis ``(V, 3)`` (``pipeline.muscles``), the jaw a hinge plus per-vertex weights (also
+for the moving static parts: lower teeth, mouth floor) and the eyelids per-eye lid
+weights, rotation angles and eyeball clearances. Channels are ordered zones (config
+order), muscles, ``jaw_open``, then the eyelid channels.
+
 The asset folder holds ``asset.json`` (parts, textures, metadata), one OBJ per part,
 ``groups.npz`` (named vertex groups of the skin) and ``landmarks.json``.
 """
@@ -19,7 +26,18 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import muscles as muscle_math
 from pipeline.config import JobConfig, ZoneConfig
+from pipeline.config_rig import (
+    EYELID_CHANNELS,
+    JAW_CHANNEL,
+    EyelidsConfig,
+    JawConfig,
+    MechanismsConfig,
+    MuscleConfig,
+    PointRef,
+)
+from pipeline.config_rig import channel_names as mechanism_channels
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError
 
@@ -41,6 +59,121 @@ class MeshPart:
 
 
 @dataclass(frozen=True)
+class MuscleArrays:
+    """Linear and sphincter muscles as displacement bases (both linear in Cf).
+
+    Attributes
+    ----------
+    names : (M,) tuple of str
+        Muscle names (= their channel names).
+    kinds : (M,) tuple of str
+        ``linear`` or ``sphincter``.
+    channels : (M,) int64
+        Column of each muscle in the factors ``(T, K)``.
+    basis : (M, V, 3) float32
+        Skin displacement at Cf = 1, metres; a frame adds ``sum_m Cf_m basis_m``.
+    centres : (M, 3) float32
+        Attachment A (linear) or centre (sphincter), head space, metres.
+    insertions : (M, 3) float32
+        Insertion I (linear) or the centre again (sphincter).
+    """
+
+    names: tuple[str, ...]
+    kinds: tuple[str, ...]
+    channels: np.ndarray
+    basis: np.ndarray
+    centres: np.ndarray
+    insertions: np.ndarray
+
+    def __post_init__(self) -> None:
+        m = len(self.names)
+        _check(self.basis, (m, None, 3), np.float32, "muscle basis")
+        _check(self.channels, (m,), np.int64, "muscle channels")
+        _check(self.centres, (m, 3), np.float32, "muscle centres")
+
+
+@dataclass(frozen=True)
+class MovingPart:
+    """A static part that follows the jaw: per-vertex jaw weight ``(Vp,) float32``."""
+
+    name: str
+    jaw_weights: np.ndarray
+
+
+@dataclass(frozen=True)
+class JawArrays:
+    """Jaw rotation about a hinge: ``p' = p + w (R(theta) (p - P) + P - p)``,
+    ``theta = Cf * max_angle``.
+
+    Attributes
+    ----------
+    channel : int
+        Column of ``jaw_open`` in the factors.
+    pivot : (3,) float64
+        Point P on the hinge axis, head space, metres.
+    axis : (3,) float64
+        Unit hinge axis; a positive angle opens the mouth.
+    max_angle : float
+        Radians at Cf = 1.
+    skin_weights : (V,) float32
+        Per-vertex weight w in [0, 1] (1 = rigid with the mandible).
+    parts : tuple of MovingPart
+        Static parts that move with the jaw (lower teeth w = 1, mouth floor).
+    """
+
+    channel: int
+    pivot: np.ndarray
+    axis: np.ndarray
+    max_angle: float
+    skin_weights: np.ndarray
+    parts: tuple[MovingPart, ...] = ()
+
+
+@dataclass(frozen=True)
+class EyelidArrays:
+    """Lids rotate about each eyeball centre's x axis, then stay outside the eyeball.
+
+    Index 0 is the subject's left eye (x > 0), 1 the right. A vertex turns by
+    ``w_up (Cf_close close_upper - Cf_raise raise_upper) - w_low Cf_close close_lower``
+    radians (positive = margin goes down), then is pushed out to ``clearance``.
+
+    Attributes
+    ----------
+    close_channels, raise_channels : (2,) int64
+        Columns of ``eyelid_close_*`` and ``eyelid_raise_*``.
+    centres : (2, 3) float64
+        Eyeball centres, metres.
+    radii : (2,) float64
+        Eyeball radii, metres.
+    upper_weights, lower_weights : (2, V) float32
+        Lid weights of the skin (asset groups ``upper_lid_*``, ``lower_lid_*``).
+    close_upper, close_lower, raise_upper : (2,) float64
+        Radians at Cf = 1.
+    clearance : (2, V) float32
+        Minimum distance of each skin vertex from each eye centre:
+        ``min(radius + gap, rest distance)``, so the rest pose is never pushed.
+    """
+
+    close_channels: np.ndarray
+    raise_channels: np.ndarray
+    centres: np.ndarray
+    radii: np.ndarray
+    upper_weights: np.ndarray
+    lower_weights: np.ndarray
+    close_upper: np.ndarray
+    close_lower: np.ndarray
+    raise_upper: np.ndarray
+    clearance: np.ndarray
+
+
+def _check(array: np.ndarray, shape: tuple, dtype: type, what: str) -> None:
+    ok = array.dtype == dtype and array.ndim == len(shape)
+    ok = ok and all(want is None or got == want for got, want in zip(array.shape, shape, strict=True))
+    if not ok:
+        raise ValueError(f"{what}: expected {shape} {np.dtype(dtype)}, got {array.shape} {array.dtype}")
+
+
+@dataclass(frozen=True)
 class Rig:
     """The rest pose and everything deformation needs, as read-only arrays.
 
@@ -51,7 +184,7 @@ class Rig:
     parts : tuple of MeshPart
         Static shapes (eyes, teeth, mouth cavity), in asset order.
     channel_names : (K,) tuple of str
-        Contraction channels, one per zone, in config order.
+        Contraction channels: zones (config order), muscles, ``jaw_open``, eyelids.
     zone_masks : (Z, V) bool
         Vertex ``v`` lies in zone ``z``.
     zone_basis : (Z, V, 3) float32
@@ -65,6 +198,9 @@ class Rig:
         ``asset.json`` of the asset.
     asset_hash : str
         Hash of the asset's bytes plus the zone section, for caches and the manifest.
+    muscles : MuscleArrays or None
+    jaw : JawArrays or None
+    eyelids : EyelidArrays or None
     """
 
     skin: MeshPart
@@ -76,10 +212,32 @@ class Rig:
     landmarks: dict
     metadata: dict = field(repr=False)
     asset_hash: str = ""
+    muscles: MuscleArrays | None = None
+    jaw: JawArrays | None = None
+    eyelids: EyelidArrays | None = None
 
     @property
     def n_vertices(self) -> int:
         return int(self.skin.positions.shape[0])
+
+    @property
+    def n_zones(self) -> int:
+        return int(self.zone_masks.shape[0])
+
+    def channel_weights(self) -> np.ndarray:
+        """How strongly each channel can move each skin vertex, ``(K, V) float32`` in
+        [0, 1] (zone masks; muscle basis length over its maximum; jaw and lid weights).
+        For masks and labels; not used by the deformation."""
+        rows = [self.zone_masks.astype(np.float32)]
+        if self.muscles is not None:
+            length = np.linalg.norm(self.muscles.basis, axis=2)
+            rows.append(length / np.maximum(length.max(axis=1, keepdims=True), 1e-12))
+        if self.jaw is not None:
+            rows.append(self.jaw.skin_weights[None])
+        if self.eyelids is not None:
+            e = self.eyelids
+            rows += [np.maximum(e.upper_weights, e.lower_weights), e.upper_weights]
+        return np.concatenate(rows, axis=0).astype(np.float32)
 
 
 def load_mesh(path: Path, name: str, role: str) -> MeshPart:
@@ -138,6 +296,313 @@ def load_groups(folder: str | Path) -> dict[str, np.ndarray]:
         return {}
     with np.load(path) as data:
         return {k: data[k] for k in data.files if not k.endswith(".weights")}
+
+
+def load_group_weights(folder: str | Path, n_vertices: int) -> dict[str, np.ndarray]:
+    """Named vertex groups as dense weights: name -> ``(V,) float32`` in [0, 1].
+
+    A group's ``<name>.weights`` array (one weight per listed vertex) is used when
+    present, else its vertices get weight 1; vertices outside the group get 0.
+    """
+    path = Path(folder) / "groups.npz"
+    if not path.is_file():
+        return {}
+    out = {}
+    with np.load(path) as data:
+        for name in data.files:
+            if name.endswith(".weights"):
+                continue
+            index = data[name].astype(np.int64)
+            dense = np.zeros(n_vertices, np.float32)
+            weights_key = f"{name}.weights"
+            dense[index] = data[weights_key] if weights_key in data.files else 1.0
+            out[name] = np.clip(dense, 0.0, 1.0)
+    return out
+
+
+@dataclass(frozen=True)
+class AssetPoints:
+    """What point references resolve against: rest skin, landmarks, groups, eyes."""
+
+    positions: np.ndarray
+    landmarks: dict
+    groups: dict[str, np.ndarray]
+    eye_centres: np.ndarray | None
+    eye_radii: np.ndarray | None
+
+
+def resolve_point(ref: PointRef, points: AssetPoints, where: str) -> np.ndarray:
+    """Head-space ``(3,) float64`` of a point reference (``pipeline.config_rig``).
+
+    Raises ``AssetError`` with ``where`` when the asset lacks a landmark or group.
+    """
+    found = []
+    for item in ref.refs:
+        if not isinstance(item, str):
+            found.append(np.asarray(item, np.float64))
+            continue
+        kind, _, name = item.partition(":")
+        if item in ("eye_left", "eye_right"):
+            if points.eye_centres is None:
+                raise AssetError(f"{where}: '{item}': the asset gives no eye centres")
+            found.append(points.eye_centres[0 if item == "eye_left" else 1])
+        elif kind == "ibug":
+            ibug = points.landmarks.get("ibug68")
+            if not ibug or len(ibug) <= int(name):
+                raise AssetError(f"{where}: '{item}': the asset has no iBUG-68 landmarks")
+            found.append(points.positions[int(ibug[int(name)])].astype(np.float64))
+        elif kind == "landmark":
+            named = points.landmarks.get("named", {})
+            if name not in named:
+                known = ", ".join(sorted(named)) or "none"
+                raise AssetError(f"{where}: unknown landmark '{name}' (asset has: {known})")
+            found.append(points.positions[int(named[name])].astype(np.float64))
+        else:  # group: weighted centroid
+            if name not in points.groups:
+                raise AssetError(f"{where}: unknown vertex group '{name}'")
+            w = points.groups[name].astype(np.float64)
+            found.append((w[:, None] * points.positions).sum(0) / max(w.sum(), 1e-12))
+    point = np.mean(found, axis=0) + np.asarray(ref.offset, np.float64)
+    point[FORWARD_AXIS] -= ref.depth
+    return point
+
+
+def eye_geometry(metadata: dict, parts: tuple[MeshPart, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Eyeball centres ``(2, 3)`` and radii ``(2,)`` (index 0 = left, x > 0).
+
+    From ``asset.json`` (``eyes: {left: {centre, radius}, right: ...}``), else from the
+    eye meshes (centre of the bounding box, half its height).
+    """
+    eyes = metadata.get("eyes")
+    if isinstance(eyes, dict) and {"left", "right"} <= set(eyes):
+        try:
+            centres = [eyes[s].get("centre", eyes[s].get("center")) for s in ("left", "right")]
+            radii = [eyes[s]["radius"] for s in ("left", "right")]
+            return np.asarray(centres, np.float64), np.asarray(radii, np.float64)
+        except (KeyError, TypeError, AttributeError):
+            pass
+    found = {}
+    for part in parts:
+        if part.role != "eye":
+            continue
+        lo, hi = part.positions.min(0).astype(np.float64), part.positions.max(0).astype(np.float64)
+        centre = 0.5 * (lo + hi)
+        found["left" if centre[0] > 0 else "right"] = (centre, 0.5 * (hi[UP_AXIS] - lo[UP_AXIS]))
+    if set(found) != {"left", "right"}:
+        return None
+    return (np.array([found["left"][0], found["right"][0]]),
+            np.array([found["left"][1], found["right"][1]]))
+
+
+def _restriction(
+    muscle: MuscleConfig, positions: np.ndarray, groups: dict[str, np.ndarray], front_z: float
+) -> np.ndarray:
+    """Per-vertex ``(V,) float64`` factor: group, excluded groups, depth cut."""
+    weight = np.ones(len(positions))
+    for name in ((muscle.group,) if muscle.group else ()) + muscle.exclude:
+        if name not in groups:
+            known = ", ".join(sorted(groups)) or "none"
+            raise AssetError(f"{muscle.where}: unknown vertex group '{name}' (asset has: {known})")
+    if muscle.group:
+        weight *= groups[muscle.group]
+    for name in muscle.exclude:
+        weight *= 1.0 - groups[name]
+    z_min = front_z - muscle.depth
+    return weight * muscle_math.depth_restriction(positions[:, FORWARD_AXIS], z_min, muscle.smooth)
+
+
+def build_muscles(
+    muscles: tuple[MuscleConfig, ...], points: AssetPoints, first_channel: int
+) -> MuscleArrays:
+    """Every muscle's basis at Cf = 1 (``pipeline.muscles``), once."""
+    positions = points.positions
+    bases, centres, insertions = [], [], []
+    for muscle in muscles:
+        if muscle.type == "linear":
+            a = resolve_point(muscle.attachment, points, muscle.where)
+            i = resolve_point(muscle.insertion, points, muscle.where)
+            length = float(np.linalg.norm(i - a))
+            if length < 1e-6:
+                raise AssetError(f"{muscle.where}: attachment and insertion coincide")
+            keep = _restriction(muscle, positions, points.groups, max(a[2], i[2]))
+            try:
+                basis = muscle_math.linear_basis(
+                    positions, a, i, np.radians(muscle.angle), muscle.start * length,
+                    muscle.end * length, muscle.pull, keep, muscle.smooth)
+            except ValueError as exc:
+                raise AssetError(f"{muscle.where}: muscle '{muscle.name}': {exc}") from None
+        else:
+            a = i = resolve_point(muscle.centre, points, muscle.where)
+            keep = _restriction(muscle, positions, points.groups, a[2])
+            basis = muscle_math.sphincter_basis(
+                positions, a, muscle.semi_axes, muscle.squeeze, muscle.pucker, keep, muscle.smooth)
+        if not np.any(basis):
+            raise AssetError(f"{muscle.where}: muscle '{muscle.name}' moves no vertex of the skin")
+        bases.append(basis)
+        centres.append(a)
+        insertions.append(i)
+    n = len(muscles)
+    return MuscleArrays(
+        names=tuple(m.name for m in muscles),
+        kinds=tuple(m.type for m in muscles),
+        channels=_frozen(np.arange(first_channel, first_channel + n, dtype=np.int64)),
+        basis=_frozen(np.array(bases, np.float32).reshape(n, len(positions), 3)),
+        centres=_frozen(np.array(centres, np.float32).reshape(n, 3)),
+        insertions=_frozen(np.array(insertions, np.float32).reshape(n, 3)),
+    )
+
+
+MOUTH_FLOOR_BAND = 0.01
+"""Metres over which the mouth cavity's weight goes from 0 (roof) to 1 (floor)."""
+
+
+def _jaw_hinge(metadata: dict) -> tuple[np.ndarray, np.ndarray] | None:
+    """Hinge point and axis from ``asset.json`` (``jaw: {hinge|pivot|point, axis}``)."""
+    jaw = metadata.get("jaw")
+    if isinstance(jaw, dict):
+        point = jaw.get("hinge", jaw.get("pivot", jaw.get("point")))
+        if isinstance(point, dict):  # {point: [...], axis: [...]}
+            return np.asarray(point.get("point"), np.float64), np.asarray(point.get("axis"), np.float64)
+        if point is not None:
+            return np.asarray(point, np.float64), np.asarray(jaw.get("axis", (1, 0, 0)), np.float64)
+    if "jaw_hinge" in metadata:
+        return (np.asarray(metadata["jaw_hinge"], np.float64),
+                np.asarray(metadata.get("jaw_axis", (1, 0, 0)), np.float64))
+    return None
+
+
+def build_jaw(
+    jaw: JawConfig,
+    points: AssetPoints,
+    parts: tuple[MeshPart, ...],
+    metadata: dict,
+    channel: int,
+) -> JawArrays:
+    """Hinge, skin weights (the asset's ``jaw`` group) and the parts that follow."""
+    hinge = _jaw_hinge(metadata)
+    pivot = resolve_point(jaw.hinge, points, jaw.where) if jaw.hinge is not None else None
+    if pivot is None:
+        if hinge is None:
+            raise AssetError(f"{jaw.where}: jaw: asset.json gives no jaw hinge; set 'hinge'")
+        pivot = hinge[0]
+    axis = np.asarray(jaw.axis, np.float64) if jaw.axis is not None else (
+        hinge[1] if hinge is not None else np.array([1.0, 0.0, 0.0]))
+    axis = axis / np.linalg.norm(axis)
+    # A positive angle must open the mouth: a point in front of and below the hinge
+    # (the chin) goes down. Flip an axis given the other way round.
+    chin = pivot + np.array([0.0, -0.08, 0.07])
+    if np.cross(axis, chin - pivot)[UP_AXIS] > 0:
+        axis = -axis
+    if "jaw" not in points.groups:
+        raise AssetError(f"{jaw.where}: jaw: the asset has no 'jaw' vertex group")
+    weights = points.groups["jaw"].astype(np.float32)
+    moving = []
+    stomion = _stomion_y(points)
+    for part in parts:
+        name = part.name.lower()
+        if part.role in ("teeth", "tongue") and ("lower" in name or "bottom" in name or part.role == "tongue"):
+            moving.append(MovingPart(part.name, _frozen(np.ones(len(part.positions), np.float32))))
+        elif part.role == "mouth" and stomion is not None:
+            # The cavity's floor goes with the mandible, its roof stays with the skull.
+            y = part.positions[:, UP_AXIS].astype(np.float64)
+            w = muscle_math.smoothstep((stomion + 0.5 * MOUTH_FLOOR_BAND - y) / MOUTH_FLOOR_BAND)
+            moving.append(MovingPart(part.name, _frozen(w.astype(np.float32))))
+    return JawArrays(channel, _frozen(pivot.astype(np.float64)), _frozen(axis), float(np.radians(jaw.max_angle)),
+                     _frozen(weights), tuple(moving))
+
+
+def _stomion_y(points: AssetPoints) -> float | None:
+    ibug = points.landmarks.get("ibug68")
+    if not ibug or len(ibug) < 68:
+        return None
+    return float(np.mean(points.positions[[int(ibug[62]), int(ibug[66])], UP_AXIS]))
+
+
+IBUG_LIDS = {0: ((43, 44), (46, 47)), 1: ((37, 38), (40, 41))}
+"""iBUG-68 upper- and lower-lid margin landmarks of the left (0) and right (1) eye."""
+
+
+def build_eyelids(
+    eyelids: EyelidsConfig,
+    points: AssetPoints,
+    close_channels: tuple[int, int],
+    raise_channels: tuple[int, int],
+) -> EyelidArrays:
+    """Lid weights, per-eye rotation angles (from the lid landmarks) and clearances."""
+    if points.eye_centres is None:
+        raise AssetError(f"{eyelids.where}: eyelids: the asset gives no eye centres")
+    centres, radii = points.eye_centres, points.eye_radii
+    positions = points.positions.astype(np.float64)
+    n = len(positions)
+    upper = np.zeros((2, n), np.float32)
+    lower = np.zeros((2, n), np.float32)
+    close_upper, close_lower = np.zeros(2), np.zeros(2)
+    ibug = points.landmarks.get("ibug68")
+    for side, suffix in enumerate(("left", "right")):
+        for store, name in ((upper, f"upper_lid_{suffix}"), (lower, f"lower_lid_{suffix}")):
+            if name not in points.groups:
+                raise AssetError(f"{eyelids.where}: eyelids: the asset has no '{name}' vertex group")
+            store[side] = points.groups[name]
+        if eyelids.upper_angle is not None and eyelids.lower_angle is not None:
+            close_upper[side] = np.radians(eyelids.upper_angle)
+            close_lower[side] = np.radians(eyelids.lower_angle)
+            continue
+        if not ibug or len(ibug) < 68:
+            raise AssetError(f"{eyelids.where}: eyelids: no iBUG-68 lid landmarks; "
+                             "set 'upper_angle' and 'lower_angle'")
+        # Elevation of each margin seen from the eye centre (up positive); the margins
+        # meet at `meet` of the way up from the lower one.
+        up_ids, low_ids = IBUG_LIDS[side]
+        up = positions[[int(ibug[i]) for i in up_ids]].mean(0) - centres[side]
+        low = positions[[int(ibug[i]) for i in low_ids]].mean(0) - centres[side]
+        e_up, e_low = np.arctan2(up[UP_AXIS], up[2]), np.arctan2(low[UP_AXIS], low[2])
+        if e_up <= e_low:
+            raise AssetError(f"{eyelids.where}: eyelids: the {suffix} upper-lid landmarks lie "
+                             "below the lower-lid ones")
+        e_meet = e_low + eyelids.meet * (e_up - e_low)
+        close_upper[side] = eyelids.closure * (e_up - e_meet)
+        close_lower[side] = eyelids.closure * (e_meet - e_low)
+        if eyelids.upper_angle is not None:
+            close_upper[side] = np.radians(eyelids.upper_angle)
+        if eyelids.lower_angle is not None:
+            close_lower[side] = np.radians(eyelids.lower_angle)
+    distance = np.linalg.norm(positions[None] - centres[:, None], axis=2)
+    # 1 um below the rest distance: float32 rounding never pushes a rest vertex.
+    clearance = np.minimum(radii[:, None] + eyelids.gap, distance - 1e-6)
+    return EyelidArrays(
+        close_channels=_frozen(np.array(close_channels, np.int64)),
+        raise_channels=_frozen(np.array(raise_channels, np.int64)),
+        centres=_frozen(np.asarray(centres, np.float64)),
+        radii=_frozen(np.asarray(radii, np.float64)),
+        upper_weights=_frozen(upper),
+        lower_weights=_frozen(lower),
+        close_upper=_frozen(close_upper),
+        close_lower=_frozen(close_lower),
+        raise_upper=_frozen(np.full(2, np.radians(eyelids.raise_angle))),
+        clearance=_frozen(np.maximum(clearance, 0.0).astype(np.float32)),
+    )
+
+
+def build_mechanisms(
+    mechanisms: MechanismsConfig,
+    points: AssetPoints,
+    parts: tuple[MeshPart, ...],
+    metadata: dict,
+    first_channel: int,
+) -> tuple[MuscleArrays | None, JawArrays | None, EyelidArrays | None]:
+    """All mechanism arrays; channel columns start at ``first_channel`` (after the zones)
+    in ``config_rig.channel_names`` order."""
+    names = mechanism_channels(mechanisms)
+    column = {name: first_channel + k for k, name in enumerate(names)}
+    muscle_arrays = jaw_arrays = eyelid_arrays = None
+    if mechanisms.muscles:
+        muscle_arrays = build_muscles(mechanisms.muscles, points, first_channel)
+    if mechanisms.jaw is not None:
+        jaw_arrays = build_jaw(mechanisms.jaw, points, parts, metadata, column[JAW_CHANNEL])
+    if mechanisms.eyelids is not None:
+        c = [column[name] for name in EYELID_CHANNELS]
+        eyelid_arrays = build_eyelids(mechanisms.eyelids, points, (c[0], c[1]), (c[2], c[3]))
+    return muscle_arrays, jaw_arrays, eyelid_arrays
 
 
 def select_rectangle(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:
@@ -263,16 +728,29 @@ def build(config: JobConfig) -> Rig:
         masks.append(mask)
     zone_masks = np.array(masks, bool).reshape(len(masks), n_vertices)
     zone_basis = np.array(bases, np.float32).reshape(len(bases), n_vertices, 3)
+    eyes = eye_geometry(metadata, parts)
+    points = AssetPoints(
+        positions=positions.astype(np.float64),
+        landmarks=landmarks,
+        groups=load_group_weights(config.asset, n_vertices),
+        eye_centres=None if eyes is None else eyes[0],
+        eye_radii=None if eyes is None else eyes[1],
+    )
+    muscle_arrays, jaw_arrays, eyelid_arrays = build_mechanisms(
+        config.mechanisms, points, parts, metadata, len(config.zones))
     return Rig(
         skin=skin,
         parts=parts,
-        channel_names=tuple(z.name for z in config.zones),
+        channel_names=tuple(z.name for z in config.zones) + mechanism_channels(config.mechanisms),
         zone_masks=_frozen(zone_masks),
         zone_basis=_frozen(zone_basis),
         textures=textures,
         landmarks=landmarks,
         metadata=metadata,
         asset_hash=asset_hash(config),
+        muscles=muscle_arrays,
+        jaw=jaw_arrays,
+        eyelids=eyelid_arrays,
     )
 
 
@@ -304,4 +782,16 @@ def asset_hash(config: JobConfig) -> str:
             digest.update(path.read_bytes())
     geometry = [(z.name, z.shape, z.x, z.up, z.depth, z.points, z.group) for z in config.zones]
     digest.update(repr(geometry).encode())
+    digest.update(_without_where(config.mechanisms).encode())
     return digest.hexdigest()[:16]
+
+
+def _without_where(mechanisms: MechanismsConfig) -> str:
+    """``repr`` of the mechanisms minus config positions: moving a line is no change."""
+    import dataclasses
+
+    def strip(item):
+        return None if item is None else dataclasses.replace(item, where="")
+
+    return repr((tuple(strip(m) for m in mechanisms.muscles), strip(mechanisms.jaw),
+                 strip(mechanisms.eyelids)))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import __version__, deform, jit, outputs, rig, timeline
+from pipeline import __version__, deform, expression, jit, outputs, rig
 from pipeline.config import JobConfig
 
 DEFORM_CHUNK = 64
@@ -113,7 +113,8 @@ def run(
     the_rig = rig.build(config)
     seconds["rig"] = time.perf_counter() - started
 
-    all_factors = timeline.factors(config.keyframes, the_rig.channel_names, config.n_frames, config.fps)
+    expr = expression.evaluate(config.keyframes, the_rig.channel_names, config.n_frames, config.fps)
+    all_factors = expr.factors
     job_dir = outputs.inside(Path(config.output.root), config.job)
     versions = package_versions()
     hashes = {i: frame_input_hash(config, the_rig.asset_hash, all_factors[i], versions)

@@ -36,12 +36,12 @@ RGBA and the background colour is composited through alpha by ``render.py``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from pipeline.camera import camera_origin
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.rig import MeshPart, Rig
 
@@ -73,16 +73,6 @@ LIGHTING: dict[str, tuple[Light, ...]] = {
 }
 
 HEAD_CENTRE = (0.0, 0.0, 0.0)
-
-
-def camera_origin(camera: CameraConfig) -> np.ndarray:
-    """Camera position: ``distance`` from ``target`` at ``yaw`` (about +Y, positive
-    toward the subject's left) and ``pitch`` (positive from above), degrees."""
-    yaw, pitch = math.radians(camera.yaw), math.radians(camera.pitch)
-    direction = np.array(
-        [math.sin(yaw) * math.cos(pitch), math.sin(pitch), math.cos(yaw) * math.cos(pitch)]
-    )
-    return np.asarray(camera.target) + camera.distance * direction
 
 
 CLAY = {"type": "principled", "base_color": {"type": "rgb", "value": [0.55, 0.55, 0.55]},

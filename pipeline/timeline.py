@@ -120,21 +120,55 @@ def channel_curve(
     return out
 
 
+def sample(
+    key_times: np.ndarray, key_values: np.ndarray, curves: Sequence[str], times: np.ndarray
+) -> np.ndarray:
+    """Evaluate several tracks that share keys.
+
+    Parameters
+    ----------
+    key_times : (N,) float64
+        Strictly increasing, seconds.
+    key_values : (N, C) float64
+        Track values at each key.
+    curves : (N,) str
+        Curve of the segment leaving each key.
+    times : (T,) float64
+        Seconds.
+
+    Returns
+    -------
+    (T, C) float64
+    """
+    out = np.zeros((len(times), key_values.shape[1]), np.float64)
+    for j in range(key_values.shape[1]):
+        out[:, j] = channel_curve(times, key_times, key_values[:, j], curves)
+    return out
+
+
+def key_weights(key_times: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each time, the index of the key it is closest to in time (``(T,) int``) and
+    the linear fraction of its segment elapsed (``(T,) float64``); used for labels."""
+    segment = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, len(key_times) - 1)
+    nxt = np.minimum(segment + 1, len(key_times) - 1)
+    span = np.where(nxt > segment, key_times[nxt] - key_times[segment], 1.0)
+    fraction = np.clip((times - key_times[segment]) / span, 0.0, 1.0)
+    nearest = np.where(fraction >= 0.5, nxt, segment)
+    return nearest, fraction
+
+
 def factors(
     keyframes: Sequence[Keyframe], channel_names: Sequence[str], n_frames: int, fps: float
 ) -> np.ndarray:
-    """Per-frame contraction factors from the keyframes.
+    """Per-frame direct channel values (``pose.channels``) from the keyframes.
 
     Returns
     -------
     (T, K) float32
         ``T = n_frames``, ``K = len(channel_names)``, values in [0, 1].
     """
-    times = frame_times(n_frames, fps)
     key_times = np.array([k.time for k in keyframes], np.float64)
-    curves = [k.curve for k in keyframes]
-    out = np.zeros((n_frames, len(channel_names)), np.float64)
-    for j, name in enumerate(channel_names):
-        values = np.array([k.values.get(name, 0.0) for k in keyframes], np.float64)
-        out[:, j] = channel_curve(times, key_times, values, curves)
+    values = np.array([[k.pose.channels.get(name, 0.0) for name in channel_names] for k in keyframes],
+                      np.float64).reshape(len(keyframes), len(channel_names))
+    out = sample(key_times, values, [k.curve for k in keyframes], frame_times(n_frames, fps))
     return np.clip(out, 0.0, 1.0).astype(np.float32)

@@ -81,7 +81,7 @@ zones:
   corner: {{shape: triangle, points: [[0.0, -0.03], [0.06, -0.01], [0.06, -0.07]], depth: [0.03, 0.11]}}
 expression:
   poses:
-    apex: {{brow: 0.5, corner: 0.4}}
+    apex: {{channels: {{brow: 0.5, corner: 0.4}}}}
   keyframes:
     - {{time: 0.0, pose: neutral, curve: quadratic}}
     - {{time: 0.5, pose: apex, curve: linear}}

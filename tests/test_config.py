@@ -27,7 +27,7 @@ def test_config_toy_loads(tmp_path, toy):
     assert cfg.job == "toy"
     assert [z.name for z in cfg.zones] == ["brow", "corner"]
     assert cfg.n_frames == 5 and cfg.frame_indices == (0, 1, 2, 3, 4)
-    assert cfg.keyframes[1].values == {"brow": 0.5, "corner": 0.4}
+    assert cfg.keyframes[1].pose.channels == {"brow": 0.5, "corner": 0.4}
     assert cfg.keyframes[0].curve == "quadratic"
     assert cfg.render.resolution == (32, 32)
 
@@ -49,7 +49,7 @@ def test_config_reports_every_problem_in_one_pass(tmp_path, toy):
     )
     found = problems_of(tmp_path, text)
     assert len(found) == 3
-    assert any("expression.poses.apex.brow: 1.5 is out of range [0.0, 1.0]" in p for p in found)
+    assert any("expression.poses.apex.channels.brow: 1.5 is out of range [0.0, 1.0]" in p for p in found)
     assert any("expression.keyframes[1].curve: 'bouncy' is not one of" in p for p in found)
     assert any("render.spp: -1 is out of range" in p for p in found)
 
@@ -57,7 +57,7 @@ def test_config_reports_every_problem_in_one_pass(tmp_path, toy):
 def test_config_unknown_channel_in_pose(tmp_path, toy):
     text = TOY_CONFIG.format(**toy).replace("brow: 0.5", "brwo: 0.5")
     (problem,) = problems_of(tmp_path, text)
-    assert "expression.poses.apex.brwo: unknown key 'brwo' (did you mean 'brow'?)" in problem
+    assert "expression.poses.apex.channels.brwo: unknown key 'brwo' (did you mean 'brow'?)" in problem
 
 
 def test_config_malformed_yaml_gives_position(tmp_path):
@@ -104,3 +104,63 @@ def test_frame_spec_parses(spec, expected):
 def test_frame_spec_rejects(spec):
     with pytest.raises(ValueError):
         config.parse_frame_spec(spec, 10)
+
+
+AU_CONFIG = """\
+job: au
+head: {{asset: {asset}}}
+zones:
+  brow_inner: {{shape: rectangle, x: [-0.02, 0.02], up: [0.02, 0.06], depth: [0.05, 0.11]}}
+  mouth_corner_left: {{shape: rectangle, x: [0.02, 0.06], up: [-0.06, -0.02], depth: [0.03, 0.11]}}
+expression:
+  mapping: {mapping}
+  poses:
+    smile: {{emotion: happiness, intensity: 0.5}}
+    smirk: {{aus: {{L12: C, R14: 0.3}}}}
+    mix: {{emotion: happiness, blend: {{with: surprise, weight: 0.25}}, aus: {{AU6: E}}}}
+  keyframes:
+    - {{time: 0.0, pose: neutral}}
+    - {{time: 0.5, pose: smile}}
+    - {{time: 1.0, pose: smirk, channels: {{brow_inner: 0.2}}}}
+    - {{time: 1.5, pose: mix}}
+"""
+
+
+def test_config_emotion_and_au_poses(tmp_path, toy):
+    cfg = config.load(write_config(tmp_path, AU_CONFIG.format(asset=toy["asset"], mapping="thesis")))
+    smile = cfg.poses["smile"]
+    assert smile.emotion == "happiness"
+    assert set(smile.aus) == {"AU1", "AU6", "AU12", "AU14"}  # seed table 1.2
+    assert smile.aus["AU12"] == pytest.approx(0.5 * facs_value("happiness", "thesis", "AU12"))
+    assert cfg.poses["smirk"].aus == {"L12": 0.5, "R14": 0.3}  # C = 0.5
+    key = cfg.keyframes[2]
+    assert key.pose.aus == {"L12": 0.5, "R14": 0.3} and key.pose.channels == {"brow_inner": 0.2}
+    mix = cfg.poses["mix"]
+    assert mix.emotion == "happiness+surprise" and mix.aus["AU6"] == 1.0
+    assert "AU26" in mix.aus  # from surprise
+
+
+def test_config_emfacs_mapping_changes_presets(tmp_path, toy):
+    cfg = config.load(write_config(tmp_path, AU_CONFIG.format(asset=toy["asset"], mapping="emfacs")))
+    assert set(cfg.poses["smile"].aus) == {"AU6", "AU12"}
+
+
+def test_config_unknown_au_lists_valid_ones_with_position(tmp_path, toy):
+    text = AU_CONFIG.format(asset=toy["asset"], mapping="thesis").replace("L12: C", "L99: C")
+    (problem,) = problems_of(tmp_path, text)
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if "L99" in ln)
+    assert f"job.yaml:{line}:" in problem and "expression.poses.smirk.aus.L99" in problem
+    assert "12" in problem and "64" in problem  # the valid numbers are listed
+
+
+@pytest.mark.parametrize("bad, needle", [("R14: 0.3", "R14: F"), ("emotion: happiness, intensity", "emotion: happyness, intensity")])
+def test_config_bad_letter_or_emotion(tmp_path, toy, bad, needle):
+    text = AU_CONFIG.format(asset=toy["asset"], mapping="thesis").replace(bad, needle)
+    (problem,) = problems_of(tmp_path, text)
+    assert ("did you mean 'happiness'" in problem) or ("A" in problem and "E" in problem)
+
+
+def facs_value(emotion: str, mapping: str, au: str) -> float:
+    from pipeline import facs
+
+    return {str(k): v for k, v in facs.emotion_aus(emotion, mapping).items()}[au]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from helpers import REPO, make_toy_asset, write_config
-from pipeline import config, deform, render, rig, timeline
+from pipeline import config, deform, expression, render, rig
 from pipeline.errors import RenderError
 
 
@@ -68,7 +68,7 @@ def test_masks_mark_the_zone_pixels_only(toy):
 def test_scene_is_reused_and_same_pose_renders_same_pixels(toy):
     cfg, built = toy
     renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"))
-    factors = timeline.factors(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps)
+    factors = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps).factors
     poses = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis, factors)
     first = renderer.frame(poses[2]).rgba
     renderer.frame(poses[0])
@@ -101,7 +101,7 @@ def happiness():
 
 def test_apex_differs_from_neutral_at_mouth_corners_only(happiness):
     cfg, built = happiness
-    factors = timeline.factors(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps)
+    factors = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps).factors
     apex_index = int(np.argmax(factors.sum(1)))
     poses = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis,
                          factors[[0, apex_index]])

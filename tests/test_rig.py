@@ -80,7 +80,7 @@ def test_rig_unknown_group_names_the_zone(tmp_path):
     asset = make_toy_asset(tmp_path / "a")
     text = (
         f"job: g\nhead: {{asset: {asset}}}\nzones:\n  z: {{shape: rectangle, group: nope}}\n"
-        "expression: {keyframes: [{time: 0, values: {z: 0.5}}]}\n"
+        "expression: {keyframes: [{time: 0, channels: {z: 0.5}}]}\n"
     )
     cfg = config.load(write_config(tmp_path, text))
     with pytest.raises(AssetError, match=r"job.yaml:4:.*zones.z: unknown vertex group 'nope'"):
@@ -91,7 +91,7 @@ def test_rig_group_zone_uses_asset_group(tmp_path):
     asset = make_toy_asset(tmp_path / "a")
     text = (
         f"job: g\nhead: {{asset: {asset}}}\nzones:\n  z: {{shape: rectangle, group: front}}\n"
-        "expression: {keyframes: [{time: 0, values: {z: 0.5}}]}\n"
+        "expression: {keyframes: [{time: 0, channels: {z: 0.5}}]}\n"
     )
     built = rig.build(config.load(write_config(tmp_path, text)))
     front = rig.load_groups(asset)["front"]

@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline import scene
+from pipeline import camera, scene
 from pipeline.config import CameraConfig
 
 
 def test_camera_origin_front_and_yaw_toward_subject_left():
-    front = scene.camera_origin(CameraConfig(distance=1.0, target=(0.0, 0.0, 0.0)))
+    front = camera.camera_origin(CameraConfig(distance=1.0, target=(0.0, 0.0, 0.0)))
     np.testing.assert_allclose(front, [0.0, 0.0, 1.0], atol=1e-12)
-    left = scene.camera_origin(CameraConfig(distance=1.0, yaw=90.0, target=(0.0, 0.0, 0.0)))
+    left = camera.camera_origin(CameraConfig(distance=1.0, yaw=90.0, target=(0.0, 0.0, 0.0)))
     np.testing.assert_allclose(left, [1.0, 0.0, 0.0], atol=1e-12)  # +X is the subject's left
-    above = scene.camera_origin(CameraConfig(distance=2.0, pitch=30.0, target=(0.0, 0.1, 0.0)))
+    above = camera.camera_origin(CameraConfig(distance=2.0, pitch=30.0, target=(0.0, 0.1, 0.0)))
     np.testing.assert_allclose(above, [0.0, 0.1 + 1.0, 2.0 * np.cos(np.radians(30))], atol=1e-12)
 
 

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from pipeline import timeline
-from pipeline.config import Keyframe
+from pipeline.config import Keyframe, Pose
 
 
 def keys(values, curve, times=None):
     times = times or [float(i) for i in range(len(values))]
-    return [Keyframe(t, {"c": v}, None, curve) for t, v in zip(times, values, strict=True)]
+    return [Keyframe(t, Pose(channels={"c": v}), None, curve) for t, v in zip(times, values, strict=True)]
 
 
 @pytest.mark.parametrize("curve", ["linear", "quadratic", "smoothstep", "cubic", "step"])

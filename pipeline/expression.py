@@ -1,0 +1,64 @@
+"""Expression stage: keyframed poses (AUs + direct channels) -> per-frame AU intensities
+and contraction factors.
+
+Takes the config's keyframes and the rig's channel names; gives an ``Expression``.
+AU intensities are interpolated per AU along the timeline (so labels report what
+the frame shows), then turned into channel factors through the FACS matrix:
+``factors = clip(au_values (T, A) @ au_matrix (A, K) + direct (T, K), 0, 1)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline import facs, timeline
+from pipeline.config import Keyframe
+
+
+@dataclass(frozen=True)
+class Expression:
+    """Per-frame expression state.
+
+    Attributes
+    ----------
+    au_keys : (A,) tuple of str
+        Canonical AU keys used anywhere in the keyframes (``AU12``, ``L12``, ...).
+    au_values : (T, A) float32
+        AU intensities per frame, in [0, 1].
+    factors : (T, K) float32
+        Contraction factor of each rig channel per frame, in [0, 1].
+    emotions : (T,) tuple of str
+        Label of the key each frame is nearest to in time (``neutral`` if none).
+    """
+
+    au_keys: tuple[str, ...]
+    au_values: np.ndarray
+    factors: np.ndarray
+    emotions: tuple[str, ...]
+
+
+def evaluate(
+    keyframes: Sequence[Keyframe], channel_names: Sequence[str], n_frames: int, fps: float
+) -> Expression:
+    """Interpolate the keyframes at every frame and map AUs onto the rig's channels."""
+    times = timeline.frame_times(n_frames, fps)
+    key_times = np.array([k.time for k in keyframes], np.float64)
+    curves = [k.curve for k in keyframes]
+    au_keys = tuple(sorted({au for k in keyframes for au in k.pose.aus}, key=_au_order))
+    key_aus = np.array([[k.pose.aus.get(au, 0.0) for au in au_keys] for k in keyframes],
+                       np.float64).reshape(len(keyframes), len(au_keys))
+    au_values = np.clip(timeline.sample(key_times, key_aus, curves, times), 0.0, 1.0)
+    matrix = facs.au_matrix([facs.parse_au(au) for au in au_keys], channel_names)
+    direct = timeline.factors(keyframes, channel_names, n_frames, fps)
+    factors = np.clip(au_values @ matrix + direct, 0.0, 1.0).astype(np.float32)
+    nearest, _ = timeline.key_weights(key_times, times)
+    emotions = tuple(keyframes[i].pose.emotion or "neutral" for i in nearest)
+    return Expression(au_keys, au_values.astype(np.float32), factors, emotions)
+
+
+def _au_order(key: str) -> tuple[int, str]:
+    parsed = facs.parse_au(key)
+    return parsed.number, parsed.side or ""

@@ -110,7 +110,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.list_aus:
         from pipeline import facs
 
-        print(facs.catalogue_text())
+        try:
+            print(facs.catalogue_text())
+        except BrokenPipeError:  # e.g. piped into head
+            pass
         return 0
     if args.config is None:
         cli.error("the config argument is required (or use --list-aus)")

@@ -232,60 +232,60 @@ def _linear(attachment: dict, insertion: Any, **params: Any) -> dict:
 _LEFT_MUSCLES: dict[str, dict] = {
     "zygomatic_major": _linear(
         _ref("ibug:45", (0.016, -0.03, 0.0), depth=0.012), "ibug:54",
-        angle=32, start=0.75, end=1.35, pull=0.012, exclude=["nose"]),
+        angle=32, start=0.95, end=1.37, pull=0.012, exclude=["nose"]),
     "angular_depressor": _linear(
         _ref("ibug:54", (0.01, -0.034, 0.0), depth=0.008), "ibug:54",
-        angle=30, start=0.7, end=1.3, pull=0.007),
+        angle=30, start=0.95, end=1.37, pull=0.007),
     "frontalis_inner": _linear(
         _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012), _ref("ibug:22", (0.0, 0.004, 0.0)),
-        angle=14, start=0.55, end=1.2, pull=0.007),
+        angle=14, start=0.95, end=1.4, pull=0.007),
     "frontalis_major": _linear(
         _ref("ibug:24", (0.0, 0.06, 0.0), depth=0.012), _ref("ibug:24", (0.0, 0.004, 0.0)),
-        angle=14, start=0.55, end=1.2, pull=0.007),
+        angle=14, start=0.95, end=1.4, pull=0.007),
     "frontalis_outer": _linear(
         _ref("ibug:26", (-0.008, 0.055, 0.0), depth=0.012), _ref("ibug:26", (0.0, 0.004, 0.0)),
-        angle=14, start=0.55, end=1.2, pull=0.006),
+        angle=14, start=0.95, end=1.4, pull=0.006),
     "secondary_frontalis": _linear(
         _ref(["ibug:23", "ibug:24"], (0.0, 0.06, 0.0), depth=0.012),
         _ref(["ibug:23", "ibug:24"], (0.0, 0.004, 0.0)),
-        angle=12, start=0.55, end=1.2, pull=0.005),
+        angle=12, start=0.95, end=1.4, pull=0.005),
     "labii_nasi": _linear(
         _ref(["ibug:42", "ibug:47"], (0.004, -0.012, 0.0), depth=0.006),
         _ref("ibug:52", (0.002, 0.003, 0.0)),
-        angle=22, start=0.7, end=1.15, pull=0.004, exclude=["lip_lower", "chin"]),
+        angle=22, start=0.95, end=1.26, pull=0.004, exclude=["lip_lower", "chin"]),
     "inner_labii_nasi": _linear(
         _ref("ibug:42", (-0.005, -0.006, 0.0), depth=0.006), "ibug:35",
-        angle=20, start=0.7, end=1.3, pull=0.003, exclude=["lip_lower", "chin"]),
+        angle=20, start=0.95, end=1.37, pull=0.003, exclude=["lip_lower", "chin"]),
     "lateral_corrugator": _linear(
         _ref("ibug:22", (-0.004, -0.006, 0.0), depth=0.006), "ibug:24",
-        angle=16, start=0.6, end=1.35, pull=0.004),
+        angle=16, start=0.95, end=1.48, pull=0.004),
     "levator_labii": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.0), depth=0.006), "ibug:51",
-        angle=24, start=0.75, end=1.12, pull=0.005, exclude=["lip_lower", "chin"]),
+        angle=24, start=0.95, end=1.21, pull=0.005, exclude=["lip_lower", "chin"]),
     "depressor_labii": _linear(
         _ref("ibug:56", (0.006, -0.03, 0.0), depth=0.008), "ibug:56",
-        angle=26, start=0.7, end=1.2, pull=0.005, exclude=["lip_upper"]),
+        angle=26, start=0.95, end=1.3, pull=0.005, exclude=["lip_upper"]),
     "risorius": _linear(
         _ref("ibug:54", (0.045, 0.002, -0.03), depth=0.004), "ibug:54",
-        angle=18, start=0.8, end=1.3, pull=0.008),
+        angle=18, start=0.95, end=1.3, pull=0.008),
     "buccinator": _linear(
         _ref("ibug:54", (0.02, 0.0, -0.02), depth=0.008), "ibug:54",
-        angle=28, start=0.75, end=1.25, pull=0.004),
+        angle=28, start=0.95, end=1.3, pull=0.004),
     "nasalis": _linear(
         _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.0), depth=0.004), "ibug:35",
-        angle=24, start=0.6, end=1.2, pull=0.003, exclude=["lip_upper", "lip_lower"]),
+        angle=24, start=0.95, end=1.37, pull=0.003, exclude=["lip_upper", "lip_lower"]),
     "corrugator": _linear(
         _ref(["ibug:21", "ibug:22"], (0.0, -0.003, 0.0), depth=0.008),
         _ref("ibug:23", (0.0, 0.003, 0.0)),
-        angle=20, start=0.6, end=1.35, pull=0.005),
+        angle=20, start=0.95, end=1.48, pull=0.005),
     "depressor_supercilii": _linear(
         _ref(["ibug:27", "ibug:42"], (0.0, -0.002, 0.0), depth=0.006),
         _ref("ibug:22", (0.0, 0.004, 0.0)),
-        angle=20, start=0.6, end=1.3, pull=0.004),
+        angle=20, start=0.95, end=1.44, pull=0.004),
     "orbicularis_oculi_orbital": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, 0.0, 0.0), depth=0.006),
         _ref(["ibug:46", "ibug:47"], (0.006, -0.02, 0.0)),
-        angle=40, start=0.5, end=1.4, pull=0.004),
+        angle=40, start=0.95, end=1.58, pull=0.004),
     "orbicularis_oculi_palpebral": {
         "type": "sphincter", "centre": _ref("eye_left"),
         "semi_axes": [0.02, 0.014], "squeeze": [0.05, 0.25], "pucker": 0.0, "depth": 0.02,
@@ -295,7 +295,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
 _SINGLE_MUSCLES: dict[str, dict] = {
     "mentalis": _linear(
         _ref("ibug:57", (0.0, -0.008, 0.0), depth=0.01), _ref("ibug:8", (0.0, 0.012, 0.0)),
-        angle=30, start=0.6, end=1.25, pull=0.004, exclude=["lip_upper"]),
+        angle=30, start=0.95, end=1.4, pull=0.004, exclude=["lip_upper"]),
     "orbicularis_oris": {
         "type": "sphincter", "centre": _ref(["ibug:62", "ibug:66"]),
         "semi_axes": [0.036, 0.024], "squeeze": [0.25, 0.2], "pucker": 0.004, "depth": 0.03,

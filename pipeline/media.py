@@ -152,6 +152,8 @@ def write_preview_mp4(
     path = Path(path)
     if not fps > 0:
         raise ValueError(f"fps must be > 0, got {fps}")
+    if not 0 <= crf <= 51:
+        raise ValueError(f"crf must be in 0..51 (libx264, 8-bit), got {crf}")
     iterator = iter(frames)
     first = next(iterator, None)
     if first is None:

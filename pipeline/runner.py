@@ -8,6 +8,7 @@ its input hash and whose files exist is skipped, which makes a re-run resume.
 from __future__ import annotations
 
 import hashlib
+import json
 import platform
 import sys
 import time
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import __version__, deform, expression, jit, outputs, rig
+from pipeline import __version__, camera, deform, expression, jit, labels, outputs, rig
 from pipeline.config import JobConfig
 
 DEFORM_CHUNK = 64
@@ -153,18 +154,23 @@ def run(
                                            with_masks="exr" in config.output.kinds)
                 seconds["scene"] = time.perf_counter() - t0
             for pose, index in zip(poses, chunk, strict=True):
-                _render_one(config, renderer, the_rig, job_dir, index, pose, all_factors[index],
+                _render_one(config, renderer, the_rig, job_dir, index, pose, expr,
                             hashes[index], deform_each, seconds)
                 summary.rendered.append(index)
                 if tick:
                     tick(len(summary.rendered), index)
         seconds["total"] = time.perf_counter() - started
-        _write_manifest(config, job_dir, the_rig, variant, versions, all_factors, seconds)
+        _write_manifest(config, job_dir, the_rig, variant, versions, seconds)
     return summary
 
 
-def _render_one(config, renderer, the_rig, job_dir, index, pose, factors, input_hash, deform_s, seconds):
+def _render_one(config, renderer, the_rig, job_dir, index, pose, expr, input_hash, deform_s, seconds):
     frame = renderer.frame(pose)
+    label = labels.frame_label(
+        index, index / config.fps, expr.au_keys, expr.au_values[index], expr.emotions[index],
+        config.mapping, camera.build(config.camera, config.render.resolution), pose,
+        the_rig.landmarks, frame.depth,
+    )
     t0 = time.perf_counter()
     files = frame_files(config, index)
     if "jpg" in files:
@@ -185,17 +191,21 @@ def _render_one(config, renderer, the_rig, job_dir, index, pose, factors, input_
         "time": index / config.fps,
         "input_hash": input_hash,
         "files": files,
-        "factors": dict(zip(the_rig.channel_names, map(float, factors), strict=True)),
+        "factors": dict(zip(the_rig.channel_names, map(float, expr.factors[index]), strict=True)),
         "seconds": timings,
+        "label": label,
     })
 
 
-def _write_manifest(config, job_dir, the_rig, variant, versions, all_factors, seconds) -> None:
-    frames = []
+def _write_manifest(config, job_dir, the_rig, variant, versions, seconds) -> None:
+    """Manifest and labels.jsonl from every finished frame's state (this run's and earlier)."""
+    frames, lines = [], []
     for index in range(config.n_frames):
         state = outputs.read_state(job_dir / "state" / f"{index + 1:04d}.json")
         if state is not None:
+            lines.append(json.dumps(state.pop("label"), sort_keys=True))
             frames.append(state)
+    outputs.write_bytes(job_dir / "labels.jsonl", ("\n".join(lines) + "\n").encode())
     width, height = config.render.resolution
     outputs.write_json(job_dir / "manifest.json", {
         "job": config.job,
@@ -211,6 +221,7 @@ def _write_manifest(config, job_dir, the_rig, variant, versions, all_factors, se
         "fps": config.fps,
         "n_frames": config.n_frames,
         "channels": list(the_rig.channel_names),
+        "mapping": config.mapping,
         "frames": frames,
         "last_run_seconds": seconds,
     })

@@ -294,11 +294,14 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
         scene["skin"].add_attribute("vertex_color", 3, mi.Float(colours.ravel()))
     for part in rig.parts:
         scene[part.name] = mesh(mi, part, part_bsdf(part, rig, render.mode))
+    # Emitters are instantiated here, not left as nested dicts: the scene keeps
+    # instances in dict order, while nested dicts come out in an allocation-dependent
+    # order now and then, and emitter order decides which light each sample picks.
     if render.lighting == "environment":
-        scene["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(environment_map())}
+        scene["environment"] = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(environment_map())})
     else:
         for light in LIGHTING[render.lighting]:
-            scene[light.name] = light_dict(mi, light)
+            scene[light.name] = mi.load_dict(light_dict(mi, light))
     return scene
 
 

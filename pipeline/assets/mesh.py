@@ -125,11 +125,21 @@ def project_to_surface(fn: SDF, p: Array, iters: int = 3) -> Array:
     return p
 
 
-def decimate(positions: Array, faces: Array, target_vertices: int, agg: float = 5.0):
+def decimate(
+    positions: Array,
+    faces: Array,
+    target_vertices: int,
+    agg: float = 7.0,
+    preserve_border: bool = False,
+):
     """Quadric decimation (fast_simplification) to about ``target_vertices`` vertices."""
     target_faces = int(2 * target_vertices)
     pts, tri = fast_simplification.simplify(
-        positions.astype(np.float64), faces.astype(np.int64), target_count=target_faces, agg=agg
+        positions.astype(np.float64),
+        faces.astype(np.int64),
+        target_count=target_faces,
+        agg=agg,
+        preserve_border=preserve_border,
     )
     return pts.astype(np.float32), tri.astype(np.uint32)
 

@@ -1,0 +1,439 @@
+"""Build the head asset: sculpt → meshes → UVs → textures → groups → files.
+
+``build_asset(out_dir)`` writes every file of ``assets/head/`` (see :data:`FILES`).
+Everything is a pure function of :class:`BuildParams` (fixed seeds, no time stamps,
+fixed float formatting, zip entries with a fixed date), so a rebuild gives the same
+bytes on the same platform and library versions.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from . import bake, groups, mesh, sculpt, textures, uv
+from .params import FORMAT_VERSION, BuildParams, HeadParams
+
+Array = np.ndarray
+
+SKIN_BOX = ((-0.092, -0.215, -0.118), (0.092, 0.126, 0.130))
+"""Marching-cubes box of the skin (head space, metres)."""
+
+FILES = (
+    "skin.obj",
+    "eye_left.obj",
+    "eye_right.obj",
+    "cornea_left.obj",
+    "cornea_right.obj",
+    "teeth_upper.obj",
+    "teeth_lower.obj",
+    "mouth_cavity.obj",
+    "skin_albedo.png",
+    "skin_normal.png",
+    "skin_roughness.png",
+    "eye_albedo.png",
+    "groups.npz",
+    "part_weights.npz",
+    "landmarks.json",
+    "asset.json",
+)
+
+
+def _log(msg: str, t0: float, verbose: bool) -> None:
+    if verbose:
+        print(f"[{time.perf_counter() - t0:6.1f}s] {msg}", flush=True)
+
+
+def detail_centres(hp: HeadParams) -> list[tuple[tuple[float, float, float], float]]:
+    """Regions magnified before decimation so they keep more vertices: (centre, sigma)."""
+    return [
+        ((hp.eye_x, hp.eye_y, hp.eye_z + 0.008), 0.016),
+        ((-hp.eye_x, hp.eye_y, hp.eye_z + 0.008), 0.016),
+        ((0.0, hp.mouth_y, hp.mouth_z - 0.004), 0.020),
+        (tuple(hp.nose_tip), 0.014),
+    ]
+
+
+def _displacement(p: Array, centres, gain: float) -> Array:
+    d = np.zeros_like(p, dtype=np.float64)
+    for c, sigma in centres:
+        q = p - np.asarray(c)
+        w = np.exp(-np.einsum("ij,ij->i", q, q) / (sigma * sigma))
+        d += gain * w[:, None] * q
+    return d
+
+
+def warp(p: Array, centres, gain: float) -> Array:
+    """Local magnification ``p + sum_c g exp(-|p-c|^2/s^2) (p - c)`` (monotone for g < 2)."""
+    p = p.astype(np.float64)
+    return p + _displacement(p, centres, gain)
+
+
+def unwarp(q: Array, centres, gain: float, iters: int = 60) -> Array:
+    """Inverse of :func:`warp` by fixed-point iteration (a contraction for g < 1)."""
+    q = q.astype(np.float64)
+    p = q.copy()
+    for _ in range(iters):
+        p = q - _displacement(p, centres, gain)
+    return p
+
+
+def build_skin(bp: BuildParams, t0: float, verbose: bool):
+    """High-res sculpt → opened, decimated render mesh.
+
+    Returns
+    -------
+    positions : (V, 3) float32, faces : (F, 3) uint32, stats : dict
+    """
+    hp = bp.head
+
+    def fn(p):
+        return sculpt.head_sdf(p, hp)
+
+    hi_v, hi_f = mesh.sdf_to_mesh(fn, *SKIN_BOX, bp.grid_step)
+    hi_v, hi_f = mesh.largest_component(hi_v, hi_f)
+    _log(f"marching cubes: {len(hi_v)} vertices", t0, verbose)
+    # Open the mouth: drop the pocket's deep walls (the mouth cavity part sits there).
+    cut = sculpt.pocket_cut_mask(hi_v[hi_f].mean(axis=1), hp)
+    hi_v, hi_f, _ = mesh.remove_unreferenced(hi_v, hi_f[~cut])
+    hi_v, hi_f = mesh.largest_component(hi_v, hi_f)
+    centres = detail_centres(hp)
+    wv = warp(hi_v, centres, bp.detail_boost)
+    lo_v, lo_f = mesh.decimate(wv, hi_f, bp.target_vertices, preserve_border=True)
+    lo_v = unwarp(lo_v, centres, bp.detail_boost).astype(np.float32)
+    lo_v, lo_f = mesh.largest_component(lo_v, lo_f)
+    lo_v = mesh.project_to_surface(fn, lo_v)
+    lo_f = _drop_degenerate(lo_v, lo_f)
+    lo_v, lo_f, _ = mesh.remove_unreferenced(lo_v, lo_f)
+    _log(f"decimated: {len(lo_v)} vertices, {len(lo_f)} faces", t0, verbose)
+    stats = {"highres_vertices": int(len(hi_v)), "highres_faces": int(len(hi_f))}
+    return lo_v, lo_f, stats
+
+
+def _drop_degenerate(v: Array, f: Array) -> Array:
+    a = np.linalg.norm(mesh.face_normals(v.astype(np.float64), f, normalize=False), axis=1)
+    return f[a > 1e-12]
+
+
+def _part_mesh(fn, lo, hi, step: float, target: int) -> tuple[Array, Array]:
+    v, f = mesh.sdf_to_mesh(fn, lo, hi, step, narrow=False)
+    v, f = mesh.largest_component(v, f)
+    if target and len(v) > target:
+        v, f = mesh.decimate(v, f, target)
+        v = mesh.project_to_surface(fn, v)
+        f = _drop_degenerate(v, f)
+        v, f, _ = mesh.remove_unreferenced(v, f)
+    return v.astype(np.float32), f.astype(np.uint32)
+
+
+def build_parts(bp: BuildParams) -> dict[str, tuple[Array, Array, Array | None]]:
+    """Eyes (UV spheres), corneas, teeth rows and the mouth cavity."""
+    hp = bp.head
+    parts: dict[str, tuple[Array, Array, Array | None]] = {}
+    for side, tag in ((1, "left"), (-1, "right")):
+        c = np.array(hp.eye_centre(side), np.float32)
+        parts[f"eye_{tag}"] = uv.uv_sphere(c, hp.eye_radius)
+        lo = c - np.float32(hp.eye_radius + 0.002)
+        hi = c + np.float32(hp.eye_radius + 0.004)
+
+        def cornea(p, side=side):
+            return sculpt.cornea_sdf(p, hp, side)
+
+        v, f = _part_mesh(cornea, lo, hi, 0.00025, 2500)
+        parts[f"cornea_{tag}"] = (v, f, None)
+    mz, my = hp.mouth_z, hp.mouth_y
+    for upper, tag in ((True, "upper"), (False, "lower")):
+
+        def teeth(p, upper=upper):
+            return sculpt.teeth_sdf(p, hp, upper)
+
+        v, f = _part_mesh(
+            teeth, (-0.035, my - 0.016, mz - 0.045), (0.035, my + 0.016, mz), 0.0003, 5000
+        )
+        parts[f"teeth_{tag}"] = (v, f, None)
+
+    def cavity(p):
+        return sculpt.mouth_cavity_sdf(p, hp)
+
+    v, f = _part_mesh(
+        cavity, (-0.036, my - 0.03, mz - 0.075), (0.036, my + 0.026, mz), 0.0005, 5000
+    )
+    parts["mouth_cavity"] = (v, f, None)
+    return parts
+
+
+def bake_skin_textures(
+    positions: Array, faces: Array, uvs: Array, normals: Array, bp: BuildParams
+) -> dict[str, Array]:
+    """Albedo (sRGB 8-bit), roughness (linear 8-bit) and tangent normal map (8-bit)."""
+    hp = bp.head
+    centre = np.array(uv.PROJECTION_CENTRE)
+    prio = np.linalg.norm(positions[faces].mean(axis=1) - centre, axis=1)
+    bmap = textures.brow_map(hp, bp.seed)
+    out = {}
+
+    def sample(size):
+        ts = bake.rasterize(uvs, faces, size, prio)
+        p = ts.interpolate(faces, positions)
+        nrm = ts.interpolate(faces, normals)
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+        return ts, p.astype(np.float32), nrm.astype(np.float32)
+
+    ts, p, nrm = sample(bp.texture_size)
+    f = textures.skin_fields(p, hp)
+    alb = textures.skin_albedo(p, nrm, f, hp, bp.seed, bmap)
+    img = ts.to_image(alb, fill=textures.SKIN)
+    out["skin_albedo"] = textures.linear_to_srgb8(img)
+
+    ts, p, nrm = sample(bp.roughness_size)
+    f = textures.skin_fields(p, hp)
+    rough = textures.skin_roughness(p, f, hp, bp.seed)[:, None]
+    out["skin_roughness"] = np.round(ts.to_image(rough, fill=0.55)[..., 0] * 255).astype(np.uint8)
+
+    ts, p, nrm = sample(bp.normal_size)
+    out["skin_normal"] = bake_normal_map(ts, p, nrm, positions, faces, uvs, bp)
+    return out
+
+
+def bake_normal_map(ts, p, nrm, positions, faces, uvs, bp: BuildParams) -> Array:
+    """Tangent-space normals of sculpt + micro-relief relative to the render mesh.
+
+    The sculpt normal is the SDF gradient at the texel's point (the SDF is the high-res
+    surface); micro-relief is a height field whose 3D gradient, projected to the tangent
+    plane, tilts that normal. Both are expressed in Mitsuba's frame (``s`` along
+    ``dp/du``, ``t = n x s``) so green is +v (OpenGL convention).
+    """
+    hp = bp.head
+
+    def fn(q):
+        return sculpt.head_sdf(q, hp)
+
+    g = mesh.sdf_gradient(fn, p, h=1.5e-4).astype(np.float64)
+    n_hi = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+    f = textures.skin_fields(p, hp)
+
+    def height(q):
+        return textures.skin_height(q, nrm, f, hp, bp.seed).astype(np.float64)
+
+    hstep = 5e-5
+    gh = np.empty_like(n_hi)
+    for a in range(3):
+        e = np.zeros(3, np.float32)
+        e[a] = hstep
+        gh[:, a] = (height(p + e) - height(p - e)) / (2 * hstep)
+    gh -= n_hi * np.einsum("ij,ij->i", gh, n_hi)[:, None]
+    n_det = n_hi - gh
+    n_det /= np.linalg.norm(n_det, axis=1, keepdims=True)
+    dpdu = bake.triangle_dpdu(positions, faces, uvs)[ts.tri]
+    n_lo = nrm.astype(np.float64)
+    s, t = bake.tangent_frames(n_lo, dpdu)
+    ts_n = np.stack(
+        [
+            np.einsum("ij,ij->i", n_det, s),
+            np.einsum("ij,ij->i", n_det, t),
+            np.einsum("ij,ij->i", n_det, n_lo),
+        ],
+        axis=1,
+    )
+    # Ears overlap themselves in the spherical UV and the poles have no usable frame:
+    # leave those flat, as well as any texel whose bake disagrees wildly with the mesh.
+    flat = (f["ears"] < 0.002) | (np.linalg.norm(dpdu, axis=1) < 1e-6) | (ts_n[:, 2] < 0.35)
+    ts_n[flat] = (0.0, 0.0, 1.0)
+    ts_n /= np.linalg.norm(ts_n, axis=1, keepdims=True)
+    img = ts.to_image(ts_n.astype(np.float32), fill=np.array([0.0, 0.0, 1.0], np.float32))
+    img /= np.maximum(np.linalg.norm(img, axis=2, keepdims=True), 1e-12)
+    return textures.encode_normals(img)
+
+
+def save_npz(path: Path, arrays: dict[str, Array]) -> None:
+    """``np.savez``-compatible archive without time stamps (byte-reproducible)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for name in sorted(arrays):
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            b = io.BytesIO()
+            np.lib.format.write_array(b, np.ascontiguousarray(arrays[name]), allow_pickle=False)
+            z.writestr(info, b.getvalue())
+    Path(path).write_bytes(buf.getvalue())
+
+
+def _png(path: Path, img: Array) -> None:
+    Image.fromarray(img).save(path, optimize=True)
+
+
+def _r(x) -> list:
+    return [round(float(v), 6) for v in np.asarray(x).ravel()]
+
+
+def build_asset(out_dir: str | Path = "assets/head", bp: BuildParams | None = None, verbose=True):
+    """Generate every file of the head asset into ``out_dir``.
+
+    Returns
+    -------
+    meta : dict
+        The content of ``asset.json``.
+    """
+    bp = bp or BuildParams()
+    hp = bp.head
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    v, f, stats = build_skin(bp, t0, verbose)
+    uvs = uv.skin_uv(v)
+    v, f, uvs, _ = uv.split_seam(v, f, uvs)
+    nrm = mesh.vertex_normals(v, f)
+    _log(f"uv + seam split: {len(v)} vertices", t0, verbose)
+    tex = bake_skin_textures(v, f, uvs, nrm, bp)
+    _log("skin textures baked", t0, verbose)
+    parts = build_parts(bp)
+    _log("parts meshed", t0, verbose)
+    eye_tex = textures.linear_to_srgb8(textures.eye_albedo(bp.eye_texture_size, hp, bp.seed))
+
+    weights = groups.vertex_weights(v, nrm, hp)
+    lms = groups.landmarks(v, nrm, hp)
+
+    mesh.write_obj(out / "skin.obj", v, f, uvs, "mimika head skin (generated; see asset.json)")
+    for name, (pv, pf, puv) in parts.items():
+        mesh.write_obj(out / f"{name}.obj", pv, pf, puv, f"mimika head part {name}")
+    _png(out / "skin_albedo.png", tex["skin_albedo"])
+    _png(out / "skin_normal.png", tex["skin_normal"])
+    _png(out / "skin_roughness.png", tex["skin_roughness"])
+    _png(out / "eye_albedo.png", eye_tex)
+    save_npz(out / "groups.npz", groups.groups_from_weights(weights))
+    cav_v = parts["mouth_cavity"][0]
+    save_npz(
+        out / "part_weights.npz",
+        {
+            "mouth_cavity.jaw": _cavity_jaw(cav_v, hp),
+            "teeth_lower.jaw": np.ones(len(parts["teeth_lower"][0]), np.float32),
+            "teeth_upper.jaw": np.zeros(len(parts["teeth_upper"][0]), np.float32),
+        },
+    )
+    (out / "landmarks.json").write_text(json.dumps(lms, indent=1) + "\n")
+    meta = _metadata(bp, v, f, parts, lms, stats)
+    (out / "asset.json").write_text(json.dumps(meta, indent=2) + "\n")
+    _log(f"written to {out}", t0, verbose)
+    return meta
+
+
+def _cavity_jaw(v: Array, hp: HeadParams) -> Array:
+    """Jaw weight of the mouth-cavity vertices: floor and tongue follow the jaw."""
+    from .sdf import smoothstep
+
+    return smoothstep(hp.mouth_y + 0.004, hp.mouth_y - 0.004, v[:, 1]).astype(np.float32)
+
+
+def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
+    hp = bp.head
+    named = lms["named"]
+    roles = {"eye": "eye", "cornea": "cornea", "teeth": "teeth", "mouth": "mouth"}
+    plist = [
+        {
+            "name": "skin",
+            "file": "skin.obj",
+            "role": "skin",
+            "vertices": int(len(v)),
+            "faces": int(len(f)),
+            "textures": {
+                "albedo": "skin_albedo.png",
+                "normal": "skin_normal.png",
+                "roughness": "skin_roughness.png",
+            },
+        }
+    ]
+    for name, (pv, pf, _) in parts.items():
+        role = roles[name.split("_")[0]]
+        entry = {
+            "name": name,
+            "file": f"{name}.obj",
+            "role": role,
+            "vertices": int(len(pv)),
+            "faces": int(len(pf)),
+        }
+        if role == "eye":
+            entry["textures"] = {"albedo": "eye_albedo.png"}
+        plist.append(entry)
+    return {
+        "format_version": FORMAT_VERSION,
+        "generator": "python -m pipeline.assets build",
+        "units": "metres",
+        "axes": "head space: +Y up, +Z out of the face, +X subject's left (pipeline.conventions)",
+        "uv_convention": (
+            "OBJ: v = 0 is the image's bottom row. Mitsuba bitmaps put the PNG's top row at "
+            "v = 0, so meshes built from numpy need v' = 1 - v (Mitsuba's OBJ loader flips "
+            "itself)."
+        ),
+        "parts": plist,
+        "textures": {
+            "skin_albedo": "skin_albedo.png",
+            "skin_normal": "skin_normal.png",
+            "skin_roughness": "skin_roughness.png",
+            "eye_albedo": "eye_albedo.png",
+        },
+        "texture_encoding": {
+            "skin_albedo.png": "sRGB 8-bit",
+            "skin_roughness.png": "linear 8-bit grayscale, roughness = value / 255",
+            "skin_normal.png": (
+                "tangent space, linear 8-bit, n = 2 * rgb / 255 - 1; s = dp/du (Mitsuba's "
+                "frame), t = n x s = +v (OpenGL, green up); load with raw: true"
+            ),
+            "eye_albedo.png": (
+                "sRGB lat-long: rows = polar angle from the eye's +Z gaze axis (top row = "
+                "pupil), columns = azimuth atan2(y, x)"
+            ),
+        },
+        "eyes": {
+            tag: {
+                "centre": _r(hp.eye_centre(side)),
+                "radius": hp.eye_radius,
+                "iris_radius": hp.iris_radius,
+                "pupil_radius": hp.pupil_radius,
+                "gaze": [0.0, 0.0, 1.0],
+            }
+            for side, tag in ((1, "left"), (-1, "right"))
+        },
+        "jaw_hinge": {
+            "point": _r(hp.jaw_hinge),
+            "axis": [1.0, 0.0, 0.0],
+            "note": "right-hand rotation about +axis by a positive angle opens the mouth",
+            "condyles": [
+                _r((-0.050, hp.jaw_hinge[1], hp.jaw_hinge[2])),
+                _r((0.050, hp.jaw_hinge[1], hp.jaw_hinge[2])),
+            ],
+        },
+        "mouth_corners": {
+            "left": _r(v[named["mouth_corner_left"]]),
+            "right": _r(v[named["mouth_corner_right"]]),
+        },
+        "eye_corners": {
+            k: _r(v[named[f"eye_{k}"]])
+            for k in ("inner_left", "outer_left", "inner_right", "outer_right")
+        },
+        "head_height": round(float(v[:, 1].max() - v[named["menton"], 1]), 6),
+        "nominal_head_height": 0.23,
+        "skin_openings": "one boundary loop: the mouth, behind the lips (cavity part covers it)",
+        "groups": {
+            "file": "groups.npz",
+            "layout": "name -> uint32 sorted vertex indices; name.weights -> float32 in [0, 1]",
+            "min_weight": groups.MIN_WEIGHT,
+            "names": sorted(groups.REQUIRED),
+        },
+        "part_weights": "part_weights.npz: <part>.jaw -> float32 per part vertex",
+        "landmarks": "landmarks.json: ibug68 (iBUG 300-W order, 'right' = subject's right) + named",
+        "build": {**_plain(bp.as_dict()), **stats},
+    }
+
+
+def _plain(d):
+    if isinstance(d, dict):
+        return {k: _plain(x) for k, x in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_plain(x) for x in d]
+    return d

@@ -1,0 +1,356 @@
+"""Vertex groups (deformation zones) and landmarks of the skin mesh.
+
+Groups are defined as smooth weight fields over head space, evaluated at the final skin
+vertices, so they do not depend on how the decimator placed vertices; every field is
+written once for the subject's left (x > 0) and mirrored, which keeps ``*_left`` and
+``*_right`` symmetric. A vertex belongs to a group where its weight exceeds
+:data:`MIN_WEIGHT`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import sculpt
+from .params import HeadParams
+from .sdf import smoothstep
+
+Array = np.ndarray
+MIN_WEIGHT = 0.01
+
+REQUIRED = (
+    "brow_left",
+    "brow_right",
+    "brow_inner",
+    "mouth_corner_left",
+    "mouth_corner_right",
+    "forehead",
+    "upper_lid_left",
+    "upper_lid_right",
+    "lower_lid_left",
+    "lower_lid_right",
+    "lip_upper",
+    "lip_lower",
+    "jaw",
+    "nose",
+    "cheek_left",
+    "cheek_right",
+    "chin",
+    "nasolabial_left",
+    "nasolabial_right",
+)
+
+
+def _bump(p: Array, centre, radii) -> Array:
+    """Compact smooth bump: 1 at ``centre``, 0 outside the ellipsoid ``radii``."""
+    q = (p - np.asarray(centre, np.float32)) / np.asarray(radii, np.float32)
+    r = np.sqrt(np.einsum("ij,ij->i", q, q))
+    return smoothstep(1.0, 0.0, r)
+
+
+def _front(n: Array, lo: float = -0.2, hi: float = 0.3) -> Array:
+    return smoothstep(lo, hi, n[:, 2])
+
+
+def brow_curve(hp: HeadParams, s: Array) -> tuple[Array, Array]:
+    """Centre line of the left eyebrow, medial (s = 0) to lateral (s = 1): ``x, y``."""
+    x = 0.0125 + 0.0445 * s
+    y = 0.0153 + 0.0058 * (1.0 - ((s - 0.60) / 0.60) ** 2) - 0.0012 * s**3 + 0.0005
+    return x, y
+
+
+def upper_lip_border(hp: HeadParams, x: Array) -> Array:
+    """Height of the upper vermilion border (top of the upper-lip tube), metres."""
+    s = np.clip(np.abs(x) / hp.mouth_half_width, 0.0, 1.0)
+    taper = np.sqrt(np.maximum(1.0 - s * s, 0.0))
+    fall = 0.30 + 0.70 * taper**0.8
+    t = np.abs(x)
+    bow = 0.0011 * np.exp(-(((t - 0.0058) / 0.0035) ** 2)) - 0.0007 * np.exp(-((t / 0.0022) ** 2))
+    return sculpt.mouth_line_y(hp, x) + 0.0030 + 0.0060 * fall + bow * taper
+
+
+def lower_lip_border(hp: HeadParams, x: Array) -> Array:
+    w = hp.mouth_half_width - 0.001
+    s = np.clip(np.abs(x) / w, 0.0, 1.0)
+    taper = np.sqrt(np.maximum(1.0 - s * s, 0.0))
+    fall = 0.30 + 0.70 * taper**0.8
+    return sculpt.mouth_line_y(hp, x) - 0.0044 - 0.0062 * fall
+
+
+def _lid_weights(p: Array, n: Array, hp: HeadParams, side: int, upper: bool) -> Array:
+    c = np.array(hp.eye_centre(side), np.float32)
+    q = p - c
+    dx, dy, dz = q[:, 0] * side, q[:, 1], q[:, 2]
+    r = np.sqrt(dx * dx + dy * dy + dz * dz)
+    lateral = smoothstep(-hp.fissure_medial - 0.006, -hp.fissure_medial + 0.001, dx)
+    lateral *= smoothstep(hp.fissure_lateral + 0.007, hp.fissure_lateral - 0.0005, dx)
+    depth = smoothstep(-0.004, 0.002, dz)
+    near = smoothstep(0.024, 0.018, r)
+    if upper:
+        m = sculpt.lid_margin(hp, dx, True)
+        w = (dy > m - 0.0012) * smoothstep(m + 0.0125, m + 0.0045, dy)
+    else:
+        m = sculpt.lid_margin(hp, dx, False)
+        w = (dy < m + 0.0012) * smoothstep(m - 0.0110, m - 0.0035, dy)
+    return (w * lateral * depth * near).astype(np.float32)
+
+
+def _jaw_weights(p: Array, hp: HeadParams) -> Array:
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    ax = np.abs(x)
+    hx = 0.050
+    hy, hz = hp.jaw_hinge[1], hp.jaw_hinge[2]
+    corner = np.array([hp.mouth_half_width, float(sculpt.mouth_line_y(hp, np.float32(1.0)))])
+    cz = float(sculpt.arch_z(hp, np.float32(hp.mouth_half_width))) - 0.004
+    d = np.array([hx - corner[0], hz - cz])
+    u = np.clip(((ax - corner[0]) * d[0] + (z - cz) * d[1]) / np.dot(d, d), 0.0, 1.0)
+    yb = sculpt.mouth_line_y(hp, x) + u * (hy - corner[1])
+    wide = np.maximum(smoothstep(0.019, 0.042, ax), u)
+    delta = 0.0004 + 0.0130 * wide
+    w = 1.0 - smoothstep(yb - delta, yb + delta, y)
+    w *= smoothstep(hz - 0.020, hz + 0.006, z)
+    y_low = np.interp(z, [-0.01, 0.01, 0.04, 0.07, 0.09], [-0.080, -0.088, -0.100, -0.110, -0.113])
+    w *= smoothstep(y_low - 0.030, y_low - 0.002, y)
+    return w.astype(np.float32)
+
+
+def vertex_weights(positions: Array, normals: Array, hp: HeadParams) -> dict[str, Array]:
+    """All group weight fields at the skin vertices.
+
+    Returns
+    -------
+    weights : dict of (V,) float32 in [0, 1]
+    """
+    p = positions.astype(np.float32)
+    n = normals.astype(np.float32)
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    front = _front(n)
+    out: dict[str, Array] = {}
+    ml = sculpt.mouth_line_y(hp, x)
+    above = y > ml
+    for side, tag in ((1, "left"), (-1, "right")):
+        xs = x * side
+        s = np.clip((xs - 0.0125) / 0.0445, 0.0, 1.0)
+        bx, by = brow_curve(hp, s)
+        along = smoothstep(-0.006, 0.0, xs - 0.0125) * smoothstep(0.008, 0.0, xs - 0.057)
+        across = smoothstep(0.0105, 0.0, np.abs(y - by - 0.001))
+        out[f"brow_{tag}"] = along * across * front * (z > 0.045)
+        mc = (
+            side * hp.mouth_half_width,
+            hp.mouth_y - 0.0010,
+            float(sculpt.arch_z(hp, np.float32(hp.mouth_half_width))),
+        )
+        out[f"mouth_corner_{tag}"] = _bump(p, mc, (0.018, 0.016, 0.020)) * front
+        out[f"upper_lid_{tag}"] = _lid_weights(p, n, hp, side, True)
+        out[f"lower_lid_{tag}"] = _lid_weights(p, n, hp, side, False)
+        out[f"cheek_{tag}"] = _bump(p, (side * 0.041, -0.027, 0.072), (0.024, 0.022, 0.030)) * front
+        a = np.array([side * 0.0200, -0.0370, 0.0925], np.float32)
+        b = np.array([side * 0.0310, -0.0690, 0.0835], np.float32)
+        ab = b - a
+        t = np.clip((p - a) @ ab / np.dot(ab, ab), 0.0, 1.0)
+        dist = np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+        out[f"nasolabial_{tag}"] = smoothstep(0.010, 0.002, dist) * front
+    out["brow_inner"] = _bump(p, (0.0, 0.014, 0.09), (0.016, 0.013, 0.03)) * front
+    fh = smoothstep(0.020, 0.032, y) * smoothstep(0.095, 0.070, y)
+    fh *= smoothstep(0.066, 0.045, np.abs(x)) * front * (z > 0.02)
+    out["forehead"] = fh
+    mouth_x = smoothstep(hp.mouth_half_width + 0.006, hp.mouth_half_width - 0.002, np.abs(x))
+    ub = upper_lip_border(hp, x)
+    out["lip_upper"] = (
+        above * mouth_x * smoothstep(hp.subnasale_y - 0.001, ub, y) * (z > 0.075)
+    ).astype(np.float32)
+    lb = lower_lip_border(hp, x)
+    out["lip_lower"] = ((~above) * mouth_x * smoothstep(lb - 0.008, lb, y) * (z > 0.075)).astype(
+        np.float32
+    )
+    out["jaw"] = _jaw_weights(p, hp)
+    out["nose"] = (
+        _bump(p, (0.0, -0.016, 0.104), (0.022, 0.030, 0.030))
+        * smoothstep(hp.subnasale_y - 0.003, hp.subnasale_y + 0.0005, y)
+        * (z > 0.08)
+    )
+    out["chin"] = _bump(p, (0.0, -0.097, 0.090), (0.021, 0.019, 0.03)) * front
+    return {k: np.clip(v, 0.0, 1.0).astype(np.float32) for k, v in out.items()}
+
+
+def groups_from_weights(weights: dict[str, Array]) -> dict[str, Array]:
+    """``{name: uint32 sorted indices, name.weights: float32}`` in the groups.npz layout."""
+    out: dict[str, Array] = {}
+    for name in sorted(weights):
+        w = weights[name]
+        idx = np.flatnonzero(w > MIN_WEIGHT).astype(np.uint32)
+        out[name] = idx
+        out[f"{name}.weights"] = w[idx].astype(np.float32)
+    return out
+
+
+# --------------------------------------------------------------------------- landmarks
+
+
+def _snap_front(p: Array, n: Array, xy: Array, zmin: float = 0.04, nz: float = 0.15) -> Array:
+    """Index of the front-facing vertex nearest to each ``(x, y)`` target (frontal view)."""
+    ok = np.flatnonzero((n[:, 2] > nz) & (p[:, 2] > zmin))
+    out = []
+    for tx, ty in np.asarray(xy):
+        d2 = (p[ok, 0] - tx) ** 2 + (p[ok, 1] - ty) ** 2
+        # Among near ties keep the most forward vertex: the visible surface.
+        near = np.flatnonzero(d2 <= d2.min() + 1e-8)
+        out.append(int(ok[near[np.argmax(p[ok[near], 2])]]))
+    return np.array(out, np.int64)
+
+
+def _jaw_contour(p: Array, n: Array, count: int = 17) -> Array:
+    """Frontal-silhouette points of the lower face from subject's right to left."""
+    yc = -0.030
+    ang = np.radians(np.linspace(-84.0, 84.0, count))
+    ok = np.flatnonzero((p[:, 2] > 0.012) & (p[:, 1] < 0.0) & (p[:, 1] > -0.125))
+    rel = np.stack([p[ok, 0], p[ok, 1] - yc], axis=1)
+    phi = np.arctan2(rel[:, 0], -rel[:, 1])  # 0 straight down, + toward subject's left
+    rad = np.hypot(rel[:, 0], rel[:, 1])
+    out = []
+    for a in ang:
+        m = np.abs(phi - a) < np.radians(2.0)
+        cand = ok[m]
+        out.append(int(cand[np.argmax(rad[m])]))
+    return np.array(out, np.int64)
+
+
+def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:
+    """iBUG 300-W 68-point indices plus named points.
+
+    iBUG's "right" is the subject's right (x < 0), which appears on the image's left.
+    """
+    p = positions.astype(np.float32)
+    n = normals.astype(np.float32)
+    jaw = _jaw_contour(p, n)
+    s = np.array([1.0, 0.78, 0.56, 0.34, 0.10])
+    bx, by = brow_curve(hp, s)
+    by = by + 0.0015
+    brow_r = _snap_front(p, n, np.stack([-bx, by], 1))  # 17..21: outer → inner
+    brow_l = _snap_front(p, n, np.stack([bx[::-1], by[::-1]], 1))  # 22..26: inner → outer
+    nose_tip = int(np.flatnonzero(np.abs(p[:, 0]) < 0.01)[np.argmax(p[np.abs(p[:, 0]) < 0.01, 2])])
+    bridge = _snap_front(p, n, [(0.0, hp.nasion[1]), (0.0, -0.0070), (0.0, -0.0185)])
+    nostrils = _snap_front(
+        p,
+        n,
+        [
+            (-0.0110, -0.0365),
+            (-0.0056, -0.0392),
+            (0.0, hp.subnasale_y + 0.0003),
+            (0.0056, -0.0392),
+            (0.0110, -0.0365),
+        ],
+        nz=-0.9,
+        zmin=0.09,
+    )
+    eyes = []
+    for side in (-1, 1):
+        cx = side * hp.eye_x
+        lat, med = hp.fissure_lateral, hp.fissure_medial
+        # Order per iBUG: right eye 36 outer, 37-38 upper, 39 inner, 40-41 lower;
+        # left eye 42 inner, 43-44 upper, 45 outer, 46-47 lower.
+        if side < 0:
+            dxs = [
+                (lat, None),
+                (0.4 * lat, True),
+                (-0.4 * med, True),
+                (-med, None),
+                (-0.4 * med, False),
+                (0.4 * lat, False),
+            ]
+        else:
+            dxs = [
+                (-med, None),
+                (-0.4 * med, True),
+                (0.4 * lat, True),
+                (lat, None),
+                (0.4 * lat, False),
+                (-0.4 * med, False),
+            ]
+        pts = []
+        for dx, upper in dxs:
+            if upper is None:
+                yy = hp.canthus_lateral_y if dx > 0 else hp.canthus_medial_y
+                dx = dx - np.sign(dx) * 0.0008
+            else:
+                yy = float(sculpt.lid_margin(hp, np.float32(dx), upper)) + (
+                    0.0004 if upper else -0.0003
+                )
+            pts.append((cx + side * dx, yy))
+        eyes.append(_snap_front(p, n, pts, zmin=hp.eye_z))
+    mw = hp.mouth_half_width
+    ox = np.array([-mw, -0.0150, -0.0058, 0.0, 0.0058, 0.0150, mw])
+    outer_up = np.stack([ox, upper_lip_border(hp, ox) - 0.0004], 1)
+    outer_up[[0, -1], 1] = sculpt.mouth_line_y(hp, np.float32(mw))
+    lx = np.array([0.0150, 0.0075, 0.0, -0.0075, -0.0150])
+    outer_lo = np.stack([lx, lower_lip_border(hp, lx) + 0.0005], 1)
+    outer = _snap_front(p, n, np.concatenate([outer_up, outer_lo]), zmin=0.07)
+    ix = np.array([-(mw - 0.0025), -0.010, 0.0, 0.010, mw - 0.0025])
+    ml = sculpt.mouth_line_y(hp, ix)
+    inner_up = np.stack([ix, ml + hp.slit_half + 0.0003], 1)
+    inner_up[[0, -1], 1] = ml[[0, -1]]
+    jx = np.array([0.010, 0.0, -0.010])
+    inner_lo = np.stack([jx, sculpt.mouth_line_y(hp, jx) - hp.slit_half - 0.0003], 1)
+    inner = _snap_front(p, n, np.concatenate([inner_up, inner_lo]), zmin=0.08)
+    ibug = np.concatenate(
+        [jaw, brow_r, brow_l, bridge, [nose_tip], nostrils, eyes[0], eyes[1], outer, inner]
+    ).astype(int)
+    assert len(ibug) == 68
+    chin_pts = np.flatnonzero((np.abs(p[:, 0]) < 0.004) & (p[:, 1] < -0.085) & (p[:, 1] > -0.105))
+    pogonion = int(chin_pts[np.argmax(p[chin_pts, 2])])
+    named = {
+        "mouth_corner_left": int(ibug[54]),
+        "mouth_corner_right": int(ibug[48]),
+        "nose_tip": int(ibug[30]),
+        "chin": pogonion,
+        "menton": int(ibug[8]),
+        "nasion": int(ibug[27]),
+        "subnasale": int(ibug[33]),
+        "brow_inner_left": int(ibug[22]),
+        "brow_inner_right": int(ibug[21]),
+        "brow_outer_left": int(ibug[26]),
+        "brow_outer_right": int(ibug[17]),
+        "brow_mid_left": int(ibug[24]),
+        "brow_mid_right": int(ibug[19]),
+        "eye_inner_left": int(ibug[42]),
+        "eye_outer_left": int(ibug[45]),
+        "eye_inner_right": int(ibug[39]),
+        "eye_outer_right": int(ibug[36]),
+        "upper_lid_left": int(
+            _snap_front(
+                p,
+                n,
+                [(hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), True)) + 0.0004)],
+                zmin=hp.eye_z,
+            )[0]
+        ),
+        "upper_lid_right": int(
+            _snap_front(
+                p,
+                n,
+                [(-hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), True)) + 0.0004)],
+                zmin=hp.eye_z,
+            )[0]
+        ),
+        "lower_lid_left": int(
+            _snap_front(
+                p,
+                n,
+                [(hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), False)) - 0.0003)],
+                zmin=hp.eye_z,
+            )[0]
+        ),
+        "lower_lid_right": int(
+            _snap_front(
+                p,
+                n,
+                [(-hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), False)) - 0.0003)],
+                zmin=hp.eye_z,
+            )[0]
+        ),
+        "lip_upper_centre": int(ibug[51]),
+        "lip_lower_centre": int(ibug[57]),
+        "lip_upper_inner": int(ibug[62]),
+        "lip_lower_inner": int(ibug[66]),
+    }
+    return {"ibug68": [int(i) for i in ibug], "named": named}

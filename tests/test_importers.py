@@ -1,0 +1,401 @@
+"""Expression importers: FACSHuman .facs/.fani, OpenFace CSV, and resampling to frames.
+
+Expected values are worked out by hand from the numbers in ``tests/data/``; the
+comments quote the cells they come from.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline import importers
+from pipeline.importers import AUTrack, TrackFileError, resample
+from pipeline.timeline import frame_times
+
+DATA = Path(__file__).resolve().parent / "data"
+RIG_AUS = {1, 2, 4, 5, 6, 7, 12, 15, 25, 26, 43, 45}
+
+
+def values_by_key(track: AUTrack, row: int = 0) -> dict[str, float]:
+    return {key: float(v) for key, v in zip(track.keys, track.values[row], strict=True)}
+
+
+def at(track: AUTrack, key: str, t: float) -> float:
+    return float(resample(track, np.array([t]))[0, track.keys.index(key)])
+
+
+def write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+# --------------------------------------------------------------------------- keys, track
+
+
+def test_key_parse_round_trips_normalised_keys():
+    assert importers.parse_key("L12") == (12, "L")
+    assert importers.parse_key("51") == (51, "")
+    assert importers.au_key(43, "R") == "R43"
+    for bad in ("012", "AU12", "12_a", "65", "0", "l12"):
+        with pytest.raises(ValueError):
+            importers.parse_key(bad)
+
+
+def test_track_rejects_bad_shapes_and_ranges():
+    with pytest.raises(ValueError, match="values must be"):
+        AUTrack(np.zeros(2), ("12",), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        AUTrack(np.zeros(1), ("12",), np.full((1, 1), 1.5))
+    with pytest.raises(ValueError, match="non-decreasing"):
+        AUTrack(np.array([1.0, 0.0]), ("12",), np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="repeat"):
+        AUTrack(np.array([0.0, 1.0, 1.0, 1.0]), ("12",), np.zeros((4, 1)))
+    track = AUTrack(np.zeros(1), ("12",), np.full((1, 1), 0.5))
+    with pytest.raises(ValueError):
+        track.values[0, 0] = 1.0  # read-only, like every cached array
+
+
+# --------------------------------------------------------------------------- .facs
+
+
+def test_facs_maps_plain_sided_alternative_and_descriptive_targets():
+    track = importers.load_facs(DATA / "smile.facs")
+    assert track.times.tolist() == [0.0]
+    assert track.keys == ("4", "6", "12", "L12", "19", "25", "26", "R43")
+    expected = {
+        "4": 0.45,  # max("4_a": 0.3, "4_b": 0.45)
+        "6": 0.6,
+        "12": 0.7,  # max("12": 0.7, "12_b": 0.5)
+        "L12": 0.2,  # sided, kept apart from the bilateral key
+        "19": 0.25,  # "19_tongue_show" with every AU accepted: its base AU
+        "25": 0.35,  # "25_b" alone
+        "26": 0.4,  # "26_tongue_out"
+        "R43": 0.1,
+    }
+    assert values_by_key(track) == pytest.approx(expected)
+    assert "12, 12_b: alternatives merged into key '12' (maximum)" in track.warnings
+    assert "4_a, 4_b: alternatives merged into key '4' (maximum)" in track.warnings
+    assert "26_tongue_out: taken as AU26; 'tongue_out' is not modelled" in track.warnings
+    assert "neutral_eyes: unknown target name, ignored" in track.warnings
+
+
+def test_facs_warns_about_targets_the_rig_does_not_model():
+    track = importers.load_facs(DATA / "smile.facs", modelled=RIG_AUS - {26})
+    assert track.keys == ("4", "6", "12", "L12", "25", "R43")
+    assert "26_tongue_out: not modelled, ignored" in track.warnings
+    assert "19_tongue_show: not modelled, ignored" in track.warnings
+    assert values_by_key(track)["12"] == pytest.approx(0.7)
+
+
+def test_facs_clips_weights_and_rejects_non_numbers(tmp_path):
+    track = importers.load_facs(write(tmp_path, "a.facs", '{"12": 1.3, "1": -0.2}'))
+    assert values_by_key(track) == {"1": 0.0, "12": 1.0}
+    assert "12: 1.3 outside [0, 1], clipped" in track.warnings
+    path = write(tmp_path, "b.facs", '{\n  "6": 0.5,\n  "12": "high"\n}\n')
+    with pytest.raises(
+        TrackFileError, match=rf"^{re.escape(str(path))}:3: 12: weight must be a number"
+    ):
+        importers.load_facs(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        ('{\n  "6": 0.5,\n  "12": 0.7,,\n}\n', 3),  # stray comma
+        ('{\n  "6": 0.5\n', 3),  # truncated file
+        ('[["12", 0.7]]', 1),  # not an object
+    ],
+)
+def test_facs_malformed_file_names_path_and_line(tmp_path, text, line):
+    path = write(tmp_path, "bad.facs", text)
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:{line}:"):
+        importers.load_facs(path)
+
+
+# --------------------------------------------------------------------------- .fani
+
+
+def test_fani_piecewise_shape_is_exact_at_breakpoints_and_midpoints():
+    # AU45, one event on a 2 s clip: 0 at 0.2 s, 1 over 0.3-0.4 s, 0 at 0.5 s.
+    track = importers.load_fani(DATA / "blink_smile.fani", clip_seconds=2.0)
+    assert track.keys == ("12", "45")
+    assert track.warnings == ()
+    for t, value in [(0.0, 0), (0.2, 0), (0.25, 0.5), (0.3, 1), (0.35, 1), (0.4, 1),
+                     (0.45, 0.5), (0.5, 0), (1.0, 0)]:  # fmt: skip
+        assert at(track, "45", t) == pytest.approx(value, abs=1e-6), t
+
+
+def test_fani_overlapping_events_are_averaged():
+    # AU12 event 0: 0 at 0 s -> 0.8 over 0.5-1.2 s -> 0.2 at 1.8 s.
+    # AU12 event 1: 0.2 at 1.0 s -> 0.6 over 1.2-1.4 s -> 0.4 at 2.0 s (the clip end).
+    track = importers.load_fani(DATA / "blink_smile.fani", clip_seconds=2.0)
+
+    def e0_late(t: float) -> float:  # event 0 after its apex
+        return 0.8 - (t - 1.2) / 0.6 * 0.6
+
+    def e1_late(t: float) -> float:  # event 1 after its apex
+        return 0.6 - (t - 1.4) / 0.6 * 0.2
+
+    expected = {
+        0.25: 0.4,  # event 0 alone, half-way up
+        0.5: 0.8,
+        0.999: 0.8,  # just before event 1 starts
+        1.0: (0.8 + 0.2) / 2,  # event 1 starts at 0.2: the average steps down
+        1.1: (0.8 + 0.4) / 2,
+        1.2: (0.8 + 0.6) / 2,
+        1.3: (e0_late(1.3) + 0.6) / 2,
+        1.4: (e0_late(1.4) + 0.6) / 2,
+        1.8: e1_late(1.8),  # event 0 has ended: event 1 alone
+        1.9: e1_late(1.9),
+        2.0: 0.4,  # closed at the clip end, and held after it
+        3.0: 0.4,
+    }
+    for t, value in expected.items():
+        assert at(track, "12", t) == pytest.approx(value, abs=1e-6), t
+    # The steps are exact: the value just before 1.8 s averages both events.
+    assert at(track, "12", 1.8 - 1e-9) == pytest.approx((0.2 + e1_late(1.8)) / 2, abs=1e-6)
+
+
+def test_fani_merged_alternatives_keep_the_crossing_exact(tmp_path):
+    rising = dict(image_start=0.0, apex_start=1.0, apex_stop=1.0, image_stop=1.0,
+                  intensity_start=0.0, apex_intensity_start=1.0,
+                  apex_intensity_stop=1.0, intensity_stop=1.0)  # fmt: skip
+    falling = dict(rising, intensity_start=1.0, apex_intensity_start=0.0,
+                   apex_intensity_stop=0.0, intensity_stop=0.0)  # fmt: skip
+    data = {"12_a": {"0": rising}, "12_b": {"0": falling}, "26_tongue_out": "not events"}
+    path = write(tmp_path, "alt.fani", json.dumps(data))
+    track = importers.load_fani(path, clip_seconds=1.0, modelled=RIG_AUS - {26})
+    assert track.keys == ("12",)
+    assert "26_tongue_out: not modelled, ignored" in track.warnings
+    # max(t, 1 - t): a V with its kink at 0.5 s, which the corners alone would miss.
+    for t in (0.0, 0.25, 0.5, 0.75, 1.0):
+        assert at(track, "12", t) == pytest.approx(max(t, 1 - t), abs=1e-6), t
+
+
+@pytest.mark.parametrize(
+    ("event", "reason"),
+    [
+        ({"image_start": 0.1}, "missing apex_start"),
+        (
+            {
+                "image_start": 0.5,
+                "apex_start": 0.2,
+                "apex_stop": 0.6,
+                "image_stop": 0.8,
+                "intensity_start": 0,
+                "apex_intensity_start": 1,
+                "apex_intensity_stop": 1,
+                "intensity_stop": 0,
+            },
+            "need 0 <= image_start <= apex_start",
+        ),  # fmt: skip
+        (
+            {
+                "image_start": 0.1,
+                "apex_start": 0.2,
+                "apex_stop": 0.6,
+                "image_stop": 0.8,
+                "intensity_start": 0,
+                "apex_intensity_start": "max",
+                "apex_intensity_stop": 1,
+                "intensity_stop": 0,
+            },
+            "apex_intensity_start: must be a number",
+        ),  # fmt: skip
+    ],
+)
+def test_fani_malformed_event_names_path_line_and_event(tmp_path, event, reason):
+    text = '{\n  "45": {\n    "blink": ' + json.dumps(event) + "\n  }\n}\n"
+    path = write(tmp_path, "bad.fani", text)
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:3: 45\.blink.*{reason}"):
+        importers.load_fani(path, clip_seconds=2.0)
+
+
+# --------------------------------------------------------------------------- OpenFace
+
+AU12_2_1 = {  # (row, timestamp, AU12_r cell) from openface_2.1.csv, row = data row 0-based
+    0: (0.000, 0.00),
+    8: (0.267, 1.20),
+    9: (0.300, 1.35),
+    12: (0.400, 1.80),
+    14: (0.467, 2.10),
+    16: (0.533, 2.40),
+    29: (0.967, 3.50),
+}
+
+
+def test_openface_2_1_padded_dialect_reads_intensities_over_five():
+    track = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    assert track.source.startswith("OpenFace CSV (padded)")
+    assert len(track.times) == 30
+    assert track.keys == tuple(str(n) for n in (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17,
+                                                20, 23, 25, 26, 28, 45))  # fmt: skip
+    for row, (timestamp, cell) in AU12_2_1.items():
+        assert track.times[row] == pytest.approx(timestamp)
+        assert track.column("12")[row] == pytest.approx(cell / 5), row
+    assert track.column("45")[20] == pytest.approx(3.00 / 5)  # the blink, line 22
+    assert track.column("1")[0] == pytest.approx(0.40 / 5)
+    assert "intensity scale: auto-detected 0-5 (largest AU_r value 3.5)" in track.warnings
+    assert "AU28: only presence (AU28_c) in the file, used as 0/1" in track.warnings
+    # AU28_c is 1 on frames 6-9 (lines 7-10) only.
+    assert np.flatnonzero(track.column("28")).tolist() == [5, 6, 7, 8]
+
+
+def test_openface_skipped_rows_are_interpolated():
+    # Lines 12-13 (rows 10, 11) have success 0 and zeros; line 17 (row 15) has
+    # confidence 0.55 and 4.90 everywhere. None of that may reach the track.
+    track = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    assert "3 of 30 rows skipped (success == 0 or confidence < 0.8):" in track.warnings[0]
+    au12 = track.column("12")
+    t9, t12 = AU12_2_1[9][0], AU12_2_1[12][0]
+    for row, t in ((10, 0.333), (11, 0.367)):
+        expected = (1.35 + (t - t9) / (t12 - t9) * (1.80 - 1.35)) / 5
+        assert au12[row] == pytest.approx(expected, abs=1e-6), row
+    assert au12[15] == pytest.approx((2.10 + 2.40) / 2 / 5, abs=1e-6)  # 0.500 s is mid-way
+    assert track.column("45")[15] == 0.0
+    # With a lower threshold the low-confidence garbage row is used as it stands.
+    lax = importers.load_openface_csv(DATA / "openface_2.1.csv", min_confidence=0.5)
+    assert lax.column("12")[15] == pytest.approx(4.90 / 5)
+
+
+def test_openface_resampled_to_24_fps_follows_the_smile_ramp():
+    # AU12_r = 0.15 * frame at 30 fps until 3.5, i.e. AU12 = 0.9 * t until t = 0.78 s.
+    track = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    times = frame_times(24, 24.0)
+    values = resample(track, times)
+    assert values.shape == (24, len(track.keys)) and values.dtype == np.float32
+    ramp = times <= 0.75
+    # Tolerance: timestamps are rounded to 1 ms and cells to 0.01.
+    np.testing.assert_allclose(values[ramp, track.keys.index("12")], 0.9 * times[ramp], atol=2e-3)
+    assert values[12, track.keys.index("12")] == pytest.approx(0.45, abs=1e-6)  # t = 0.5 s
+    assert values[-1, track.keys.index("12")] == pytest.approx(3.5 / 5)  # held past the end
+    # Frame 16 is t = 0.6667 s, between rows 19 (0.633 s, AU45 1.50) and 20 (0.667 s, 3.00).
+    expected = (1.50 + (2 / 3 - 0.633) / (0.667 - 0.633) * (3.00 - 1.50)) / 5
+    assert values[16, track.keys.index("45")] == pytest.approx(expected, abs=1e-5)
+
+
+def test_openface_2_2_unpadded_and_old_without_face_id_read_the_same():
+    new = importers.load_openface_csv(DATA / "openface_2.2.csv")
+    old = importers.load_openface_csv(DATA / "openface_old.csv")
+    padded = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    assert new.source.startswith("OpenFace CSV (unpadded)")
+    assert old.source.startswith("OpenFace CSV (padded, no face_id)")
+    assert new.keys == old.keys == padded.keys
+    # Same frames, same numbers (the 2.2 file holds 24 of them, the old one 12).
+    np.testing.assert_allclose(new.values[:20], padded.values[:20], atol=1e-6)
+    np.testing.assert_array_equal(old.times, padded.times[:12])
+    # The old file ends on two failed rows (lines 12-13): the last good value is held.
+    assert old.column("12")[10:].tolist() == pytest.approx([1.35 / 5] * 2)
+    np.testing.assert_allclose(old.values[:10], padded.values[:10], atol=1e-6)
+
+
+def test_openface_facsvatar_csv_is_detected_as_unit_scale():
+    track = importers.load_openface_csv(DATA / "facsvatar.csv")
+    assert "intensity scale: auto-detected 0-1 (largest AU_r value 0.69)" in track.warnings
+    assert "28" not in track.keys  # FACSvatar drops the _c columns
+    assert track.column("12")[8] == pytest.approx(0.24)  # line 10: 1.20 / 5 stored as 0.24
+    forced = importers.load_openface_csv(DATA / "facsvatar.csv", scale="0-5")
+    assert forced.column("12")[8] == pytest.approx(0.24 / 5)
+    assert not any(w.startswith("intensity scale") for w in forced.warnings)
+
+
+def test_openface_head_pose_signs_follow_the_documented_convention():
+    track = importers.load_openface_csv(
+        DATA / "openface_2.1.csv", head_pose=True, modelled=RIG_AUS | set(range(51, 65))
+    )
+    first, last = values_by_key(track, 0), values_by_key(track, 29)
+    # Line 2: pose_Ry -0.05 rad = -2.86 deg -> head turned to the subject's left (AU51).
+    assert first["51"] == pytest.approx(math.degrees(0.05) / 30, abs=1e-6)
+    assert first["52"] == 0.0
+    # Line 31: pose_Ry +0.24 rad -> turned right (AU52); pose_Rx -0.116 rad -> head up (AU53).
+    assert last["52"] == pytest.approx(math.degrees(0.24) / 30, abs=1e-6)
+    assert last["51"] == 0.0
+    assert last["53"] == pytest.approx(math.degrees(0.116) / 30, abs=1e-6)
+    assert last["54"] == 0.0
+    # pose_Rz +0.05 rad everywhere -> crown toward the subject's left (AU55).
+    assert last["55"] == pytest.approx(math.degrees(0.05) / 30, abs=1e-6)
+    assert last["56"] == 0.0
+    # gaze_angle_x -0.1 rad at first -> eyes right (AU62); +0.2182 rad at the end -> left (AU61).
+    assert first["62"] == pytest.approx(math.degrees(0.1) / 25, abs=1e-6)
+    assert last["61"] == pytest.approx(math.degrees(0.2182) / 25, abs=1e-6)
+    assert first["61"] == last["62"] == 0.0
+    # gaze_angle_y -0.05 rad (y is down in the image) -> eyes up (AU63).
+    assert first["63"] == pytest.approx(math.degrees(0.05) / 25, abs=1e-6)
+    assert first["64"] == 0.0
+    # Failed rows are interpolated for pose too: row 10 lies between rows 9 and 12.
+    ry = np.interp(0.333, [0.300, 0.400], [0.04, 0.07])
+    assert values_by_key(track, 10)["52"] == pytest.approx(math.degrees(ry) / 30, abs=1e-5)
+
+
+def test_openface_head_pose_scale_clips_at_full_angle():
+    track = importers.load_openface_csv(DATA / "openface_2.1.csv", head_pose=True,
+                                        full_angle_deg=10.0, full_gaze_deg=5.0)  # fmt: skip
+    last = values_by_key(track, 29)
+    assert last["52"] == 1.0  # 13.75 deg > 10 deg
+    assert last["61"] == 1.0  # 12.5 deg > 5 deg
+    assert last["53"] == pytest.approx(math.degrees(0.116) / 10, abs=1e-6)
+
+
+def test_openface_unmodelled_aus_and_second_face_are_warned(tmp_path):
+    lines = (DATA / "openface_2.2.csv").read_text().splitlines()
+    # A second face (face_id 1) on every frame, smiling fully: it must not leak in.
+    other = [
+        ",".join(c if i != 1 else "1" for i, c in enumerate(line.split(","))) for line in lines[1:]
+    ]
+    other = [line.replace("0.00,", "4.00,") for line in other]
+    interleaved = [lines[0]] + [row for pair in zip(lines[1:], other, strict=True) for row in pair]
+    path = write(tmp_path, "two_faces.csv", "\n".join(interleaved) + "\n")
+    track = importers.load_openface_csv(path, modelled=RIG_AUS)
+    assert "2 faces (face_id 0, 1): using face_id 0" in track.warnings
+    assert "AU28: not modelled, ignored" in track.warnings
+    assert "AU09: not modelled, ignored" in track.warnings
+    assert "9" not in track.keys and "28" not in track.keys
+    single = importers.load_openface_csv(DATA / "openface_2.2.csv", modelled=RIG_AUS)
+    np.testing.assert_array_equal(track.values, single.values)
+
+
+@pytest.mark.parametrize(
+    ("edit", "line", "reason"),
+    [
+        (lambda rows: rows.__setitem__(4, rows[4] + ", 0.5"), 5, "expected 48 cells, found 49"),
+        (
+            lambda rows: rows.__setitem__(6, rows[6].replace("0.98", "n/a", 1)),
+            7,
+            "column 'confidence': not a number: 'n/a'",
+        ),  # fmt: skip
+        (
+            lambda rows: rows.__setitem__(0, rows[0].replace("timestamp", "time")),
+            1,
+            "no 'timestamp' column",
+        ),  # fmt: skip
+        (
+            lambda rows: rows.__setitem__(3, rows[3].replace(", 0.067,", ", 0.010,")),
+            4,
+            "timestamp 0.01 s is not after",
+        ),  # fmt: skip
+    ],
+)
+def test_openface_malformed_file_names_path_and_line(tmp_path, edit, line, reason):
+    rows = (DATA / "openface_2.1.csv").read_text().splitlines()
+    edit(rows)
+    path = write(tmp_path, "bad.csv", "\n".join(rows) + "\n")
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:{line}: .*{reason}"):
+        importers.load_openface_csv(path)
+
+
+# --------------------------------------------------------------------------- dispatch
+
+
+def test_load_track_picks_the_importer_by_suffix(tmp_path):
+    assert importers.load_track(DATA / "smile.facs").keys[0] == "4"
+    assert importers.load_track(DATA / "blink_smile.fani", clip_seconds=2.0).keys == ("12", "45")
+    assert len(importers.load_track(DATA / "facsvatar.csv").times) == 24
+    with pytest.raises(TrackFileError, match="unknown expression source format"):
+        importers.load_track(write(tmp_path, "pose.bvh", "HIERARCHY"))

@@ -9,13 +9,13 @@ so a config renders the same pixels on every run on one machine.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from pipeline import camera as pipeline_camera
 from pipeline import jit, scene
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.errors import RenderError
@@ -64,7 +64,8 @@ class Frame:
     normal : (H, W, 3)
         World-space (= head-space) shading normal, zero where nothing was hit.
     depth : (H, W)
-        Camera-space z distance in metres; +inf where nothing was hit.
+        Camera-space depth (along the view axis) in metres, of the mean hit point
+        in the pixel; +inf where nothing was hit.
     masks : dict of str to (H, W)
         Per channel, its influence on the skin seen through each pixel (0 off the
         skin), from one sample per pixel: exact on the surface, aliased at edges.
@@ -109,9 +110,9 @@ class Renderer:
         self.spp = render.spp
         self.seed = render.seed
         self.aov_integrator = mi.load_dict(
-            {"type": "aov", "aovs": "albedo:albedo,normal:sh_normal,distance:depth"}
+            {"type": "aov", "aovs": "albedo:albedo,normal:sh_normal,position:position"}
         )
-        self._depth_from_distance = _cosine_to_axis(render.resolution, camera.fov)
+        self.camera = pipeline_camera.build(camera, render.resolution)
         self.denoise = render.denoise
         self.faces = rig.skin.faces
         self.mask_names = rig.channel_names if with_masks else ()
@@ -146,9 +147,14 @@ class Renderer:
             np.float32,
         )
         finished = time.perf_counter()
-        distance = aov[..., 6]
-        hit = distance > 0
-        depth = np.where(hit, distance * self._depth_from_distance, np.inf).astype(np.float32)
+        # Mitsuba's depth AOV counts from the near-clip plane, so depth comes from the hit
+        # position instead; AOVs average misses in as zeros, so divide by coverage.
+        coverage = rgba[..., 3:4]
+        hit = coverage[..., 0] > 1e-4
+        position = aov[..., 6:9] / np.maximum(coverage, 1e-4)
+        forward = self.camera.world_from_camera[:3, 2]
+        z = (position - self.camera.origin) @ forward
+        depth = np.where(hit, z, np.inf).astype(np.float32)
         albedo, normal = aov[..., 0:3], aov[..., 3:6]
         timings = {"update": updated - start, "render": rendered - updated, "aov": finished - rendered}
         if self.denoise:
@@ -196,14 +202,3 @@ def _barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:
     v = (d11 * d20 - d01 * d21) / denom
     w = (d00 * d21 - d01 * d20) / denom
     return np.column_stack([1.0 - v - w, v, w])
-
-
-def _cosine_to_axis(resolution: tuple[int, int], fov_x: float) -> np.ndarray:
-    """``(H, W)`` cosine between each pixel-centre ray and the view axis, which turns
-    Mitsuba's ray distance into camera-space z."""
-    width, height = resolution
-    tan_half = math.tan(math.radians(fov_x) / 2)
-    xs = ((np.arange(width) + 0.5) / width * 2 - 1) * tan_half
-    ys = (1 - (np.arange(height) + 0.5) / height * 2) * tan_half * height / width
-    x, y = np.meshgrid(xs, ys)
-    return (1.0 / np.sqrt(1.0 + x * x + y * y)).astype(np.float32)

@@ -44,7 +44,7 @@ def test_frame_layers_shapes_and_background(toy):
     centre = (24, 24)
     assert frame.rgba[centre][3] == pytest.approx(1.0)
     # Camera at 0.6 m from the sphere centre, radius 0.1: the nearest point is 0.5 m away.
-    assert frame.depth[centre] == pytest.approx(0.5, abs=0.01)
+    assert frame.depth[centre] == pytest.approx(0.5, abs=0.002)
     np.testing.assert_allclose(frame.normal[centre], [0, 0, 1], atol=0.1)
     composited = frame.composited((0.2, 0.3, 0.4))
     np.testing.assert_allclose(composited[corner], [0.2, 0.3, 0.4], atol=1e-6)

@@ -9,6 +9,7 @@ of view is horizontal, as ``render.py`` gives it to Mitsuba (``fov_axis: x``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -85,6 +86,15 @@ def camera_origin(camera: CameraConfig) -> np.ndarray:
         [math.sin(yaw) * math.cos(pitch), math.sin(pitch), math.cos(yaw) * math.cos(pitch)]
     )
     return np.asarray(camera.target, np.float64) + camera.distance * direction
+
+
+def at_frame(camera: CameraConfig, index: int, n_frames: int) -> CameraConfig:
+    """The camera of frame ``index``: ``turntable`` degrees of yaw spread linearly over
+    frames 0..n_frames-1 (the first frame at ``yaw``)."""
+    if camera.turntable == 0.0 or n_frames < 2:
+        return camera
+    yaw = camera.yaw + camera.turntable * index / (n_frames - 1)
+    return dataclasses.replace(camera, yaw=yaw)
 
 
 def build(camera: CameraConfig, resolution: tuple[int, int]) -> Camera:

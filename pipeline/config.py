@@ -44,7 +44,7 @@ CURVES = ("linear", "quadratic", "smoothstep", "cubic", "step")
 VARIANTS = ("auto", "cuda", "llvm", "scalar")
 LIGHTING = ("three-point", "studio", "environment")
 MODES = ("textured", "clay", "wireframe", "zones")
-OUTPUT_KINDS = ("jpg", "exr")
+OUTPUT_KINDS = ("jpg", "exr", "mp4", "sheet")
 ZONE_SHAPES = ("rectangle", "triangle")
 NEUTRAL_POSE = "neutral"
 
@@ -92,6 +92,8 @@ class CameraConfig:
     yaw: float = 0.0
     pitch: float = 0.0
     target: tuple[float, float, float] = (0.0, -0.02, 0.03)
+    turntable: float = 0.0
+    """Degrees of yaw swept linearly from the first frame to the last (0: still)."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,7 @@ class JobConfig:
     mapping: str
     poses: dict[str, Pose]
     keyframes: tuple[Keyframe, ...]
+    expression_source: ExpressionSource | None
     fps: float
     n_frames: int
     frame_indices: tuple[int, ...]
@@ -376,7 +379,8 @@ def validate(
     mechanisms = config_rig.parse(ck, top.get("mechanisms"), ("mechanisms",))
     channels = tuple(z.name for z in zones) + config_rig.channel_names(mechanisms)
     mapping, poses, keyframes = _expression(ck, top.get("expression"), channels)
-    fps, n_frames = _timeline(ck, top.get("timeline"), keyframes)
+    expression_source = _source(ck, top.get("expression"), base_dir)
+    fps, n_frames = _timeline(ck, top.get("timeline"), keyframes, expression_source)
     camera = _camera(ck, top.get("camera"))
     render = _render(ck, top.get("render"), overrides)
     output = _outputs(ck, top.get("outputs"), base_dir, overrides)
@@ -396,6 +400,7 @@ def validate(
         mapping=mapping,
         poses=poses,
         keyframes=keyframes,
+        expression_source=expression_source,
         fps=fps,
         n_frames=n_frames,
         frame_indices=frame_indices,
@@ -468,7 +473,7 @@ class Pose:
 def _expression(
     ck: _Checker, value: Any, channels: tuple[str, ...]
 ) -> tuple[str, dict[str, Pose], tuple[Keyframe, ...]]:
-    expr = ck.mapping(value, ("expression",), ("mapping", "poses", "keyframes"))
+    expr = ck.mapping(value, ("expression",), ("mapping", "poses", "keyframes", "from", "options"))
     mapping = ck.choice(expr.get("mapping", facs.DEFAULT_MAPPING), ("expression", "mapping"),
                         facs.MAPPINGS) or facs.DEFAULT_MAPPING
     poses: dict[str, Pose] = {NEUTRAL_POSE: Pose()}
@@ -485,8 +490,12 @@ def _expression(
     keyframes: list[Keyframe] = []
     raw_keys = expr.get("keyframes")
     kpath: Path_ = ("expression", "keyframes")
+    if "from" in expr and raw_keys is None:
+        return mapping, poses, ()
+    if "from" in expr:
+        ck.fail(kpath, "give 'keyframes' or 'from', not both")
     if not isinstance(raw_keys, list) or not raw_keys:
-        ck.fail(kpath, "expected a non-empty list of keyframes")
+        ck.fail(kpath, "expected a non-empty list of keyframes (or 'from: <file>')")
         return mapping, poses, ()
     for i, key in enumerate(raw_keys):
         path = kpath + (i,)
@@ -516,6 +525,60 @@ def _expression(
                 ck.fail(path + ("time",), f"times must increase (previous key at {keyframes[-1].time})")
             keyframes.append(Keyframe(float(time), pose, pose_name, curve, where=ck.where(path)))
     return mapping, poses, tuple(keyframes)
+
+
+SOURCE_OPTIONS = {
+    ".facs": (),
+    ".fani": ("clip_seconds",),
+    ".csv": ("scale", "min_confidence", "head_pose", "full_angle_deg", "full_gaze_deg"),
+}
+
+
+@dataclass(frozen=True)
+class ExpressionSource:
+    """An expression read from another tool's file (``pipeline.importers``)."""
+
+    path: str
+    options: dict[str, Any]
+    where: str = ""
+
+
+def _source(ck: _Checker, value: Any, base_dir: Path) -> ExpressionSource | None:
+    expr = value if isinstance(value, dict) else {}
+    if "from" not in expr:
+        if "options" in expr:
+            ck.fail(("expression", "options"), "'options' goes with 'from'")
+        return None
+    path: Path_ = ("expression", "from")
+    raw = expr["from"]
+    if not isinstance(raw, str):
+        ck.fail(path, f"expected a file path, got {_kind(raw)}")
+        return None
+    resolved = (base_dir / raw).resolve()
+    suffix = resolved.suffix.lower()
+    if suffix not in SOURCE_OPTIONS:
+        ck.fail(path, f"unknown expression source '{suffix}' (known: {', '.join(SOURCE_OPTIONS)})")
+        return None
+    if not resolved.is_file():
+        ck.fail(path, f"no such file: {resolved}")
+        return None
+    opath: Path_ = ("expression", "options")
+    options = dict(ck.mapping(expr.get("options"), opath, SOURCE_OPTIONS[suffix]))
+    if suffix == ".fani":
+        if "clip_seconds" not in options:
+            ck.fail(opath, "a .fani source needs 'clip_seconds' (the clip length)")
+        else:
+            ck.number(options["clip_seconds"], opath + ("clip_seconds",), lo=0.01)
+    if "min_confidence" in options:
+        ck.number(options["min_confidence"], opath + ("min_confidence",), lo=0.0, hi=1.0)
+    for key in ("full_angle_deg", "full_gaze_deg"):
+        if key in options:
+            ck.number(options[key], opath + (key,), lo=1.0, hi=90.0)
+    if "scale" in options:
+        ck.choice(options["scale"], opath + ("scale",), ("auto", "0-5", "0-1"))
+    if "head_pose" in options and not isinstance(options["head_pose"], bool):
+        ck.fail(opath + ("head_pose",), "expected true or false")
+    return ExpressionSource(str(resolved), options, where=ck.where(path))
 
 
 def _emotion_name(ck: _Checker, value: Any, path: Path_) -> str | None:
@@ -566,11 +629,19 @@ def _pose(
     return Pose(aus, values, label)
 
 
-def _timeline(ck: _Checker, value: Any, keyframes: tuple[Keyframe, ...]) -> tuple[float, int]:
+def _timeline(
+    ck: _Checker, value: Any, keyframes: tuple[Keyframe, ...], source: ExpressionSource | None
+) -> tuple[float, int]:
     spec = ck.mapping(value, ("timeline",), ("fps", "frames", "duration"))
     fps = ck.number(spec.get("fps", 24), ("timeline", "fps"), lo=0.1, hi=1000.0) or 24.0
     if "frames" in spec and "duration" in spec:
         ck.fail(("timeline",), "give 'frames' or 'duration', not both")
+    if source is not None and "frames" not in spec and "duration" not in spec:
+        seconds = source.options.get("clip_seconds")
+        if isinstance(seconds, int | float) and not isinstance(seconds, bool):
+            return float(fps), int(round(seconds * fps)) + 1
+        ck.fail(("timeline",), "an imported expression needs 'frames' or 'duration'")
+        return float(fps), 1
     if "frames" in spec:
         n_frames = ck.number(spec["frames"], ("timeline", "frames"), lo=1, hi=1_000_000, integer=True)
     else:
@@ -581,7 +652,7 @@ def _timeline(ck: _Checker, value: Any, keyframes: tuple[Keyframe, ...]) -> tupl
 
 
 def _camera(ck: _Checker, value: Any) -> CameraConfig:
-    spec = ck.mapping(value, ("camera",), ("fov", "distance", "yaw", "pitch", "target"))
+    spec = ck.mapping(value, ("camera",), ("fov", "distance", "yaw", "pitch", "target", "turntable"))
     d = CameraConfig()
     target = d.target
     if "target" in spec:
@@ -601,6 +672,9 @@ def _camera(ck: _Checker, value: Any) -> CameraConfig:
         yaw=float(ck.number(spec.get("yaw", d.yaw), ("camera", "yaw"), lo=-180.0, hi=180.0) or 0.0),
         pitch=float(ck.number(spec.get("pitch", d.pitch), ("camera", "pitch"), lo=-89.0, hi=89.0) or 0.0),
         target=target,
+        turntable=float(
+            ck.number(spec.get("turntable", 0.0), ("camera", "turntable"), lo=-3600.0, hi=3600.0) or 0.0
+        ),
     )
 
 

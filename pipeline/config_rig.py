@@ -78,36 +78,62 @@ PAIRED_MUSCLES = (
 """Default muscles that come as ``<name>_left`` / ``<name>_right``."""
 
 DEFAULT_CHANNELS = (
-    "zygomatic_major_left", "zygomatic_major_right",
-    "angular_depressor_left", "angular_depressor_right",
-    "frontalis_inner_left", "frontalis_inner_right",
-    "frontalis_major_left", "frontalis_major_right",
-    "frontalis_outer_left", "frontalis_outer_right",
-    "labii_nasi_left", "labii_nasi_right",
-    "inner_labii_nasi_left", "inner_labii_nasi_right",
-    "lateral_corrugator_left", "lateral_corrugator_right",
-    "secondary_frontalis_left", "secondary_frontalis_right",
-    "levator_labii_left", "levator_labii_right",            # AU10
-    "depressor_labii_left", "depressor_labii_right",        # AU16
-    "risorius_left", "risorius_right",                      # AU20
-    "buccinator_left", "buccinator_right",                  # AU14
-    "nasalis_left", "nasalis_right",                        # AU9
-    "corrugator_left", "corrugator_right",                  # AU4
-    "depressor_supercilii_left", "depressor_supercilii_right",  # AU4
-    "orbicularis_oculi_orbital_left", "orbicularis_oculi_orbital_right",  # AU6
-    "orbicularis_oculi_palpebral_left", "orbicularis_oculi_palpebral_right",  # AU7
-    "mentalis",                                             # AU17
-    "orbicularis_oris",                                     # AU18/22/23/24
-    "orbicularis_oculi_left", "orbicularis_oculi_right",    # AU43/45 squeeze
-    "jaw_open",                                             # AU26/27
-    "eyelid_close_left", "eyelid_close_right",              # AU43/45/46
-    "eyelid_raise_left", "eyelid_raise_right",              # AU5 (levator palpebrae)
+    "zygomatic_major_left",
+    "zygomatic_major_right",
+    "angular_depressor_left",
+    "angular_depressor_right",
+    "frontalis_inner_left",
+    "frontalis_inner_right",
+    "frontalis_major_left",
+    "frontalis_major_right",
+    "frontalis_outer_left",
+    "frontalis_outer_right",
+    "labii_nasi_left",
+    "labii_nasi_right",
+    "inner_labii_nasi_left",
+    "inner_labii_nasi_right",
+    "lateral_corrugator_left",
+    "lateral_corrugator_right",
+    "secondary_frontalis_left",
+    "secondary_frontalis_right",
+    "levator_labii_left",
+    "levator_labii_right",  # AU10
+    "depressor_labii_left",
+    "depressor_labii_right",  # AU16
+    "risorius_left",
+    "risorius_right",  # AU20
+    "buccinator_left",
+    "buccinator_right",  # AU14
+    "nasalis_left",
+    "nasalis_right",  # AU9
+    "corrugator_left",
+    "corrugator_right",  # AU4
+    "depressor_supercilii_left",
+    "depressor_supercilii_right",  # AU4
+    "orbicularis_oculi_orbital_left",
+    "orbicularis_oculi_orbital_right",  # AU6
+    "orbicularis_oculi_palpebral_left",
+    "orbicularis_oculi_palpebral_right",  # AU7
+    "mentalis",  # AU17
+    "orbicularis_oris",  # AU18/22/23/24
+    "orbicularis_oculi_left",
+    "orbicularis_oculi_right",  # AU43/45 squeeze
+    "jaw_open",  # AU26/27
+    "eyelid_close_left",
+    "eyelid_close_right",  # AU43/45/46
+    "eyelid_raise_left",
+    "eyelid_raise_right",  # AU5 (levator palpebrae)
 )
 """Every channel of ``defaults: true``, in the rig's order. ``pipeline/facs.py`` maps
 AUs onto these names: rename nothing here without changing it there."""
 
 JAW_CHANNEL = "jaw_open"
-EYELID_CHANNELS = ("eyelid_close_left", "eyelid_close_right", "eyelid_raise_left", "eyelid_raise_right")
+EYELID_CHANNELS = (
+    "eyelid_close_left",
+    "eyelid_close_right",
+    "eyelid_raise_left",
+    "eyelid_raise_right",
+)
 """Order of the eyelid channels: closure L, R, then raise L, R."""
 
 IBUG_MIRROR = (
@@ -231,81 +257,185 @@ def _linear(attachment: dict, insertion: Any, **params: Any) -> dict:
 # (HEAD_HEIGHT 0.23 m) so that each muscle's insertion moves a visible few mm.
 _LEFT_MUSCLES: dict[str, dict] = {
     "zygomatic_major": _linear(
-        _ref("ibug:45", (0.016, -0.03, 0.0), depth=0.012), "ibug:54",
-        angle=32, start=0.95, end=1.37, pull=0.012, exclude=["nose"]),
+        _ref("ibug:45", (0.016, -0.03, 0.0), depth=0.012),
+        "ibug:54",
+        angle=32,
+        start=0.95,
+        end=1.37,
+        pull=0.012,
+        exclude=["nose"],
+    ),
     "angular_depressor": _linear(
-        _ref("ibug:54", (0.01, -0.034, 0.0), depth=0.008), "ibug:54",
-        angle=30, start=0.95, end=1.37, pull=0.007),
+        _ref("ibug:54", (0.01, -0.034, 0.0), depth=0.008),
+        "ibug:54",
+        angle=30,
+        start=0.95,
+        end=1.37,
+        pull=0.007,
+    ),
     "frontalis_inner": _linear(
-        _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012), _ref("ibug:22", (0.0, 0.004, 0.0)),
-        angle=14, start=0.95, end=1.4, pull=0.007),
+        _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012),
+        _ref("ibug:22", (0.0, 0.004, 0.0)),
+        angle=14,
+        start=0.95,
+        end=1.4,
+        pull=0.007,
+    ),
     "frontalis_major": _linear(
-        _ref("ibug:24", (0.0, 0.06, 0.0), depth=0.012), _ref("ibug:24", (0.0, 0.004, 0.0)),
-        angle=14, start=0.95, end=1.4, pull=0.007),
+        _ref("ibug:24", (0.0, 0.06, 0.0), depth=0.012),
+        _ref("ibug:24", (0.0, 0.004, 0.0)),
+        angle=14,
+        start=0.95,
+        end=1.4,
+        pull=0.007,
+    ),
     "frontalis_outer": _linear(
-        _ref("ibug:26", (-0.008, 0.055, 0.0), depth=0.012), _ref("ibug:26", (0.0, 0.004, 0.0)),
-        angle=14, start=0.95, end=1.4, pull=0.006),
+        _ref("ibug:26", (-0.008, 0.055, 0.0), depth=0.012),
+        _ref("ibug:26", (0.0, 0.004, 0.0)),
+        angle=14,
+        start=0.95,
+        end=1.4,
+        pull=0.006,
+    ),
     "secondary_frontalis": _linear(
         _ref(["ibug:23", "ibug:24"], (0.0, 0.06, 0.0), depth=0.012),
         _ref(["ibug:23", "ibug:24"], (0.0, 0.004, 0.0)),
-        angle=12, start=0.95, end=1.4, pull=0.005),
+        angle=12,
+        start=0.95,
+        end=1.4,
+        pull=0.005,
+    ),
     "labii_nasi": _linear(
         _ref(["ibug:42", "ibug:47"], (0.004, -0.012, 0.0), depth=0.006),
         _ref("ibug:52", (0.002, 0.003, 0.0)),
-        angle=22, start=0.95, end=1.26, pull=0.004, exclude=["lip_lower", "chin"]),
+        angle=22,
+        start=0.95,
+        end=1.26,
+        pull=0.004,
+        exclude=["lip_lower", "chin"],
+    ),
     "inner_labii_nasi": _linear(
-        _ref("ibug:42", (-0.005, -0.006, 0.0), depth=0.006), "ibug:35",
-        angle=20, start=0.95, end=1.37, pull=0.003, exclude=["lip_lower", "chin"]),
+        _ref("ibug:42", (-0.005, -0.006, 0.0), depth=0.006),
+        "ibug:35",
+        angle=20,
+        start=0.95,
+        end=1.37,
+        pull=0.003,
+        exclude=["lip_lower", "chin"],
+    ),
     "lateral_corrugator": _linear(
-        _ref("ibug:22", (-0.004, -0.006, 0.0), depth=0.006), "ibug:24",
-        angle=16, start=0.95, end=1.48, pull=0.004),
+        _ref("ibug:22", (-0.004, -0.006, 0.0), depth=0.006),
+        "ibug:24",
+        angle=16,
+        start=0.95,
+        end=1.48,
+        pull=0.004,
+    ),
     "levator_labii": _linear(
-        _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.0), depth=0.006), "ibug:51",
-        angle=24, start=0.95, end=1.21, pull=0.005, exclude=["lip_lower", "chin"]),
+        _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.0), depth=0.006),
+        "ibug:51",
+        angle=24,
+        start=0.95,
+        end=1.21,
+        pull=0.005,
+        exclude=["lip_lower", "chin"],
+    ),
     "depressor_labii": _linear(
-        _ref("ibug:56", (0.006, -0.03, 0.0), depth=0.008), "ibug:56",
-        angle=26, start=0.95, end=1.3, pull=0.005, exclude=["lip_upper"]),
+        _ref("ibug:56", (0.006, -0.03, 0.0), depth=0.008),
+        "ibug:56",
+        angle=26,
+        start=0.95,
+        end=1.3,
+        pull=0.005,
+        exclude=["lip_upper"],
+    ),
     "risorius": _linear(
-        _ref("ibug:54", (0.045, 0.002, -0.03), depth=0.004), "ibug:54",
-        angle=18, start=0.95, end=1.3, pull=0.008),
+        _ref("ibug:54", (0.045, 0.002, -0.03), depth=0.004),
+        "ibug:54",
+        angle=18,
+        start=0.95,
+        end=1.3,
+        pull=0.008,
+    ),
     "buccinator": _linear(
-        _ref("ibug:54", (0.02, 0.0, -0.02), depth=0.008), "ibug:54",
-        angle=28, start=0.95, end=1.3, pull=0.004),
+        _ref("ibug:54", (0.02, 0.0, -0.02), depth=0.008),
+        "ibug:54",
+        angle=28,
+        start=0.95,
+        end=1.3,
+        pull=0.004,
+    ),
     "nasalis": _linear(
-        _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.0), depth=0.004), "ibug:35",
-        angle=24, start=0.95, end=1.37, pull=0.003, exclude=["lip_upper", "lip_lower"]),
+        _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.0), depth=0.004),
+        "ibug:35",
+        angle=24,
+        start=0.95,
+        end=1.37,
+        pull=0.003,
+        exclude=["lip_upper", "lip_lower"],
+    ),
     "corrugator": _linear(
         _ref(["ibug:21", "ibug:22"], (0.0, -0.003, 0.0), depth=0.008),
         _ref("ibug:23", (0.0, 0.003, 0.0)),
-        angle=20, start=0.95, end=1.48, pull=0.005),
+        angle=20,
+        start=0.95,
+        end=1.48,
+        pull=0.005,
+    ),
     "depressor_supercilii": _linear(
         _ref(["ibug:27", "ibug:42"], (0.0, -0.002, 0.0), depth=0.006),
         _ref("ibug:22", (0.0, 0.004, 0.0)),
-        angle=20, start=0.95, end=1.44, pull=0.004),
+        angle=20,
+        start=0.95,
+        end=1.44,
+        pull=0.004,
+    ),
     "orbicularis_oculi_orbital": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, 0.0, 0.0), depth=0.006),
         _ref(["ibug:46", "ibug:47"], (0.006, -0.02, 0.0)),
-        angle=40, start=0.95, end=1.58, pull=0.004),
+        angle=40,
+        start=0.95,
+        end=1.58,
+        pull=0.004,
+    ),
     "orbicularis_oculi_palpebral": {
-        "type": "sphincter", "centre": _ref("eye_left"),
-        "semi_axes": [0.02, 0.014], "squeeze": [0.05, 0.25], "pucker": 0.0, "depth": 0.02,
+        "type": "sphincter",
+        "centre": _ref("eye_left"),
+        "semi_axes": [0.02, 0.014],
+        "squeeze": [0.08, 0.4],
+        "pucker": 0.0,
+        "depth": 0.02,
     },
 }
 
 _SINGLE_MUSCLES: dict[str, dict] = {
     "mentalis": _linear(
-        _ref("ibug:57", (0.0, -0.008, 0.0), depth=0.01), _ref("ibug:8", (0.0, 0.012, 0.0)),
-        angle=30, start=0.95, end=1.4, pull=0.004, exclude=["lip_upper"]),
+        _ref("ibug:57", (0.0, -0.008, 0.0), depth=0.01),
+        _ref("ibug:8", (0.0, 0.012, 0.0)),
+        angle=30,
+        start=0.95,
+        end=1.4,
+        pull=0.004,
+        exclude=["lip_upper"],
+    ),
     "orbicularis_oris": {
-        "type": "sphincter", "centre": _ref(["ibug:62", "ibug:66"]),
-        "semi_axes": [0.036, 0.024], "squeeze": [0.25, 0.2], "pucker": 0.004, "depth": 0.03,
+        "type": "sphincter",
+        "centre": _ref(["ibug:62", "ibug:66"]),
+        "semi_axes": [0.036, 0.024],
+        "squeeze": [0.25, 0.2],
+        "pucker": 0.004,
+        "depth": 0.03,
     },
 }
 
 _LEFT_SPHINCTERS: dict[str, dict] = {
     "orbicularis_oculi": {
-        "type": "sphincter", "centre": _ref("eye_left"),
-        "semi_axes": [0.03, 0.024], "squeeze": [0.12, 0.2], "pucker": 0.0, "depth": 0.025,
+        "type": "sphincter",
+        "centre": _ref("eye_left"),
+        "semi_axes": [0.03, 0.024],
+        "squeeze": [0.15, 0.3],
+        "pucker": 0.0,
+        "depth": 0.025,
     },
 }
 
@@ -347,11 +477,28 @@ def default_muscle_specs() -> dict[str, dict]:
 
 MECHANISM_KEYS = ("defaults", "preset", "smooth", "muscles", "jaw", "eyelids")
 LINEAR_KEYS = (
-    "type", "attachment", "insertion", "angle", "start", "end", "pull",
-    "smooth", "group", "exclude", "depth",
+    "type",
+    "attachment",
+    "insertion",
+    "angle",
+    "start",
+    "end",
+    "pull",
+    "smooth",
+    "group",
+    "exclude",
+    "depth",
 )
 SPHINCTER_KEYS = (
-    "type", "centre", "semi_axes", "squeeze", "pucker", "smooth", "group", "exclude", "depth",
+    "type",
+    "centre",
+    "semi_axes",
+    "squeeze",
+    "pucker",
+    "smooth",
+    "group",
+    "exclude",
+    "depth",
 )
 PRESETS = ("default", "none")
 
@@ -391,7 +538,9 @@ def parse(ck: Any, value: Any, path: tuple) -> MechanismsConfig:
     return MechanismsConfig(muscles=muscles, jaw=jaw, eyelids=eyelids, defaults=defaults)
 
 
-def _muscles(ck: Any, value: Any, path: tuple, defaults: bool, smooth: bool) -> tuple[MuscleConfig, ...]:
+def _muscles(
+    ck: Any, value: Any, path: tuple, defaults: bool, smooth: bool
+) -> tuple[MuscleConfig, ...]:
     specs: dict[str, Any] = default_muscle_specs() if defaults else {}
     given = ck.mapping(value, path, tuple(value or ())) if value is not None else {}
     origin: dict[str, tuple] = {name: path for name in specs}
@@ -459,15 +608,23 @@ def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> Muscle
         params["start"] = _float(ck, spec.get("start", d.start), path + ("start",), 0.0, 10.0)
         params["end"] = _float(ck, spec.get("end", d.end), path + ("end",), 0.01, 10.0)
         params["pull"] = _float(ck, spec.get("pull", d.pull), path + ("pull",), 0.0, 0.1)
-        if params["start"] is not None and params["end"] is not None and params["start"] >= params["end"]:
+        if (
+            params["start"] is not None
+            and params["end"] is not None
+            and params["start"] >= params["end"]
+        ):
             ck.fail(path + ("end",), f"end {params['end']} must exceed start {params['start']}")
     else:
         if "centre" not in spec:
             ck.fail(path, "a sphincter needs 'centre'")
         params = {"centre": _point(ck, spec.get("centre"), path + ("centre",))}
         d = MuscleConfig(name, kind)
-        params["semi_axes"] = _positive_pair(ck, spec.get("semi_axes", list(d.semi_axes)), path + ("semi_axes",), 1.0)
-        params["squeeze"] = _positive_pair(ck, spec.get("squeeze", list(d.squeeze)), path + ("squeeze",), 0.9)
+        params["semi_axes"] = _positive_pair(
+            ck, spec.get("semi_axes", list(d.semi_axes)), path + ("semi_axes",), 1.0
+        )
+        params["squeeze"] = _positive_pair(
+            ck, spec.get("squeeze", list(d.squeeze)), path + ("squeeze",), 0.9
+        )
         params["pucker"] = _float(ck, spec.get("pucker", d.pucker), path + ("pucker",), -0.05, 0.05)
     if len(ck.problems) > n_problems or any(v is None for v in params.values()):
         return None
@@ -513,8 +670,11 @@ def _ref_string(ck: Any, value: Any, path: tuple) -> str | None:
         return value
     if kind in ("landmark", "group") and rest:
         return value
-    ck.fail(path, f"'{value}' is not a point reference (ibug:N, landmark:NAME, group:NAME, "
-                  "eye_left, eye_right, or [x, y, z])")
+    ck.fail(
+        path,
+        f"'{value}' is not a point reference (ibug:N, landmark:NAME, group:NAME, "
+        "eye_left, eye_right, or [x, y, z])",
+    )
     return None
 
 
@@ -560,20 +720,34 @@ def _jaw(ck: Any, value: Any, path: tuple) -> JawConfig | None:
     axis = _triple(ck, spec["axis"], path + ("axis",)) if "axis" in spec else None
     if axis is not None and sum(a * a for a in axis) < 1e-12:
         ck.fail(path + ("axis",), "the hinge axis must not be zero")
-    return JawConfig(max_angle if max_angle is not None else d.max_angle, hinge, axis, ck.where(path))
+    return JawConfig(
+        max_angle if max_angle is not None else d.max_angle, hinge, axis, ck.where(path)
+    )
 
 
 def _eyelids(ck: Any, value: Any, path: tuple) -> EyelidsConfig | None:
     if value is False:
         return None
-    spec = ck.mapping(value, path, ("closure", "meet", "raise_angle", "gap", "upper_angle", "lower_angle"))
+    spec = ck.mapping(
+        value, path, ("closure", "meet", "raise_angle", "gap", "upper_angle", "lower_angle")
+    )
     d = EyelidsConfig()
     closure = _float(ck, spec.get("closure", d.closure), path + ("closure",), 0.0, 1.2)
     meet = _float(ck, spec.get("meet", d.meet), path + ("meet",), 0.0, 1.0)
-    raise_angle = _float(ck, spec.get("raise_angle", d.raise_angle), path + ("raise_angle",), 0.0, 30.0)
+    raise_angle = _float(
+        ck, spec.get("raise_angle", d.raise_angle), path + ("raise_angle",), 0.0, 30.0
+    )
     gap = _float(ck, spec.get("gap", d.gap), path + ("gap",), 0.0, 0.005)
-    upper = _float(ck, spec["upper_angle"], path + ("upper_angle",), 0.0, 90.0) if "upper_angle" in spec else None
-    lower = _float(ck, spec["lower_angle"], path + ("lower_angle",), 0.0, 90.0) if "lower_angle" in spec else None
+    upper = (
+        _float(ck, spec["upper_angle"], path + ("upper_angle",), 0.0, 90.0)
+        if "upper_angle" in spec
+        else None
+    )
+    lower = (
+        _float(ck, spec["lower_angle"], path + ("lower_angle",), 0.0, 90.0)
+        if "lower_angle" in spec
+        else None
+    )
     return EyelidsConfig(
         closure=d.closure if closure is None else closure,
         meet=d.meet if meet is None else meet,
@@ -594,4 +768,3 @@ def channel_names(mechanisms: MechanismsConfig) -> tuple[str, ...]:
     if mechanisms.eyelids is not None:
         names += EYELID_CHANNELS
     return names
-

@@ -91,7 +91,9 @@ def zones_reference(
     return (rest[None] + _zone_displacement(zone_masks, zone_basis, factors)).astype(np.float32)
 
 
-def _zone_displacement(zone_masks: np.ndarray, zone_basis: np.ndarray, factors: np.ndarray) -> np.ndarray:
+def _zone_displacement(
+    zone_masks: np.ndarray, zone_basis: np.ndarray, factors: np.ndarray
+) -> np.ndarray:
     """``(T, V, 3) float64`` zone displacement of eq. 3.1."""
     n_zones, n_vertices = zone_masks.shape
     factors = np.asarray(factors, np.float64)[:, :n_zones]
@@ -146,7 +148,9 @@ def rotation_offset_reference(
     return np.sin(a) * np.cross(k, v) + 2.0 * np.sin(0.5 * a) ** 2 * (along - v)
 
 
-def jaw_reference(positions: np.ndarray, weights: np.ndarray, jaw: JawArrays, factors: np.ndarray) -> np.ndarray:
+def jaw_reference(
+    positions: np.ndarray, weights: np.ndarray, jaw: JawArrays, factors: np.ndarray
+) -> np.ndarray:
     """Stage 3 on already displaced positions.
 
     Parameters
@@ -184,8 +188,11 @@ def eyelids_reference(positions: np.ndarray, lids: EyelidArrays, factors: np.nda
     for side in range(2):
         close = f[:, lids.close_channels[side], None]
         lift = f[:, lids.raise_channels[side], None]
-        angle = (lids.upper_weights[side][None] * (close * lids.close_upper[side] - lift * lids.raise_upper[side])
-                 - lids.lower_weights[side][None] * close * lids.close_lower[side])
+        angle = (
+            lids.upper_weights[side][None]
+            * (close * lids.close_upper[side] - lift * lids.raise_upper[side])
+            - lids.lower_weights[side][None] * close * lids.close_lower[side]
+        )
         centre = lids.centres[side]
         p = p + rotation_offset_reference(p, centre, np.array(X_AXIS), angle)
         d = p - centre
@@ -217,10 +224,13 @@ def apply_reference(rig: Rig, factors: np.ndarray) -> Poses:
         p = jaw_reference(p, rig.jaw.skin_weights.astype(np.float64), rig.jaw, factors)
         by_name = {part.name: part for part in rig.parts}
         for moving in rig.jaw.parts:
-            rest_part = np.broadcast_to(by_name[moving.name].positions.astype(np.float64),
-                                        (len(factors), len(moving.jaw_weights), 3))
-            parts[moving.name] = jaw_reference(rest_part, moving.jaw_weights.astype(np.float64),
-                                               rig.jaw, factors).astype(np.float32)
+            rest_part = np.broadcast_to(
+                by_name[moving.name].positions.astype(np.float64),
+                (len(factors), len(moving.jaw_weights), 3),
+            )
+            parts[moving.name] = jaw_reference(
+                rest_part, moving.jaw_weights.astype(np.float64), rig.jaw, factors
+            ).astype(np.float32)
     if rig.eyelids is not None:
         p = eyelids_reference(p, rig.eyelids, factors)
     return Poses(p.astype(np.float32), parts)
@@ -308,7 +318,9 @@ def pack(rig: Rig) -> dict[str, np.ndarray]:
         out["influence_channels"] = channels
         out["influence_basis"] = inf_basis
     if rig.jaw is not None:
-        out["jaw_weights"] = np.concatenate([rig.jaw.skin_weights] + [m.jaw_weights for m in moving])
+        out["jaw_weights"] = np.concatenate(
+            [rig.jaw.skin_weights] + [m.jaw_weights for m in moving]
+        )
     if rig.eyelids is not None:
         out["upper"] = widen(rig.eyelids.upper_weights)
         out["lower"] = widen(rig.eyelids.lower_weights)
@@ -323,9 +335,11 @@ def prepare(rig: Rig, backend: ModuleType | None = None) -> DeformArrays:
     arrays: dict[str, Any] = {}
     for name, array in packed.items():
         flat = np.ascontiguousarray(array).ravel()
-        arrays[name] = m.UInt32(flat) if array.dtype == np.uint32 else m.Float(flat.astype(np.float32))
+        arrays[name] = (
+            m.UInt32(flat) if array.dtype == np.uint32 else m.Float(flat.astype(np.float32))
+        )
     ranges, start = [], rig.n_vertices
-    for moving in (rig.jaw.parts if rig.jaw is not None else ()):
+    for moving in rig.jaw.parts if rig.jaw is not None else ():
         ranges.append((moving.name, start, start + len(moving.jaw_weights)))
         start += len(moving.jaw_weights)
     n_inf = packed["influence_channels"].shape[1] if "influence_channels" in packed else 0
@@ -396,8 +410,10 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
         raise ValueError(f"factors have {n_channels} channels, the rig has {arrays.n_channels}")
     n_total = arrays.n_total
     if n_frames == 0:
-        return Poses(np.zeros((0, arrays.n_skin, 3), np.float32),
-                     {name: np.zeros((0, b - s, 3), np.float32) for name, s, b in arrays.part_ranges})
+        return Poses(
+            np.zeros((0, arrays.n_skin, 3), np.float32),
+            {name: np.zeros((0, b - s, 3), np.float32) for name, s, b in arrays.part_ranges},
+        )
 
     index = dr.arange(m.UInt32, n_frames * n_total)
     frame = index // n_total
@@ -413,7 +429,9 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
         for z in range(arrays.n_zones):
             factor = dr.gather(m.Float, table, row + z)
             weight = factor * dr.gather(m.Float, a["zone_masks"], z * n_total + vertex)
-            numerator += weight * factor * dr.gather(m.Array3f, a["zone_basis"], z * n_total + vertex)
+            numerator += (
+                weight * factor * dr.gather(m.Array3f, a["zone_basis"], z * n_total + vertex)
+            )
             denominator += weight
         p += dr.select(denominator > 0, numerator / dr.maximum(denominator, 1e-30), 0)
 
@@ -421,7 +439,9 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
     for j in range(arrays.n_influences):
         slot = vertex * arrays.n_influences + j
         channel = dr.gather(m.UInt32, a["influence_channels"], slot)
-        p += dr.gather(m.Float, table, row + channel) * dr.gather(m.Array3f, a["influence_basis"], slot)
+        p += dr.gather(m.Float, table, row + channel) * dr.gather(
+            m.Array3f, a["influence_basis"], slot
+        )
 
     # 3. Jaw: a weighted rotation of the displaced skin and of the moving parts.
     jaw = arrays.jaw
@@ -438,8 +458,9 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
             lift = dr.gather(m.Float, table, row + int(lids.raise_channels[side]))
             upper = dr.gather(m.Float, a["upper"], side * n_total + vertex)
             lower = dr.gather(m.Float, a["lower"], side * n_total + vertex)
-            angle = (upper * (close * float(lids.close_upper[side]) - lift * float(lids.raise_upper[side]))
-                     - lower * close * float(lids.close_lower[side]))
+            angle = upper * (
+                close * float(lids.close_upper[side]) - lift * float(lids.raise_upper[side])
+            ) - lower * close * float(lids.close_lower[side])
             centre = m.Array3f(*(float(c) for c in lids.centres[side]))
             p += _rotation_offset(m, p, lids.centres[side], X_AXIS, angle)
             d = p - centre

@@ -113,6 +113,8 @@ class Renderer:
             {"type": "aov", "aovs": "albedo:albedo,normal:sh_normal,position:position"}
         )
         self.camera = pipeline_camera.build(camera, render.resolution)
+        self.camera_config = camera
+        self.resolution = render.resolution
         self.denoise = render.denoise
         self.faces = rig.skin.faces
         self.mask_names = rig.channel_names if with_masks else ()
@@ -127,16 +129,22 @@ class Renderer:
         skin = next(shape for shape in self.scene.shapes() if shape.id() == "skin")
         self.skin_index = int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(skin))[0])
 
-    def frame(self, pose: np.ndarray) -> Frame:
+    def frame(self, pose: np.ndarray, camera: CameraConfig | None = None) -> Frame:
         """Render one pose of the skin.
 
         Parameters
         ----------
         pose : (V, 3) float32
             Skin vertex positions, head space, in the rig's vertex order.
+        camera
+            This frame's camera (a turntable moves it); None keeps the current one.
         """
         mi = self._mi
         start = time.perf_counter()
+        if camera is not None and camera != self.camera_config:
+            self.camera_config = camera
+            self.camera = pipeline_camera.build(camera, self.resolution)
+            self.params["sensor.to_world"] = mi.Transform4f(scene.sensor_to_world(mi, camera).matrix)
         self.params[scene.SKIN_POSITIONS] = mi.Float(np.ascontiguousarray(pose, np.float32).ravel())
         self.params.update()
         updated = time.perf_counter()

@@ -168,9 +168,13 @@ class EyelidArrays:
 
 def _check(array: np.ndarray, shape: tuple, dtype: type, what: str) -> None:
     ok = array.dtype == dtype and array.ndim == len(shape)
-    ok = ok and all(want is None or got == want for got, want in zip(array.shape, shape, strict=True))
+    ok = ok and all(
+        want is None or got == want for got, want in zip(array.shape, shape, strict=True)
+    )
     if not ok:
-        raise ValueError(f"{what}: expected {shape} {np.dtype(dtype)}, got {array.shape} {array.dtype}")
+        raise ValueError(
+            f"{what}: expected {shape} {np.dtype(dtype)}, got {array.shape} {array.dtype}"
+        )
 
 
 @dataclass(frozen=True)
@@ -254,7 +258,9 @@ def load_mesh(path: Path, name: str, role: str) -> MeshPart:
     if len(faces) == 0:
         raise AssetError(f"{path}: mesh has no faces")
     uvs = None if uv is None or len(uv) != len(positions) else np.ascontiguousarray(uv, np.float32)
-    return MeshPart(name, role, _frozen(positions), _frozen(faces), None if uvs is None else _frozen(uvs))
+    return MeshPart(
+        name, role, _frozen(positions), _frozen(faces), None if uvs is None else _frozen(uvs)
+    )
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -367,7 +373,9 @@ def resolve_point(ref: PointRef, points: AssetPoints, where: str) -> np.ndarray:
     return point
 
 
-def eye_geometry(metadata: dict, parts: tuple[MeshPart, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+def eye_geometry(
+    metadata: dict, parts: tuple[MeshPart, ...]
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Eyeball centres ``(2, 3)`` and radii ``(2,)`` (index 0 = left, x > 0).
 
     From ``asset.json`` (``eyes: {left: {centre, radius}, right: ...}``), else from the
@@ -390,8 +398,10 @@ def eye_geometry(metadata: dict, parts: tuple[MeshPart, ...]) -> tuple[np.ndarra
         found["left" if centre[0] > 0 else "right"] = (centre, 0.5 * (hi[UP_AXIS] - lo[UP_AXIS]))
     if set(found) != {"left", "right"}:
         return None
-    return (np.array([found["left"][0], found["right"][0]]),
-            np.array([found["left"][1], found["right"][1]]))
+    return (
+        np.array([found["left"][0], found["right"][0]]),
+        np.array([found["left"][1], found["right"][1]]),
+    )
 
 
 def _restriction(
@@ -427,15 +437,24 @@ def build_muscles(
             keep = _restriction(muscle, positions, points.groups, max(a[2], i[2]))
             try:
                 basis = muscle_math.linear_basis(
-                    positions, a, i, np.radians(muscle.angle), muscle.start * length,
-                    muscle.end * length, muscle.pull, keep, muscle.smooth)
+                    positions,
+                    a,
+                    i,
+                    np.radians(muscle.angle),
+                    muscle.start * length,
+                    muscle.end * length,
+                    muscle.pull,
+                    keep,
+                    muscle.smooth,
+                )
             except ValueError as exc:
                 raise AssetError(f"{muscle.where}: muscle '{muscle.name}': {exc}") from None
         else:
             a = i = resolve_point(muscle.centre, points, muscle.where)
             keep = _restriction(muscle, positions, points.groups, a[2])
             basis = muscle_math.sphincter_basis(
-                positions, a, muscle.semi_axes, muscle.squeeze, muscle.pucker, keep, muscle.smooth)
+                positions, a, muscle.semi_axes, muscle.squeeze, muscle.pucker, keep, muscle.smooth
+            )
         if not np.any(basis):
             raise AssetError(f"{muscle.where}: muscle '{muscle.name}' moves no vertex of the skin")
         bases.append(basis)
@@ -462,12 +481,16 @@ def _jaw_hinge(metadata: dict) -> tuple[np.ndarray, np.ndarray] | None:
     if isinstance(jaw, dict):
         point = jaw.get("hinge", jaw.get("pivot", jaw.get("point")))
         if isinstance(point, dict):  # {point: [...], axis: [...]}
-            return np.asarray(point.get("point"), np.float64), np.asarray(point.get("axis"), np.float64)
+            return np.asarray(point.get("point"), np.float64), np.asarray(
+                point.get("axis"), np.float64
+            )
         if point is not None:
             return np.asarray(point, np.float64), np.asarray(jaw.get("axis", (1, 0, 0)), np.float64)
     if "jaw_hinge" in metadata:
-        return (np.asarray(metadata["jaw_hinge"], np.float64),
-                np.asarray(metadata.get("jaw_axis", (1, 0, 0)), np.float64))
+        return (
+            np.asarray(metadata["jaw_hinge"], np.float64),
+            np.asarray(metadata.get("jaw_axis", (1, 0, 0)), np.float64),
+        )
     return None
 
 
@@ -485,8 +508,11 @@ def build_jaw(
         if hinge is None:
             raise AssetError(f"{jaw.where}: jaw: asset.json gives no jaw hinge; set 'hinge'")
         pivot = hinge[0]
-    axis = np.asarray(jaw.axis, np.float64) if jaw.axis is not None else (
-        hinge[1] if hinge is not None else np.array([1.0, 0.0, 0.0]))
+    axis = (
+        np.asarray(jaw.axis, np.float64)
+        if jaw.axis is not None
+        else (hinge[1] if hinge is not None else np.array([1.0, 0.0, 0.0]))
+    )
     axis = axis / np.linalg.norm(axis)
     # A positive angle must open the mouth: a point in front of and below the hinge
     # (the chin) goes down. Flip an axis given the other way round.
@@ -500,15 +526,23 @@ def build_jaw(
     stomion = _stomion_y(points)
     for part in parts:
         name = part.name.lower()
-        if part.role in ("teeth", "tongue") and ("lower" in name or "bottom" in name or part.role == "tongue"):
+        if part.role in ("teeth", "tongue") and (
+            "lower" in name or "bottom" in name or part.role == "tongue"
+        ):
             moving.append(MovingPart(part.name, _frozen(np.ones(len(part.positions), np.float32))))
         elif part.role == "mouth" and stomion is not None:
             # The cavity's floor goes with the mandible, its roof stays with the skull.
             y = part.positions[:, UP_AXIS].astype(np.float64)
             w = muscle_math.smoothstep((stomion + 0.5 * MOUTH_FLOOR_BAND - y) / MOUTH_FLOOR_BAND)
             moving.append(MovingPart(part.name, _frozen(w.astype(np.float32))))
-    return JawArrays(channel, _frozen(pivot.astype(np.float64)), _frozen(axis), float(np.radians(jaw.max_angle)),
-                     _frozen(weights), tuple(moving))
+    return JawArrays(
+        channel,
+        _frozen(pivot.astype(np.float64)),
+        _frozen(axis),
+        float(np.radians(jaw.max_angle)),
+        _frozen(weights),
+        tuple(moving),
+    )
 
 
 def _stomion_y(points: AssetPoints) -> float | None:
@@ -541,15 +575,19 @@ def build_eyelids(
     for side, suffix in enumerate(("left", "right")):
         for store, name in ((upper, f"upper_lid_{suffix}"), (lower, f"lower_lid_{suffix}")):
             if name not in points.groups:
-                raise AssetError(f"{eyelids.where}: eyelids: the asset has no '{name}' vertex group")
+                raise AssetError(
+                    f"{eyelids.where}: eyelids: the asset has no '{name}' vertex group"
+                )
             store[side] = points.groups[name]
         if eyelids.upper_angle is not None and eyelids.lower_angle is not None:
             close_upper[side] = np.radians(eyelids.upper_angle)
             close_lower[side] = np.radians(eyelids.lower_angle)
             continue
         if not ibug or len(ibug) < 68:
-            raise AssetError(f"{eyelids.where}: eyelids: no iBUG-68 lid landmarks; "
-                             "set 'upper_angle' and 'lower_angle'")
+            raise AssetError(
+                f"{eyelids.where}: eyelids: no iBUG-68 lid landmarks; "
+                "set 'upper_angle' and 'lower_angle'"
+            )
         # Elevation of each margin seen from the eye centre (up positive); the margins
         # meet at `meet` of the way up from the lower one.
         up_ids, low_ids = IBUG_LIDS[side]
@@ -557,8 +595,10 @@ def build_eyelids(
         low = positions[[int(ibug[i]) for i in low_ids]].mean(0) - centres[side]
         e_up, e_low = np.arctan2(up[UP_AXIS], up[2]), np.arctan2(low[UP_AXIS], low[2])
         if e_up <= e_low:
-            raise AssetError(f"{eyelids.where}: eyelids: the {suffix} upper-lid landmarks lie "
-                             "below the lower-lid ones")
+            raise AssetError(
+                f"{eyelids.where}: eyelids: the {suffix} upper-lid landmarks lie "
+                "below the lower-lid ones"
+            )
         e_meet = e_low + eyelids.meet * (e_up - e_low)
         close_upper[side] = eyelids.closure * (e_up - e_meet)
         close_lower[side] = eyelids.closure * (e_meet - e_low)
@@ -737,7 +777,8 @@ def build(config: JobConfig) -> Rig:
         eye_radii=None if eyes is None else eyes[1],
     )
     muscle_arrays, jaw_arrays, eyelid_arrays = build_mechanisms(
-        config.mechanisms, points, parts, metadata, len(config.zones))
+        config.mechanisms, points, parts, metadata, len(config.zones)
+    )
     return Rig(
         skin=skin,
         parts=parts,
@@ -760,7 +801,9 @@ def _zone_mask(
     if zone.group is not None:
         if zone.group not in groups:
             known = ", ".join(sorted(groups)) or "none"
-            raise AssetError(f"{zone.where}: unknown vertex group '{zone.group}' (asset has: {known})")
+            raise AssetError(
+                f"{zone.where}: unknown vertex group '{zone.group}' (asset has: {known})"
+            )
         mask = np.zeros(n_vertices, bool)
         mask[groups[zone.group]] = True
         if zone.depth is not None:
@@ -793,5 +836,10 @@ def _without_where(mechanisms: MechanismsConfig) -> str:
     def strip(item):
         return None if item is None else dataclasses.replace(item, where="")
 
-    return repr((tuple(strip(m) for m in mechanisms.muscles), strip(mechanisms.jaw),
-                 strip(mechanisms.eyelids)))
+    return repr(
+        (
+            tuple(strip(m) for m in mechanisms.muscles),
+            strip(mechanisms.jaw),
+            strip(mechanisms.eyelids),
+        )
+    )

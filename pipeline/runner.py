@@ -48,12 +48,27 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def frame_input_hash(config: JobConfig, asset_hash: str, factors: np.ndarray, versions: dict) -> str:
+def _expression(config: JobConfig, the_rig: rig.Rig, log: Callable[[str], None]):
+    """Keyframes or an imported track -> per-frame AUs and factors."""
+    if config.expression_source is None:
+        return expression.evaluate(config.keyframes, the_rig.channel_names, config.n_frames, config.fps)
+    from pipeline import facs, importers
+
+    track = importers.load_track(config.expression_source.path, modelled=facs.AU_NUMBERS, **config.expression_source.options)
+    for warning in track.warnings:
+        log(f"{config.expression_source.where}: {warning}")
+    return expression.from_track(track, the_rig.channel_names, config.n_frames, config.fps,
+                                 emotion=f"imported:{Path(config.expression_source.path).name}")
+
+
+def frame_input_hash(
+    config: JobConfig, index: int, asset_hash: str, factors: np.ndarray, versions: dict
+) -> str:
     """Hash of everything that decides one frame's files."""
     digest = hashlib.sha256()
     for part in (
         asset_hash,
-        repr(config.camera),
+        repr(camera.at_frame(config.camera, index, config.n_frames)),
         repr(config.render),
         repr((config.output.kinds, config.output.jpg_quality, config.output.exr_half)),
         repr(config.output.export_meshes),
@@ -114,11 +129,11 @@ def run(
     the_rig = rig.build(config)
     seconds["rig"] = time.perf_counter() - started
 
-    expr = expression.evaluate(config.keyframes, the_rig.channel_names, config.n_frames, config.fps)
+    expr = _expression(config, the_rig, log)
     all_factors = expr.factors
     job_dir = outputs.inside(Path(config.output.root), config.job)
     versions = package_versions()
-    hashes = {i: frame_input_hash(config, the_rig.asset_hash, all_factors[i], versions)
+    hashes = {i: frame_input_hash(config, i, the_rig.asset_hash, all_factors[i], versions)
               for i in config.frame_indices}
     summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds)
 
@@ -144,8 +159,8 @@ def run(
         for start in range(0, len(todo), DEFORM_CHUNK):
             chunk = todo[start:start + DEFORM_CHUNK]
             t0 = time.perf_counter()
-            poses = deform.zones(the_rig.skin.positions, the_rig.zone_masks, the_rig.zone_basis,
-                                 all_factors[chunk], backend=backend)
+            posed = deform.apply(the_rig, all_factors[chunk], backend=backend)
+            poses = posed.skin
             deform_each = (time.perf_counter() - t0) / len(chunk)
             seconds["deform"] = seconds.get("deform", 0.0) + deform_each * len(chunk)
             if renderer is None:
@@ -153,7 +168,8 @@ def run(
                 renderer = render.Renderer(the_rig, config.camera, config.render, variant,
                                            with_masks="exr" in config.output.kinds)
                 seconds["scene"] = time.perf_counter() - t0
-            for pose, index in zip(poses, chunk, strict=True):
+            for k, (pose, index) in enumerate(zip(poses, chunk, strict=True)):
+                _set_moving_parts(renderer, {name: part[k] for name, part in posed.parts.items()})
                 _render_one(config, renderer, the_rig, job_dir, index, pose, expr,
                             hashes[index], deform_each, seconds)
                 summary.rendered.append(index)
@@ -161,14 +177,59 @@ def run(
                     tick(len(summary.rendered), index)
         seconds["total"] = time.perf_counter() - started
         _write_manifest(config, job_dir, the_rig, variant, versions, seconds)
+        _write_previews(config, job_dir, log)
     return summary
 
 
+SHEET_MAX_FRAMES = 24
+"""The contact sheet shows at most this many frames, evenly spread over the job."""
+
+
+def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]) -> None:
+    """preview.mp4 and contact_sheet.jpg from every JPG frame of the job on disk."""
+    wanted = {"mp4", "sheet"} & set(config.output.kinds)
+    if not wanted or "jpg" not in config.output.kinds:
+        return
+    from PIL import Image
+
+    from pipeline import media
+
+    indices = [i for i in range(config.n_frames)
+               if (job_dir / "frames" / outputs.frame_name(config.job, i, "jpg")).is_file()]
+    if not indices:
+        return
+
+    def load(i: int) -> np.ndarray:
+        with Image.open(job_dir / "frames" / outputs.frame_name(config.job, i, "jpg")) as image:
+            return np.asarray(image.convert("RGB"))
+
+    if "mp4" in wanted:
+        media.write_preview_mp4(job_dir / "preview.mp4", (load(i) for i in indices), config.fps)
+    if "sheet" in wanted:
+        step = max(1, -(-len(indices) // SHEET_MAX_FRAMES))
+        picked = indices[::step]
+        media.write_contact_sheet(
+            job_dir / "contact_sheet.jpg", [load(i) for i in picked],
+            [media.frame_caption(i, config.fps) for i in picked],
+            title=f"{config.job}  ({len(indices)} frames, {config.fps:g} fps)",
+        )
+
+
+def _set_moving_parts(renderer, parts: dict[str, np.ndarray]) -> None:
+    """Write the posed static parts that move (lower teeth, mouth floor: ``(Vp, 3)`` each)
+    into the loaded scene; ``renderer.frame``'s ``params.update()`` uploads them with the skin."""
+    for name, positions in parts.items():
+        key = f"{name}.vertex_positions"
+        current = renderer.params[key]
+        renderer.params[key] = type(current)(np.ascontiguousarray(positions, np.float32).ravel())
+
+
 def _render_one(config, renderer, the_rig, job_dir, index, pose, expr, input_hash, deform_s, seconds):
-    frame = renderer.frame(pose)
+    frame_camera = camera.at_frame(config.camera, index, config.n_frames)
+    frame = renderer.frame(pose, frame_camera)
     label = labels.frame_label(
         index, index / config.fps, expr.au_keys, expr.au_values[index], expr.emotions[index],
-        config.mapping, camera.build(config.camera, config.render.resolution), pose,
+        config.mapping, camera.build(frame_camera, config.render.resolution), pose,
         the_rig.landmarks, frame.depth,
     )
     t0 = time.perf_counter()

@@ -242,6 +242,13 @@ def mesh(mi: Any, part: MeshPart, bsdf: dict[str, Any]) -> Any:
     return shape
 
 
+def sensor_to_world(mi: Any, camera: CameraConfig) -> Any:
+    """Mitsuba's camera transform (its look_at: +X left, +Y up, +Z toward the target)."""
+    return mi.ScalarTransform4f().look_at(
+        origin=camera_origin(camera).tolist(), target=list(camera.target), up=[0, 1, 0]
+    )
+
+
 def sensor(mi: Any, camera: CameraConfig, render: RenderConfig) -> dict[str, Any]:
     """Perspective camera (horizontal ``fov``), RGBA box-filtered film, multijitter sampler."""
     width, height = render.resolution
@@ -251,9 +258,7 @@ def sensor(mi: Any, camera: CameraConfig, render: RenderConfig) -> dict[str, Any
         "fov_axis": "x",
         "near_clip": 0.01,
         "far_clip": 100.0,
-        "to_world": mi.ScalarTransform4f().look_at(
-            origin=camera_origin(camera).tolist(), target=list(camera.target), up=[0, 1, 0]
-        ),
+        "to_world": sensor_to_world(mi, camera),
         "film": {
             "type": "hdrfilm",
             "width": width,

@@ -2,9 +2,9 @@
 ``helpers`` plus what the default mechanisms need (iBUG-68 landmarks, eye centres, a
 jaw hinge, jaw/lid/lip groups with weights, lower teeth).
 
-The ellipsoid (the helpers' sphere of radius 0.1 m, stretched along y) has a vertex column on x = 0 and is symmetric under
-x -> -x, so mirrored landmarks land on mirrored vertices and paired muscles can be
-compared vertex for vertex.
+The ellipsoid (the helpers' sphere of radius 0.1 m, stretched along y) has a vertex
+column on x = 0 and is symmetric under x -> -x, so mirrored landmarks land on mirrored
+vertices and paired muscles can be compared vertex for vertex.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-
 from helpers import make_toy_asset, uv_sphere, write_obj
 
 RADIUS = 0.1
@@ -32,14 +31,45 @@ def ibug_xy() -> np.ndarray:
     brow_l = brow_r[::-1] * [-1, 1]
     bridge = np.stack([np.zeros(4), [0.005, -0.007, -0.018, -0.03]], 1)
     nostrils = np.stack([[-0.015, -0.008, 0.0, 0.008, 0.015], np.full(5, -0.04)], 1)
-    eye_r = np.array([[-0.046, 0.0], [-0.037, 0.005], [-0.026, 0.005], [-0.017, 0.0],
-                      [-0.026, -0.005], [-0.037, -0.005]])
+    eye_r = np.array(
+        [
+            [-0.046, 0.0],
+            [-0.037, 0.005],
+            [-0.026, 0.005],
+            [-0.017, 0.0],
+            [-0.026, -0.005],
+            [-0.037, -0.005],
+        ]
+    )
     eye_l = eye_r[[3, 2, 1, 0, 5, 4]] * [-1, 1]
-    outer = np.array([[-0.025, -0.055], [-0.016, -0.049], [-0.007, -0.047], [0.0, -0.048],
-                      [0.007, -0.047], [0.016, -0.049], [0.025, -0.055], [0.016, -0.062],
-                      [0.007, -0.065], [0.0, -0.066], [-0.007, -0.065], [-0.016, -0.062]])
-    inner = np.array([[-0.021, -0.0552], [-0.01, -0.054], [0.0, -0.054], [0.01, -0.054],
-                      [0.021, -0.0552], [0.01, -0.056], [0.0, -0.056], [-0.01, -0.056]])
+    outer = np.array(
+        [
+            [-0.025, -0.055],
+            [-0.016, -0.049],
+            [-0.007, -0.047],
+            [0.0, -0.048],
+            [0.007, -0.047],
+            [0.016, -0.049],
+            [0.025, -0.055],
+            [0.016, -0.062],
+            [0.007, -0.065],
+            [0.0, -0.066],
+            [-0.007, -0.065],
+            [-0.016, -0.062],
+        ]
+    )
+    inner = np.array(
+        [
+            [-0.021, -0.0552],
+            [-0.01, -0.054],
+            [0.0, -0.054],
+            [0.01, -0.054],
+            [0.021, -0.0552],
+            [0.01, -0.056],
+            [0.0, -0.056],
+            [-0.01, -0.056],
+        ]
+    )
     return np.concatenate([jaw, brow_r, brow_l, bridge, nostrils, eye_r, eye_l, outer, inner])
 
 
@@ -79,20 +109,30 @@ def make_face_asset(folder: Path, rows: int = 60, cols: int = 90) -> Path:
         write_obj(folder / f"eye_{tag}.obj", ep + np.float32([side * EYE_X, 0.0, EYE_Z]), ef, euv)
         parts.append({"name": f"eye_{tag}", "file": f"eye_{tag}.obj", "role": "eye"})
     tp, tf, tuv = uv_sphere(0.01, 6, 8)
-    write_obj(folder / "teeth_lower.obj", tp * np.float32([2.0, 0.5, 1.0]) + np.float32([0, -0.06, 0.075]),
-              tf, tuv)
+    write_obj(
+        folder / "teeth_lower.obj",
+        tp * np.float32([2.0, 0.5, 1.0]) + np.float32([0, -0.06, 0.075]),
+        tf,
+        tuv,
+    )
     parts.append({"name": "teeth_lower", "file": "teeth_lower.obj", "role": "teeth"})
     meta = json.loads((folder / "asset.json").read_text())
     meta["parts"] = parts
-    meta["eyes"] = {tag: {"centre": [side * EYE_X, 0.0, EYE_Z], "radius": EYE_RADIUS}
-                    for side, tag in ((1, "left"), (-1, "right"))}
+    meta["eyes"] = {
+        tag: {"centre": [side * EYE_X, 0.0, EYE_Z], "radius": EYE_RADIUS}
+        for side, tag in ((1, "left"), (-1, "right"))
+    }
     meta["jaw"] = {"hinge": list(HINGE), "axis": [1.0, 0.0, 0.0]}
     (folder / "asset.json").write_text(json.dumps(meta))
     xy = ibug_xy()
-    zz = RADIUS * np.sqrt(np.maximum(1 - (xy[:, 0] / RADIUS) ** 2 - (xy[:, 1] / (STRETCH * RADIUS)) ** 2, 0))
+    zz = RADIUS * np.sqrt(
+        np.maximum(1 - (xy[:, 0] / RADIUS) ** 2 - (xy[:, 1] / (STRETCH * RADIUS)) ** 2, 0)
+    )
     targets = np.column_stack([xy, zz])
     ibug = [int(np.argmin(np.linalg.norm(positions - t, axis=1))) for t in targets]
-    (folder / "landmarks.json").write_text(json.dumps({"ibug68": ibug, "named": {"nose_tip": ibug[30]}}))
+    (folder / "landmarks.json").write_text(
+        json.dumps({"ibug68": ibug, "named": {"nose_tip": ibug[30]}})
+    )
     groups = {}
     for name, w in face_groups(positions).items():
         idx = np.flatnonzero(w > 0.01).astype(np.uint32)
@@ -102,7 +142,9 @@ def make_face_asset(folder: Path, rows: int = 60, cols: int = 90) -> Path:
     return folder
 
 
-def face_config(asset: Path, root: Path, mechanisms: str = "{defaults: true}", frames: int = 3) -> str:
+def face_config(
+    asset: Path, root: Path, mechanisms: str = "{defaults: true}", frames: int = 3
+) -> str:
     """A config text for the toy face with the given ``mechanisms:`` section."""
     return (
         f"job: face\nhead: {{asset: {asset}}}\nmechanisms: {mechanisms}\n"

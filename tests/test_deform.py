@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import REPO, rng
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from pipeline import config, deform, rig, timeline
 
 
@@ -19,7 +21,9 @@ def random_case(n_vertices=3000, n_zones=4, n_frames=7, seed=0):
     r = rng(seed)
     rest = r.normal(scale=0.1, size=(n_vertices, 3)).astype(np.float32)
     masks = r.random((n_zones, n_vertices)) < 0.4
-    basis = (r.normal(scale=0.01, size=(n_zones, n_vertices, 3)) * masks[..., None]).astype(np.float32)
+    basis = (r.normal(scale=0.01, size=(n_zones, n_vertices, 3)) * masks[..., None]).astype(
+        np.float32
+    )
     factors = r.random((n_frames, n_zones)).astype(np.float32)
     return rest, masks, basis, factors
 
@@ -61,7 +65,9 @@ def test_vertex_outside_every_zone_never_moves(happiness):
     assert outside.sum() > 0.5 * built.n_vertices
     factors = rng(2).random((5, len(built.channel_names))).astype(np.float32)
     posed = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis, factors)
-    np.testing.assert_array_equal(posed[:, outside], np.broadcast_to(built.skin.positions[outside], posed[:, outside].shape))
+    np.testing.assert_array_equal(
+        posed[:, outside], np.broadcast_to(built.skin.positions[outside], posed[:, outside].shape)
+    )
 
 
 def test_apex_moves_zone_vertices(happiness):
@@ -82,7 +88,9 @@ def test_multi_zone_vertex_is_cf_weighted_mean():
     v1, v2 = 0.2 * basis[0, 0], 0.6 * basis[1, 0]
     expected = (v1 * 0.2 + v2 * 0.6) / 0.8
     np.testing.assert_allclose(deform.zones(rest, masks, basis, factors)[0, 0], expected, atol=1e-7)
-    np.testing.assert_allclose(deform.zones_reference(rest, masks, basis, factors)[0, 0], expected, atol=1e-7)
+    np.testing.assert_allclose(
+        deform.zones_reference(rest, masks, basis, factors)[0, 0], expected, atol=1e-7
+    )
 
 
 def test_frames_are_independent_of_order():
@@ -90,3 +98,194 @@ def test_frames_are_independent_of_order():
     forward = deform.zones(rest, masks, basis, factors)
     backward = deform.zones(rest, masks, basis, factors[::-1])
     np.testing.assert_array_equal(forward, backward[::-1])
+
+
+# --------------------------------------------------------------------------- mechanisms
+# The toy face (tests/face_helpers.py): mirror-symmetric, with the default mechanisms.
+
+
+@pytest.fixture(scope="module")
+def face(tmp_path_factory):
+    from face_helpers import face_config, make_face_asset
+
+    folder = tmp_path_factory.mktemp("face")
+    asset = make_face_asset(folder / "a")
+    (folder / "job.yaml").write_text(face_config(asset, folder))
+    return rig.build(config.load(folder / "job.yaml"))
+
+
+def channel(built, name, value=1.0, n_frames=1):
+    factors = np.zeros((n_frames, len(built.channel_names)), np.float32)
+    factors[:, built.channel_names.index(name)] = value
+    return factors
+
+
+def test_apply_equals_reference_for_random_factors(face):
+    factors = rng(5).random((5, len(face.channel_names))).astype(np.float32)
+    factors[1] = 0.0
+    got, want = deform.apply(face, factors), deform.apply_reference(face, factors)
+    assert np.abs(got.skin - want.skin).max() <= 1e-5
+    assert set(got.parts) == {"teeth_lower"}
+    assert np.abs(got.parts["teeth_lower"] - want.parts["teeth_lower"]).max() <= 1e-5
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**16), n_frames=st.integers(1, 4), density=st.floats(0.0, 1.0))
+def test_apply_equals_reference_property(face, seed, n_frames, density):
+    r = rng(seed)
+    factors = r.random((n_frames, len(face.channel_names))) * (
+        r.random((n_frames, 1)) < density + 0.2
+    )
+    got = deform.apply(face, factors.astype(np.float32))
+    want = deform.apply_reference(face, factors.astype(np.float32))
+    assert np.abs(got.skin - want.skin).max() <= 1e-5
+
+
+def test_every_mechanism_at_zero_is_the_identity(face):
+    zero = np.zeros((3, len(face.channel_names)), np.float32)
+    for poses in (deform.apply(face, zero), deform.apply_reference(face, zero)):
+        np.testing.assert_array_equal(
+            poses.skin, np.broadcast_to(face.skin.positions, poses.skin.shape)
+        )
+        teeth = next(p for p in face.parts if p.name == "teeth_lower")
+        np.testing.assert_array_equal(poses.parts["teeth_lower"][0], teeth.positions)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "zygomatic_major_left",
+        "frontalis_major_right",
+        "orbicularis_oris",
+        "jaw_open",
+        "eyelid_close_left",
+        "eyelid_raise_right",
+    ],
+)
+def test_each_channel_alone_moves_its_region_visibly(face, name):
+    moved = np.linalg.norm(
+        deform.apply(face, channel(face, name)).skin[0] - face.skin.positions, axis=1
+    )
+    assert moved.max() > 0.002, f"{name} moves at most {moved.max() * 1e3:.2f} mm at Cf = 1"
+    assert (moved > 1e-7).mean() < 0.2, (
+        f"{name} moves {100 * (moved > 1e-7).mean():.0f}% of the head"
+    )
+
+
+def mirror_index(positions):
+    from scipy.spatial import cKDTree
+
+    distance, index = cKDTree(positions.astype(np.float64)).query(positions * [-1.0, 1.0, 1.0])
+    assert distance.max() < 1e-6, "the toy face must be mirror-symmetric"
+    return index
+
+
+@pytest.mark.parametrize(
+    "base",
+    [
+        "zygomatic_major",
+        "frontalis_inner",
+        "levator_labii",
+        "risorius",
+        "corrugator",
+        "orbicularis_oculi_orbital",
+        "orbicularis_oculi",
+        "eyelid_close",
+        "eyelid_raise",
+    ],
+)
+def test_paired_mechanisms_are_mirror_images(face, base):
+    mirror = mirror_index(face.skin.positions)
+    rest = face.skin.positions.astype(np.float64)
+    left = deform.apply_reference(face, channel(face, f"{base}_left", 0.8)).skin[0] - rest
+    right = deform.apply_reference(face, channel(face, f"{base}_right", 0.8)).skin[0] - rest
+    assert np.abs(left).max() > 5e-4
+    np.testing.assert_allclose(right[mirror] * [-1.0, 1.0, 1.0], left, atol=2e-6)
+
+
+def test_jaw_rotates_lower_teeth_rigidly(face):
+    teeth = next(p for p in face.parts if p.name == "teeth_lower").positions.astype(np.float64)
+    posed = deform.apply(face, channel(face, "jaw_open", 1.0)).parts["teeth_lower"][0]
+    pair = np.linalg.norm(teeth[:, None] - teeth[None], axis=2)
+    posed_pair = np.linalg.norm(posed[:, None].astype(np.float64) - posed[None], axis=2)
+    assert np.abs(pair - posed_pair).max() < 1e-6
+    assert posed[:, 1].mean() < teeth[:, 1].mean() - 0.01  # the teeth go down with the chin
+
+
+def lip_order_violations(built, skin):
+    """Pairs (lower-lip vertex, upper-lip vertex within 1.5 mm in x) with the lower above."""
+    groups = rig.load_group_weights(built_asset(built), built.n_vertices)
+    upper = np.flatnonzero(groups["lip_upper"] > 0.5)
+    lower = np.flatnonzero(groups["lip_lower"] > 0.5)
+    near = (
+        np.abs(built.skin.positions[lower, None, 0] - built.skin.positions[None, upper, 0]) < 0.0015
+    )
+    above = skin[lower, None, 1] > skin[None, upper, 1]
+    return int((near & above).sum())
+
+
+def built_asset(built):
+    return built.textures["skin_albedo"].parent
+
+
+@pytest.mark.parametrize("cf", [0.25, 0.5, 0.75, 1.0])
+def test_lips_do_not_cross_when_the_jaw_opens(face, cf):
+    posed = deform.apply(face, channel(face, "jaw_open", cf)).skin[0]
+    assert lip_order_violations(face, posed) <= lip_order_violations(face, face.skin.positions)
+    lower = rig.load_group_weights(built_asset(face), face.n_vertices)["lip_lower"] > 0.5
+    assert posed[lower, 1].mean() < face.skin.positions[lower, 1].mean() - 0.005 * cf
+
+
+@pytest.mark.parametrize("side", [0, 1])
+def test_eyelids_never_pass_through_the_eyeball(face, side):
+    lids = face.eyelids
+    tag = ("left", "right")[side]
+    lid = (lids.upper_weights[side] > 0) | (lids.lower_weights[side] > 0)
+    rest_distance = np.linalg.norm(face.skin.positions[lid] - lids.centres[side], axis=1)
+    assert rest_distance.min() >= lids.radii[side]
+    for cf in np.linspace(0.0, 1.0, 6):
+        factors = channel(face, f"eyelid_close_{tag}", cf)
+        # Squeezing muscles push the lids toward the eye at the same time.
+        for name in (f"orbicularis_oculi_{tag}", f"orbicularis_oculi_palpebral_{tag}"):
+            factors[0, face.channel_names.index(name)] = 1.0
+        posed = deform.apply(face, factors).skin[0]
+        distance = np.linalg.norm(posed[lid] - lids.centres[side], axis=1)
+        assert distance.min() >= lids.radii[side] - 1e-6
+
+
+def test_eyelid_closure_brings_the_margins_together(face):
+    lids = face.eyelids
+    upper = lids.upper_weights[0] > 0.5
+    lower = lids.lower_weights[0] > 0.5
+    assert upper.sum() >= 2 and lower.sum() >= 2
+    posed = deform.apply(face, channel(face, "eyelid_close_left", 1.0)).skin[0]
+    gap_before = face.skin.positions[upper, 1].min() - face.skin.positions[lower, 1].max()
+    gap_after = posed[upper, 1].min() - posed[lower, 1].max()
+    assert gap_after < 0.25 * gap_before
+
+
+def test_later_batches_compile_no_new_kernels(face):
+    import drjit as dr
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        deform.apply(face, rng(7).random((2, len(face.channel_names))).astype(np.float32))
+        dr.kernel_history()  # clears it
+        deform.apply(face, rng(8).random((5, len(face.channel_names))).astype(np.float32))
+        history = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert history, "the second batch launched no kernel at all"
+    assert all(k["cache_hit"] for k in history), "a new factor batch compiled a new kernel"
+
+
+def test_mechanism_frames_are_independent_of_order(face):
+    factors = rng(9).random((4, len(face.channel_names))).astype(np.float32)
+    forward = deform.apply(face, factors).skin
+    backward = deform.apply(face, factors[::-1].copy()).skin
+    np.testing.assert_array_equal(forward, backward[::-1])
+
+
+def test_apply_rejects_factors_of_another_rig(face):
+    with pytest.raises(ValueError, match="channels"):
+        deform.apply(face, np.zeros((1, 3), np.float32))

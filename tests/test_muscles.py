@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from face_helpers import face_config, make_face_asset
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from face_helpers import face_config, make_face_asset
 from pipeline import config, config_rig, muscles, rig
 from pipeline.errors import AssetError, ConfigError
 
@@ -36,7 +36,9 @@ def test_linear_falloff_is_1_on_axis_inside_s_and_0_outside(smooth):
     on_axis = np.array([[0.0, -0.01, 0.0], [0.0, -0.029, 0.0]])
     np.testing.assert_allclose(muscles.linear_falloff(on_axis, A, I, BETA, R_S, R_E, smooth), 1.0)
     outside = np.array([[0.0, -0.08, 0.0], [0.04, -0.04, 0.0], [0.0, 0.02, 0.0]])
-    np.testing.assert_array_equal(muscles.linear_falloff(outside, A, I, BETA, R_S, R_E, smooth), 0.0)
+    np.testing.assert_array_equal(
+        muscles.linear_falloff(outside, A, I, BETA, R_S, R_E, smooth), 0.0
+    )
 
 
 def test_linear_falloff_matches_eqs_1_9_to_1_11_raw():
@@ -53,17 +55,19 @@ def test_linear_falloff_matches_eqs_1_9_to_1_11_raw():
 def test_linear_basis_moves_insertion_by_pull_toward_attachment(smooth):
     basis = muscles.linear_basis(I[None], A, I, BETA, R_S, R_E, pull=0.004, smooth=smooth)[0]
     assert np.linalg.norm(basis) == pytest.approx(0.004, rel=1e-5)
-    np.testing.assert_allclose(basis / np.linalg.norm(basis), (A - I) / np.linalg.norm(A - I), atol=1e-6)
+    np.testing.assert_allclose(
+        basis / np.linalg.norm(basis), (A - I) / np.linalg.norm(A - I), atol=1e-6
+    )
 
 
 @pytest.mark.parametrize("smooth", [False, True])
 @pytest.mark.parametrize(
     "start, end",
     [
-        ([0.0, -0.04, 0.0], [0.05, -0.04, 0.0]),   # across the cone's edge (beta)
-        ([0.0, -0.01, 0.0], [0.0, -0.05, 0.0]),    # across arc S on the axis
+        ([0.0, -0.04, 0.0], [0.05, -0.04, 0.0]),  # across the cone's edge (beta)
+        ([0.0, -0.01, 0.0], [0.0, -0.05, 0.0]),  # across arc S on the axis
         ([0.005, -0.05, 0.0], [0.005, -0.09, 0.0]),  # across arc E
-        ([0.0, 0.01, 0.0], [0.0, -0.01, 0.0]),     # through the attachment A
+        ([0.0, 0.01, 0.0], [0.0, -0.01, 0.0]),  # through the attachment A
         ([0.03, -0.02, 0.0], [-0.03, -0.08, 0.0]),  # diagonally through everything
     ],
 )
@@ -71,7 +75,9 @@ def test_linear_basis_is_continuous_across_every_boundary(smooth, start, end):
     points = line(np.array(start), np.array(end))
 
     def basis(p):
-        return muscles.linear_basis(p, A, I, BETA, R_S, R_E, 0.006, smooth=smooth).astype(np.float64)
+        return muscles.linear_basis(p, A, I, BETA, R_S, R_E, 0.006, smooth=smooth).astype(
+            np.float64
+        )
 
     assert max_step(points, basis) < 1e-6
 
@@ -86,7 +92,9 @@ def test_sphincter_is_continuous_across_its_rim(smooth):
 
     assert max_step(points, basis) < 1e-6
     rim = centre + np.array([[0.0301, 0.0, 0.0], [0.0, 0.0201, 0.0]])
-    np.testing.assert_array_equal(muscles.sphincter_basis(rim, centre, (0.03, 0.02), (0.3, 0.2), 0.004), 0)
+    np.testing.assert_array_equal(
+        muscles.sphincter_basis(rim, centre, (0.03, 0.02), (0.3, 0.2), 0.004), 0
+    )
 
 
 def test_depth_restriction_fades_smoothly():
@@ -104,7 +112,9 @@ def test_depth_restriction_fades_smoothly():
 )
 def test_linear_muscle_moves_monotonically_toward_attachment(point, cf, smooth):
     p = np.array([point])
-    basis = muscles.linear_basis(p, A, I, BETA, R_S, R_E, 0.008, smooth=smooth)[0].astype(np.float64)
+    basis = muscles.linear_basis(p, A, I, BETA, R_S, R_E, 0.008, smooth=smooth)[0].astype(
+        np.float64
+    )
     distances = [np.linalg.norm(p[0] + c * basis - A) for c in sorted(cf)]
     assert np.all(np.diff(distances) <= 1e-12)
 
@@ -146,8 +156,12 @@ def test_ibug_mirror_table_is_an_involution():
 
 def test_mechanism_overrides_and_drops(tmp_path):
     asset = make_face_asset(tmp_path / "a")
-    text = face_config(asset, tmp_path, "{defaults: true, muscles: {zygomatic_major_left: {pull: 0.02}, "
-                                        "risorius_right: false}, eyelids: false}")
+    text = face_config(
+        asset,
+        tmp_path,
+        "{defaults: true, muscles: {zygomatic_major_left: {pull: 0.02}, "
+        "risorius_right: false}, eyelids: false}",
+    )
     (tmp_path / "job.yaml").write_text(text)
     mech = config.load(tmp_path / "job.yaml").mechanisms
     by_name = {m.name: m for m in mech.muscles}
@@ -159,8 +173,10 @@ def test_mechanism_overrides_and_drops(tmp_path):
 
 def test_mechanism_errors_have_positions(tmp_path):
     asset = make_face_asset(tmp_path / "a")
-    bad = ("\n  muscles:\n    m1: {type: linear, attachment: ibug:99, insertion: [0, 0, 0.1], angl: 3}"
-           "\n    m2: {type: sphincter}\n  jaw: {max_angle: 90}")
+    bad = (
+        "\n  muscles:\n    m1: {type: linear, attachment: ibug:99, insertion: [0, 0, 0.1], angl: 3}"
+        "\n    m2: {type: sphincter}\n  jaw: {max_angle: 90}"
+    )
     (tmp_path / "job.yaml").write_text(face_config(asset, tmp_path, bad))
     with pytest.raises(ConfigError) as info:
         config.load(tmp_path / "job.yaml")
@@ -173,7 +189,11 @@ def test_mechanism_errors_have_positions(tmp_path):
 
 def test_rig_unknown_group_in_muscle_names_the_muscle(tmp_path):
     asset = make_face_asset(tmp_path / "a")
-    mech = "\n  muscles:\n    m: {type: linear, attachment: ibug:27, insertion: ibug:30, group: nope}"
+    mech = (
+        "\n  muscles:\n    m: {type: linear, attachment: ibug:27, insertion: ibug:30, group: nope}"
+    )
     (tmp_path / "job.yaml").write_text(face_config(asset, tmp_path, mech))
-    with pytest.raises(AssetError, match=r"job.yaml:\d+:\d+: mechanisms.muscles.m: unknown vertex group 'nope'"):
+    with pytest.raises(
+        AssetError, match=r"job.yaml:\d+:\d+: mechanisms.muscles.m: unknown vertex group 'nope'"
+    ):
         rig.build(config.load(tmp_path / "job.yaml"))

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import make_toy_asset, write_config
+
 from pipeline import config, rig
 from pipeline.config import ZoneConfig
 from pipeline.errors import AssetError
@@ -35,7 +35,9 @@ def test_triangle_selection_is_the_line_side_test():
     expected = (lam >= -1e-9).all(1) & (lam.sum(1) <= 1 + 1e-9)
     np.testing.assert_array_equal(inside, expected)
     # Either winding of the corners selects the same vertices.
-    flipped = ZoneConfig("t", "triangle", points=(corners[0], corners[2], corners[1]), depth=(0.0, 0.2))
+    flipped = ZoneConfig(
+        "t", "triangle", points=(corners[0], corners[2], corners[1]), depth=(0.0, 0.2)
+    )
     np.testing.assert_array_equal(rig.select_triangle(p, flipped), inside)
 
 
@@ -65,7 +67,9 @@ def test_triangle_rule_is_eq_1_12():
 
 
 def test_rig_build_on_toy_asset(tmp_path):
-    cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root=str(tmp_path)))
+    cfg = config.load(
+        write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root=str(tmp_path))
+    )
     built = rig.build(cfg)
     assert built.channel_names == ("brow", "corner")
     assert built.zone_masks.shape == (2, built.n_vertices)

@@ -138,7 +138,12 @@ def materials(mi, asset_dir: Path, meta: dict, mode: str = "textured") -> dict:
     return {
         "skin": mi.load_dict(skin),
         "eye": mi.load_dict(
-            {"type": "principled", "base_color": bitmap("eye_albedo"), "roughness": 0.35}
+            {
+                "type": "principled",
+                "base_color": bitmap("eye_albedo"),
+                "roughness": 0.06,
+                "specular": 0.6,
+            }
         ),
         "cornea": mi.load_dict({"type": "dielectric", "int_ior": 1.376, "ext_ior": 1.0}),
         "teeth": mi.load_dict(
@@ -158,7 +163,9 @@ def materials(mi, asset_dir: Path, meta: dict, mode: str = "textured") -> dict:
     }
 
 
-def build_scene(mi, meta, meshes, bsdfs, yaw: float, size: int, spp: int):
+def build_scene(
+    mi, meta, meshes, bsdfs, yaw: float, size: int, spp: int, with_cornea: bool = False
+):
     r = _rot_y(yaw)
     t = np.array(CAMERA_TARGET)
     origin = t + r @ np.array([0.0, 0.0, CAMERA_DISTANCE])
@@ -184,6 +191,10 @@ def build_scene(mi, meta, meshes, bsdfs, yaw: float, size: int, spp: int):
     }
     scene.update(three_point_lights(mi, yaw))
     for part in meta["parts"]:
+        if part["role"] == "cornea" and not with_cornea:
+            # A dielectric cornea blocks next-event estimation: at max_depth 3 the iris
+            # behind it renders black. The eyeball's own glossy coat gives the catchlight.
+            continue
         pos, faces, uv = meshes[part["file"]]
         name = Path(part["file"]).stem
         scene[name] = _mesh(mi, name, pos, faces, uv, bsdfs[part["role"]])

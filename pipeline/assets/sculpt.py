@@ -133,9 +133,10 @@ def eye_shape(p: Array, hp: HeadParams, side: int) -> Array:
 
 
 def cornea_sdf(p: Array, hp: HeadParams, side: int) -> Array:
-    """Closed lens: the corneal cap outside the eyeball, closed half a millimetre inside it."""
+    """Closed lens: the corneal bulge outside the eyeball, closed 0.6 mm inside the eyeball."""
     c = np.array(hp.eye_centre(side), dtype=F32)
-    outer = eye_shape(p, hp, side) + F32(0.0001)
+    cc = c + np.array([0.0, 0.0, hp.cornea_offset], dtype=F32)
+    outer = sphere(p, cc, hp.cornea_radius + 0.0001)
     return np.maximum(outer, -sphere(p, c, hp.eye_radius - 0.0006))
 
 

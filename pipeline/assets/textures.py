@@ -123,7 +123,7 @@ def brow_map(hp: HeadParams, seed: int, px: float = 0.00005) -> tuple[Array, tup
     draw = ImageDraw.Draw(img)
     for k, side in enumerate((1, -1)):
         rng = np.random.default_rng(seed + 31 * k)
-        n = 650
+        n = 900
         s = rng.beta(1.3, 1.6, n)
         x = 0.0125 + 0.0445 * s
         yc = 0.0153 + 0.0058 * (1.0 - ((s - 0.60) / 0.60) ** 2) - 0.0012 * s**3
@@ -141,7 +141,7 @@ def brow_map(hp: HeadParams, seed: int, px: float = 0.00005) -> tuple[Array, tup
                 xx = x[i] + ln[i] * t * np.cos(a)
                 yy = y[i] + ln[i] * t * np.sin(a)
                 pts.append(((side * xx - x0) / px, (y1 - yy) / px))
-            draw.line(pts, fill=int(255 * dark[i]), width=2)
+            draw.line(pts, fill=int(255 * dark[i]), width=3)
     img = img.resize((w // 3, h // 3), Image.BOX)
     return np.asarray(img, np.float32) / 255.0, (x0, y1, px * 3)
 
@@ -152,7 +152,7 @@ def sample_brow(p: Array, normals: Array, bmap: tuple) -> Array:
     cols = (p[:, 0] - x0) / px - 0.5
     v = ndimage.map_coordinates(density, [rows, cols], order=1, mode="constant", cval=0.0)
     front = smoothstep(0.2, 0.5, normals[:, 2]) * (p[:, 2] > 0.05)
-    return (v * front).astype(np.float32)
+    return (np.clip(1.6 * v, 0.0, 1.0) * front).astype(np.float32)
 
 
 def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bmap: tuple) -> Array:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from helpers import REPO, TOY_CONFIG, make_toy_asset, write_config
@@ -106,3 +107,53 @@ def test_cli_help_explains_every_option():
     for option in ("--output", "--frames", "--resolution", "--spp", "--variant",
                    "--export-meshes", "--dry-run"):
         assert option in text
+
+
+def test_cli_twelve_frame_job_writes_sequence_video_sheet_and_labels(tmp_path, toy):
+    from pipeline import media
+
+    text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 12").replace(
+        "camera: {fov: 30", "camera: {turntable: 40, fov: 30")
+    path = write_config(tmp_path, text)
+    assert cli.main([str(path), "--quiet"]) == 0
+    job = Path(toy["root"]) / "toy"
+    assert len(list((job / "frames").glob("toy.*.jpg"))) == 12
+    assert len(list((job / "exr").glob("toy.*.exr"))) == 12
+    assert media.probe_frame_count(job / "preview.mp4") == 12
+    assert media.probe_video(job / "preview.mp4").codec == "h264"
+    assert (job / "contact_sheet.jpg").stat().st_size > 1000
+    lines = [json.loads(line) for line in (job / "labels.jsonl").read_text().splitlines()]
+    assert [line["frame"] for line in lines] == list(range(1, 13))
+    # The turntable turns the camera: the last frame's camera sits 40 degrees round.
+    first, last = (np.asarray(lines[i]["camera"]["world_from_camera"])[:3, 3] for i in (0, -1))
+    angle = np.degrees(np.arctan2(last[0], last[2]) - np.arctan2(first[0], first[2]))
+    assert angle == pytest.approx(40.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("source, options", [
+    ("smile.facs", ""),
+    ("blink_smile.fani", "options: {clip_seconds: 1.0}"),
+    ("openface_2.2.csv", "options: {head_pose: true}"),
+])
+def test_cli_imported_expression_source(tmp_path, toy, capsys, source, options):
+    data = REPO / "tests" / "data" / source
+    text = TOY_CONFIG.format(**toy)
+    start = text.index("expression:")
+    end = text.index("timeline:")
+    body = f"expression:\n  from: {data}\n" + (f"  {options}\n" if options else "")
+    text = text[:start] + body + text[end:]
+    path = write_config(tmp_path, text)
+    assert cli.main([str(path), "--quiet", "--frames", "1-2"]) == 0
+    line = json.loads((Path(toy["root"]) / "toy" / "labels.jsonl").read_text().splitlines()[0])
+    assert line["emotion"] == f"imported:{source}"
+    if source == "smile.facs":
+        assert line["aus"]["AU12"] == pytest.approx(0.7)  # max of "12" and "12_b"
+        assert "26_tongue_out" in capsys.readouterr().err  # reported by name, not a crash
+
+
+def test_cli_fani_without_clip_seconds_is_a_config_error(tmp_path, toy, capsys):
+    text = TOY_CONFIG.format(**toy)
+    start, end = text.index("expression:"), text.index("timeline:")
+    text = text[:start] + f"expression:\n  from: {REPO / 'tests/data/blink_smile.fani'}\n" + text[end:]
+    assert cli.main([str(write_config(tmp_path, text))]) == 2
+    assert "a .fani source needs 'clip_seconds'" in capsys.readouterr().err

@@ -118,7 +118,7 @@ class Renderer:
         self.denoise = render.denoise
         self.faces = rig.skin.faces
         self.mask_names = rig.channel_names if with_masks else ()
-        self.influence = rig.zone_masks.astype(np.float32) if with_masks else None
+        self.influence = rig.channel_weights() if with_masks else None
         self.mask_integrator = mi.load_dict(
             {"type": "aov", "aovs": "shape:shape_index,prim:prim_index,position:position,distance:depth"}
         )
@@ -129,7 +129,12 @@ class Renderer:
         skin = next(shape for shape in self.scene.shapes() if shape.id() == "skin")
         self.skin_index = int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(skin))[0])
 
-    def frame(self, pose: np.ndarray, camera: CameraConfig | None = None) -> Frame:
+    def frame(
+        self,
+        pose: np.ndarray,
+        camera: CameraConfig | None = None,
+        parts: dict[str, np.ndarray] | None = None,
+    ) -> Frame:
         """Render one pose of the skin.
 
         Parameters
@@ -138,6 +143,9 @@ class Renderer:
             Skin vertex positions, head space, in the rig's vertex order.
         camera
             This frame's camera (a turntable moves it); None keeps the current one.
+        parts : dict of str to (Vp, 3) float32
+            Posed positions of parts that move with the face (lower teeth with the
+            jaw, eyes with the head), by part name.
         """
         mi = self._mi
         start = time.perf_counter()
@@ -146,6 +154,10 @@ class Renderer:
             self.camera = pipeline_camera.build(camera, self.resolution)
             self.params["sensor.to_world"] = mi.Transform4f(scene.sensor_to_world(mi, camera).matrix)
         self.params[scene.SKIN_POSITIONS] = mi.Float(np.ascontiguousarray(pose, np.float32).ravel())
+        for name, positions in (parts or {}).items():
+            self.params[f"{name}.vertex_positions"] = mi.Float(
+                np.ascontiguousarray(positions, np.float32).ravel()
+            )
         self.params.update()
         updated = time.perf_counter()
         rgba = np.array(mi.render(self.scene, self.params, spp=self.spp, seed=self.seed), np.float32)

@@ -169,8 +169,8 @@ def run(
                                            with_masks="exr" in config.output.kinds)
                 seconds["scene"] = time.perf_counter() - t0
             for k, (pose, index) in enumerate(zip(poses, chunk, strict=True)):
-                _set_moving_parts(renderer, {name: part[k] for name, part in posed.parts.items()})
-                _render_one(config, renderer, the_rig, job_dir, index, pose, expr,
+                parts = {name: part[k] for name, part in posed.parts.items()}
+                _render_one(config, renderer, the_rig, job_dir, index, pose, parts, expr,
                             hashes[index], deform_each, seconds)
                 summary.rendered.append(index)
                 if tick:
@@ -215,18 +215,10 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
         )
 
 
-def _set_moving_parts(renderer, parts: dict[str, np.ndarray]) -> None:
-    """Write the posed static parts that move (lower teeth, mouth floor: ``(Vp, 3)`` each)
-    into the loaded scene; ``renderer.frame``'s ``params.update()`` uploads them with the skin."""
-    for name, positions in parts.items():
-        key = f"{name}.vertex_positions"
-        current = renderer.params[key]
-        renderer.params[key] = type(current)(np.ascontiguousarray(positions, np.float32).ravel())
-
-
-def _render_one(config, renderer, the_rig, job_dir, index, pose, expr, input_hash, deform_s, seconds):
+def _render_one(config, renderer, the_rig, job_dir, index, pose, parts, expr, input_hash, deform_s,
+                seconds):
     frame_camera = camera.at_frame(config.camera, index, config.n_frames)
-    frame = renderer.frame(pose, frame_camera)
+    frame = renderer.frame(pose, frame_camera, parts)
     label = labels.frame_label(
         index, index / config.fps, expr.au_keys, expr.au_values[index], expr.emotions[index],
         config.mapping, camera.build(frame_camera, config.render.resolution), pose,

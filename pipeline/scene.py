@@ -295,7 +295,7 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
         "skin": mesh(mi, rig.skin, skin_bsdf(rig, render.mode)),
     }
     if render.mode == "zones":
-        colours = zone_colours(rig.zone_masks.astype(np.float32))
+        colours = zone_colours(rig.channel_weights())
         scene["skin"].add_attribute("vertex_color", 3, mi.Float(colours.ravel()))
     for part in rig.parts:
         scene[part.name] = mesh(mi, part, part_bsdf(part, rig, render.mode))

@@ -36,7 +36,7 @@ class HeadParams:
     canthus_medial_y: float = -0.0006
     canthus_lateral_y: float = 0.0011
 
-    mouth_y: float = -0.0555
+    mouth_y: float = -0.0620
     """Height of the closed-mouth line (stomion) at the midline."""
     mouth_z: float = 0.1050
     """Depth of the lips' front at the midline."""

@@ -42,6 +42,13 @@ def _mirror(p: Array) -> Array:
     return q
 
 
+def _mirror_soft(p: Array, k: float) -> Array:
+    """Like :func:`_mirror` but rounded over ``|x| < k``: no crease where a shape crosses x = 0."""
+    q = p.copy()
+    q[:, 0] = np.sqrt(q[:, 0] ** 2 + k * k) - k
+    return q
+
+
 def arch_z(hp: HeadParams, x: Array) -> Array:
     """Depth of the lip front line at lateral offset ``x`` (the dental arch)."""
     return hp.mouth_z - hp.arch_k * x * x
@@ -145,16 +152,23 @@ def _eye_region(p: Array, hp: HeadParams, d: Array) -> Array:
     for side in (1, -1):
         c = np.array(hp.eye_centre(side), dtype=F32)
         shape = eye_shape(p, hp, side)
+        # Orbit: take the face down to the lids so the fissure opens over its full width
+        # (the face slopes back from the nose bridge to the medial canthus).
+        orbit = ellipsoid(
+            p, c + np.array([side * 0.0005, 0.0008, 0.0040], F32), (0.0205, 0.0135, 0.0245)
+        )
+        d = smax(d, -orbit, 0.0085)
         lids_outer = shape - F32(hp.socket_gap + hp.lid_thickness)
-        # The hollow is offset upward a little: the upper lid tucks under the brow.
-        d = smax(d, -lids_outer, 0.0055)
+        lids = np.maximum(lids_outer, -(shape - F32(hp.socket_gap)))
+        lids = np.maximum(lids, -(p[:, 2] - c[2]) - F32(0.004))
+        d = smin(d, lids, 0.0030)
         q = p - c
         dx = q[:, 0] * side
         fiss = fissure_sdf2(hp, dx, q[:, 1])
         front = -q[:, 2] - F32(0.002)
         near = length(q) - F32(hp.eye_radius + 0.0065)
         tunnel = np.maximum(np.maximum(fiss, front), near)
-        d = smax(d, -tunnel, 0.0011)
+        d = smax(d, -tunnel, 0.0009)
         d = subtract(d, shape - F32(hp.socket_gap), 0.0004)
         # Upper-lid crease (supratarsal fold), a shallow groove above the margin.
         groove = ellipsoid(
@@ -192,7 +206,7 @@ def _nose(p: Array, hp: HeadParams) -> Array:
 def _nostrils(p: Array) -> Array:
     q = _mirror(p)
     return ellipsoid(
-        q, (0.0062, -0.0398, 0.1000), (0.0030, 0.0017, 0.0052), rotation(rx=-25.0, ry=18.0)
+        q, (0.0060, -0.0400, 0.0990), (0.0028, 0.0016, 0.0050), rotation(rx=-30.0, ry=18.0)
     )
 
 
@@ -242,19 +256,22 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     cranium = ellipsoid(p, (0.0, 0.0280, -0.0090), (0.0740, 0.0895, 0.0985))
     forehead = ellipsoid(p, (0.0, 0.0330, 0.0200), (0.0640, 0.0600, 0.0690))
     midface = ellipsoid(p, (0.0, -0.0150, 0.0260), (0.0630, 0.0560, 0.0590))
-    malar = ellipsoid(q, (0.0400, -0.0210, 0.0560), (0.0250, 0.0200, 0.0230), rotation(ry=18.0))
+    malar = ellipsoid(q, (0.0410, -0.0240, 0.0560), (0.0260, 0.0230, 0.0240), rotation(ry=18.0))
+    buccal = ellipsoid(q, (0.0400, -0.0520, 0.0520), (0.0200, 0.0220, 0.0220))
     zyg = capsule(q, (0.0520, -0.0120, 0.0420), (0.0650, -0.0150, 0.0020), 0.0085)
-    lowerface = ellipsoid(p, (0.0, -0.0620, 0.0340), (0.0500, 0.0440, 0.0520))
-    muzzle = ellipsoid(p, (0.0, -0.0580, 0.0600), (0.0370, 0.0340, 0.0385))
-    upper_lip_mass = ellipsoid(p, (0.0, -0.0470, 0.0860), (0.0240, 0.0120, 0.0160))
-    mandible = capsule(q, (0.0490, -0.0790, -0.0030), (0.0180, -0.1010, 0.0640), 0.0115)
-    ramus = capsule(q, (0.0490, -0.0790, -0.0030), (0.0530, -0.0300, 0.0040), 0.0110)
+    my = hp.mouth_y
+    lowerface = ellipsoid(p, (0.0, -0.0640, 0.0340), (0.0530, 0.0440, 0.0520))
+    muzzle = ellipsoid(p, (0.0, my - 0.0040, 0.0600), (0.0380, 0.0350, 0.0385))
+    upper_lip_mass = ellipsoid(p, (0.0, my + 0.0100, 0.0870), (0.0250, 0.0140, 0.0160))
+    mandible = capsule(q, (0.0515, -0.0800, -0.0030), (0.0190, -0.1010, 0.0640), 0.0120)
+    ramus = capsule(q, (0.0515, -0.0800, -0.0030), (0.0545, -0.0300, 0.0040), 0.0110)
     chin = ellipsoid(p, (0.0, -0.0965, 0.0800), (0.0185, 0.0155, 0.0150))
     neck = round_cone(p, (0.0, -0.0600, -0.0200), (0.0, -0.1600, -0.0300), 0.0500, 0.0540)
 
     d = smin(cranium, forehead, 0.020)
     d = smin(d, midface, 0.022)
     d = smin(d, malar, 0.014)
+    d = smin(d, buccal, 0.016)
     d = smin(d, zyg, 0.010)
     d = smin(d, lowerface, 0.020)
     d = smin(d, muzzle, 0.014)
@@ -268,9 +285,12 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     d = smax(d, -ellipsoid(q, (0.0800, 0.0300, 0.0400), (0.0120, 0.0250, 0.0220)), 0.012)
 
     brow = ellipsoid(
-        q, (0.0270, 0.0165, 0.0780), (0.0240, 0.0075, 0.0110), rotation(rx=8.0, ry=22.0, rz=-7.0)
+        _mirror_soft(p, 0.006),
+        (0.0270, 0.0195, 0.0775),
+        (0.0250, 0.0080, 0.0110),
+        rotation(rx=8.0, ry=22.0, rz=-7.0),
     )
-    glabella = ellipsoid(p, (0.0, 0.0120, 0.0800), (0.0140, 0.0090, 0.0100))
+    glabella = ellipsoid(p, (0.0, 0.0140, 0.0800), (0.0140, 0.0090, 0.0100))
     d = smin(d, brow, 0.018)
     d = smin(d, glabella, 0.016)
 
@@ -281,13 +301,13 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
 
     # Nasolabial fold: a shallow groove from the ala past the mouth corner, with the cheek
     # fat pad bulging lateral to it.
-    fold = capsule(q, (0.0200, -0.0370, 0.0925), (0.0310, -0.0690, 0.0835), 0.0012)
-    pad = ellipsoid(q, (0.0330, -0.0420, 0.0760), (0.0140, 0.0150, 0.0080), rotation(ry=30.0))
+    fold = capsule(q, (0.0200, -0.0370, 0.0925), (0.0315, my - 0.0120, 0.0835), 0.0012)
+    pad = ellipsoid(q, (0.0335, -0.0440, 0.0760), (0.0140, 0.0160, 0.0080), rotation(ry=30.0))
     d = smin(d, pad, 0.012)
     d = smax(d, -fold, 0.0065)
 
     # Philtrum: two columns from the lip's bow peaks to the columella.
-    pcol = capsule(q, (0.0048, -0.0500, 0.1020), (0.0032, -0.0410, 0.0990), 0.0011)
+    pcol = capsule(q, (0.0048, my + 0.0060, 0.1025), (0.0032, -0.0415, 0.0990), 0.0011)
     d = smin(d, pcol, 0.0030)
 
     lip_u = lip_tube(p, hp, 0.0030, -0.0070, hp.mouth_half_width, 0.0060, 0.0034, 0.0082, True)
@@ -297,7 +317,7 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     d = smin(d, lip_u, 0.0020)
     d = smin(d, lip_l, 0.0022)
     # Mentolabial sulcus under the lower lip.
-    sulcus = capsule(p, (-0.014, -0.0750, 0.0950), (0.014, -0.0750, 0.0950), 0.0022)
+    sulcus = capsule(p, (-0.014, my - 0.0195, 0.0950), (0.014, my - 0.0195, 0.0950), 0.0022)
     d = smax(d, -sulcus, 0.006)
 
     d = smax(d, -mouth_opening(p, hp), 0.0006)

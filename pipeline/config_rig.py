@@ -136,6 +136,14 @@ EYELID_CHANNELS = (
 )
 """Order of the eyelid channels: closure L, R, then raise L, R."""
 
+HEAD_CHANNELS = (
+    "head_turn_left", "head_turn_right", "head_up", "head_down",
+    "head_tilt_left", "head_tilt_right", "head_forward", "head_back",
+)
+"""Rigid head pose (FACS AU 51-58), applied by ``pipeline.headpose`` after deformation."""
+GAZE_CHANNELS = ("eyes_left", "eyes_right", "eyes_up", "eyes_down")
+"""Eye gaze (FACS AU 61-64): eyeball rotations, ``pipeline.headpose``."""
+
 IBUG_MIRROR = (
     tuple(range(16, -1, -1))  # jaw line 0..16
     + (26, 25, 24, 23, 22, 21, 20, 19, 18, 17)  # brows 17..26
@@ -761,10 +769,11 @@ def _eyelids(ck: Any, value: Any, path: tuple) -> EyelidsConfig | None:
 
 def channel_names(mechanisms: MechanismsConfig) -> tuple[str, ...]:
     """Contraction channels the mechanisms add, in a fixed order: muscles (defaults in
-    ``DEFAULT_CHANNELS`` order, then new ones in YAML order), ``jaw_open``, eyelids."""
+    ``DEFAULT_CHANNELS`` order, then new ones in YAML order), ``jaw_open``, eyelids, and
+    always the head-pose and gaze channels last."""
     names = tuple(m.name for m in mechanisms.muscles)
     if mechanisms.jaw is not None:
         names += (JAW_CHANNEL,)
     if mechanisms.eyelids is not None:
         names += EYELID_CHANNELS
-    return names
+    return names + HEAD_CHANNELS + GAZE_CHANNELS

@@ -117,8 +117,11 @@ class Renderer:
         self.resolution = render.resolution
         self.denoise = render.denoise
         self.faces = rig.skin.faces
-        self.mask_names = rig.channel_names if with_masks else ()
-        self.influence = rig.channel_weights() if with_masks else None
+        # Channels that move no skin vertex (head pose, gaze) would give empty masks.
+        weights = rig.channel_weights() if with_masks else np.zeros((0, rig.n_vertices))
+        keep = [k for k in range(len(weights)) if weights[k].any()]
+        self.mask_names = tuple(rig.channel_names[k] for k in keep)
+        self.influence = weights[keep]
         self.mask_integrator = mi.load_dict(
             {"type": "aov", "aovs": "shape:shape_index,prim:prim_index,position:position,distance:depth"}
         )

@@ -37,6 +37,7 @@ from pipeline.config_rig import (
     MuscleConfig,
     PointRef,
 )
+from pipeline.config_rig import GAZE_CHANNELS, HEAD_CHANNELS
 from pipeline.config_rig import channel_names as mechanism_channels
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError
@@ -241,6 +242,9 @@ class Rig:
         if self.eyelids is not None:
             e = self.eyelids
             rows += [np.maximum(e.upper_weights, e.lower_weights), e.upper_weights]
+        # Head pose and gaze move everything rigidly or only the eyes: no skin influence.
+        n_pose = len(HEAD_CHANNELS) + len(GAZE_CHANNELS)
+        rows.append(np.zeros((n_pose, self.n_vertices), np.float32))
         return np.concatenate(rows, axis=0).astype(np.float32)
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import __version__, camera, deform, expression, jit, labels, outputs, rig
+from pipeline import __version__, camera, deform, expression, headpose, jit, labels, outputs, rig
 from pipeline.config import JobConfig
 
 DEFORM_CHUNK = 64
@@ -160,6 +160,7 @@ def run(
             chunk = todo[start:start + DEFORM_CHUNK]
             t0 = time.perf_counter()
             posed = deform.apply(the_rig, all_factors[chunk], backend=backend)
+            posed = headpose.apply(the_rig, posed, all_factors[chunk])
             poses = posed.skin
             deform_each = (time.perf_counter() - t0) / len(chunk)
             seconds["deform"] = seconds.get("deform", 0.0) + deform_each * len(chunk)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from helpers import REPO
-from pipeline import config, deform, expression, outputs, render, rig
+from pipeline import config, deform, expression, headpose, outputs, render, rig
 
 GOLDEN = REPO / "tests" / "golden"
 FAILURES = REPO / "outputs" / "test-failures"
@@ -69,7 +69,7 @@ def case_frame(cfg, built, case: Case) -> tuple[int, np.ndarray]:
 
 def pose_of(built, factors: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Posed skin ``(V, 3)`` and moving parts of one frame."""
-    poses = deform.apply(built, factors[None])
+    poses = headpose.apply(built, deform.apply(built, factors[None]), factors[None])
     return poses.skin[0], {name: part[0] for name, part in poses.parts.items()}
 
 

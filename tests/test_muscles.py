@@ -141,7 +141,8 @@ def test_default_channels_are_the_parsed_default_set(tmp_path):
     asset = make_face_asset(tmp_path / "a")
     (tmp_path / "job.yaml").write_text(face_config(asset, tmp_path))
     cfg = config.load(tmp_path / "job.yaml")
-    assert config_rig.channel_names(cfg.mechanisms) == config_rig.DEFAULT_CHANNELS
+    pose_channels = config_rig.HEAD_CHANNELS + config_rig.GAZE_CHANNELS
+    assert config_rig.channel_names(cfg.mechanisms) == config_rig.DEFAULT_CHANNELS + pose_channels
     assert len(set(config_rig.DEFAULT_CHANNELS)) == len(config_rig.DEFAULT_CHANNELS)
     classic = [f"{m}_{s}" for m in config_rig.PAIRED_MUSCLES[:9] for s in ("left", "right")]
     assert set(classic) <= set(config_rig.DEFAULT_CHANNELS) and len(classic) == 18
@@ -168,7 +169,8 @@ def test_mechanism_overrides_and_drops(tmp_path):
     assert by_name["zygomatic_major_left"].pull == 0.02
     assert by_name["zygomatic_major_right"].pull == 0.012
     assert "risorius_right" not in by_name and mech.eyelids is None
-    assert config_rig.channel_names(mech)[-1] == "jaw_open"
+    n_pose = len(config_rig.HEAD_CHANNELS + config_rig.GAZE_CHANNELS)
+    assert config_rig.channel_names(mech)[-1 - n_pose] == "jaw_open"
 
 
 def test_mechanism_errors_have_positions(tmp_path):

@@ -8,6 +8,7 @@ from helpers import make_toy_asset, write_config
 
 from pipeline import config, rig
 from pipeline.config import ZoneConfig
+from pipeline.config_rig import GAZE_CHANNELS, HEAD_CHANNELS
 from pipeline.errors import AssetError
 
 
@@ -71,7 +72,8 @@ def test_rig_build_on_toy_asset(tmp_path):
         write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root=str(tmp_path))
     )
     built = rig.build(cfg)
-    assert built.channel_names == ("brow", "corner")
+    assert built.channel_names[:2] == ("brow", "corner")
+    assert built.channel_names[-12:] == HEAD_CHANNELS + GAZE_CHANNELS
     assert built.zone_masks.shape == (2, built.n_vertices)
     assert built.zone_basis.shape == (2, built.n_vertices, 3)
     assert built.zone_masks.sum(1).min() > 10

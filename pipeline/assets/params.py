@@ -27,7 +27,7 @@ class HeadParams:
     pupil_radius: float = 0.0018
     socket_gap: float = 0.0009
     """Clearance between eyeball/cornea and the skin of the socket and lids."""
-    lid_thickness: float = 0.0024
+    lid_thickness: float = 0.0021
     fissure_medial: float = 0.0145
     """Palpebral fissure half-extents in the eye's frontal plane (medial / lateral)."""
     fissure_lateral: float = 0.0135

@@ -157,11 +157,11 @@ def _eye_region(p: Array, hp: HeadParams, d: Array) -> Array:
         orbit = ellipsoid(
             p, c + np.array([side * 0.0005, 0.0008, 0.0040], F32), (0.0205, 0.0135, 0.0245)
         )
-        d = smax(d, -orbit, 0.0085)
+        d = smax(d, -orbit, 0.0130)
         lids_outer = shape - F32(hp.socket_gap + hp.lid_thickness)
         lids = np.maximum(lids_outer, -(shape - F32(hp.socket_gap)))
         lids = np.maximum(lids, -(p[:, 2] - c[2]) - F32(0.004))
-        d = smin(d, lids, 0.0030)
+        d = smin(d, lids, 0.0050)
         q = p - c
         dx = q[:, 0] * side
         fiss = fissure_sdf2(hp, dx, q[:, 1])
@@ -303,8 +303,8 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     # fat pad bulging lateral to it.
     fold = capsule(q, (0.0200, -0.0370, 0.0925), (0.0315, my - 0.0120, 0.0835), 0.0012)
     pad = ellipsoid(q, (0.0335, -0.0440, 0.0760), (0.0140, 0.0160, 0.0080), rotation(ry=30.0))
-    d = smin(d, pad, 0.012)
-    d = smax(d, -fold, 0.0065)
+    d = smin(d, pad, 0.014)
+    d = smax(d, -fold, 0.0090)
 
     # Philtrum: two columns from the lip's bow peaks to the columella.
     pcol = capsule(q, (0.0048, my + 0.0060, 0.1025), (0.0032, -0.0415, 0.0990), 0.0011)

@@ -31,8 +31,8 @@ class HeadParams:
     fissure_medial: float = 0.0145
     """Palpebral fissure half-extents in the eye's frontal plane (medial / lateral)."""
     fissure_lateral: float = 0.0135
-    fissure_up: float = 0.0052
-    fissure_down: float = 0.0050
+    fissure_up: float = 0.0047
+    fissure_down: float = 0.0045
     canthus_medial_y: float = -0.0006
     canthus_lateral_y: float = 0.0011
 

@@ -157,11 +157,11 @@ def _eye_region(p: Array, hp: HeadParams, d: Array) -> Array:
         orbit = ellipsoid(
             p, c + np.array([side * 0.0005, 0.0008, 0.0040], F32), (0.0205, 0.0135, 0.0245)
         )
-        d = smax(d, -orbit, 0.0130)
+        d = smax(d, -orbit, 0.0160)
         lids_outer = shape - F32(hp.socket_gap + hp.lid_thickness)
         lids = np.maximum(lids_outer, -(shape - F32(hp.socket_gap)))
         lids = np.maximum(lids, -(p[:, 2] - c[2]) - F32(0.004))
-        d = smin(d, lids, 0.0050)
+        d = smin(d, lids, 0.0070)
         q = p - c
         dx = q[:, 0] * side
         fiss = fissure_sdf2(hp, dx, q[:, 1])
@@ -170,14 +170,6 @@ def _eye_region(p: Array, hp: HeadParams, d: Array) -> Array:
         tunnel = np.maximum(np.maximum(fiss, front), near)
         d = smax(d, -tunnel, 0.0009)
         d = subtract(d, shape - F32(hp.socket_gap), 0.0004)
-        # Upper-lid crease (supratarsal fold), a shallow groove above the margin.
-        groove = ellipsoid(
-            p,
-            c + np.array([side * 0.0010, 0.0094, 0.0112], dtype=F32),
-            (0.0115, 0.0011, 0.0030),
-            rotation(rx=-35.0, rz=side * -6.0),
-        )
-        d = smax(d, -groove, 0.0012)
     return d
 
 

@@ -143,6 +143,7 @@ class JobConfig:
     render: RenderConfig
     output: OutputConfig
     config_hash: str
+    is_atlas: bool = False
     marks: dict[Path_, tuple[int, int]] = field(default_factory=dict, repr=False, compare=False)
 
     def where(self, *path: str | int) -> str:
@@ -408,6 +409,7 @@ def validate(
         render=render,
         output=output,
         config_hash=config_hash,
+        is_atlas=isinstance(top.get("expression"), dict) and "atlas" in top["expression"],
         marks=marks,
     )
 
@@ -473,7 +475,8 @@ class Pose:
 def _expression(
     ck: _Checker, value: Any, channels: tuple[str, ...]
 ) -> tuple[str, dict[str, Pose], tuple[Keyframe, ...]]:
-    expr = ck.mapping(value, ("expression",), ("mapping", "poses", "keyframes", "from", "options"))
+    expr = ck.mapping(value, ("expression",),
+                      ("mapping", "poses", "keyframes", "from", "options", "atlas"))
     mapping = ck.choice(expr.get("mapping", facs.DEFAULT_MAPPING), ("expression", "mapping"),
                         facs.MAPPINGS) or facs.DEFAULT_MAPPING
     poses: dict[str, Pose] = {NEUTRAL_POSE: Pose()}
@@ -492,6 +495,10 @@ def _expression(
     kpath: Path_ = ("expression", "keyframes")
     if "from" in expr and raw_keys is None:
         return mapping, poses, ()
+    if "atlas" in expr:
+        if raw_keys is not None or "from" in expr:
+            ck.fail(("expression", "atlas"), "'atlas' replaces 'keyframes' and 'from'")
+        return mapping, poses, _atlas(ck, expr["atlas"], ("expression", "atlas"))
     if "from" in expr:
         ck.fail(kpath, "give 'keyframes' or 'from', not both")
     if not isinstance(raw_keys, list) or not raw_keys:
@@ -525,6 +532,34 @@ def _expression(
                 ck.fail(path + ("time",), f"times must increase (previous key at {keyframes[-1].time})")
             keyframes.append(Keyframe(float(time), pose, pose_name, curve, where=ck.where(path)))
     return mapping, poses, tuple(keyframes)
+
+
+def _atlas(ck: _Checker, value: Any, path: Path_) -> tuple[Keyframe, ...]:
+    """An AU atlas: frame 1 neutral, then one frame per Action Unit at ``intensity``.
+
+    ``aus`` (default: the whole catalogue) lists AU keys; an AU that needs a side
+    (Wink) is shown on the subject's left. Keys sit one second apart with ``step``
+    curves, so at ``timeline: {fps: 1}`` every frame shows exactly one AU.
+    """
+    spec = ck.mapping(value if value is not True else {}, path, ("aus", "intensity"))
+    amount = ck.number(spec.get("intensity", 1.0), path + ("intensity",), lo=0.0, hi=1.0) or 0.0
+    raw = spec.get("aus")
+    if raw is None:
+        raw = [f"L{n}" if facs.ACTION_UNITS[n].needs_side else str(n) for n in facs.AU_NUMBERS]
+    elif not isinstance(raw, list) or not raw:
+        ck.fail(path + ("aus",), "expected a list of AU keys such as [1, 2, L12]")
+        return ()
+    keys = [Keyframe(0.0, Pose(emotion="neutral"), NEUTRAL_POSE, "step")]
+    for i, item in enumerate(raw):
+        try:
+            key = facs.parse_au(item)
+        except ValueError as exc:
+            ck.fail(path + ("aus", i), str(exc))
+            continue
+        label = f"{key} {key.unit.name}"
+        keys.append(Keyframe(float(len(keys)), Pose(aus={str(key): float(amount)}, emotion=label),
+                             None, "step", where=ck.where(path + ("aus", i))))
+    return tuple(keys)
 
 
 SOURCE_OPTIONS = {

@@ -207,12 +207,21 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
     if "mp4" in wanted:
         media.write_preview_mp4(job_dir / "preview.mp4", (load(i) for i in indices), config.fps)
     if "sheet" in wanted:
-        step = max(1, -(-len(indices) // SHEET_MAX_FRAMES))
+        # An atlas shows every frame, captioned by its AU; a sequence a spread of frames.
+        step = 1 if config.is_atlas else max(1, -(-len(indices) // SHEET_MAX_FRAMES))
         picked = indices[::step]
+        emotions = {}
+        for line in (job_dir / "labels.jsonl").read_text().splitlines():
+            record = json.loads(line)
+            emotions[record["frame"] - 1] = record["emotion"]
+        if config.is_atlas:
+            captions = [f"{i + 1:02d} {emotions.get(i, '')}" for i in picked]
+        else:
+            captions = [f"{media.frame_caption(i, config.fps)} {emotions.get(i, '')}" for i in picked]
         media.write_contact_sheet(
-            job_dir / "contact_sheet.jpg", [load(i) for i in picked],
-            [media.frame_caption(i, config.fps) for i in picked],
-            title=f"{config.job}  ({len(indices)} frames, {config.fps:g} fps)",
+            job_dir / "contact_sheet.jpg", [load(i) for i in picked], captions,
+            columns=8 if config.is_atlas else None,
+            title=f"{config.job}  ({len(indices)} frames, {config.fps:g} fps, {config.mapping})",
         )
 
 

@@ -28,9 +28,9 @@ class HeadParams:
     socket_gap: float = 0.0009
     """Clearance between eyeball/cornea and the skin of the socket and lids."""
     lid_thickness: float = 0.0021
-    fissure_medial: float = 0.0145
+    fissure_medial: float = 0.0130
     """Palpebral fissure half-extents in the eye's frontal plane (medial / lateral)."""
-    fissure_lateral: float = 0.0135
+    fissure_lateral: float = 0.0125
     fissure_up: float = 0.0047
     fissure_down: float = 0.0045
     canthus_medial_y: float = -0.0006

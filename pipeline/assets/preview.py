@@ -217,8 +217,8 @@ def camera_projection(yaw: float, size: int) -> Array:
     right /= np.linalg.norm(right)
     up = np.cross(right, fwd)
     f = 0.5 * size / np.tan(np.radians(CAMERA_FOV) / 2)
-    # Mitsuba's perspective camera: image x grows to the camera's left-handed "right".
-    rot = np.stack([-right * 0 + right, -up, fwd])
+    # Image x grows along the camera's right (fwd x up), image y downward.
+    rot = np.stack([right, -up, fwd])
     k = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1]])
     ext = np.concatenate([rot, (-rot @ origin)[:, None]], axis=1)
     return k @ ext

@@ -157,6 +157,8 @@ def _eye_region(p: Array, hp: HeadParams, d: Array) -> Array:
         orbit = ellipsoid(
             p, c + np.array([side * 0.0005, 0.0008, 0.0040], F32), (0.0205, 0.0135, 0.0245)
         )
+        # Never deeper than a plane just in front of the eye centre: no pits at the corners.
+        orbit = smax(orbit, (c[2] + F32(0.0045)) - p[:, 2], 0.004)
         d = smax(d, -orbit, 0.0160)
         lids_outer = shape - F32(hp.socket_gap + hp.lid_thickness)
         lids = np.maximum(lids_outer, -(shape - F32(hp.socket_gap)))

@@ -87,15 +87,27 @@ def main() -> None:
     rows["mimika+oidn"] = (t, rmse(frame.rgba[..., :3], reference, mask))
 
     base_t, base_e = rows["mitsuba-default"]
-    out = {"device": variant, "resolution": size, "spp": args.spp, "vertices": built.n_vertices,
-           "cases": {}}
+    out = {
+        "device": variant,
+        "resolution": size,
+        "spp": args.spp,
+        "vertices": built.n_vertices,
+        "cases": {},
+    }
     for name, (t, e) in rows.items():
-        out["cases"][name] = {"seconds": t, "rmse": e, "time_ratio": t / base_t,
-                              "error_ratio": e / base_e, "error_x_time_ratio": (e * e * t) / (base_e**2 * base_t)}
+        out["cases"][name] = {
+            "seconds": t,
+            "rmse": e,
+            "time_ratio": t / base_t,
+            "error_ratio": e / base_e,
+            "error_x_time_ratio": (e * e * t) / (base_e**2 * base_t),
+        }
         if not args.json:
-            print(f"{name:16s} {t:6.2f} s  rmse {e:.4f}  time/default {t / base_t:5.2f}  "
-                  f"error/default {e / base_e:5.2f}  (variant {variant}, {size[0]}x{size[1]}, "
-                  f"V={built.n_vertices})")
+            print(
+                f"{name:16s} {t:6.2f} s  rmse {e:.4f}  time/default {t / base_t:5.2f}  "
+                f"error/default {e / base_e:5.2f}  (variant {variant}, {size[0]}x{size[1]}, "
+                f"V={built.n_vertices})"
+            )
     if args.json:
         print(json.dumps(out, indent=2))
 
@@ -110,8 +122,15 @@ def _with_mitsuba_defaults(current, cfg, built, variant):
     d["sensor"]["sampler"] = {"type": "independent", "sample_count": 64}
     d["sensor"]["film"]["rfilter"] = {"type": "gaussian"}
     for light in scene.LIGHTING[cfg.render.lighting]:
-        d[light.name] = mi.load_dict({**scene.light_dict(mi, light), "emitter": {
-            "type": "area", "radiance": {"type": "rgb", "value": list(light.radiance)}}})
+        d[light.name] = mi.load_dict(
+            {
+                **scene.light_dict(mi, light),
+                "emitter": {
+                    "type": "area",
+                    "radiance": {"type": "rgb", "value": list(light.radiance)},
+                },
+            }
+        )
     new = mi.load_dict(d)
     current.params = mi.traverse(new)
     return new

@@ -45,27 +45,59 @@ def parser() -> argparse.ArgumentParser:
         "Example: run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256",
     )
     p.add_argument("config", nargs="?", help="job config (YAML), e.g. configs/happiness.yaml")
-    p.add_argument("--list-aus", action="store_true",
-                   help="print the FACS Action Unit catalogue (numbers, sides, channels) and exit")
-    p.add_argument("--output", metavar="DIR",
-                   help="output root; the job writes to DIR/<job>/ (default: ./outputs or outputs.root)")
-    p.add_argument("--frames", metavar="SPEC",
-                   help="1-based frames to render: '1-24', '1,5,9', '10-' (default: all)")
-    p.add_argument("--resolution", metavar="WxH", type=_resolution,
-                   help="image size in pixels, e.g. 256x256 (default: render.resolution)")
-    p.add_argument("--spp", type=_positive, metavar="N",
-                   help="samples per pixel (default: render.spp; multijitter rounds up to a square)")
-    p.add_argument("--variant", choices=("auto", "llvm", "cuda", "scalar"),
-                   help="Mitsuba/Dr.Jit backend; auto picks CUDA, then LLVM, then scalar")
-    p.add_argument("--mode", choices=("textured", "clay", "wireframe", "zones"),
-                   help="render mode: textured skin (default), grey clay, mesh edges over clay, "
-                   "or each zone/muscle as a colour")
-    p.add_argument("--denoise", action="store_true",
-                   help="denoise each frame with Intel Open Image Denoise (albedo + normal guided)")
-    p.add_argument("--export-meshes", action="store_true",
-                   help="also write each posed skin mesh as meshes/<job>.NNNN.ply")
-    p.add_argument("--dry-run", action="store_true",
-                   help="validate the config, build the rig, print the plan; render nothing")
+    p.add_argument(
+        "--list-aus",
+        action="store_true",
+        help="print the FACS Action Unit catalogue (numbers, sides, channels) and exit",
+    )
+    p.add_argument(
+        "--output",
+        metavar="DIR",
+        help="output root; the job writes to DIR/<job>/ (default: ./outputs or outputs.root)",
+    )
+    p.add_argument(
+        "--frames",
+        metavar="SPEC",
+        help="1-based frames to render: '1-24', '1,5,9', '10-' (default: all)",
+    )
+    p.add_argument(
+        "--resolution",
+        metavar="WxH",
+        type=_resolution,
+        help="image size in pixels, e.g. 256x256 (default: render.resolution)",
+    )
+    p.add_argument(
+        "--spp",
+        type=_positive,
+        metavar="N",
+        help="samples per pixel (default: render.spp; multijitter rounds up to a square)",
+    )
+    p.add_argument(
+        "--variant",
+        choices=("auto", "llvm", "cuda", "scalar"),
+        help="Mitsuba/Dr.Jit backend; auto picks CUDA, then LLVM, then scalar",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("textured", "clay", "wireframe", "zones"),
+        help="render mode: textured skin (default), grey clay, mesh edges over clay, "
+        "or each zone/muscle as a colour",
+    )
+    p.add_argument(
+        "--denoise",
+        action="store_true",
+        help="denoise each frame with Intel Open Image Denoise (albedo + normal guided)",
+    )
+    p.add_argument(
+        "--export-meshes",
+        action="store_true",
+        help="also write each posed skin mesh as meshes/<job>.NNNN.ply",
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="validate the config, build the rig, print the plan; render nothing",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     p.add_argument("--version", action="version", version=f"mimika {__version__}")
@@ -89,9 +121,14 @@ def _progress_factory(quiet: bool):
     def factory(total: int):
         from tqdm import tqdm
 
-        bar = tqdm(total=total, unit="frame", dynamic_ncols=True, file=sys.stderr,
-                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, "
-                   "{rate_fmt}]{postfix}")
+        bar = tqdm(
+            total=total,
+            unit="frame",
+            dynamic_ncols=True,
+            file=sys.stderr,
+            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, "
+            "{rate_fmt}]{postfix}",
+        )
 
         def tick(done: int, index: int) -> None:
             bar.set_postfix_str(f"frame {index + 1}", refresh=False)
@@ -128,8 +165,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         summary = runner.run(cfg, dry_run=args.dry_run, progress=_progress_factory(args.quiet))
     except KeyboardInterrupt:
-        print("run-pipeline: interrupted; finished frames are kept, run again to resume",
-              file=sys.stderr)
+        print(
+            "run-pipeline: interrupted; finished frames are kept, run again to resume",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     except ConfigError as exc:
         for problem in exc.problems:
@@ -143,14 +182,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # a bug or a library failure: one line unless --debug
         if args.debug:
             raise
-        print(f"run-pipeline: unexpected {type(exc).__name__}: {exc} (use --debug for details)",
-              file=sys.stderr)
+        print(
+            f"run-pipeline: unexpected {type(exc).__name__}: {exc} (use --debug for details)",
+            file=sys.stderr,
+        )
         return 1
     if not args.dry_run:
         elapsed = time.perf_counter() - started
-        print(f"run-pipeline: {cfg.job}: rendered {len(summary.rendered)} frame(s), skipped "
-              f"{len(summary.skipped)} already done, in {elapsed:.1f} s ({summary.variant}) "
-              f"-> {summary.job_dir}", file=sys.stderr)
+        print(
+            f"run-pipeline: {cfg.job}: rendered {len(summary.rendered)} frame(s), skipped "
+            f"{len(summary.skipped)} already done, in {elapsed:.1f} s ({summary.variant}) "
+            f"-> {summary.job_dir}",
+            file=sys.stderr,
+        )
     return 0
 
 

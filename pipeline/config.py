@@ -245,7 +245,9 @@ class _Checker:
         for key in value:
             if key not in allowed:
                 hint = difflib.get_close_matches(str(key), allowed, n=1)
-                extra = f" (did you mean '{hint[0]}'?)" if hint else f" (allowed: {', '.join(allowed)})"
+                extra = (
+                    f" (did you mean '{hint[0]}'?)" if hint else f" (allowed: {', '.join(allowed)})"
+                )
                 self.fail(path + (key,), f"unknown key '{key}'{extra}")
         return value
 
@@ -258,7 +260,9 @@ class _Checker:
         integer: bool = False,
     ) -> float | int | None:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            self.fail(path, f"expected {'an integer' if integer else 'a number'}, got {_kind(value)}")
+            self.fail(
+                path, f"expected {'an integer' if integer else 'a number'}, got {_kind(value)}"
+            )
             return None
         if integer and not isinstance(value, int):
             self.fail(path, f"expected an integer, got {value!r}")
@@ -306,7 +310,15 @@ def _kind(value: Any) -> str:
 
 
 TOP_KEYS = (
-    "job", "head", "zones", "mechanisms", "expression", "timeline", "camera", "render", "outputs",
+    "job",
+    "head",
+    "zones",
+    "mechanisms",
+    "expression",
+    "timeline",
+    "camera",
+    "render",
+    "outputs",
 )
 
 
@@ -435,9 +447,14 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
         if shape == "triangle":
             raw = spec.get("points")
             if not isinstance(raw, list) or len(raw) != 3:
-                ck.fail(path + ("points",), "a triangle zone needs 'points': three [x, up] corners, root first")
+                ck.fail(
+                    path + ("points",),
+                    "a triangle zone needs 'points': three [x, up] corners, root first",
+                )
             else:
-                corners = [ck.pair(p, path + ("points", i), ordered=False) for i, p in enumerate(raw)]
+                corners = [
+                    ck.pair(p, path + ("points", i), ordered=False) for i, p in enumerate(raw)
+                ]
                 if all(c is not None for c in corners):
                     (ax, ay), (bx, by), (cx, cy) = corners  # type: ignore[misc]
                     if abs((bx - ax) * (cy - ay) - (by - ay) * (cx - ax)) < 1e-12:
@@ -449,9 +466,7 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
         elif group is None and shape is not None:
             ck.fail(path, "a zone needs a 'depth' range [z_min, z_max] (or a 'group')")
         if shape is not None:
-            zones.append(
-                ZoneConfig(name, shape, x, up, depth, points, group, where=ck.where(path))
-            )
+            zones.append(ZoneConfig(name, shape, x, up, depth, points, group, where=ck.where(path)))
     return tuple(zones)
 
 
@@ -475,12 +490,19 @@ class Pose:
 def _expression(
     ck: _Checker, value: Any, channels: tuple[str, ...]
 ) -> tuple[str, dict[str, Pose], tuple[Keyframe, ...]]:
-    expr = ck.mapping(value, ("expression",),
-                      ("mapping", "poses", "keyframes", "from", "options", "atlas"))
-    mapping = ck.choice(expr.get("mapping", facs.DEFAULT_MAPPING), ("expression", "mapping"),
-                        facs.MAPPINGS) or facs.DEFAULT_MAPPING
+    expr = ck.mapping(
+        value, ("expression",), ("mapping", "poses", "keyframes", "from", "options", "atlas")
+    )
+    mapping = (
+        ck.choice(
+            expr.get("mapping", facs.DEFAULT_MAPPING), ("expression", "mapping"), facs.MAPPINGS
+        )
+        or facs.DEFAULT_MAPPING
+    )
     poses: dict[str, Pose] = {NEUTRAL_POSE: Pose()}
-    raw_poses = ck.mapping(expr.get("poses"), ("expression", "poses"), tuple(expr.get("poses") or ()))
+    raw_poses = ck.mapping(
+        expr.get("poses"), ("expression", "poses"), tuple(expr.get("poses") or ())
+    )
     for pose_name, pose in raw_poses.items():
         path: Path_ = ("expression", "poses", pose_name)
         if ck.name(pose_name, path) is None:
@@ -518,18 +540,26 @@ def _expression(
             if pose_name not in poses:
                 hint = difflib.get_close_matches(str(pose_name), list(poses), n=1)
                 extra = f" (did you mean '{hint[0]}'?)" if hint else ""
-                ck.fail(path + ("pose",),
-                        f"unknown pose {pose_name!r}{extra}; defined: {', '.join(poses)}")
+                ck.fail(
+                    path + ("pose",),
+                    f"unknown pose {pose_name!r}{extra}; defined: {', '.join(poses)}",
+                )
             else:
                 base = poses[pose_name]
-                pose = Pose({**base.aus, **pose.aus}, {**base.channels, **pose.channels},
-                            pose.emotion or base.emotion or (None if pose_name == NEUTRAL_POSE
-                                                             else pose_name))
+                pose = Pose(
+                    {**base.aus, **pose.aus},
+                    {**base.channels, **pose.channels},
+                    pose.emotion
+                    or base.emotion
+                    or (None if pose_name == NEUTRAL_POSE else pose_name),
+                )
         elif not inline:
             ck.fail(path, "a keyframe needs a 'pose' or pose keys (emotion, aus, channels)")
         if time is not None:
             if keyframes and time <= keyframes[-1].time:
-                ck.fail(path + ("time",), f"times must increase (previous key at {keyframes[-1].time})")
+                ck.fail(
+                    path + ("time",), f"times must increase (previous key at {keyframes[-1].time})"
+                )
             keyframes.append(Keyframe(float(time), pose, pose_name, curve, where=ck.where(path)))
     return mapping, poses, tuple(keyframes)
 
@@ -557,8 +587,15 @@ def _atlas(ck: _Checker, value: Any, path: Path_) -> tuple[Keyframe, ...]:
             ck.fail(path + ("aus", i), str(exc))
             continue
         label = f"{key} {key.unit.name}"
-        keys.append(Keyframe(float(len(keys)), Pose(aus={str(key): float(amount)}, emotion=label),
-                             None, "step", where=ck.where(path + ("aus", i))))
+        keys.append(
+            Keyframe(
+                float(len(keys)),
+                Pose(aus={str(key): float(amount)}, emotion=label),
+                None,
+                "step",
+                where=ck.where(path + ("aus", i)),
+            )
+        )
     return tuple(keys)
 
 
@@ -640,17 +677,22 @@ def _pose(
             if "blend" in spec:
                 blend = ck.mapping(spec["blend"], path + ("blend",), ("with", "weight"))
                 other = _emotion_name(ck, blend.get("with"), path + ("blend", "with"))
-                weight = ck.number(blend.get("weight", 0.5), path + ("blend", "weight"), lo=0.0, hi=1.0)
+                weight = ck.number(
+                    blend.get("weight", 0.5), path + ("blend", "weight"), lo=0.0, hi=1.0
+                )
                 if other is not None and weight is not None:
-                    preset = facs.blend(preset, facs.emotion_aus(other, mapping, float(scale)),
-                                        float(weight))
+                    preset = facs.blend(
+                        preset, facs.emotion_aus(other, mapping, float(scale)), float(weight)
+                    )
                     label = f"{emotion}+{other}"
             aus.update({str(k): float(v) for k, v in preset.items()})
     else:
         for key in ("intensity", "blend"):
             if key in spec:
                 ck.fail(path + (key,), f"'{key}' goes with 'emotion'")
-    for raw_key, amount in ck.mapping(spec.get("aus"), path + ("aus",), tuple(spec.get("aus") or ())).items():
+    for raw_key, amount in ck.mapping(
+        spec.get("aus"), path + ("aus",), tuple(spec.get("aus") or ())
+    ).items():
         try:
             au = str(facs.parse_au(raw_key))
             aus[au] = facs.intensity(amount)
@@ -678,7 +720,9 @@ def _timeline(
         ck.fail(("timeline",), "an imported expression needs 'frames' or 'duration'")
         return float(fps), 1
     if "frames" in spec:
-        n_frames = ck.number(spec["frames"], ("timeline", "frames"), lo=1, hi=1_000_000, integer=True)
+        n_frames = ck.number(
+            spec["frames"], ("timeline", "frames"), lo=1, hi=1_000_000, integer=True
+        )
     else:
         end = keyframes[-1].time if keyframes else 0.0
         duration = ck.number(spec.get("duration", end), ("timeline", "duration"), lo=0.0)
@@ -687,7 +731,9 @@ def _timeline(
 
 
 def _camera(ck: _Checker, value: Any) -> CameraConfig:
-    spec = ck.mapping(value, ("camera",), ("fov", "distance", "yaw", "pitch", "target", "turntable"))
+    spec = ck.mapping(
+        value, ("camera",), ("fov", "distance", "yaw", "pitch", "target", "turntable")
+    )
     d = CameraConfig()
     target = d.target
     if "target" in spec:
@@ -705,17 +751,29 @@ def _camera(ck: _Checker, value: Any) -> CameraConfig:
             or d.distance
         ),
         yaw=float(ck.number(spec.get("yaw", d.yaw), ("camera", "yaw"), lo=-180.0, hi=180.0) or 0.0),
-        pitch=float(ck.number(spec.get("pitch", d.pitch), ("camera", "pitch"), lo=-89.0, hi=89.0) or 0.0),
+        pitch=float(
+            ck.number(spec.get("pitch", d.pitch), ("camera", "pitch"), lo=-89.0, hi=89.0) or 0.0
+        ),
         target=target,
         turntable=float(
-            ck.number(spec.get("turntable", 0.0), ("camera", "turntable"), lo=-3600.0, hi=3600.0) or 0.0
+            ck.number(spec.get("turntable", 0.0), ("camera", "turntable"), lo=-3600.0, hi=3600.0)
+            or 0.0
         ),
     )
 
 
 def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig:
-    keys = ("resolution", "spp", "variant", "seed", "max_depth", "lighting", "background", "mode",
-            "denoise")
+    keys = (
+        "resolution",
+        "spp",
+        "variant",
+        "seed",
+        "max_depth",
+        "lighting",
+        "background",
+        "mode",
+        "denoise",
+    )
     spec = dict(ck.mapping(value, ("render",), keys))
     d = RenderConfig()
     resolution = d.resolution
@@ -723,13 +781,26 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
     if not isinstance(raw, list | tuple) or len(raw) != 2:
         ck.fail(("render", "resolution"), "expected [width, height] in pixels")
     else:
-        wh = [ck.number(v, ("render", "resolution", i), lo=8, hi=16384, integer=True) for i, v in enumerate(raw)]
+        wh = [
+            ck.number(v, ("render", "resolution", i), lo=8, hi=16384, integer=True)
+            for i, v in enumerate(raw)
+        ]
         if all(v is not None for v in wh):
             resolution = (int(wh[0]), int(wh[1]))  # type: ignore[arg-type]
-    spp = ck.number(overrides.get("spp", spec.get("spp", d.spp)), ("render", "spp"), lo=1, hi=65536, integer=True)
-    variant = ck.choice(overrides.get("variant", spec.get("variant", d.variant)), ("render", "variant"), VARIANTS)
+    spp = ck.number(
+        overrides.get("spp", spec.get("spp", d.spp)),
+        ("render", "spp"),
+        lo=1,
+        hi=65536,
+        integer=True,
+    )
+    variant = ck.choice(
+        overrides.get("variant", spec.get("variant", d.variant)), ("render", "variant"), VARIANTS
+    )
     seed = ck.number(spec.get("seed", d.seed), ("render", "seed"), lo=0, hi=2**31 - 1, integer=True)
-    max_depth = ck.number(spec.get("max_depth", d.max_depth), ("render", "max_depth"), lo=1, hi=64, integer=True)
+    max_depth = ck.number(
+        spec.get("max_depth", d.max_depth), ("render", "max_depth"), lo=1, hi=64, integer=True
+    )
     lighting = ck.choice(spec.get("lighting", d.lighting), ("render", "lighting"), LIGHTING)
     mode = ck.choice(overrides.get("mode", spec.get("mode", d.mode)), ("render", "mode"), MODES)
     denoise = overrides.get("denoise", spec.get("denoise", d.denoise))
@@ -741,7 +812,9 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
         if not isinstance(raw, list) or len(raw) != 3:
             ck.fail(("render", "background"), "expected linear [r, g, b] in [0, 1]")
         else:
-            rgb = [ck.number(v, ("render", "background", i), lo=0.0, hi=1.0) for i, v in enumerate(raw)]
+            rgb = [
+                ck.number(v, ("render", "background", i), lo=0.0, hi=1.0) for i, v in enumerate(raw)
+            ]
             if all(v is not None for v in rgb):
                 background = tuple(float(v) for v in rgb)  # type: ignore[assignment]
     return RenderConfig(
@@ -758,7 +831,9 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
 
 
 def _outputs(ck: _Checker, value: Any, base_dir: Path, overrides: dict[str, Any]) -> OutputConfig:
-    spec = ck.mapping(value, ("outputs",), ("root", "kinds", "jpg_quality", "exr_half", "export_meshes"))
+    spec = ck.mapping(
+        value, ("outputs",), ("root", "kinds", "jpg_quality", "exr_half", "export_meshes")
+    )
     root_value = overrides.get("output") or spec.get("root")
     if root_value is None:
         root = str((Path.cwd() / "outputs").resolve())
@@ -766,13 +841,19 @@ def _outputs(ck: _Checker, value: Any, base_dir: Path, overrides: dict[str, Any]
         ck.fail(("outputs", "root"), f"expected a folder path, got {_kind(root_value)}")
         root = ""
     else:
-        root = str(Path(root_value).resolve() if "output" in overrides else (base_dir / root_value).resolve())
+        root = str(
+            Path(root_value).resolve()
+            if "output" in overrides
+            else (base_dir / root_value).resolve()
+        )
     kinds = spec.get("kinds", list(OUTPUT_KINDS))
     if not isinstance(kinds, list) or not kinds:
         ck.fail(("outputs", "kinds"), f"expected a list of writers from {', '.join(OUTPUT_KINDS)}")
         kinds = list(OUTPUT_KINDS)
     kinds = [k for i, k in enumerate(kinds) if ck.choice(k, ("outputs", "kinds", i), OUTPUT_KINDS)]
-    quality = ck.number(spec.get("jpg_quality", 95), ("outputs", "jpg_quality"), lo=1, hi=100, integer=True)
+    quality = ck.number(
+        spec.get("jpg_quality", 95), ("outputs", "jpg_quality"), lo=1, hi=100, integer=True
+    )
     exr_half = spec.get("exr_half", True)
     if not isinstance(exr_half, bool):
         ck.fail(("outputs", "exr_half"), "expected true (half float) or false (float)")

@@ -48,8 +48,9 @@ def evaluate(
     key_times = np.array([k.time for k in keyframes], np.float64)
     curves = [k.curve for k in keyframes]
     au_keys = tuple(sorted({au for k in keyframes for au in k.pose.aus}, key=_au_order))
-    key_aus = np.array([[k.pose.aus.get(au, 0.0) for au in au_keys] for k in keyframes],
-                       np.float64).reshape(len(keyframes), len(au_keys))
+    key_aus = np.array(
+        [[k.pose.aus.get(au, 0.0) for au in au_keys] for k in keyframes], np.float64
+    ).reshape(len(keyframes), len(au_keys))
     au_values = np.clip(timeline.sample(key_times, key_aus, curves, times), 0.0, 1.0)
     matrix = facs.au_matrix([facs.parse_au(au) for au in au_keys], channel_names)
     direct = timeline.factors(keyframes, channel_names, n_frames, fps)

@@ -109,13 +109,19 @@ def apply(rig: Rig, poses: Poses, factors: np.ndarray) -> Poses:
         turn = gaze_rotation(gaze)
         rest = {p.name: p.positions for p in rig.parts}
         for name, centre in eye_parts(rig).items():
-            current = parts.get(name, np.broadcast_to(rest[name], (len(factors),) + rest[name].shape))
-            parts[name] = (np.einsum("tij,tvj->tvi", turn, current - centre) + centre).astype(np.float32)
+            current = parts.get(
+                name, np.broadcast_to(rest[name], (len(factors),) + rest[name].shape)
+            )
+            parts[name] = (np.einsum("tij,tvj->tvi", turn, current - centre) + centre).astype(
+                np.float32
+            )
     skin = poses.skin
     if head.any():
         turn, shift = head_motion(head)
         for part in rig.parts:
-            current = parts.get(part.name, np.broadcast_to(part.positions, (len(factors),) + part.positions.shape))
+            current = parts.get(
+                part.name, np.broadcast_to(part.positions, (len(factors),) + part.positions.shape)
+            )
             parts[part.name] = _rigid(current, turn, shift)
         skin = _rigid(skin, turn, shift)
     return Poses(np.ascontiguousarray(skin, np.float32), parts)

@@ -33,7 +33,11 @@ def find_libllvm() -> str | None:
     for pattern in LIB_GLOBS:
         for path in glob.glob(pattern):
             match = re.search(r"libLLVM[-.]?(\d+)", os.path.basename(path))
-            if match and int(match.group(1)) >= MIN_LLVM and (best is None or int(match.group(1)) > best[0]):
+            if (
+                match
+                and int(match.group(1)) >= MIN_LLVM
+                and (best is None or int(match.group(1)) > best[0])
+            ):
                 best = (int(match.group(1)), path)
     return best[1] if best else None
 
@@ -67,4 +71,6 @@ def backend(prefer_cuda: bool = True) -> ModuleType:
         import drjit.llvm
 
         return drjit.llvm
-    raise RenderError(f"no Dr.Jit backend: no CUDA device and no usable libLLVM found; {INSTALL_HINT}")
+    raise RenderError(
+        f"no Dr.Jit backend: no CUDA device and no usable libLLVM found; {INSTALL_HINT}"
+    )

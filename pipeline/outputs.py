@@ -168,7 +168,9 @@ def job_lock(job_dir: Path) -> Iterator[None]:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise OutputError(f"{job_dir}: another run-pipeline process is writing this job") from None
+            raise OutputError(
+                f"{job_dir}: another run-pipeline process is writing this job"
+            ) from None
         yield
     finally:
         handle.close()

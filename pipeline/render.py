@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -123,7 +122,10 @@ class Renderer:
         self.mask_names = tuple(rig.channel_names[k] for k in keep)
         self.influence = weights[keep]
         self.mask_integrator = mi.load_dict(
-            {"type": "aov", "aovs": "shape:shape_index,prim:prim_index,position:position,distance:depth"}
+            {
+                "type": "aov",
+                "aovs": "shape:shape_index,prim:prim_index,position:position,distance:depth",
+            }
         )
         # The shape_index AOV holds Dr.Jit's registry id of the hit shape (0 = no hit),
         # not its position in scene.shapes(); ids depend on what else is alive.
@@ -155,7 +157,9 @@ class Renderer:
         if camera is not None and camera != self.camera_config:
             self.camera_config = camera
             self.camera = pipeline_camera.build(camera, self.resolution)
-            self.params["sensor.to_world"] = mi.Transform4f(scene.sensor_to_world(mi, camera).matrix)
+            self.params["sensor.to_world"] = mi.Transform4f(
+                scene.sensor_to_world(mi, camera).matrix
+            )
         self.params[scene.SKIN_POSITIONS] = mi.Float(np.ascontiguousarray(pose, np.float32).ravel())
         for name, positions in (parts or {}).items():
             self.params[f"{name}.vertex_positions"] = mi.Float(
@@ -163,7 +167,9 @@ class Renderer:
             )
         self.params.update()
         updated = time.perf_counter()
-        rgba = np.array(mi.render(self.scene, self.params, spp=self.spp, seed=self.seed), np.float32)
+        rgba = np.array(
+            mi.render(self.scene, self.params, spp=self.spp, seed=self.seed), np.float32
+        )
         rendered = time.perf_counter()
         aov = np.array(
             mi.render(self.scene, integrator=self.aov_integrator, spp=AOV_SPP, seed=self.seed),
@@ -179,28 +185,39 @@ class Renderer:
         z = (position - self.camera.origin) @ forward
         depth = np.where(hit, z, np.inf).astype(np.float32)
         albedo, normal = aov[..., 0:3], aov[..., 3:6]
-        timings = {"update": updated - start, "render": rendered - updated, "aov": finished - rendered}
+        timings = {
+            "update": updated - start,
+            "render": rendered - updated,
+            "aov": finished - rendered,
+        }
         if self.denoise:
             import pyoidn
 
-            rgba[..., :3] = pyoidn.denoise(np.ascontiguousarray(rgba[..., :3]),
-                                           np.ascontiguousarray(albedo),
-                                           np.ascontiguousarray(normal), hdr=True)
+            rgba[..., :3] = pyoidn.denoise(
+                np.ascontiguousarray(rgba[..., :3]),
+                np.ascontiguousarray(albedo),
+                np.ascontiguousarray(normal),
+                hdr=True,
+            )
             timings["denoise"] = time.perf_counter() - finished
         masks = {}
         if self.mask_names:
             masks_start = time.perf_counter()
             masks = self._masks(pose)
             timings["masks"] = time.perf_counter() - masks_start
-        return Frame(rgba=rgba, albedo=albedo, normal=normal, depth=depth, masks=masks, timings=timings)
+        return Frame(
+            rgba=rgba, albedo=albedo, normal=normal, depth=depth, masks=masks, timings=timings
+        )
 
     def _masks(self, pose: np.ndarray) -> dict[str, np.ndarray]:
         """Channel influence per pixel: one sample per pixel gives the hit triangle and
         point, and barycentric interpolation of the per-vertex influence gives the mask
         (averaging triangle ids over several samples would be meaningless)."""
         mi = self._mi
-        aov = np.array(mi.render(self.scene, integrator=self.mask_integrator, spp=1, seed=self.seed),
-                       np.float32)
+        aov = np.array(
+            mi.render(self.scene, integrator=self.mask_integrator, spp=1, seed=self.seed),
+            np.float32,
+        )
         on_skin = (aov[..., 5] > 0) & (np.rint(aov[..., 0]) == self.skin_index)
         prim = np.rint(aov[..., 1][on_skin]).astype(np.int64)
         point = aov[..., 2:5][on_skin].astype(np.float64)

@@ -30,6 +30,8 @@ from pipeline import muscles as muscle_math
 from pipeline.config import JobConfig, ZoneConfig
 from pipeline.config_rig import (
     EYELID_CHANNELS,
+    GAZE_CHANNELS,
+    HEAD_CHANNELS,
     JAW_CHANNEL,
     EyelidsConfig,
     JawConfig,
@@ -37,7 +39,6 @@ from pipeline.config_rig import (
     MuscleConfig,
     PointRef,
 )
-from pipeline.config_rig import GAZE_CHANNELS, HEAD_CHANNELS
 from pipeline.config_rig import channel_names as mechanism_channels
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError

@@ -51,14 +51,23 @@ def package_versions() -> dict[str, str]:
 def _expression(config: JobConfig, the_rig: rig.Rig, log: Callable[[str], None]):
     """Keyframes or an imported track -> per-frame AUs and factors."""
     if config.expression_source is None:
-        return expression.evaluate(config.keyframes, the_rig.channel_names, config.n_frames, config.fps)
+        return expression.evaluate(
+            config.keyframes, the_rig.channel_names, config.n_frames, config.fps
+        )
     from pipeline import facs, importers
 
-    track = importers.load_track(config.expression_source.path, modelled=facs.AU_NUMBERS, **config.expression_source.options)
+    track = importers.load_track(
+        config.expression_source.path, modelled=facs.AU_NUMBERS, **config.expression_source.options
+    )
     for warning in track.warnings:
         log(f"{config.expression_source.where}: {warning}")
-    return expression.from_track(track, the_rig.channel_names, config.n_frames, config.fps,
-                                 emotion=f"imported:{Path(config.expression_source.path).name}")
+    return expression.from_track(
+        track,
+        the_rig.channel_names,
+        config.n_frames,
+        config.fps,
+        emotion=f"imported:{Path(config.expression_source.path).name}",
+    )
 
 
 def frame_input_hash(
@@ -133,31 +142,41 @@ def run(
     all_factors = expr.factors
     job_dir = outputs.inside(Path(config.output.root), config.job)
     versions = package_versions()
-    hashes = {i: frame_input_hash(config, i, the_rig.asset_hash, all_factors[i], versions)
-              for i in config.frame_indices}
+    hashes = {
+        i: frame_input_hash(config, i, the_rig.asset_hash, all_factors[i], versions)
+        for i in config.frame_indices
+    }
     summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds)
 
     if dry_run:
-        todo = [i for i in config.frame_indices
-                if not _is_done(job_dir, i, hashes[i], frame_files(config, i))]
-        log(f"{config.job}: {len(config.frame_indices)} frame(s) selected, {len(todo)} to render, "
-            f"{config.render.resolution[0]}x{config.render.resolution[1]} at {config.render.spp} spp, "
+        todo = [
+            i
+            for i in config.frame_indices
+            if not _is_done(job_dir, i, hashes[i], frame_files(config, i))
+        ]
+        log(
+            f"{config.job}: {len(config.frame_indices)} frame(s) selected, {len(todo)} to render, "
+            f"{config.render.resolution[0]}x{config.render.resolution[1]} "
+            f"at {config.render.spp} spp, "
             f"variant {variant}, {the_rig.n_vertices} skin vertices, zones: "
-            f"{', '.join(the_rig.channel_names) or 'none'}; output {job_dir}")
+            f"{', '.join(the_rig.channel_names) or 'none'}; output {job_dir}"
+        )
         summary.skipped = [i for i in config.frame_indices if i not in todo]
         return summary
 
     with outputs.job_lock(job_dir):
         todo = []
         for i in config.frame_indices:
-            (summary.skipped if _is_done(job_dir, i, hashes[i], frame_files(config, i)) else todo).append(i)
+            (
+                summary.skipped if _is_done(job_dir, i, hashes[i], frame_files(config, i)) else todo
+            ).append(i)
         if summary.skipped:
             log(f"{config.job}: {len(summary.skipped)} frame(s) already done, skipping them")
         tick = progress(len(todo)) if progress else None
         renderer = None
         backend = jit.backend(prefer_cuda=variant.startswith("cuda"))
         for start in range(0, len(todo), DEFORM_CHUNK):
-            chunk = todo[start:start + DEFORM_CHUNK]
+            chunk = todo[start : start + DEFORM_CHUNK]
             t0 = time.perf_counter()
             posed = deform.apply(the_rig, all_factors[chunk], backend=backend)
             posed = headpose.apply(the_rig, posed, all_factors[chunk])
@@ -166,13 +185,29 @@ def run(
             seconds["deform"] = seconds.get("deform", 0.0) + deform_each * len(chunk)
             if renderer is None:
                 t0 = time.perf_counter()
-                renderer = render.Renderer(the_rig, config.camera, config.render, variant,
-                                           with_masks="exr" in config.output.kinds)
+                renderer = render.Renderer(
+                    the_rig,
+                    config.camera,
+                    config.render,
+                    variant,
+                    with_masks="exr" in config.output.kinds,
+                )
                 seconds["scene"] = time.perf_counter() - t0
             for k, (pose, index) in enumerate(zip(poses, chunk, strict=True)):
                 parts = {name: part[k] for name, part in posed.parts.items()}
-                _render_one(config, renderer, the_rig, job_dir, index, pose, parts, expr,
-                            hashes[index], deform_each, seconds)
+                _render_one(
+                    config,
+                    renderer,
+                    the_rig,
+                    job_dir,
+                    index,
+                    pose,
+                    parts,
+                    expr,
+                    hashes[index],
+                    deform_each,
+                    seconds,
+                )
                 summary.rendered.append(index)
                 if tick:
                     tick(len(summary.rendered), index)
@@ -195,8 +230,11 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
 
     from pipeline import media
 
-    indices = [i for i in range(config.n_frames)
-               if (job_dir / "frames" / outputs.frame_name(config.job, i, "jpg")).is_file()]
+    indices = [
+        i
+        for i in range(config.n_frames)
+        if (job_dir / "frames" / outputs.frame_name(config.job, i, "jpg")).is_file()
+    ]
     if not indices:
         return
 
@@ -217,31 +255,47 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
         if config.is_atlas:
             captions = [f"{i + 1:02d} {emotions.get(i, '')}" for i in picked]
         else:
-            captions = [f"{media.frame_caption(i, config.fps)} {emotions.get(i, '')}" for i in picked]
+            captions = [
+                f"{media.frame_caption(i, config.fps)} {emotions.get(i, '')}" for i in picked
+            ]
         media.write_contact_sheet(
-            job_dir / "contact_sheet.jpg", [load(i) for i in picked], captions,
+            job_dir / "contact_sheet.jpg",
+            [load(i) for i in picked],
+            captions,
             columns=8 if config.is_atlas else None,
             title=f"{config.job}  ({len(indices)} frames, {config.fps:g} fps, {config.mapping})",
         )
 
 
-def _render_one(config, renderer, the_rig, job_dir, index, pose, parts, expr, input_hash, deform_s,
-                seconds):
+def _render_one(
+    config, renderer, the_rig, job_dir, index, pose, parts, expr, input_hash, deform_s, seconds
+):
     frame_camera = camera.at_frame(config.camera, index, config.n_frames)
     frame = renderer.frame(pose, frame_camera, parts)
     label = labels.frame_label(
-        index, index / config.fps, expr.au_keys, expr.au_values[index], expr.emotions[index],
-        config.mapping, camera.build(frame_camera, config.render.resolution), pose,
-        the_rig.landmarks, frame.depth,
+        index,
+        index / config.fps,
+        expr.au_keys,
+        expr.au_values[index],
+        expr.emotions[index],
+        config.mapping,
+        camera.build(frame_camera, config.render.resolution),
+        pose,
+        the_rig.landmarks,
+        frame.depth,
     )
     t0 = time.perf_counter()
     files = frame_files(config, index)
     if "jpg" in files:
-        outputs.write_jpg(outputs.inside(job_dir, files["jpg"]),
-                          frame.composited(config.render.background), config.output.jpg_quality)
+        outputs.write_jpg(
+            outputs.inside(job_dir, files["jpg"]),
+            frame.composited(config.render.background),
+            config.output.jpg_quality,
+        )
     if "exr" in files:
-        channels = outputs.exr_channels(frame.rgba, frame.albedo, frame.normal, frame.depth,
-                                        config.output.exr_half, frame.masks)
+        channels = outputs.exr_channels(
+            frame.rgba, frame.albedo, frame.normal, frame.depth, config.output.exr_half, frame.masks
+        )
         outputs.write_exr(outputs.inside(job_dir, files["exr"]), channels)
     if "ply" in files:
         outputs.write_ply(outputs.inside(job_dir, files["ply"]), pose, the_rig.skin.faces)
@@ -249,15 +303,20 @@ def _render_one(config, renderer, the_rig, job_dir, index, pose, parts, expr, in
     timings = dict(frame.timings, deform=deform_s, write=write_s)
     for key, value in timings.items():
         seconds[key] = seconds.get(key, 0.0) + value
-    outputs.write_json(job_dir / "state" / f"{index + 1:04d}.json", {
-        "frame": index + 1,
-        "time": index / config.fps,
-        "input_hash": input_hash,
-        "files": files,
-        "factors": dict(zip(the_rig.channel_names, map(float, expr.factors[index]), strict=True)),
-        "seconds": timings,
-        "label": label,
-    })
+    outputs.write_json(
+        job_dir / "state" / f"{index + 1:04d}.json",
+        {
+            "frame": index + 1,
+            "time": index / config.fps,
+            "input_hash": input_hash,
+            "files": files,
+            "factors": dict(
+                zip(the_rig.channel_names, map(float, expr.factors[index]), strict=True)
+            ),
+            "seconds": timings,
+            "label": label,
+        },
+    )
 
 
 def _write_manifest(config, job_dir, the_rig, variant, versions, seconds) -> None:
@@ -270,21 +329,24 @@ def _write_manifest(config, job_dir, the_rig, variant, versions, seconds) -> Non
             frames.append(state)
     outputs.write_bytes(job_dir / "labels.jsonl", ("\n".join(lines) + "\n").encode())
     width, height = config.render.resolution
-    outputs.write_json(job_dir / "manifest.json", {
-        "job": config.job,
-        "config": str(Path(config.source).resolve()),
-        "config_hash": config.config_hash,
-        "asset": config.asset,
-        "asset_hash": the_rig.asset_hash,
-        "versions": versions,
-        "variant": variant,
-        "resolution": [width, height],
-        "spp": config.render.spp,
-        "seed": config.render.seed,
-        "fps": config.fps,
-        "n_frames": config.n_frames,
-        "channels": list(the_rig.channel_names),
-        "mapping": config.mapping,
-        "frames": frames,
-        "last_run_seconds": seconds,
-    })
+    outputs.write_json(
+        job_dir / "manifest.json",
+        {
+            "job": config.job,
+            "config": str(Path(config.source).resolve()),
+            "config_hash": config.config_hash,
+            "asset": config.asset,
+            "asset_hash": the_rig.asset_hash,
+            "versions": versions,
+            "variant": variant,
+            "resolution": [width, height],
+            "spp": config.render.spp,
+            "seed": config.render.seed,
+            "fps": config.fps,
+            "n_frames": config.n_frames,
+            "channels": list(the_rig.channel_names),
+            "mapping": config.mapping,
+            "frames": frames,
+            "last_run_seconds": seconds,
+        },
+    )

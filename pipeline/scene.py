@@ -75,11 +75,23 @@ LIGHTING: dict[str, tuple[Light, ...]] = {
 HEAD_CENTRE = (0.0, 0.0, 0.0)
 
 
-CLAY = {"type": "principled", "base_color": {"type": "rgb", "value": [0.55, 0.55, 0.55]},
-        "roughness": 0.6, "specular": 0.3}
+CLAY = {
+    "type": "principled",
+    "base_color": {"type": "rgb", "value": [0.55, 0.55, 0.55]},
+    "roughness": 0.6,
+    "specular": 0.3,
+}
 ZONE_COLOURS = np.array(
-    [[0.90, 0.20, 0.15], [0.15, 0.55, 0.95], [0.20, 0.80, 0.25], [0.95, 0.75, 0.10],
-     [0.70, 0.25, 0.85], [0.10, 0.80, 0.80], [0.95, 0.45, 0.65], [0.55, 0.40, 0.20]],
+    [
+        [0.90, 0.20, 0.15],
+        [0.15, 0.55, 0.95],
+        [0.20, 0.80, 0.25],
+        [0.95, 0.75, 0.10],
+        [0.70, 0.25, 0.85],
+        [0.10, 0.80, 0.80],
+        [0.95, 0.45, 0.65],
+        [0.55, 0.40, 0.20],
+    ],
     np.float32,
 )
 """Colour of channel k in ``zones`` mode is ``ZONE_COLOURS[k % 8]``."""
@@ -91,11 +103,21 @@ def skin_bsdf(rig: Rig, mode: str = "textured") -> dict[str, Any]:
     if mode == "clay":
         return CLAY
     if mode == "zones":
-        return {"type": "diffuse", "reflectance": {"type": "mesh_attribute", "name": "vertex_color"}}
+        return {
+            "type": "diffuse",
+            "reflectance": {"type": "mesh_attribute", "name": "vertex_color"},
+        }
     if mode == "wireframe":
-        return {"type": "principled", "roughness": 0.6, "specular": 0.3,
-                "base_color": {"type": "bitmap", "filter_type": "bilinear",
-                               "bitmap": _wireframe_bitmap(rig)}}
+        return {
+            "type": "principled",
+            "roughness": 0.6,
+            "specular": 0.3,
+            "base_color": {
+                "type": "bitmap",
+                "filter_type": "bilinear",
+                "bitmap": _wireframe_bitmap(rig),
+            },
+        }
     tex = rig.textures
     principled: dict[str, Any] = {
         "type": "principled",
@@ -133,14 +155,20 @@ def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any
     if part.role == "cornea":
         return {"type": "dielectric", "int_ior": 1.376, "ext_ior": 1.0}
     if part.role == "teeth":
-        return {"type": "principled", "base_color": {"type": "rgb", "value": [0.80, 0.76, 0.66]},
-                "roughness": 0.3, "specular": 0.5}
+        return {
+            "type": "principled",
+            "base_color": {"type": "rgb", "value": [0.80, 0.76, 0.66]},
+            "roughness": 0.3,
+            "specular": 0.5,
+        }
     if part.role == "mouth":
         return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.20, 0.05, 0.05]}}
     return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}
 
 
-def wireframe_texture(faces: np.ndarray, uvs: np.ndarray, size: int = WIREFRAME_TEXELS) -> np.ndarray:
+def wireframe_texture(
+    faces: np.ndarray, uvs: np.ndarray, size: int = WIREFRAME_TEXELS
+) -> np.ndarray:
     """Clay grey with every mesh edge drawn as a dark line in UV space.
 
     Parameters
@@ -159,7 +187,9 @@ def wireframe_texture(faces: np.ndarray, uvs: np.ndarray, size: int = WIREFRAME_
     image = Image.new("L", (size, size), 140)
     draw = ImageDraw.Draw(image)
     pixels = np.column_stack([uvs[:, 0] * size, (1.0 - uvs[:, 1]) * size])
-    edges = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1), axis=0)
+    edges = np.unique(
+        np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1), axis=0
+    )
     for a, b in edges:
         draw.line([tuple(pixels[a]), tuple(pixels[b])], fill=20, width=3)
     grey = np.asarray(image, np.float32) / 255.0
@@ -229,8 +259,14 @@ def mesh(mi: Any, part: MeshPart, bsdf: dict[str, Any]) -> Any:
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
     has_uv = part.uvs is not None
-    shape = mi.Mesh(part.name, len(part.positions), len(part.faces), props,
-                    has_vertex_normals=False, has_vertex_texcoords=has_uv)
+    shape = mi.Mesh(
+        part.name,
+        len(part.positions),
+        len(part.faces),
+        props,
+        has_vertex_normals=False,
+        has_vertex_texcoords=has_uv,
+    )
     params = mi.traverse(shape)
     params["vertex_positions"] = mi.Float(part.positions.ravel())
     params["faces"] = mi.UInt32(part.faces.ravel())
@@ -303,7 +339,9 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
     # instances in dict order, while nested dicts come out in an allocation-dependent
     # order now and then, and emitter order decides which light each sample picks.
     if render.lighting == "environment":
-        scene["environment"] = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(environment_map())})
+        scene["environment"] = mi.load_dict(
+            {"type": "envmap", "bitmap": mi.Bitmap(environment_map())}
+        )
     else:
         for light in LIGHTING[render.lighting]:
             scene[light.name] = mi.load_dict(light_dict(mi, light))

@@ -168,7 +168,8 @@ def factors(
         ``T = n_frames``, ``K = len(channel_names)``, values in [0, 1].
     """
     key_times = np.array([k.time for k in keyframes], np.float64)
-    values = np.array([[k.pose.channels.get(name, 0.0) for name in channel_names] for k in keyframes],
-                      np.float64).reshape(len(keyframes), len(channel_names))
+    values = np.array(
+        [[k.pose.channels.get(name, 0.0) for name in channel_names] for k in keyframes], np.float64
+    ).reshape(len(keyframes), len(channel_names))
     out = sample(key_times, values, [k.curve for k in keyframes], frame_times(n_frames, fps))
     return np.clip(out, 0.0, 1.0).astype(np.float32)

@@ -16,8 +16,8 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
-
 from helpers import REPO
+
 from pipeline import config, deform, expression, headpose, outputs, render, rig
 
 GOLDEN = REPO / "tests" / "golden"
@@ -39,7 +39,10 @@ class Case:
 CASES = (
     Case("neutral", "configs/happiness.yaml", frame=1),
     *(Case(f"{e}_apex", f"configs/{e}.yaml") for e in EMOTIONS),
-    *(Case(f"mode_{m}", "configs/happiness.yaml", overrides={"mode": m}) for m in ("clay", "wireframe", "zones")),
+    *(
+        Case(f"mode_{m}", "configs/happiness.yaml", overrides={"mode": m})
+        for m in ("clay", "wireframe", "zones")
+    ),
     Case("sequence_start", "configs/happiness.yaml", frame=1),
     Case("sequence_ease", "configs/happiness.yaml", frame=4),
     Case("sequence_end", "configs/happiness.yaml", frame=24),
@@ -120,7 +123,9 @@ def flip(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
     """Mean FLIP error of test ``a`` against reference ``b`` and the magma error map."""
     import flip_evaluator
 
-    error_map, mean, _ = flip_evaluator.evaluate(b.astype(np.float32) / 255.0, a.astype(np.float32) / 255.0, "LDR")
+    error_map, mean, _ = flip_evaluator.evaluate(
+        b.astype(np.float32) / 255.0, a.astype(np.float32) / 255.0, "LDR"
+    )
     return float(mean), (np.clip(error_map, 0, 1) * 255).astype(np.uint8)
 
 
@@ -136,7 +141,9 @@ def write_failure(name: str, test: np.ndarray, golden: np.ndarray) -> Path:
     _, error_map = flip(test, golden)
     Image.fromarray(test).save(FAILURES / f"{name}.test.png")
     Image.fromarray(golden).save(FAILURES / f"{name}.golden.png")
-    Image.fromarray(error_map[..., :3] if error_map.ndim == 3 else error_map).save(FAILURES / f"{name}.diff.png")
+    Image.fromarray(error_map[..., :3] if error_map.ndim == 3 else error_map).save(
+        FAILURES / f"{name}.diff.png"
+    )
     return FAILURES / f"{name}.diff.png"
 
 

@@ -69,7 +69,9 @@ def make_toy_asset(folder: Path) -> Path:
     (folder / "asset.json").write_text(json.dumps(meta))
     front = np.flatnonzero(positions[:, 2] > 0.05).astype(np.uint32)
     np.savez(folder / "groups.npz", front=front)
-    (folder / "landmarks.json").write_text(json.dumps({"named": {"nose_tip": int(np.argmax(positions[:, 2]))}}))
+    (folder / "landmarks.json").write_text(
+        json.dumps({"named": {"nose_tip": int(np.argmax(positions[:, 2]))}})
+    )
     return folder
 
 
@@ -78,7 +80,8 @@ job: toy
 head: {{asset: {asset}}}
 zones:
   brow: {{shape: rectangle, x: [-0.04, 0.04], up: [0.02, 0.06], depth: [0.05, 0.11]}}
-  corner: {{shape: triangle, points: [[0.0, -0.03], [0.06, -0.01], [0.06, -0.07]], depth: [0.03, 0.11]}}
+  corner:
+    {{shape: triangle, points: [[0.0, -0.03], [0.06, -0.01], [0.06, -0.07]], depth: [0.03, 0.11]}}
 expression:
   poses:
     apex: {{channels: {{brow: 0.5, corner: 0.4}}}}

@@ -10,8 +10,10 @@ from pipeline.config import CameraConfig
 
 
 def test_target_projects_to_image_centre_and_axes_are_image_axes():
-    cam = camera.build(CameraConfig(fov=40.0, distance=1.0, yaw=25.0, pitch=10.0, target=(0.0, 0.1, 0.0)),
-                       (200, 100))
+    cam = camera.build(
+        CameraConfig(fov=40.0, distance=1.0, yaw=25.0, pitch=10.0, target=(0.0, 0.1, 0.0)),
+        (200, 100),
+    )
     pixels, z = cam.project(np.array([[0.0, 0.1, 0.0]]))
     np.testing.assert_allclose(pixels[0], [100.0, 50.0], atol=1e-9)
     assert z[0] == pytest.approx(1.0)

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from helpers import REPO, TOY_CONFIG, make_toy_asset, write_config
+
 from pipeline import cli, outputs
 
 
@@ -20,13 +20,29 @@ def toy(tmp_path: Path) -> dict[str, str]:
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline.cli", *args], capture_output=True,
-                          text=True, cwd=REPO, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+    )
 
 
 def test_cli_happiness_two_frames_end_to_end(tmp_path):
-    result = run_cli("configs/happiness.yaml", "--frames", "1,12", "--resolution", "64x64",
-                     "--spp", "4", "--output", str(tmp_path), "--export-meshes", "--quiet")
+    result = run_cli(
+        "configs/happiness.yaml",
+        "--frames",
+        "1,12",
+        "--resolution",
+        "64x64",
+        "--spp",
+        "4",
+        "--output",
+        str(tmp_path),
+        "--export-meshes",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     job = tmp_path / "happiness"
     for index in (0, 11):
@@ -81,10 +97,22 @@ def test_cli_dry_run_writes_nothing(tmp_path, toy, capsys):
 @pytest.mark.parametrize(
     "edit, code, message",
     [
-        (lambda t: t.replace("spp: 4", "spp: 0"), 2, r"job.yaml:\d+:\d+: render.spp: 0 is out of range"),
-        (lambda t: t.replace("pose: apex", "pose: apx"), 2, r"unknown pose 'apx' \(did you mean 'apex'\?\)"),
+        (
+            lambda t: t.replace("spp: 4", "spp: 0"),
+            2,
+            r"job.yaml:\d+:\d+: render.spp: 0 is out of range",
+        ),
+        (
+            lambda t: t.replace("pose: apex", "pose: apx"),
+            2,
+            r"unknown pose 'apx' \(did you mean 'apex'\?\)",
+        ),
         (lambda t: t + "extra: [\n", 2, "malformed YAML"),
-        (lambda t: t.replace("x: [-0.04, 0.04]", "x: [0.9, 0.95]"), 3, "zone 'brow' selects no vertex"),
+        (
+            lambda t: t.replace("x: [-0.04, 0.04]", "x: [0.9, 0.95]"),
+            3,
+            "zone 'brow' selects no vertex",
+        ),
     ],
 )
 def test_cli_bad_input_is_one_line_and_nonzero(tmp_path, toy, capsys, edit, code, message):
@@ -104,16 +132,26 @@ def test_cli_missing_config_and_bad_frames(tmp_path, toy, capsys):
 
 def test_cli_help_explains_every_option():
     text = cli.parser().format_help()
-    for option in ("--output", "--frames", "--resolution", "--spp", "--variant",
-                   "--export-meshes", "--dry-run"):
+    for option in (
+        "--output",
+        "--frames",
+        "--resolution",
+        "--spp",
+        "--variant",
+        "--export-meshes",
+        "--dry-run",
+    ):
         assert option in text
 
 
 def test_cli_twelve_frame_job_writes_sequence_video_sheet_and_labels(tmp_path, toy):
     from pipeline import media
 
-    text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 12").replace(
-        "camera: {fov: 30", "camera: {turntable: 40, fov: 30")
+    text = (
+        TOY_CONFIG.format(**toy)
+        .replace("frames: 5", "frames: 12")
+        .replace("camera: {fov: 30", "camera: {turntable: 40, fov: 30")
+    )
     path = write_config(tmp_path, text)
     assert cli.main([str(path), "--quiet"]) == 0
     job = Path(toy["root"]) / "toy"
@@ -130,11 +168,14 @@ def test_cli_twelve_frame_job_writes_sequence_video_sheet_and_labels(tmp_path, t
     assert angle == pytest.approx(40.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("source, options", [
-    ("smile.facs", ""),
-    ("blink_smile.fani", "options: {clip_seconds: 1.0}"),
-    ("openface_2.2.csv", "options: {head_pose: true}"),
-])
+@pytest.mark.parametrize(
+    "source, options",
+    [
+        ("smile.facs", ""),
+        ("blink_smile.fani", "options: {clip_seconds: 1.0}"),
+        ("openface_2.2.csv", "options: {head_pose: true}"),
+    ],
+)
 def test_cli_imported_expression_source(tmp_path, toy, capsys, source, options):
     data = REPO / "tests" / "data" / source
     text = TOY_CONFIG.format(**toy)
@@ -154,6 +195,8 @@ def test_cli_imported_expression_source(tmp_path, toy, capsys, source, options):
 def test_cli_fani_without_clip_seconds_is_a_config_error(tmp_path, toy, capsys):
     text = TOY_CONFIG.format(**toy)
     start, end = text.index("expression:"), text.index("timeline:")
-    text = text[:start] + f"expression:\n  from: {REPO / 'tests/data/blink_smile.fani'}\n" + text[end:]
+    text = (
+        text[:start] + f"expression:\n  from: {REPO / 'tests/data/blink_smile.fani'}\n" + text[end:]
+    )
     assert cli.main([str(write_config(tmp_path, text))]) == 2
     assert "a .fani source needs 'clip_seconds'" in capsys.readouterr().err

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from helpers import TOY_CONFIG, make_toy_asset, write_config
+
 from pipeline import config
 from pipeline.errors import ConfigError
 
@@ -49,7 +49,9 @@ def test_config_reports_every_problem_in_one_pass(tmp_path, toy):
     )
     found = problems_of(tmp_path, text)
     assert len(found) == 3
-    assert any("expression.poses.apex.channels.brow: 1.5 is out of range [0.0, 1.0]" in p for p in found)
+    assert any(
+        "expression.poses.apex.channels.brow: 1.5 is out of range [0.0, 1.0]" in p for p in found
+    )
     assert any("expression.keyframes[1].curve: 'bouncy' is not one of" in p for p in found)
     assert any("render.spp: -1 is out of range" in p for p in found)
 
@@ -57,7 +59,9 @@ def test_config_reports_every_problem_in_one_pass(tmp_path, toy):
 def test_config_unknown_channel_in_pose(tmp_path, toy):
     text = TOY_CONFIG.format(**toy).replace("brow: 0.5", "brwo: 0.5")
     (problem,) = problems_of(tmp_path, text)
-    assert "expression.poses.apex.channels.brwo: unknown key 'brwo' (did you mean 'brow'?)" in problem
+    assert (
+        "expression.poses.apex.channels.brwo: unknown key 'brwo' (did you mean 'brow'?)" in problem
+    )
 
 
 def test_config_malformed_yaml_gives_position(tmp_path):
@@ -85,8 +89,10 @@ def test_config_key_times_must_increase(tmp_path, toy):
 
 
 def test_config_overrides_replace_values(tmp_path, toy):
-    cfg = config.load(write_config(tmp_path, **toy),
-                      {"resolution": (48, 40), "spp": 9, "frames": "2-3", "output": str(tmp_path / "o")})
+    cfg = config.load(
+        write_config(tmp_path, **toy),
+        {"resolution": (48, 40), "spp": 9, "frames": "2-3", "output": str(tmp_path / "o")},
+    )
     assert cfg.render.resolution == (48, 40) and cfg.render.spp == 9
     assert cfg.frame_indices == (1, 2)
     assert cfg.output.root == str((tmp_path / "o").resolve())
@@ -94,7 +100,13 @@ def test_config_overrides_replace_values(tmp_path, toy):
 
 @pytest.mark.parametrize(
     "spec, expected",
-    [("1-3", (0, 1, 2)), ("1,5,9", (0, 4, 8)), ("8-", (7, 8, 9)), ("-2", (0, 1)), ("2,2,1-2", (0, 1))],
+    [
+        ("1-3", (0, 1, 2)),
+        ("1,5,9", (0, 4, 8)),
+        ("8-", (7, 8, 9)),
+        ("-2", (0, 1)),
+        ("2,2,1-2", (0, 1)),
+    ],
 )
 def test_frame_spec_parses(spec, expected):
     assert config.parse_frame_spec(spec, 10) == expected
@@ -127,7 +139,9 @@ expression:
 
 
 def test_config_emotion_and_au_poses(tmp_path, toy):
-    cfg = config.load(write_config(tmp_path, AU_CONFIG.format(asset=toy["asset"], mapping="thesis")))
+    cfg = config.load(
+        write_config(tmp_path, AU_CONFIG.format(asset=toy["asset"], mapping="thesis"))
+    )
     smile = cfg.poses["smile"]
     assert smile.emotion == "happiness"
     assert set(smile.aus) == {"AU1", "AU6", "AU12", "AU14"}  # seed table 1.2
@@ -141,7 +155,9 @@ def test_config_emotion_and_au_poses(tmp_path, toy):
 
 
 def test_config_emfacs_mapping_changes_presets(tmp_path, toy):
-    cfg = config.load(write_config(tmp_path, AU_CONFIG.format(asset=toy["asset"], mapping="emfacs")))
+    cfg = config.load(
+        write_config(tmp_path, AU_CONFIG.format(asset=toy["asset"], mapping="emfacs"))
+    )
     assert set(cfg.poses["smile"].aus) == {"AU6", "AU12"}
 
 
@@ -153,7 +169,10 @@ def test_config_unknown_au_lists_valid_ones_with_position(tmp_path, toy):
     assert "12" in problem and "64" in problem  # the valid numbers are listed
 
 
-@pytest.mark.parametrize("bad, needle", [("R14: 0.3", "R14: F"), ("emotion: happiness, intensity", "emotion: happyness, intensity")])
+@pytest.mark.parametrize(
+    "bad, needle",
+    [("R14: 0.3", "R14: F"), ("emotion: happiness, intensity", "emotion: happyness, intensity")],
+)
 def test_config_bad_letter_or_emotion(tmp_path, toy, bad, needle):
     text = AU_CONFIG.format(asset=toy["asset"], mapping="thesis").replace(bad, needle)
     (problem,) = problems_of(tmp_path, text)

@@ -19,14 +19,18 @@ def test_au_tracks_interpolate_and_map_through_the_facs_matrix():
     assert expr.au_keys == ("AU12",)
     np.testing.assert_allclose(expr.au_values[:, 0], [0, 0.25, 0.5, 0.75, 1.0], atol=1e-7)
     weight = facs.au_channels(facs.parse_au("AU12"))["zygomatic_major_left"]
-    np.testing.assert_allclose(expr.factors[:, 0], np.clip(weight * expr.au_values[:, 0], 0, 1), atol=1e-6)
+    np.testing.assert_allclose(
+        expr.factors[:, 0], np.clip(weight * expr.au_values[:, 0], 0, 1), atol=1e-6
+    )
     np.testing.assert_array_equal(expr.factors[:, 0], expr.factors[:, 1])
     np.testing.assert_array_equal(expr.factors[:, 2], 0.0)  # AU12 never moves the forehead
     assert expr.emotions == ("neutral", "neutral", "happiness", "happiness", "happiness")
 
 
 def test_unilateral_au_drives_one_side_and_direct_channels_add():
-    keys = [Keyframe(0.0, Pose(aus={"L12": 0.6}, channels={"zygomatic_major_right": 0.2}), None, "step")]
+    keys = [
+        Keyframe(0.0, Pose(aus={"L12": 0.6}, channels={"zygomatic_major_right": 0.2}), None, "step")
+    ]
     expr = expression.evaluate(keys, ("zygomatic_major_left", "zygomatic_major_right"), 2, 1.0)
     left = 0.6 * facs.au_channels(facs.parse_au("L12"))["zygomatic_major_left"]
     np.testing.assert_allclose(expr.factors[0], [left, 0.2], atol=1e-6)

@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import json
 
+import golden_support as gs
 import numpy as np
 import pytest
 from PIL import Image
-
-import golden_support as gs
 
 META = gs.load_meta()
 
@@ -31,8 +30,10 @@ def _check_versions() -> None:
     if recorded is None:
         pytest.fail("tests/golden/meta.json is missing: run pytest --update-golden")
     if recorded != gs.versions() or META.get("variant") != "llvm_ad_rgb":
-        pytest.skip(f"golden references were made with {recorded} ({META.get('variant')}); "
-                    f"this is {gs.versions()}: re-run with --update-golden and review the images")
+        pytest.skip(
+            f"golden references were made with {recorded} ({META.get('variant')}); "
+            f"this is {gs.versions()}: re-run with --update-golden and review the images"
+        )
 
 
 @pytest.mark.parametrize("case", gs.CASES, ids=lambda c: c.name)
@@ -47,8 +48,11 @@ def test_golden_image(case, update):
     golden = np.asarray(Image.open(path).convert("RGB"))
     found = gs.metrics(image, golden)
     limits = META["thresholds"]
-    ok = (found["psnr"] >= limits["psnr_min"] and found["flip"] <= limits["flip_max"]
-          and found["tile"] <= limits["tile_max"])
+    ok = (
+        found["psnr"] >= limits["psnr_min"]
+        and found["flip"] <= limits["flip_max"]
+        and found["tile"] <= limits["tile_max"]
+    )
     if not ok:
         diff = gs.write_failure(case.name, image, golden)
         pytest.fail(f"{case.name}: {found} outside {limits}; images in {diff.parent}")
@@ -78,10 +82,18 @@ def test_golden_geometry(update):
 def test_golden_meta_records_how_references_were_made(update):
     if update:
         meta = dict(META)
-        meta.update({"versions": gs.versions(), "variant": "llvm_ad_rgb",
-                     "resolution": list(gs.RESOLUTION), "spp": gs.SPP,
-                     "cases": {c.name: {"config": c.config, "frame": c.frame, "overrides": c.overrides}
-                               for c in gs.CASES}})
+        meta.update(
+            {
+                "versions": gs.versions(),
+                "variant": "llvm_ad_rgb",
+                "resolution": list(gs.RESOLUTION),
+                "spp": gs.SPP,
+                "cases": {
+                    c.name: {"config": c.config, "frame": c.frame, "overrides": c.overrides}
+                    for c in gs.CASES
+                },
+            }
+        )
         (gs.GOLDEN / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         return
     assert set(META["cases"]) == {c.name for c in gs.CASES}

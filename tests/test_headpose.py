@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import make_toy_asset, write_config
+
 from pipeline import config, deform, headpose, rig
 
 
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
     folder = tmp_path_factory.mktemp("toy")
-    cfg = config.load(write_config(folder, asset=str(make_toy_asset(folder / "a")), root=str(folder)))
+    cfg = config.load(
+        write_config(folder, asset=str(make_toy_asset(folder / "a")), root=str(folder))
+    )
     return rig.build(cfg)
 
 
@@ -42,8 +44,13 @@ def test_turn_left_moves_the_face_toward_subject_left(toy):
     assert angle == pytest.approx(30.0, abs=1e-3)
     # Rigid: distances between vertices are kept, and the eye moves with the head.
     a, b = out.skin[0, 0], out.skin[0, 100]
-    assert np.linalg.norm(a - b) == pytest.approx(np.linalg.norm(toy.skin.positions[0] - toy.skin.positions[100]), abs=1e-6)
-    assert "eye_left" in out.parts and out.parts["eye_left"][0].mean(0)[0] > toy.parts[0].positions.mean(0)[0]
+    assert np.linalg.norm(a - b) == pytest.approx(
+        np.linalg.norm(toy.skin.positions[0] - toy.skin.positions[100]), abs=1e-6
+    )
+    assert (
+        "eye_left" in out.parts
+        and out.parts["eye_left"][0].mean(0)[0] > toy.parts[0].positions.mean(0)[0]
+    )
 
 
 def test_head_up_raises_the_nose_and_tilt_left_moves_crown_left(toy):
@@ -61,7 +68,9 @@ def test_gaze_turns_only_the_eyes_about_their_centre(toy):
     eye = out.parts["eye_left"][0]
     rest = toy.parts[0].positions
     centre = rest.mean(0)
-    np.testing.assert_allclose(np.linalg.norm(eye - centre, axis=1), np.linalg.norm(rest - centre, axis=1), atol=1e-6)
+    np.testing.assert_allclose(
+        np.linalg.norm(eye - centre, axis=1), np.linalg.norm(rest - centre, axis=1), atol=1e-6
+    )
     front_rest = rest[np.argmax(rest[:, 2])]
     front = eye[np.argmax(rest[:, 2])]
     assert front[0] > front_rest[0] and front[1] > front_rest[1]  # looks left (+X) and up

@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 import numpy as np
-
 from helpers import make_toy_asset, write_config
+
 from pipeline import cli, labels
 
 
@@ -22,8 +22,13 @@ def reproject(points3d: np.ndarray, cam: dict) -> np.ndarray:
 def test_labels_file_projects_and_marks_visibility(tmp_path: Path):
     asset = make_toy_asset(tmp_path / "asset")
     meta = json.loads((asset / "landmarks.json").read_text())
-    meta["named"]["back"] = int(np.argmin(np.loadtxt(asset / "skin.obj", usecols=(1, 2, 3), max_rows=2501,
-                                                     comments=("vt", "f"))[:, 2]))
+    meta["named"]["back"] = int(
+        np.argmin(
+            np.loadtxt(asset / "skin.obj", usecols=(1, 2, 3), max_rows=2501, comments=("vt", "f"))[
+                :, 2
+            ]
+        )
+    )
     (asset / "landmarks.json").write_text(json.dumps(meta))
     path = write_config(tmp_path, asset=str(asset), root=str(tmp_path / "out"))
     assert cli.main([str(path), "--quiet", "--resolution", "64x64", "--spp", "16"]) == 0

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import rng
+
 from pipeline import outputs
 from pipeline.errors import OutputError
 
@@ -19,8 +19,19 @@ def test_exr_round_trip_has_every_channel(tmp_path):
     path = tmp_path / "f.exr"
     outputs.write_exr(path, outputs.exr_channels(rgba, albedo, normal, depth, half=True))
     back = outputs.read_exr(path)
-    assert set(back) == {"R", "G", "B", "A", "albedo.R", "albedo.G", "albedo.B",
-                         "normal.X", "normal.Y", "normal.Z", "depth.Z"}
+    assert set(back) == {
+        "R",
+        "G",
+        "B",
+        "A",
+        "albedo.R",
+        "albedo.G",
+        "albedo.B",
+        "normal.X",
+        "normal.Y",
+        "normal.Z",
+        "depth.Z",
+    }
     assert back["R"].dtype == np.float16 and back["depth.Z"].dtype == np.float32
     np.testing.assert_allclose(back["G"], rgba[..., 1], atol=1e-3)
     np.testing.assert_array_equal(back["depth.Z"], depth)

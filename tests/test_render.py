@@ -7,8 +7,8 @@ from pathlib import Path
 import drjit as dr
 import numpy as np
 import pytest
-
 from helpers import REPO, make_toy_asset, write_config
+
 from pipeline import config, deform, expression, render, rig
 from pipeline.errors import RenderError
 
@@ -16,7 +16,9 @@ from pipeline.errors import RenderError
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
     folder = tmp_path_factory.mktemp("toy")
-    path = write_config(folder, asset=str(make_toy_asset(folder / "asset")), root=str(folder / "out"))
+    path = write_config(
+        folder, asset=str(make_toy_asset(folder / "asset")), root=str(folder / "out")
+    )
     cfg = config.load(path, {"resolution": (48, 48)})
     return cfg, rig.build(cfg)
 
@@ -35,8 +37,9 @@ def test_requesting_missing_cuda_is_a_clear_error():
 
 def test_frame_layers_shapes_and_background(toy):
     cfg, built = toy
-    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"),
-                               with_masks=True)
+    renderer = render.Renderer(
+        built, cfg.camera, cfg.render, render.select_variant("auto"), with_masks=True
+    )
     frame = renderer.frame(built.skin.positions)
     assert frame.rgba.shape == (48, 48, 4) and frame.albedo.shape == (48, 48, 3)
     corner = (0, 0)
@@ -52,8 +55,9 @@ def test_frame_layers_shapes_and_background(toy):
 
 def test_masks_mark_the_zone_pixels_only(toy):
     cfg, built = toy
-    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"),
-                               with_masks=True)
+    renderer = render.Renderer(
+        built, cfg.camera, cfg.render, render.select_variant("auto"), with_masks=True
+    )
     masks = renderer.frame(built.skin.positions).masks
     assert set(masks) == {"brow", "corner"}
     brow = masks["brow"]
@@ -81,8 +85,13 @@ def test_denoise_brings_low_spp_closer_to_reference(toy):
     cfg, built = toy
     variant = render.select_variant("auto")
     settings = cfg.render
-    reference = render.Renderer(built, cfg.camera, type(settings)(**{**vars(settings), "spp": 256}),
-                                variant).frame(built.skin.positions).rgba[..., :3]
+    reference = (
+        render.Renderer(
+            built, cfg.camera, type(settings)(**{**vars(settings), "spp": 256}), variant
+        )
+        .frame(built.skin.positions)
+        .rgba[..., :3]
+    )
     noisy_cfg = type(settings)(**{**vars(settings), "spp": 4})
     noisy = render.Renderer(built, cfg.camera, noisy_cfg, variant).frame(built.skin.positions)
     denoised_cfg = type(settings)(**{**vars(settings), "spp": 4, "denoise": True})
@@ -103,16 +112,20 @@ def test_apex_differs_from_neutral_at_mouth_corners_only(happiness):
     cfg, built = happiness
     factors = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps).factors
     apex_index = int(np.argmax(factors.sum(1)))
-    poses = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis,
-                         factors[[0, apex_index]])
-    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"),
-                               with_masks=True)
+    poses = deform.zones(
+        built.skin.positions, built.zone_masks, built.zone_basis, factors[[0, apex_index]]
+    )
+    renderer = render.Renderer(
+        built, cfg.camera, cfg.render, render.select_variant("auto"), with_masks=True
+    )
     neutral, apex = renderer.frame(poses[0]), renderer.frame(poses[1])
     changed = np.abs(apex.rgba[..., :3] - neutral.rgba[..., :3]).max(-1) > 0.02
     background = (neutral.rgba[..., 3] == 0) & (apex.rgba[..., 3] == 0)
     np.testing.assert_array_equal(apex.rgba[background], neutral.rgba[background])
     # Pixels near a mouth-corner zone change.
-    corners = sum(neutral.masks[name] for name in built.channel_names if name.startswith("mouth_corner"))
+    corners = sum(
+        neutral.masks[name] for name in built.channel_names if name.startswith("mouth_corner")
+    )
     near = _dilate(corners > 0, 3)
     assert changed[near].mean() > 0.15
     # Far from every zone nothing changes beyond noise-free equality (same seed, same pixels).
@@ -135,6 +148,19 @@ def test_exr_of_cli_run_reopens_with_documented_channels(tmp_path: Path, toy):
     cfg, _ = toy
     assert cli.main([cfg.source, "--quiet", "--frames", "2", "--output", str(tmp_path)]) == 0
     channels = outputs.read_exr(tmp_path / "toy" / "exr" / "toy.0002.exr")
-    expected = {"R", "G", "B", "A", "albedo.R", "albedo.G", "albedo.B", "normal.X", "normal.Y",
-                "normal.Z", "depth.Z", "mask.brow", "mask.corner"}
+    expected = {
+        "R",
+        "G",
+        "B",
+        "A",
+        "albedo.R",
+        "albedo.G",
+        "albedo.B",
+        "normal.X",
+        "normal.Y",
+        "normal.Z",
+        "depth.Z",
+        "mask.brow",
+        "mask.corner",
+    }
     assert set(channels) == expected

@@ -11,7 +11,8 @@ from pipeline.config import Keyframe, Pose
 
 def keys(values, curve, times=None):
     times = times or [float(i) for i in range(len(values))]
-    return [Keyframe(t, Pose(channels={"c": v}), None, curve) for t, v in zip(times, values, strict=True)]
+    pairs = zip(times, values, strict=True)
+    return [Keyframe(t, Pose(channels={"c": v}), None, curve) for t, v in pairs]
 
 
 @pytest.mark.parametrize("curve", ["linear", "quadratic", "smoothstep", "cubic", "step"])

@@ -68,6 +68,10 @@ class ZoneConfig:
     depth: tuple[float, float] | None = None
     points: tuple[tuple[float, float], ...] | None = None
     group: str | None = None
+    feather: float = 0.005
+    """Metres inside the zone's edges over which its effect fades to 0 (smoothstep), so
+    displacement is continuous across the boundary; 0 is the seed's exact, hard-edged
+    rule."""
     where: str = ""
 
 
@@ -432,7 +436,8 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
         path: Path_ = ("zones", name)
         if ck.name(name, path) is None:
             continue
-        spec = ck.mapping(spec, path, ("shape", "x", "up", "depth", "points", "group"))
+        spec = ck.mapping(spec, path, ("shape", "x", "up", "depth", "points", "group", "feather"))
+        feather = ck.number(spec.get("feather", 0.005), path + ("feather",), lo=0.0, hi=0.05)
         shape = ck.choice(spec.get("shape"), path + ("shape",), ZONE_SHAPES)
         group = spec.get("group")
         if group is not None and ck.name(group, path + ("group",)) is None:
@@ -466,7 +471,12 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
         elif group is None and shape is not None:
             ck.fail(path, "a zone needs a 'depth' range [z_min, z_max] (or a 'group')")
         if shape is not None:
-            zones.append(ZoneConfig(name, shape, x, up, depth, points, group, where=ck.where(path)))
+            zones.append(
+                ZoneConfig(
+                    name, shape, x, up, depth, points, group,
+                    feather=0.005 if feather is None else float(feather), where=ck.where(path),
+                )
+            )
     return tuple(zones)
 
 

@@ -65,7 +65,7 @@ class Poses:
 
 def zones_reference(
     rest_positions: np.ndarray,
-    zone_masks: np.ndarray,
+    zone_weights: np.ndarray,
     zone_basis: np.ndarray,
     factors: np.ndarray,
 ) -> np.ndarray:
@@ -75,8 +75,8 @@ def zones_reference(
     ----------
     rest_positions : (V, 3) float32
         Rest pose, head space, metres.
-    zone_masks : (Z, V) bool
-        Zone membership.
+    zone_weights : (Z, V) float or bool
+        Zone membership weights (``Rig.zone_weights``; a bool mask is the seed's rule).
     zone_basis : (Z, V, 3) float32
         Per-zone displacement at Cf = 1.
     factors : (T, K) float
@@ -88,18 +88,18 @@ def zones_reference(
         Posed positions.
     """
     rest = rest_positions.astype(np.float64)
-    return (rest[None] + _zone_displacement(zone_masks, zone_basis, factors)).astype(np.float32)
+    return (rest[None] + _zone_displacement(zone_weights, zone_basis, factors)).astype(np.float32)
 
 
 def _zone_displacement(
-    zone_masks: np.ndarray, zone_basis: np.ndarray, factors: np.ndarray
+    zone_weights: np.ndarray, zone_basis: np.ndarray, factors: np.ndarray
 ) -> np.ndarray:
     """``(T, V, 3) float64`` zone displacement of eq. 3.1."""
-    n_zones, n_vertices = zone_masks.shape
+    n_zones, n_vertices = zone_weights.shape
     factors = np.asarray(factors, np.float64)[:, :n_zones]
     if n_zones == 0:
         return np.zeros((len(factors), n_vertices, 3))
-    weights = factors[:, :, None] * zone_masks[None, :, :]  # (T, Z, V)
+    weights = factors[:, :, None] * zone_weights[None, :, :]  # (T, Z, V)
     numerator = np.einsum("tzv,tz,zvk->tvk", weights, factors, zone_basis.astype(np.float64))
     denominator = weights.sum(axis=1)[:, :, None]
     safe = np.where(denominator > 0, denominator, 1.0)
@@ -216,7 +216,7 @@ def apply_reference(rig: Rig, factors: np.ndarray) -> Poses:
     """
     factors = np.asarray(factors, np.float64)
     rest = rig.skin.positions.astype(np.float64)
-    p = rest[None] + _zone_displacement(rig.zone_masks, rig.zone_basis, factors)
+    p = rest[None] + _zone_displacement(rig.zone_weights, rig.zone_basis, factors)
     if rig.muscles is not None:
         p = p + muscles_reference(rig.muscles.basis, rig.muscles.channels, factors)
     parts: dict[str, np.ndarray] = {}
@@ -280,7 +280,7 @@ def pack(rig: Rig) -> dict[str, np.ndarray]:
     Returns
     -------
     dict
-        ``rest (V', 3)``, ``zone_masks (Z, V')``, ``zone_basis (Z, V', 3)``,
+        ``rest (V', 3)``, ``zone_weights (Z, V')``, ``zone_basis (Z, V', 3)``,
         ``influence_channels (V', J) uint32`` (factor column of each muscle touching a
         vertex, padded), ``influence_basis (V', J, 3)`` (its basis, 0 in padding),
         ``jaw_weights (V',)``, ``upper (2, V')``, ``lower (2, V')``, ``clearance (2, V')``;
@@ -300,7 +300,7 @@ def pack(rig: Rig) -> dict[str, np.ndarray]:
 
     out = {
         "rest": rest.astype(np.float32),
-        "zone_masks": widen(rig.zone_masks),
+        "zone_weights": widen(rig.zone_weights),
         "zone_basis": widen(rig.zone_basis),
     }
     if rig.muscles is not None and len(rig.muscles.names):
@@ -428,7 +428,7 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
         denominator = dr.zeros(m.Float, n_frames * n_total)
         for z in range(arrays.n_zones):
             factor = dr.gather(m.Float, table, row + z)
-            weight = factor * dr.gather(m.Float, a["zone_masks"], z * n_total + vertex)
+            weight = factor * dr.gather(m.Float, a["zone_weights"], z * n_total + vertex)
             numerator += (
                 weight * factor * dr.gather(m.Array3f, a["zone_basis"], z * n_total + vertex)
             )
@@ -476,7 +476,7 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
 
 def zones(
     rest_positions: np.ndarray,
-    zone_masks: np.ndarray,
+    zone_weights: np.ndarray,
     zone_basis: np.ndarray,
     factors: np.ndarray,
     backend: ModuleType | None = None,
@@ -489,7 +489,7 @@ def zones(
     m = backend or jit.backend()
     factors = np.ascontiguousarray(factors, np.float32)
     n_frames, n_channels = factors.shape
-    n_zones, n_vertices = zone_masks.shape
+    n_zones, n_vertices = zone_weights.shape
     if n_frames == 0:
         return np.zeros((0, n_vertices, 3), np.float32)
 
@@ -498,7 +498,7 @@ def zones(
     vertex = index - frame * n_vertices
     rest = m.Float(np.ascontiguousarray(rest_positions, np.float32).ravel())
     factor_table = m.Float(factors.ravel())
-    masks = m.Float(np.ascontiguousarray(zone_masks, np.float32).ravel())
+    masks = m.Float(np.ascontiguousarray(zone_weights, np.float32).ravel())
     basis = m.Float(np.ascontiguousarray(zone_basis, np.float32).ravel())
 
     numerator = dr.zeros(m.Array3f, n_frames * n_vertices)

@@ -40,8 +40,8 @@ The catalogue (``catalogue_text()``, ``run-pipeline --list-aus``; a test checks 
 this table is the code's):
 
 AU side name                 region channels (weight)
- 1 L/R  Inner Brow Raiser    brow   frontalis_inner_* 1, secondary_frontalis_* 0.4, brow_inner 0.5
- 2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.5, brow_* 0.5
+ 1 L/R  Inner Brow Raiser    brow   frontalis_inner_* 1, secondary_frontalis_* 0.4, brow_inner 0.3
+ 2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.5, brow_* 0.3
  4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6
  5 L/R  Upper Lid Raiser     lids   levator_palpebrae_* 1, eyelid_raise_* 1
  6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1
@@ -49,7 +49,7 @@ AU side name                 region channels (weight)
  9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 0.6
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
 11 L/R  Nasolabial Deepener  mouth  labii_nasi_* 0.5, zygomatic_major_* 0.25
-12 L/R  Lip Corner Puller    mouth  zygomatic_major_* 1, mouth_corner_* 0.5
+12 L/R  Lip Corner Puller    mouth  zygomatic_major_* 1, mouth_corner_* 0.15
 13 L/R  Sharp Lip Puller     mouth  zygomatic_major_* 0.5, levator_labii_* 0.4
 14 L/R  Dimpler              mouth  buccinator_* 1
 15 L/R  Lip Corner Depressor mouth  angular_depressor_* 1
@@ -267,10 +267,10 @@ def _au(
 _CATALOGUE = (
     # Upper face: brows.
     _au(1, "Inner Brow Raiser", "brow", True,
-        {"frontalis_inner": 1.0, "secondary_frontalis": 0.4, "brow_inner": 0.5},
+        {"frontalis_inner": 1.0, "secondary_frontalis": 0.4, "brow_inner": 0.3},
         "frontalis, pars medialis"),
     _au(2, "Outer Brow Raiser", "brow", True,
-        {"frontalis_outer": 1.0, "frontalis_major": 0.5, "brow": 0.5},
+        {"frontalis_outer": 1.0, "frontalis_major": 0.5, "brow": 0.3},
         "frontalis, pars lateralis"),
     _au(4, "Brow Lowerer", "brow", True,
         {"corrugator": 1.0, "lateral_corrugator": 0.6},
@@ -296,7 +296,7 @@ _CATALOGUE = (
         {"labii_nasi": 0.5, "zygomatic_major": 0.25},
         "zygomaticus minor"),
     _au(12, "Lip Corner Puller", "mouth", True,
-        {"zygomatic_major": 1.0, "mouth_corner": 0.5},
+        {"zygomatic_major": 1.0, "mouth_corner": 0.15},
         "zygomaticus major"),
     _au(13, "Sharp Lip Puller", "mouth", True,
         {"zygomatic_major": 0.5, "levator_labii": 0.4},

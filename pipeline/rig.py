@@ -193,9 +193,12 @@ class Rig:
         Contraction channels: zones (config order), muscles, ``jaw_open``, eyelids.
     zone_masks : (Z, V) bool
         Vertex ``v`` lies in zone ``z``.
+    zone_weights : (Z, V) float32
+        Membership faded to 0 over the zone's ``feather`` near its edges; the weight of
+        the eq. 3.1 mean (equal to ``zone_masks`` when ``feather`` is 0).
     zone_basis : (Z, V, 3) float32
-        Displacement of vertex ``v`` by zone ``z``'s rule at Cf = 1, metres;
-        zero outside the zone. Both seed rules are linear in Cf.
+        Displacement of vertex ``v`` by zone ``z``'s rule at Cf = 1, times its zone
+        weight, metres; zero outside the zone. Both seed rules are linear in Cf.
     textures : dict of str to Path
         Texture role (``skin_albedo``, ``skin_normal``, ...) to file.
     landmarks : dict
@@ -213,6 +216,7 @@ class Rig:
     parts: tuple[MeshPart, ...]
     channel_names: tuple[str, ...]
     zone_masks: np.ndarray
+    zone_weights: np.ndarray
     zone_basis: np.ndarray
     textures: dict[str, Path]
     landmarks: dict
@@ -234,7 +238,7 @@ class Rig:
         """How strongly each channel can move each skin vertex, ``(K, V) float32`` in
         [0, 1] (zone masks; muscle basis length over its maximum; jaw and lid weights).
         For masks and labels; not used by the deformation."""
-        rows = [self.zone_masks.astype(np.float32)]
+        rows = [self.zone_weights.astype(np.float32)]
         if self.muscles is not None:
             length = np.linalg.norm(self.muscles.basis, axis=2)
             rows.append(length / np.maximum(length.max(axis=1, keepdims=True), 1e-12))
@@ -481,22 +485,11 @@ MOUTH_FLOOR_BAND = 0.01
 
 
 def _jaw_hinge(metadata: dict) -> tuple[np.ndarray, np.ndarray] | None:
-    """Hinge point and axis from ``asset.json`` (``jaw: {hinge|pivot|point, axis}``)."""
-    jaw = metadata.get("jaw")
-    if isinstance(jaw, dict):
-        point = jaw.get("hinge", jaw.get("pivot", jaw.get("point")))
-        if isinstance(point, dict):  # {point: [...], axis: [...]}
-            return np.asarray(point.get("point"), np.float64), np.asarray(
-                point.get("axis"), np.float64
-            )
-        if point is not None:
-            return np.asarray(point, np.float64), np.asarray(jaw.get("axis", (1, 0, 0)), np.float64)
-    if "jaw_hinge" in metadata:
-        return (
-            np.asarray(metadata["jaw_hinge"], np.float64),
-            np.asarray(metadata.get("jaw_axis", (1, 0, 0)), np.float64),
-        )
-    return None
+    """Hinge point and axis from ``asset.json``: ``jaw_hinge: {point: [x, y, z], axis: [...]}``."""
+    hinge = metadata.get("jaw_hinge")
+    if not isinstance(hinge, dict) or "point" not in hinge:
+        return None
+    return np.asarray(hinge["point"], np.float64), np.asarray(hinge.get("axis", (1, 0, 0)), np.float64)
 
 
 def build_jaw(
@@ -761,17 +754,21 @@ def build(config: JobConfig) -> Rig:
     groups = load_groups(config.asset)
     positions = skin.positions
     n_vertices = positions.shape[0]
-    masks, bases = [], []
+    masks, weights, bases = [], [], []
     for zone in config.zones:
         mask = _zone_mask(positions, zone, groups, n_vertices)
         if not mask.any():
             raise AssetError(f"{zone.where}: zone '{zone.name}' selects no vertex of the skin")
         if zone.shape == "rectangle":
-            bases.append(rectangle_basis(positions, mask))
+            basis = rectangle_basis(positions, mask)
         else:
-            bases.append(triangle_basis(positions, mask, np.asarray(zone.points)))
+            basis = triangle_basis(positions, mask, np.asarray(zone.points))
+        weight = zone_feather(positions, mask, zone)
         masks.append(mask)
+        weights.append(weight)
+        bases.append(basis * weight[:, None])
     zone_masks = np.array(masks, bool).reshape(len(masks), n_vertices)
+    zone_weights = np.array(weights, np.float32).reshape(len(weights), n_vertices)
     zone_basis = np.array(bases, np.float32).reshape(len(bases), n_vertices, 3)
     eyes = eye_geometry(metadata, parts)
     points = AssetPoints(
@@ -789,6 +786,7 @@ def build(config: JobConfig) -> Rig:
         parts=parts,
         channel_names=tuple(z.name for z in config.zones) + mechanism_channels(config.mechanisms),
         zone_masks=_frozen(zone_masks),
+        zone_weights=_frozen(zone_weights),
         zone_basis=_frozen(zone_basis),
         textures=textures,
         landmarks=landmarks,
@@ -798,6 +796,43 @@ def build(config: JobConfig) -> Rig:
         jaw=jaw_arrays,
         eyelids=eyelid_arrays,
     )
+
+
+def _edge_distance(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:
+    """``(V,)`` distance (metres) from each vertex inward to the zone's nearest edge: in
+    the (x, up) plane to the rectangle's sides or the triangle's edges, and in z to the
+    depth bounds. Negative or zero outside; +inf for a group zone without geometry."""
+    p2 = positions[:, [0, UP_AXIS]].astype(np.float64)
+    if zone.shape == "rectangle" and zone.x is not None and zone.up is not None:
+        (x0, x1), (u0, u1) = zone.x, zone.up
+        plane = np.minimum.reduce([p2[:, 0] - x0, x1 - p2[:, 0], p2[:, 1] - u0, u1 - p2[:, 1]])
+    elif zone.shape == "triangle" and zone.points is not None:
+        corners = np.asarray(zone.points, np.float64)
+        ab, ac = corners[1] - corners[0], corners[2] - corners[0]
+        sign = np.sign(ab[0] * ac[1] - ab[1] * ac[0])
+        sides = []
+        for i in range(3):
+            a, b = corners[i], corners[(i + 1) % 3]
+            edge = (b - a) / np.linalg.norm(b - a)
+            sides.append(sign * (edge[0] * (p2[:, 1] - a[1]) - edge[1] * (p2[:, 0] - a[0])))
+        plane = np.minimum.reduce(sides)
+    else:
+        plane = np.full(len(positions), np.inf)
+    if zone.depth is not None:
+        z = positions[:, FORWARD_AXIS].astype(np.float64)
+        plane = np.minimum(plane, np.minimum(z - zone.depth[0], zone.depth[1] - z))
+    return plane
+
+
+def zone_feather(positions: np.ndarray, mask: np.ndarray, zone: ZoneConfig) -> np.ndarray:
+    """``(V,) float32`` zone weight: 1 deep inside, smoothstep to 0 within ``feather`` of
+    the edge, 0 outside; exactly ``mask`` when ``feather`` is 0 (the seed's rule) or for
+    a group zone without geometry (its edge is the group's)."""
+    distance = _edge_distance(positions, zone)
+    if zone.feather <= 0 or not np.isfinite(distance).any():
+        return mask.astype(np.float32)
+    t = np.clip(distance / zone.feather, 0.0, 1.0)
+    return np.where(mask, t * t * (3.0 - 2.0 * t), 0.0).astype(np.float32)
 
 
 def _zone_mask(
@@ -828,7 +863,9 @@ def asset_hash(config: JobConfig) -> str:
         if path.is_file():
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
-    geometry = [(z.name, z.shape, z.x, z.up, z.depth, z.points, z.group) for z in config.zones]
+    geometry = [
+        (z.name, z.shape, z.x, z.up, z.depth, z.points, z.group, z.feather) for z in config.zones
+    ]
     digest.update(repr(geometry).encode())
     digest.update(_without_where(config.mechanisms).encode())
     return digest.hexdigest()[:16]

@@ -122,7 +122,7 @@ def make_face_asset(folder: Path, rows: int = 60, cols: int = 90) -> Path:
         tag: {"centre": [side * EYE_X, 0.0, EYE_Z], "radius": EYE_RADIUS}
         for side, tag in ((1, "left"), (-1, "right"))
     }
-    meta["jaw"] = {"hinge": list(HINGE), "axis": [1.0, 0.0, 0.0]}
+    meta["jaw_hinge"] = {"point": list(HINGE), "axis": [1.0, 0.0, 0.0]}
     (folder / "asset.json").write_text(json.dumps(meta))
     xy = ibug_xy()
     zz = RADIUS * np.sqrt(

@@ -42,7 +42,7 @@ def test_zones_drjit_equals_reference_on_head_asset(happiness):
     cfg, built = happiness
     factors = rng(1).random((6, len(built.channel_names))).astype(np.float32)
     factors[0] = 0.0
-    args = (built.skin.positions, built.zone_masks, built.zone_basis)
+    args = (built.skin.positions, built.zone_weights, built.zone_basis)
     got = deform.zones(*args, factors)
     want = deform.zones_reference(*args, factors)
     assert np.abs(got - want).max() <= 1e-5
@@ -54,7 +54,7 @@ def test_zones_drjit_equals_reference_on_head_asset(happiness):
 def test_zero_factors_leave_the_rest_pose(happiness):
     _, built = happiness
     zero = np.zeros((2, len(built.channel_names)), np.float32)
-    posed = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis, zero)
+    posed = deform.zones(built.skin.positions, built.zone_weights, built.zone_basis, zero)
     np.testing.assert_array_equal(posed[0], built.skin.positions)
     np.testing.assert_array_equal(posed[1], built.skin.positions)
 
@@ -64,7 +64,7 @@ def test_vertex_outside_every_zone_never_moves(happiness):
     outside = ~built.zone_masks.any(0)
     assert outside.sum() > 0.5 * built.n_vertices
     factors = rng(2).random((5, len(built.channel_names))).astype(np.float32)
-    posed = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis, factors)
+    posed = deform.zones(built.skin.positions, built.zone_weights, built.zone_basis, factors)
     np.testing.assert_array_equal(
         posed[:, outside], np.broadcast_to(built.skin.positions[outside], posed[:, outside].shape)
     )
@@ -73,10 +73,10 @@ def test_vertex_outside_every_zone_never_moves(happiness):
 def test_apex_moves_zone_vertices(happiness):
     _, built = happiness
     ones = np.full((1, len(built.channel_names)), 0.5, np.float32)
-    posed = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis, ones)[0]
+    posed = deform.zones(built.skin.positions, built.zone_weights, built.zone_basis, ones)[0]
     moved = np.linalg.norm(posed - built.skin.positions, axis=1)
-    for z, name in enumerate(built.channel_names):
-        assert moved[built.zone_masks[z]].max() > 1e-3, name
+    for z in range(built.n_zones):
+        assert moved[built.zone_masks[z]].max() > 1e-3, built.channel_names[z]
 
 
 def test_multi_zone_vertex_is_cf_weighted_mean():

@@ -73,7 +73,7 @@ def test_scene_is_reused_and_same_pose_renders_same_pixels(toy):
     cfg, built = toy
     renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"))
     factors = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps).factors
-    poses = deform.zones(built.skin.positions, built.zone_masks, built.zone_basis, factors)
+    poses = deform.zones(built.skin.positions, built.zone_weights, built.zone_basis, factors)
     first = renderer.frame(poses[2]).rgba
     renderer.frame(poses[0])
     again = renderer.frame(poses[2]).rgba
@@ -112,13 +112,14 @@ def test_apex_differs_from_neutral_at_mouth_corners_only(happiness):
     cfg, built = happiness
     factors = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps).factors
     apex_index = int(np.argmax(factors.sum(1)))
-    poses = deform.zones(
-        built.skin.positions, built.zone_masks, built.zone_basis, factors[[0, apex_index]]
-    )
+    both = factors[[0, apex_index]]
+    posed = deform.apply(built, both)
     renderer = render.Renderer(
         built, cfg.camera, cfg.render, render.select_variant("auto"), with_masks=True
     )
-    neutral, apex = renderer.frame(poses[0]), renderer.frame(poses[1])
+    neutral, apex = (
+        renderer.frame(posed.skin[t], parts={k: v[t] for k, v in posed.parts.items()}) for t in (0, 1)
+    )
     changed = np.abs(apex.rgba[..., :3] - neutral.rgba[..., :3]).max(-1) > 0.02
     background = (neutral.rgba[..., 3] == 0) & (apex.rgba[..., 3] == 0)
     np.testing.assert_array_equal(apex.rgba[background], neutral.rgba[background])

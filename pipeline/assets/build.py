@@ -109,16 +109,29 @@ def build_skin(bp: BuildParams, t0: float, verbose: bool):
     lo_v = unwarp(lo_v, centres, bp.detail_boost).astype(np.float32)
     lo_v, lo_f = mesh.largest_component(lo_v, lo_f)
     lo_v = mesh.project_to_surface(fn, lo_v)
-    lo_f = _drop_degenerate(lo_v, lo_f)
-    lo_v, lo_f, _ = mesh.remove_unreferenced(lo_v, lo_f)
+    lo_v, lo_f = mesh.clean(lo_v, lo_f)
+    lo_v, lo_f = _fix_nonmanifold(lo_v, lo_f)
     _log(f"decimated: {len(lo_v)} vertices, {len(lo_f)} faces", t0, verbose)
     stats = {"highres_vertices": int(len(hi_v)), "highres_faces": int(len(hi_f))}
     return lo_v, lo_f, stats
 
 
-def _drop_degenerate(v: Array, f: Array) -> Array:
-    a = np.linalg.norm(mesh.face_normals(v.astype(np.float64), f, normalize=False), axis=1)
-    return f[a > 1e-12]
+def _fix_nonmanifold(v: Array, f: Array, rounds: int = 4) -> tuple[Array, Array]:
+    """Drop the faces around edges used by more than two faces and refill the holes.
+
+    The decimator leaves a handful of such edges (folded fins); the holes left by
+    removing their faces are a few triangles in size and get a triangle fan.
+    """
+    for _ in range(rounds):
+        bad = mesh.nonmanifold_edges(f)
+        if len(bad) == 0:
+            break
+        bad_v = np.unique(bad)
+        f = f[~np.isin(f, bad_v).any(axis=1)]
+        v, f = mesh.clean(v, f)
+        v, f = mesh.largest_component(v, f)
+        f = mesh.fill_small_holes(f)
+    return v, f
 
 
 def _part_mesh(fn, lo, hi, step: float, target: int) -> tuple[Array, Array]:
@@ -127,8 +140,7 @@ def _part_mesh(fn, lo, hi, step: float, target: int) -> tuple[Array, Array]:
     if target and len(v) > target:
         v, f = mesh.decimate(v, f, target)
         v = mesh.project_to_surface(fn, v)
-        f = _drop_degenerate(v, f)
-        v, f, _ = mesh.remove_unreferenced(v, f)
+    v, f = mesh.clean(v, f)
     return v.astype(np.float32), f.astype(np.uint32)
 
 

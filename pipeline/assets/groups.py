@@ -48,6 +48,13 @@ def _bump(p: Array, centre, radii) -> Array:
     return smoothstep(1.0, 0.0, r)
 
 
+def _bump2(p: Array, centre, radii, zmin: float) -> Array:
+    """Bump in the frontal (x, y) plane on the surface in front of ``z = zmin``."""
+    q = (p[:, :2] - np.asarray(centre, np.float32)) / np.asarray(radii, np.float32)
+    r = np.sqrt(np.einsum("ij,ij->i", q, q))
+    return smoothstep(1.0, 0.0, r) * (p[:, 2] > zmin)
+
+
 def _front(n: Array, lo: float = -0.2, hi: float = 0.3) -> Array:
     return smoothstep(lo, hi, n[:, 2])
 
@@ -135,22 +142,18 @@ def vertex_weights(positions: Array, normals: Array, hp: HeadParams) -> dict[str
         along = smoothstep(-0.006, 0.0, xs - 0.0125) * smoothstep(0.008, 0.0, xs - 0.057)
         across = smoothstep(0.0105, 0.0, np.abs(y - by - 0.001))
         out[f"brow_{tag}"] = along * across * front * (z > 0.045)
-        mc = (
-            side * hp.mouth_half_width,
-            hp.mouth_y - 0.0010,
-            float(sculpt.arch_z(hp, np.float32(hp.mouth_half_width))),
-        )
-        out[f"mouth_corner_{tag}"] = _bump(p, mc, (0.018, 0.016, 0.020)) * front
+        mc = (side * hp.mouth_half_width, hp.mouth_y - 0.0005)
+        out[f"mouth_corner_{tag}"] = _bump2(p, mc, (0.018, 0.016), 0.07) * front
         out[f"upper_lid_{tag}"] = _lid_weights(p, n, hp, side, True)
         out[f"lower_lid_{tag}"] = _lid_weights(p, n, hp, side, False)
-        out[f"cheek_{tag}"] = _bump(p, (side * 0.041, -0.027, 0.072), (0.024, 0.022, 0.030)) * front
+        out[f"cheek_{tag}"] = _bump2(p, (side * 0.041, -0.027), (0.024, 0.022), 0.04) * front
         a = np.array([side * 0.0200, -0.0370, 0.0925], np.float32)
         b = np.array([side * 0.0310, -0.0690, 0.0835], np.float32)
         ab = b - a
         t = np.clip((p - a) @ ab / np.dot(ab, ab), 0.0, 1.0)
         dist = np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
         out[f"nasolabial_{tag}"] = smoothstep(0.010, 0.002, dist) * front
-    out["brow_inner"] = _bump(p, (0.0, 0.014, 0.09), (0.016, 0.013, 0.03)) * front
+    out["brow_inner"] = _bump2(p, (0.0, 0.015), (0.016, 0.013), 0.07) * front
     fh = smoothstep(0.020, 0.032, y) * smoothstep(0.095, 0.070, y)
     fh *= smoothstep(0.066, 0.045, np.abs(x)) * front * (z > 0.02)
     out["forehead"] = fh
@@ -165,11 +168,11 @@ def vertex_weights(positions: Array, normals: Array, hp: HeadParams) -> dict[str
     )
     out["jaw"] = _jaw_weights(p, hp)
     out["nose"] = (
-        _bump(p, (0.0, -0.016, 0.104), (0.022, 0.030, 0.030))
+        np.minimum(1.6 * _bump(p, (0.0, -0.016, 0.104), (0.022, 0.030, 0.030)), 1.0)
         * smoothstep(hp.subnasale_y - 0.003, hp.subnasale_y + 0.0005, y)
         * (z > 0.08)
     )
-    out["chin"] = _bump(p, (0.0, -0.097, 0.090), (0.021, 0.019, 0.03)) * front
+    out["chin"] = _bump2(p, (0.0, -0.100), (0.021, 0.019), 0.06) * front
     return {k: np.clip(v, 0.0, 1.0).astype(np.float32) for k, v in out.items()}
 
 

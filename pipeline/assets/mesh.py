@@ -144,6 +144,35 @@ def decimate(
     return pts.astype(np.float32), tri.astype(np.uint32)
 
 
+def clean(positions: Array, faces: Array, decimals: int = 6) -> tuple[Array, Array]:
+    """Quantise to the OBJ precision, weld coincident vertices, drop degenerate faces.
+
+    Rounding first means the mesh in memory is exactly what :func:`write_obj` stores, so
+    two vertices closer than the written precision cannot turn into a zero-area face
+    after a round trip. Face pairs that share all three vertices (folds the decimator
+    leaves behind) are removed together, which keeps every edge manifold.
+    """
+    p = np.round(positions.astype(np.float64), decimals)
+    uniq, inv = np.unique(p, axis=0, return_inverse=True)
+    f = inv.ravel()[faces.astype(np.int64)]
+    ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    f = f[ok]
+    key = np.sort(f, axis=1)
+    _, first, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    f = f[cnt[first.ravel()] == 1]
+    area = np.linalg.norm(face_normals(uniq, f, normalize=False), axis=1)
+    f = f[area > 1e-14]
+    v, f, _ = remove_unreferenced(uniq.astype(np.float32), f.astype(np.uint32))
+    return v, f
+
+
+def nonmanifold_edges(faces: Array) -> Array:
+    """Edges shared by more than two faces, ``(K, 2)`` sorted vertex pairs."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    u, c = np.unique(e, axis=0, return_counts=True)
+    return u[c > 2]
+
+
 def remove_unreferenced(positions: Array, faces: Array) -> tuple[Array, Array, Array]:
     """Drop vertices no face uses.
 
@@ -208,6 +237,41 @@ def boundary_edges(faces: Array) -> Array:
     key = np.sort(e, axis=1)
     _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
     return e[cnt[inv.ravel()] == 1]
+
+
+def boundary_loops(faces: Array) -> list[list[int]]:
+    """Closed loops of boundary vertices, each in the direction its faces run."""
+    be = boundary_edges(faces)
+    nxt: dict[int, int] = {}
+    for a, b in be.tolist():
+        nxt.setdefault(a, b)
+    loops, seen = [], set()
+    for start in sorted(nxt):
+        if start in seen:
+            continue
+        loop, v = [], start
+        while v not in seen and v in nxt:
+            seen.add(v)
+            loop.append(v)
+            v = nxt[v]
+        if v == start and len(loop) >= 3:
+            loops.append(loop)
+    return loops
+
+
+def fill_small_holes(faces: Array, max_edges: int = 40) -> Array:
+    """Close boundary loops of at most ``max_edges`` edges with a triangle fan.
+
+    Fan triangles run against the loop direction so the winding matches the neighbours.
+    """
+    extra = []
+    for loop in boundary_loops(faces):
+        if len(loop) <= max_edges:
+            v0 = loop[0]
+            extra += [(v0, loop[i + 1], loop[i]) for i in range(1, len(loop) - 1)]
+    if not extra:
+        return faces
+    return np.concatenate([faces, np.array(extra, dtype=faces.dtype)])
 
 
 def write_obj(path: Path, positions: Array, faces: Array, uv: Array | None = None, header=""):

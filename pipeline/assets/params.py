@@ -46,7 +46,7 @@ class HeadParams:
     lip_depth: float = 0.0100
     """Front-to-back thickness of the lips at the midline (lip front to incisors)."""
     teeth_arch_k: float = 26.0
-    slit_half: float = 0.00085
+    slit_half: float = 0.00062
     """Half-thickness of the carved gap between the lips (must exceed a grid step)."""
 
     nose_tip: tuple[float, float, float] = (0.0, -0.0300, 0.1170)

@@ -200,7 +200,7 @@ def _nose(p: Array, hp: HeadParams) -> Array:
 def _nostrils(p: Array) -> Array:
     q = _mirror(p)
     return ellipsoid(
-        q, (0.0060, -0.0400, 0.0990), (0.0028, 0.0016, 0.0050), rotation(rx=-30.0, ry=18.0)
+        q, (0.0058, -0.0403, 0.0985), (0.0026, 0.0015, 0.0046), rotation(rx=-32.0, ry=18.0)
     )
 
 
@@ -255,9 +255,9 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     zyg = capsule(q, (0.0520, -0.0120, 0.0420), (0.0650, -0.0150, 0.0020), 0.0085)
     my = hp.mouth_y
     lowerface = ellipsoid(p, (0.0, -0.0640, 0.0340), (0.0530, 0.0440, 0.0520))
-    muzzle = ellipsoid(p, (0.0, my - 0.0040, 0.0600), (0.0380, 0.0350, 0.0385))
+    muzzle = ellipsoid(p, (0.0, my - 0.0040, 0.0600), (0.0460, 0.0360, 0.0385))
     upper_lip_mass = ellipsoid(p, (0.0, my + 0.0100, 0.0870), (0.0250, 0.0140, 0.0160))
-    mandible = capsule(q, (0.0515, -0.0800, -0.0030), (0.0190, -0.1010, 0.0640), 0.0120)
+    mandible = capsule(q, (0.0515, -0.0800, -0.0030), (0.0190, -0.0990, 0.0640), 0.0120)
     ramus = capsule(q, (0.0515, -0.0800, -0.0030), (0.0545, -0.0300, 0.0040), 0.0110)
     chin = ellipsoid(p, (0.0, -0.0965, 0.0800), (0.0185, 0.0155, 0.0150))
     neck = round_cone(p, (0.0, -0.0600, -0.0200), (0.0, -0.1600, -0.0300), 0.0500, 0.0540)
@@ -265,10 +265,10 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     d = smin(cranium, forehead, 0.020)
     d = smin(d, midface, 0.022)
     d = smin(d, malar, 0.014)
-    d = smin(d, buccal, 0.016)
+    d = smin(d, buccal, 0.024)
     d = smin(d, zyg, 0.010)
     d = smin(d, lowerface, 0.020)
-    d = smin(d, muzzle, 0.014)
+    d = smin(d, muzzle, 0.022)
     d = smin(d, upper_lip_mass, 0.010)
     d = smin(d, mandible, 0.020)
     d = smin(d, ramus, 0.016)
@@ -295,24 +295,24 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
 
     # Nasolabial fold: a shallow groove from the ala past the mouth corner, with the cheek
     # fat pad bulging lateral to it.
-    fold = capsule(q, (0.0200, -0.0370, 0.0925), (0.0315, my - 0.0120, 0.0835), 0.0012)
-    pad = ellipsoid(q, (0.0335, -0.0440, 0.0760), (0.0140, 0.0160, 0.0080), rotation(ry=30.0))
-    d = smin(d, pad, 0.014)
-    d = smax(d, -fold, 0.0090)
+    fold = capsule(q, (0.0205, -0.0375, 0.0920), (0.0290, my + 0.0020, 0.0860), 0.0006)
+    pad = ellipsoid(q, (0.0340, -0.0430, 0.0720), (0.0140, 0.0160, 0.0080), rotation(ry=30.0))
+    d = smin(d, pad, 0.018)
+    d = smax(d, -fold, 0.0060)
 
     # Philtrum: two columns from the lip's bow peaks to the columella.
     pcol = capsule(q, (0.0048, my + 0.0060, 0.1025), (0.0032, -0.0415, 0.0990), 0.0011)
     d = smin(d, pcol, 0.0030)
 
-    lip_u = lip_tube(p, hp, 0.0030, -0.0070, hp.mouth_half_width, 0.0060, 0.0034, 0.0082, True)
+    lip_u = lip_tube(p, hp, 0.0030, -0.0058, hp.mouth_half_width, 0.0060, 0.0034, 0.0080, True)
     lip_l = lip_tube(
-        p, hp, -0.0044, -0.0082, hp.mouth_half_width - 0.001, 0.0062, 0.0048, 0.0088, False
+        p, hp, -0.0044, -0.0072, hp.mouth_half_width - 0.001, 0.0062, 0.0048, 0.0088, False
     )
-    d = smin(d, lip_u, 0.0020)
-    d = smin(d, lip_l, 0.0022)
+    d = smin(d, lip_u, 0.0016)
+    d = smin(d, lip_l, 0.0020)
     # Mentolabial sulcus under the lower lip.
-    sulcus = capsule(p, (-0.014, my - 0.0195, 0.0950), (0.014, my - 0.0195, 0.0950), 0.0022)
-    d = smax(d, -sulcus, 0.006)
+    sulcus = capsule(p, (-0.012, my - 0.0190, 0.0955), (0.012, my - 0.0190, 0.0955), 0.0026)
+    d = smax(d, -sulcus, 0.009)
 
     d = smax(d, -mouth_opening(p, hp), 0.0006)
     d = smax(d, -_nostrils(p), 0.0018)

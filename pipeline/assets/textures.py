@@ -180,7 +180,7 @@ def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bm
     crease *= dz > 0
     under = np.exp(-(((dy + 0.0085) / 0.0035) ** 2)) * np.exp(-(((dx + 0.002) / 0.011) ** 2))
     under *= dz > 0
-    col *= (1.0 - 0.16 * crease - 0.07 * under)[:, None]
+    col *= (1.0 - 0.08 * crease - 0.05 * under)[:, None]
     col *= (1.0 + 0.03 * _gauss(p, (0.0, 0.05, 0.09), (0.02, 0.03, 0.03)))[:, None]
     # Lips: vermilion where the surface belongs to a lip tube, darker toward the inside.
     d_lip = np.minimum(f["lip_upper"], f["lip_lower"])
@@ -194,7 +194,7 @@ def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bm
     # Sockets (visible in the corners of the eyes): conjunctiva / caruncle pink.
     sock = smoothstep(0.0009, 0.0002, np.abs(f["socket"]))
     col = col * (1.0 - sock[:, None]) + CARUNCLE * sock[:, None]
-    nost = smoothstep(0.0012, 0.0, f["nostril"] + 0.0003)
+    nost = smoothstep(0.0006, -0.0004, f["nostril"])
     col = col * (1.0 - 0.85 * nost[:, None]) + NOSTRIL * (0.85 * nost[:, None])
     # Hair: brows, lash lines, cropped scalp.
     brow = sample_brow(p, normals, bmap)

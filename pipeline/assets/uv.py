@@ -72,7 +72,16 @@ def split_seam(positions: Array, faces: Array, uv: Array) -> tuple[Array, Array,
     positions = np.concatenate([positions, positions[need]])
     uv = np.concatenate([uv, uv2])
     src = np.concatenate([src, need])
-    return positions, faces.astype(np.uint32), uv.astype(np.float32), src
+    # A vertex all of whose faces straddle the seam now lives only as its copy: drop it.
+    used = np.zeros(len(positions), bool)
+    used[faces.ravel()] = True
+    remap = np.cumsum(used) - 1
+    return (
+        positions[used],
+        remap[faces].astype(np.uint32),
+        uv[used].astype(np.float32),
+        src[used],
+    )
 
 
 def uv_sphere(

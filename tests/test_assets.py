@@ -1,0 +1,245 @@
+"""Checks of the committed head asset in ``assets/head`` (no rebuild; fast).
+
+Run ``python -m pipeline.assets build`` to regenerate the asset after changing
+``pipeline/assets``; these tests then check the new files.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree
+
+from pipeline.assets import groups as groups_mod
+from pipeline.assets import mesh, sculpt, textures, uv
+from pipeline.assets.build import FILES, save_npz
+from pipeline.assets.noise import value_noise
+from pipeline.assets.params import HeadParams
+from pipeline.assets.preview import read_obj
+
+ASSET = Path(__file__).resolve().parents[1] / "assets" / "head"
+PAIRS = ("brow", "mouth_corner", "upper_lid", "lower_lid", "cheek", "nasolabial")
+
+
+@pytest.fixture(scope="module")
+def meta() -> dict:
+    return json.loads((ASSET / "asset.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def skin():
+    v, f, t = read_obj(ASSET / "skin.obj")
+    return v.astype(np.float64), f.astype(np.int64), t
+
+
+@pytest.fixture(scope="module")
+def groups() -> dict:
+    with np.load(ASSET / "groups.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+@pytest.fixture(scope="module")
+def lms() -> dict:
+    return json.loads((ASSET / "landmarks.json").read_text())
+
+
+def test01_files_exist_and_fit_budget():
+    sizes = {name: (ASSET / name).stat().st_size for name in FILES}
+    assert all(s > 0 for s in sizes.values())
+    assert sum(sizes.values()) < 20 * 2**20
+
+
+def test02_trimesh_keeps_vertex_order(skin):
+    v, f, t = skin
+    m = trimesh.load(ASSET / "skin.obj", process=False, maintain_order=True)
+    assert len(m.vertices) == len(v)
+    np.testing.assert_allclose(m.vertices, v, atol=1e-9)
+    np.testing.assert_array_equal(m.faces, f)
+    np.testing.assert_allclose(m.visual.uv, t, atol=1e-9)
+
+
+def test03_skin_vertex_count(skin, meta):
+    v = skin[0]
+    assert 20_000 <= len(v) <= 60_000
+    assert meta["parts"][0]["vertices"] == len(v)
+
+
+def test04_anatomy_orientation(skin, lms, meta):
+    v = skin[0]
+    named = lms["named"]
+    brow_y = min(v[named["brow_mid_left"], 1], v[named["brow_mid_right"], 1])
+    assert v[named["chin"], 1] < brow_y
+    front = v[v[:, 2] > 0.0]
+    assert v[named["nose_tip"], 2] == pytest.approx(front[:, 2].max(), abs=1e-9)
+    assert v[named["mouth_corner_left"], 0] > 0.0 > v[named["mouth_corner_right"], 0]
+    assert v[named["eye_outer_left"], 0] > v[named["eye_inner_left"], 0] > 0.0
+    height = v[:, 1].max() - v[named["menton"], 1]
+    assert 0.21 < height < 0.25
+    assert meta["head_height"] == pytest.approx(height, abs=1e-5)
+
+
+def test05_required_groups(skin, groups):
+    n = len(skin[0])
+    for name in groups_mod.REQUIRED:
+        idx = groups[name]
+        assert idx.dtype == np.uint32 and len(idx) > 20, name
+        assert np.all(np.diff(idx.astype(np.int64)) > 0), name
+        assert idx.max() < n
+        w = groups.get(f"{name}.weights")
+        if w is not None:
+            assert w.dtype == np.float32 and len(w) == len(idx)
+            assert w.min() >= 0.0 and w.max() <= 1.0
+            assert w.max() > 0.95, name
+
+
+@pytest.mark.parametrize("stem", PAIRS)
+def test06_left_right_groups_mirror(skin, groups, stem):
+    v = skin[0]
+    left = v[groups[f"{stem}_left"]]
+    right = v[groups[f"{stem}_right"]]
+    assert np.all(left[:, 0] > -0.004) and np.all(right[:, 0] < 0.004)
+    mirrored = left * np.array([-1.0, 1.0, 1.0])
+    d, _ = cKDTree(right).query(mirrored)
+    assert np.percentile(d, 98) < 0.003
+    assert 0.85 < len(left) / len(right) < 1.15
+
+
+def test07_jaw_and_lid_weights(skin, groups, lms):
+    named = lms["named"]
+
+    def weight(group, vid):
+        idx = groups[group]
+        k = np.searchsorted(idx, vid)
+        if k < len(idx) and idx[k] == vid:
+            return float(groups[f"{group}.weights"][k])
+        return 0.0
+
+    assert weight("jaw", named["chin"]) > 0.95
+    assert weight("jaw", named["lip_lower_centre"]) > 0.95
+    assert weight("jaw", named["lip_upper_centre"]) < 0.05
+    assert weight("jaw", named["nose_tip"]) == 0.0
+    for side in ("left", "right"):
+        assert weight(f"upper_lid_{side}", named[f"upper_lid_{side}"]) > 0.9
+        assert weight(f"lower_lid_{side}", named[f"lower_lid_{side}"]) > 0.9
+        assert weight(f"upper_lid_{side}", named[f"brow_mid_{side}"]) < 0.05
+
+
+def test08_eyes_sit_in_openings(skin, meta, lms):
+    v = skin[0]
+    named = lms["named"]
+    for side in ("left", "right"):
+        eye = meta["eyes"][side]
+        c, r = np.array(eye["centre"]), eye["radius"]
+        ev, _, euv = read_obj(ASSET / f"eye_{side}.obj")
+        np.testing.assert_allclose(ev.mean(axis=0), c, atol=2e-4)
+        assert np.linalg.norm(ev - c, axis=1) == pytest.approx(r, abs=2e-4)
+        assert euv is not None and len(euv) == len(ev)
+        assert np.linalg.norm(v - c, axis=1).min() > r
+        xs = sorted(v[[named[f"eye_inner_{side}"], named[f"eye_outer_{side}"]], 0])
+        assert xs[0] < c[0] < xs[1]
+        assert v[named[f"lower_lid_{side}"], 1] < c[1] < v[named[f"upper_lid_{side}"], 1]
+        # The pupil is visible: no skin in front of it within the pupil's radius.
+        ahead = (v[:, 2] > c[2]) & (np.hypot(v[:, 0] - c[0], v[:, 1] - c[1]) < 0.002)
+        assert not np.any(ahead)
+
+
+def test09_landmarks(skin, lms):
+    n = len(skin[0])
+    v = skin[0]
+    ib = np.array(lms["ibug68"])
+    assert len(ib) == 68 and ib.min() >= 0 and ib.max() < n
+    assert all(0 <= i < n for i in lms["named"].values())
+    # iBUG "right" is the subject's right: x < 0 in head space.
+    assert v[ib[0], 0] < 0 < v[ib[16], 0]
+    assert v[ib[36], 0] < v[ib[39], 0] < 0 < v[ib[42], 0] < v[ib[45], 0]
+    assert v[ib[48], 0] < 0 < v[ib[54], 0]
+    assert v[ib[8], 1] < v[ib[:17], 1].min() + 0.002
+    assert v[ib[30], 2] == pytest.approx(v[ib[27:36], 2].max())
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "skin",
+        "eye_left",
+        "eye_right",
+        "cornea_left",
+        "cornea_right",
+        "teeth_upper",
+        "teeth_lower",
+        "mouth_cavity",
+    ],
+)
+def test10_outward_winding(name):
+    v, f, _ = read_obj(ASSET / f"{name}.obj")
+    v = v.astype(np.float64)
+    n = mesh.face_normals(v, f, normalize=False)  # length = 2 x area
+    fc = v[f].mean(axis=1)
+    out = np.einsum("ij,ij->i", n, fc - v.mean(axis=0))
+    assert out.sum() > 0.0
+    # Signed volume (divergence theorem) is positive only for outward winding.
+    c = v.mean(axis=0)
+    vol = np.einsum("ij,ij->i", v[f[:, 0]] - c, np.cross(v[f[:, 1]] - c, v[f[:, 2]] - c)).sum()
+    assert vol > 0.0
+
+
+def test11_skin_closed_except_mouth(skin):
+    v, f, _ = skin
+    # Weld the UV-seam copies (same position, other u) to see the surface's topology.
+    uniq, inv = np.unique(v, axis=0, return_inverse=True)
+    fw = inv.ravel()[f]
+    assert len(mesh.nonmanifold_edges(fw)) == 0
+    be = mesh.boundary_edges(fw.astype(np.uint32))
+    bv = uniq[np.unique(be)]
+    assert len(bv) > 10
+    hp = HeadParams()
+    # Every open edge belongs to the mouth opening, deep behind the lips.
+    assert np.all(np.abs(bv[:, 0]) < 0.03)
+    assert np.all(np.abs(bv[:, 1] - hp.mouth_y) < 0.015)
+    assert np.all(bv[:, 2] < hp.mouth_z - 0.008)
+
+
+def test12_textures(meta):
+    from PIL import Image
+
+    alb = Image.open(ASSET / meta["textures"]["skin_albedo"])
+    nrm = Image.open(ASSET / meta["textures"]["skin_normal"])
+    rough = Image.open(ASSET / meta["textures"]["skin_roughness"])
+    assert alb.mode == "RGB" and nrm.mode == "RGB" and rough.mode == "L"
+    assert alb.size[0] in (1024, 2048) and alb.size[0] == alb.size[1]
+    n = np.asarray(nrm, np.float32) / 127.5 - 1.0
+    assert np.all(n[..., 2] > 0.0)
+    assert np.abs(np.linalg.norm(n, axis=2) - 1.0).max() < 0.03
+    r = np.asarray(rough)
+    assert 40 < r.mean() < 200
+
+
+def test13_parts_metadata(meta):
+    roles = {p["name"]: p["role"] for p in meta["parts"]}
+    assert roles["skin"] == "skin" and roles["eye_left"] == "eye"
+    assert roles["teeth_upper"] == "teeth" and roles["mouth_cavity"] == "mouth"
+    assert meta["format_version"] >= 1
+    assert np.linalg.norm(meta["jaw_hinge"]["axis"]) == pytest.approx(1.0)
+    for p in meta["parts"]:
+        assert (ASSET / p["file"]).exists()
+
+
+def test14_determinism_small_pieces(tmp_path):
+    hp = HeadParams()
+    g = np.stack(np.meshgrid(*[np.linspace(-0.1, 0.12, 9)] * 3, indexing="ij"), -1)
+    p = g.reshape(-1, 3).astype(np.float32)
+    np.testing.assert_array_equal(sculpt.head_sdf(p, hp), sculpt.head_sdf(p.copy(), hp))
+    np.testing.assert_array_equal(value_noise(p, 0.01, 3), value_noise(p, 0.01, 3))
+    a = textures.eye_albedo(64, hp, 7)
+    np.testing.assert_array_equal(a, textures.eye_albedo(64, hp, 7))
+    np.testing.assert_array_equal(uv.skin_uv(p), uv.skin_uv(p))
+    arrays = {"a": np.arange(5, dtype=np.uint32), "a.weights": np.ones(5, np.float32)}
+    save_npz(tmp_path / "1.npz", arrays)
+    save_npz(tmp_path / "2.npz", arrays)
+    assert (tmp_path / "1.npz").read_bytes() == (tmp_path / "2.npz").read_bytes()
+    with np.load(tmp_path / "1.npz") as z:
+        np.testing.assert_array_equal(z["a"], arrays["a"])

@@ -39,6 +39,8 @@ from pipeline import config_rig, facs
 from pipeline.errors import ConfigError
 
 Path_ = tuple[str | int, ...]
+Mark = tuple[str, int, int]
+"""Where a value was written: (file, line, column), 1-based."""
 
 CURVES = ("linear", "quadratic", "smoothstep", "cubic", "step")
 VARIANTS = ("auto", "cuda", "llvm", "scalar")
@@ -148,7 +150,7 @@ class JobConfig:
     output: OutputConfig
     config_hash: str
     is_atlas: bool = False
-    marks: dict[Path_, tuple[int, int]] = field(default_factory=dict, repr=False, compare=False)
+    marks: dict[Path_, Mark] = field(default_factory=dict, repr=False, compare=False)
 
     def where(self, *path: str | int) -> str:
         """``file:line:col: key.path`` for a config key, for errors raised downstream."""
@@ -162,7 +164,7 @@ class _Loader(yaml.SafeLoader):
     """SafeLoader that refuses duplicate keys (a silent overwrite hides typos)."""
 
 
-def _load_with_marks(text: str, source: str) -> tuple[Any, dict[Path_, tuple[int, int]]]:
+def _load_with_marks(text: str, source: str) -> tuple[Any, dict[Path_, Mark]]:
     """Parse YAML, returning plain data and a map key path -> (line, col), 1-based."""
     try:
         root = yaml.compose(text, Loader=_Loader)
@@ -174,11 +176,11 @@ def _load_with_marks(text: str, source: str) -> tuple[Any, dict[Path_, tuple[int
                 [f"{source}:{mark.line + 1}:{mark.column + 1}: malformed YAML: {problem}"]
             ) from None
         raise ConfigError([f"{source}: malformed YAML: {problem}"]) from None
-    marks: dict[Path_, tuple[int, int]] = {}
+    marks: dict[Path_, Mark] = {}
     problems: list[str] = []
 
     def build(node: yaml.Node, path: Path_) -> Any:
-        marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+        marks[path] = (source, node.start_mark.line + 1, node.start_mark.column + 1)
         if isinstance(node, yaml.MappingNode):
             out: dict[Any, Any] = {}
             for key_node, value_node in node.value:
@@ -215,12 +217,61 @@ def _dotted(path: Path_) -> str:
     return out or "<root>"
 
 
-def _where(source: str, marks: dict[Path_, tuple[int, int]], path: Path_) -> str:
+def _where(source: str, marks: dict[Path_, Mark], path: Path_) -> str:
+    """``file:line:col: key.path`` of the nearest written ancestor of ``path``."""
     probe = path
     while probe not in marks and probe:
         probe = probe[:-1]
-    line, col = marks.get(probe, (1, 1))
-    return f"{source}:{line}:{col}: {_dotted(path)}"
+    file, line, col = marks.get(probe, (source, 1, 1))
+    return f"{file}:{line}:{col}: {_dotted(path)}"
+
+
+MAX_EXTENDS = 8
+
+
+def _load_file(path: Path, chain: tuple[Path, ...] = ()) -> tuple[Any, dict[Path_, Mark]]:
+    """Parse one config file and, through ``extends: other.yaml``, the files it builds on.
+
+    The child's mappings merge into the parent's key by key; a list or a scalar
+    replaces the parent's whole. Every value keeps the file it came from, so errors
+    and relative paths refer to the file that wrote them.
+    """
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        where = f"{chain[-1]}: extends" if chain else source
+        raise ConfigError([f"{where}: config file not found: {source}"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError([f"{source}: cannot read config: {exc}"]) from None
+    data, marks = _load_with_marks(text, source)
+    if not isinstance(data, dict) or "extends" not in data:
+        return data, marks
+    parent_ref = data.pop("extends")
+    line = marks[("extends",)]
+    if not isinstance(parent_ref, str):
+        raise ConfigError([f"{source}:{line[1]}:{line[2]}: extends: expected a file path"])
+    parent = (path.parent / parent_ref).resolve()
+    if parent in chain or parent == path.resolve() or len(chain) >= MAX_EXTENDS:
+        raise ConfigError([f"{source}:{line[1]}:{line[2]}: extends: cycle or chain too long"])
+    base, base_marks = _load_file(parent, chain + (path.resolve(),))
+    if not isinstance(base, dict):
+        raise ConfigError([f"{parent}:1:1: <root>: an extended config must be a mapping"])
+    return _merge(base, data), {
+        **base_marks,
+        **{k: v for k, v in marks.items() if k != ("extends",)},
+    }
+
+
+def _merge(base: dict[str, Any], child: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in child.items():
+        out[key] = (
+            _merge(out[key], value)
+            if isinstance(value, dict) and isinstance(out.get(key), dict)
+            else value
+        )
+    return out
 
 
 # --------------------------------------------------------------------------- validation
@@ -229,7 +280,7 @@ def _where(source: str, marks: dict[Path_, tuple[int, int]], path: Path_) -> str
 class _Checker:
     """Collects every problem of one config, each with its position."""
 
-    def __init__(self, source: str, marks: dict[Path_, tuple[int, int]]):
+    def __init__(self, source: str, marks: dict[Path_, Mark]):
         self.source = source
         self.marks = marks
         self.problems: list[str] = []
@@ -239,6 +290,11 @@ class _Checker:
 
     def where(self, path: Path_) -> str:
         return _where(self.source, self.marks, path)
+
+    def folder(self, path: Path_, default: Path) -> Path:
+        """Folder of the file that wrote ``path``: relative paths there are relative to it."""
+        mark = self.marks.get(path)
+        return Path(mark[0]).resolve().parent if mark else default
 
     def mapping(self, value: Any, path: Path_, allowed: tuple[str, ...]) -> dict[str, Any]:
         if value is None:
@@ -347,20 +403,13 @@ def load(
     JobConfig
         Frozen, fully checked; raises ``ConfigError`` listing every problem.
     """
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError([f"{source}: config file not found"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError([f"{source}: cannot read config: {exc}"]) from None
-    data, marks = _load_with_marks(text, source)
-    return validate(data, marks, source, Path(path).resolve().parent, overrides or {})
+    data, marks = _load_file(Path(path))
+    return validate(data, marks, str(path), Path(path).resolve().parent, overrides or {})
 
 
 def validate(
     data: Any,
-    marks: dict[Path_, tuple[int, int]],
+    marks: dict[Path_, Mark],
     source: str,
     base_dir: Path,
     overrides: dict[str, Any],
@@ -385,7 +434,7 @@ def validate(
         if not isinstance(head["asset"], str):
             ck.fail(("head", "asset"), f"expected a path, got {_kind(head['asset'])}")
         else:
-            resolved = (base_dir / head["asset"]).resolve()
+            resolved = (ck.folder(("head", "asset"), base_dir) / head["asset"]).resolve()
             if not (resolved / "asset.json").is_file():
                 ck.fail(("head", "asset"), f"no head asset at {resolved} (asset.json missing)")
             asset = str(resolved)
@@ -398,6 +447,9 @@ def validate(
     mapping, poses, keyframes = _expression(ck, top.get("expression"), channels)
     expression_source = _source(ck, top.get("expression"), base_dir)
     fps, n_frames = _timeline(ck, top.get("timeline"), keyframes, expression_source)
+    is_atlas = isinstance(top.get("expression"), dict) and "atlas" in top["expression"]
+    if is_atlas:  # one frame per key, keys one second apart
+        fps, n_frames = 1.0, len(keyframes)
     camera = _camera(ck, top.get("camera"))
     render = _render(ck, top.get("render"), overrides)
     output = _outputs(ck, top.get("outputs"), base_dir, overrides)
@@ -425,7 +477,7 @@ def validate(
         render=render,
         output=output,
         config_hash=config_hash,
-        is_atlas=isinstance(top.get("expression"), dict) and "atlas" in top["expression"],
+        is_atlas=is_atlas,
         marks=marks,
     )
 
@@ -473,8 +525,15 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
         if shape is not None:
             zones.append(
                 ZoneConfig(
-                    name, shape, x, up, depth, points, group,
-                    feather=0.005 if feather is None else float(feather), where=ck.where(path),
+                    name,
+                    shape,
+                    x,
+                    up,
+                    depth,
+                    points,
+                    group,
+                    feather=0.005 if feather is None else float(feather),
+                    where=ck.where(path),
                 )
             )
     return tuple(zones)
@@ -579,7 +638,7 @@ def _atlas(ck: _Checker, value: Any, path: Path_) -> tuple[Keyframe, ...]:
 
     ``aus`` (default: the whole catalogue) lists AU keys; an AU that needs a side
     (Wink) is shown on the subject's left. Keys sit one second apart with ``step``
-    curves, so at ``timeline: {fps: 1}`` every frame shows exactly one AU.
+    curves and the job runs at 1 fps with one frame per key, whatever ``timeline`` says.
     """
     spec = ck.mapping(value if value is not True else {}, path, ("aus", "intensity"))
     amount = ck.number(spec.get("intensity", 1.0), path + ("intensity",), lo=0.0, hi=1.0) or 0.0
@@ -636,7 +695,7 @@ def _source(ck: _Checker, value: Any, base_dir: Path) -> ExpressionSource | None
     if not isinstance(raw, str):
         ck.fail(path, f"expected a file path, got {_kind(raw)}")
         return None
-    resolved = (base_dir / raw).resolve()
+    resolved = (ck.folder(path, base_dir) / raw).resolve()
     suffix = resolved.suffix.lower()
     if suffix not in SOURCE_OPTIONS:
         ck.fail(path, f"unknown expression source '{suffix}' (known: {', '.join(SOURCE_OPTIONS)})")
@@ -854,7 +913,7 @@ def _outputs(ck: _Checker, value: Any, base_dir: Path, overrides: dict[str, Any]
         root = str(
             Path(root_value).resolve()
             if "output" in overrides
-            else (base_dir / root_value).resolve()
+            else (ck.folder(("outputs", "root"), base_dir) / root_value).resolve()
         )
     kinds = spec.get("kinds", list(OUTPUT_KINDS))
     if not isinstance(kinds, list) or not kinds:

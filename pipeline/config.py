@@ -866,7 +866,10 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
     variant = ck.choice(
         overrides.get("variant", spec.get("variant", d.variant)), ("render", "variant"), VARIANTS
     )
-    seed = ck.number(spec.get("seed", d.seed), ("render", "seed"), lo=0, hi=2**31 - 1, integer=True)
+    seed = ck.number(
+        overrides.get("seed", spec.get("seed", d.seed)), ("render", "seed"), lo=0, hi=2**31 - 1,
+        integer=True,
+    )
     max_depth = ck.number(
         spec.get("max_depth", d.max_depth), ("render", "max_depth"), lo=1, hi=64, integer=True
     )

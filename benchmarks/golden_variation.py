@@ -39,8 +39,13 @@ def render_in_subprocess(case: gs.Case, threads: int | None = None) -> np.ndarra
             "%s\n"
             "case = [c for c in gs.CASES if c.name == %r][0]\n"
             "np.save(%r, gs.render_case(case))\n"
-        ) % (str(ROOT), str(ROOT / "tests"),
-             f"dr.set_thread_count({threads})" if threads else "", case.name, str(out))
+        ) % (
+            str(ROOT),
+            str(ROOT / "tests"),
+            f"dr.set_thread_count({threads})" if threads else "",
+            case.name,
+            str(out),
+        )
         subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
         return np.load(out)
 
@@ -58,8 +63,9 @@ def main() -> None:
             "same process": gs.render_case(case),
             "fresh process": render_in_subprocess(case),
             "1 thread": render_in_subprocess(case, threads=1),
-            "other seed": gs.render_case(gs.Case(case.name, case.config, case.frame,
-                                                 {**case.overrides, "seed": 7})),
+            "other seed": gs.render_case(
+                gs.Case(case.name, case.config, case.frame, {**case.overrides, "seed": 7})
+            ),
         }
         for label, image in variants.items():
             rows.append({"case": name, "vs": label, **gs.metrics(image, reference)})
@@ -69,14 +75,21 @@ def main() -> None:
         "factor +10%": gs.Perturbation(factor_scale={"mouth_corner_left": 1.1}),
         "key light +10%": gs.Perturbation(light_scale={"key": 1.1}),
     }.items():
-        rows.append({"case": apex.name, "vs": label,
-                     **gs.metrics(gs.render_case(apex, perturbation), reference)})
+        rows.append(
+            {
+                "case": apex.name,
+                "vs": label,
+                **gs.metrics(gs.render_case(apex, perturbation), reference),
+            }
+        )
     if args.json:
         print(json.dumps(rows, indent=2))
         return
     for row in rows:
-        print(f"{row['case']:16s} {row['vs']:16s} psnr {row['psnr']:7.2f} dB  "
-              f"flip {row['flip']:.5f}  tile {row['tile']:6.3f}")
+        print(
+            f"{row['case']:16s} {row['vs']:16s} psnr {row['psnr']:7.2f} dB  "
+            f"flip {row['flip']:.5f}  tile {row['tile']:6.3f}"
+        )
 
 
 if __name__ == "__main__":

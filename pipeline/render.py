@@ -106,6 +106,7 @@ class Renderer:
         except Exception as exc:  # Mitsuba reports plugin/file problems as RuntimeError
             raise RenderError(f"building the Mitsuba scene failed: {exc}") from None
         self.params = mi.traverse(self.scene)
+        self.part_names = {part.name for part in scene.rendered_parts(rig, render)}
         self.spp = render.spp
         self.seed = render.seed
         self.aov_integrator = mi.load_dict(
@@ -162,6 +163,8 @@ class Renderer:
             )
         self.params[scene.SKIN_POSITIONS] = mi.Float(np.ascontiguousarray(pose, np.float32).ravel())
         for name, positions in (parts or {}).items():
+            if name not in self.part_names:  # e.g. a cornea left out of this scene
+                continue
             self.params[f"{name}.vertex_positions"] = mi.Float(
                 np.ascontiguousarray(positions, np.float32).ravel()
             )

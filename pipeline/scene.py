@@ -77,7 +77,7 @@ HEAD_CENTRE = (0.0, 0.0, 0.0)
 
 CLAY = {
     "type": "principled",
-    "base_color": {"type": "rgb", "value": [0.55, 0.55, 0.55]},
+    "base_color": {"type": "rgb", "value": [0.22, 0.22, 0.22]},
     "roughness": 0.6,
     "specular": 0.3,
 }
@@ -141,6 +141,18 @@ def skin_bsdf(rig: Rig, mode: str = "textured") -> dict[str, Any]:
     }
 
 
+CORNEA_MIN_DEPTH = 5
+"""A refracting cornea needs camera -> cornea -> iris -> light and more: below this
+``max_depth`` the iris behind it would render black (a dielectric also blocks shadow
+rays), so the cornea is left out and the eyeball gets a wet clear coat instead."""
+
+
+def rendered_parts(rig: Rig, render: RenderConfig) -> tuple[MeshPart, ...]:
+    """The parts that go into the scene (see ``CORNEA_MIN_DEPTH``)."""
+    keep_cornea = render.max_depth >= CORNEA_MIN_DEPTH
+    return tuple(p for p in rig.parts if p.role != "cornea" or keep_cornea)
+
+
 def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any]:
     """Material of a static part by its role (eye, teeth, mouth, cornea)."""
     if mode != "textured" and part.role != "cornea":
@@ -149,8 +161,10 @@ def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any
         return {
             "type": "principled",
             "base_color": {"type": "bitmap", "filename": str(rig.textures["eye_albedo"])},
-            "roughness": 0.08,
-            "specular": 0.6,
+            "roughness": 0.25,
+            "specular": 0.5,
+            "clearcoat": 1.0,
+            "clearcoat_gloss": 0.97,
         }
     if part.role == "cornea":
         return {"type": "dielectric", "int_ior": 1.376, "ext_ior": 1.0}
@@ -333,7 +347,7 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
     if render.mode == "zones":
         colours = zone_colours(rig.channel_weights())
         scene["skin"].add_attribute("vertex_color", 3, mi.Float(colours.ravel()))
-    for part in rig.parts:
+    for part in rendered_parts(rig, render):
         scene[part.name] = mesh(mi, part, part_bsdf(part, rig, render.mode))
     # Emitters are instantiated here, not left as nested dicts: the scene keeps
     # instances in dict order, while nested dicts come out in an allocation-dependent

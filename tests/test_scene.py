@@ -57,3 +57,19 @@ def test_light_sampling_weights_follow_power():
     key = next(light for light in lights if light.name == "key")
     fill = next(light for light in lights if light.name == "fill")
     assert key.power > fill.power > 0
+
+
+def test_cornea_only_rendered_when_paths_are_long_enough(tmp_path):
+    from dataclasses import replace
+
+    from helpers import make_toy_asset, write_config
+    from pipeline import config, rig
+
+    cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root="o"))
+    built = rig.build(cfg)
+    cornea = replace(built.parts[0], name="cornea_left", role="cornea")
+    with_cornea = replace(built, parts=built.parts + (cornea,))
+    short = scene.rendered_parts(with_cornea, replace(cfg.render, max_depth=3))
+    long = scene.rendered_parts(with_cornea, replace(cfg.render, max_depth=scene.CORNEA_MIN_DEPTH))
+    assert "cornea_left" not in {p.name for p in short}
+    assert "cornea_left" in {p.name for p in long}

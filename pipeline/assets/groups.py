@@ -112,8 +112,10 @@ def _jaw_weights(p: Array, hp: HeadParams) -> Array:
     d = np.array([hx - corner[0], hz - cz])
     u = np.clip(((ax - corner[0]) * d[0] + (z - cz) * d[1]) / np.dot(d, d), 0.0, 1.0)
     yb = sculpt.mouth_line_y(hp, x) + u * (hy - corner[1])
-    wide = np.maximum(smoothstep(0.019, 0.042, ax), u)
-    delta = 0.0004 + 0.0130 * wide
+    # Hard split between the lips (they are separate surfaces), widening smoothly past
+    # the mouth corners so the cheeks stretch instead of creasing.
+    wide = np.maximum(smoothstep(0.016, 0.036, ax), u)
+    delta = 0.0004 + 0.0140 * np.sqrt(wide)
     w = 1.0 - smoothstep(yb - delta, yb + delta, y)
     w *= smoothstep(hz - 0.020, hz + 0.006, z)
     y_low = np.interp(z, [-0.01, 0.01, 0.04, 0.07, 0.09], [-0.080, -0.088, -0.100, -0.110, -0.113])

@@ -29,6 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pipeline import config, deform, expression, jit, render, rig  # noqa: E402
+from pipeline.config import QUALITY_PRESETS, QUALITY_TARGETS  # noqa: E402
 
 jit.prepare_llvm()
 
@@ -86,6 +87,10 @@ def main() -> None:
     t, frame = timed_frame(renderer(spp=args.spp, denoise=True), poses, args.repeats)
     rows["mimika+oidn"] = (t, rmse(frame.rgba[..., :3], reference, mask))
 
+    for preset, settings in QUALITY_PRESETS.items():
+        t, frame = timed_frame(renderer(**settings), poses, args.repeats)
+        rows[f"preset {preset}"] = (t, rmse(frame.rgba[..., :3], reference, mask))
+
     base_t, base_e = rows["mitsuba-default"]
     out = {
         "device": variant,
@@ -108,6 +113,13 @@ def main() -> None:
                 f"error/default {e / base_e:5.2f}  (variant {variant}, {size[0]}x{size[1]}, "
                 f"V={built.n_vertices})"
             )
+    for preset, target in QUALITY_TARGETS.items():
+        error = rows[f"preset {preset}"][1]
+        verdict = "meets" if error <= target else "MISSES"
+        out["cases"][f"preset {preset}"]["target"] = target
+        if not args.json:
+            print(f"preset {preset}: rmse {error:.4f} {verdict} its target {target} "
+                  f"(reference {args.reference_spp} spp: its own noise is in this figure)")
     if args.json:
         print(json.dumps(out, indent=2))
 

@@ -67,6 +67,12 @@ def parser() -> argparse.ArgumentParser:
         help="image size in pixels, e.g. 256x256 (default: render.resolution)",
     )
     p.add_argument(
+        "--quality",
+        choices=("preview", "final"),
+        help="sampling preset by error target: preview (16 spp + denoise, RMSE <= 0.02) or "
+        "final (64 spp + denoise, RMSE <= 0.01); --spp overrides its spp",
+    )
+    p.add_argument(
         "--spp",
         type=_positive,
         metavar="N",
@@ -105,7 +111,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _overrides(args: argparse.Namespace) -> dict:
-    keys = ("output", "frames", "resolution", "spp", "variant", "mode")
+    keys = ("output", "frames", "resolution", "spp", "variant", "mode", "quality")
     out = {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
     if args.denoise:
         out["denoise"] = True

@@ -102,6 +102,17 @@ class CameraConfig:
     """Degrees of yaw swept linearly from the first frame to the last (0: still)."""
 
 
+QUALITY_PRESETS = {
+    "preview": {"spp": 16, "denoise": True},
+    "final": {"spp": 64, "denoise": True},
+}
+"""``render.quality``: named settings defined by the error they reach. Targets, as RMSE
+of linear RGB over head pixels against a 512-spp reference at 512x512 (measured by
+``benchmarks/bench_render.py``, which checks them): preview <= 0.02, final <= 0.01.
+Explicit ``spp``/``denoise`` keys (or CLI flags) override the preset's."""
+QUALITY_TARGETS = {"preview": 0.02, "final": 0.01}
+
+
 @dataclass(frozen=True)
 class RenderConfig:
     """Film, sampler and integrator settings; see DESIGN.md "Sampling efficiency"."""
@@ -833,6 +844,7 @@ def _camera(ck: _Checker, value: Any) -> CameraConfig:
 
 def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig:
     keys = (
+        "quality",
         "resolution",
         "spp",
         "variant",
@@ -845,6 +857,13 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
     )
     spec = dict(ck.mapping(value, ("render",), keys))
     d = RenderConfig()
+    if "quality" in spec or "quality" in overrides:
+        quality = ck.choice(overrides.get("quality", spec.get("quality")), ("render", "quality"),
+                            tuple(QUALITY_PRESETS))
+        preset = QUALITY_PRESETS.get(quality or "", {})
+        # A preset named on the command line beats the file's keys; one named in the file
+        # is a default that the file's own keys refine. CLI flags beat both.
+        spec = {**spec, **preset} if "quality" in overrides else {**preset, **spec}
     resolution = d.resolution
     raw = overrides.get("resolution", spec.get("resolution", list(d.resolution)))
     if not isinstance(raw, list | tuple) or len(raw) != 2:

@@ -431,6 +431,15 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
         "head_height": round(float(v[:, 1].max() - v[named["menton"], 1]), 6),
         "nominal_head_height": 0.23,
         "skin_openings": "one boundary loop: the mouth, behind the lips (cavity part covers it)",
+        "notes": {
+            "cornea": (
+                "closed lens over the iris for a dielectric (ior 1.376); with path max_depth 3 "
+                "a dielectric blocks direct light to the iris behind it, so leave it out or "
+                "raise max_depth (the preview leaves it out and uses a glossy eyeball)"
+            ),
+            "lips": "separate surfaces meeting at the closed-mouth line (a ~1.6 mm slit)",
+            "jaw": "skin group 'jaw' + part_weights.npz; teeth_lower moves rigidly with it",
+        },
         "groups": {
             "file": "groups.npz",
             "layout": "name -> uint32 sorted vertex indices; name.weights -> float32 in [0, 1]",

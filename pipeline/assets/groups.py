@@ -205,19 +205,28 @@ def _snap_front(p: Array, n: Array, xy: Array, zmin: float = 0.04, nz: float = 0
 
 
 def _jaw_contour(p: Array, n: Array, count: int = 17) -> Array:
-    """Frontal-silhouette points of the lower face from subject's right to left."""
+    """Frontal-silhouette points of the face from the subject's right temple to the left.
+
+    Like iBUG's annotation, the contour runs from about eye height on one side around
+    the chin to the other side, with points evenly spaced along its length.
+    """
     yc = -0.030
-    ang = np.radians(np.linspace(-84.0, 84.0, count))
-    ok = np.flatnonzero((p[:, 2] > 0.012) & (p[:, 1] < 0.0) & (p[:, 1] > -0.125))
+    # Face surface only: in front of the ears and, under the chin, in front of the throat.
+    zmin = np.interp(p[:, 1], [-0.125, -0.100, -0.060], [0.065, 0.040, 0.020])
+    ok = np.flatnonzero((p[:, 2] > zmin) & (p[:, 1] < 0.004) & (p[:, 1] > -0.125))
     rel = np.stack([p[ok, 0], p[ok, 1] - yc], axis=1)
     phi = np.arctan2(rel[:, 0], -rel[:, 1])  # 0 straight down, + toward subject's left
     rad = np.hypot(rel[:, 0], rel[:, 1])
-    out = []
-    for a in ang:
-        m = np.abs(phi - a) < np.radians(2.0)
-        cand = ok[m]
-        out.append(int(cand[np.argmax(rad[m])]))
-    return np.array(out, np.int64)
+    dense = []
+    for a in np.radians(np.arange(-112.0, 112.5, 1.0)):
+        m = np.abs(phi - a) < np.radians(1.5)
+        if np.any(m):
+            dense.append(int(ok[m][np.argmax(rad[m])]))
+    dense = np.array(dense)
+    xy = p[dense, :2].astype(np.float64)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    pick = np.searchsorted(arc, np.linspace(0.0, arc[-1], count))
+    return dense[np.clip(pick, 0, len(dense) - 1)].astype(np.int64)
 
 
 def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:

@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import golden_support as gs  # noqa: E402
+
 from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
@@ -33,18 +34,13 @@ jit.prepare_llvm()
 def render_in_subprocess(case: gs.Case, threads: int | None = None) -> np.ndarray:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "image.npy"
+        threading = f"dr.set_thread_count({threads})" if threads else ""
         code = (
-            "import sys; sys.path[:0] = [%r, %r]\n"
+            f"import sys; sys.path[:0] = [{str(ROOT)!r}, {str(ROOT / 'tests')!r}]\n"
             "import numpy as np, drjit as dr, golden_support as gs\n"
-            "%s\n"
-            "case = [c for c in gs.CASES if c.name == %r][0]\n"
-            "np.save(%r, gs.render_case(case))\n"
-        ) % (
-            str(ROOT),
-            str(ROOT / "tests"),
-            f"dr.set_thread_count({threads})" if threads else "",
-            case.name,
-            str(out),
+            f"{threading}\n"
+            f"case = [c for c in gs.CASES if c.name == {case.name!r}][0]\n"
+            f"np.save({str(out)!r}, gs.render_case(case))\n"
         )
         subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
         return np.load(out)

@@ -489,7 +489,8 @@ def _jaw_hinge(metadata: dict) -> tuple[np.ndarray, np.ndarray] | None:
     hinge = metadata.get("jaw_hinge")
     if not isinstance(hinge, dict) or "point" not in hinge:
         return None
-    return np.asarray(hinge["point"], np.float64), np.asarray(hinge.get("axis", (1, 0, 0)), np.float64)
+    point = np.asarray(hinge["point"], np.float64)
+    return point, np.asarray(hinge.get("axis", (1, 0, 0)), np.float64)
 
 
 def build_jaw(

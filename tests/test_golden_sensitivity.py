@@ -10,12 +10,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import golden_support as gs
 import numpy as np
 import pytest
+from helpers import REPO
 from PIL import Image
 
-import golden_support as gs
-from helpers import REPO
 from pipeline import config_rig
 
 META = gs.load_meta()

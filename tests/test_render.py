@@ -118,7 +118,8 @@ def test_apex_differs_from_neutral_at_mouth_corners_only(happiness):
         built, cfg.camera, cfg.render, render.select_variant("auto"), with_masks=True
     )
     neutral, apex = (
-        renderer.frame(posed.skin[t], parts={k: v[t] for k, v in posed.parts.items()}) for t in (0, 1)
+        renderer.frame(posed.skin[t], parts={k: v[t] for k, v in posed.parts.items()})
+        for t in (0, 1)
     )
     changed = np.abs(apex.rgba[..., :3] - neutral.rgba[..., :3]).max(-1) > 0.02
     background = (neutral.rgba[..., 3] == 0) & (apex.rgba[..., 3] == 0)

@@ -63,6 +63,7 @@ def test_cornea_only_rendered_when_paths_are_long_enough(tmp_path):
     from dataclasses import replace
 
     from helpers import make_toy_asset, write_config
+
     from pipeline import config, rig
 
     cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root="o"))

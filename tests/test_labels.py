@@ -51,3 +51,33 @@ def test_visibility_uses_depth_and_image_bounds():
     pixels = np.array([[1.5, 1.5], [1.5, 1.5], [2.5, 2.5], [9.0, 1.0]])
     z = np.array([0.501, 0.6, 0.7, 0.5])
     np.testing.assert_array_equal(labels.visibility(pixels, z, depth), [True, False, True, False])
+
+
+def test_mouth_corner_labels_sit_on_the_rendered_mouth_corners(tmp_path: Path):
+    """On the real head at apex: each labelled 2D mouth corner lies on the rendered skin
+    at its labelled depth, inside the rendered mask of its mouth-corner zone."""
+    from helpers import REPO
+    from pipeline import outputs
+
+    config = REPO / "configs" / "happiness.yaml"
+    assert cli.main([str(config), "--quiet", "--frames", "12", "--resolution", "160x160",
+                     "--spp", "4", "--output", str(tmp_path)]) == 0
+    label = json.loads((tmp_path / "happiness" / "labels.jsonl").read_text().splitlines()[0])
+    exr = outputs.read_exr(tmp_path / "happiness" / "exr" / "happiness.0012.exr")
+    named = label["landmarks"]["named"]
+    cam = label["camera"]
+    for side in ("left", "right"):
+        k = named["names"].index(f"mouth_corner_{side}")
+        point3d = np.array(named["points3d"][k])
+        x, y = named["points2d"][k]
+        np.testing.assert_allclose(reproject(point3d[None], cam)[0], [x, y], atol=1e-3)
+        assert named["visible"][k]
+        col, row = int(x), int(y)
+        z = (point3d - np.asarray(cam["world_from_camera"])[:3, 3]) @ np.asarray(
+            cam["world_from_camera"])[:3, 2]
+        window = exr["depth.Z"][row - 1:row + 2, col - 1:col + 2]
+        assert np.abs(window - z).min() < 0.003, (side, window, z)
+        mask = exr[f"mask.mouth_corner_{side}"][row - 2:row + 3, col - 2:col + 3]
+        assert mask.max() > 0.2, side
+        # Subject's left is the image's right.
+        assert (x > cam["cx"]) == (side == "left")

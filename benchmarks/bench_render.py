@@ -113,13 +113,20 @@ def main() -> None:
                 f"error/default {e / base_e:5.2f}  (variant {variant}, {size[0]}x{size[1]}, "
                 f"V={built.n_vertices})"
             )
+    # The reference has noise of its own: with raw error e_n^2 = s_n^2 + s_ref^2 and
+    # s_ref^2 = s_n^2 * n / n_ref for the tuned settings at n spp, s_ref follows, and a
+    # measured error e is corrected to sqrt(e^2 - s_ref^2).
+    raw = rows["mimika"][1]
+    ratio = args.spp / args.reference_spp
+    reference_noise = raw * np.sqrt(ratio / (1.0 + ratio))
     for preset, target in QUALITY_TARGETS.items():
-        error = rows[f"preset {preset}"][1]
+        measured = rows[f"preset {preset}"][1]
+        error = float(np.sqrt(max(measured**2 - reference_noise**2, 0.0)))
         verdict = "meets" if error <= target else "MISSES"
-        out["cases"][f"preset {preset}"]["target"] = target
+        out["cases"][f"preset {preset}"].update(target=target, rmse_corrected=error)
         if not args.json:
-            print(f"preset {preset}: rmse {error:.4f} {verdict} its target {target} "
-                  f"(reference {args.reference_spp} spp: its own noise is in this figure)")
+            print(f"preset {preset}: rmse {error:.4f} after removing the reference's own noise "
+                  f"({reference_noise:.4f}; measured {measured:.4f}) {verdict} its target {target}")
     if args.json:
         print(json.dumps(out, indent=2))
 

@@ -7,7 +7,7 @@ message); no numpy here either. Each mechanism contributes contraction channels
 The default set (``defaults: true``)::
 
     mechanisms:
-      defaults: true                 # DEFAULT_CHANNELS: 42 muscles, jaw, eyelids
+      defaults: true                 # DEFAULT_CHANNELS: 40 muscles, jaw, eyelids
       smooth: true                   # C1 falloffs at every muscle boundary (default)
       muscles:
         zygomatic_major_left: {pull: 0.015}          # override one parameter of a default

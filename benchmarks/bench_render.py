@@ -28,16 +28,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline import config, deform, expression, jit, render, rig  # noqa: E402
+from pipeline import config, jit, render, rig, runner  # noqa: E402
 from pipeline.config import QUALITY_PRESETS, QUALITY_TARGETS  # noqa: E402
 
 jit.prepare_llvm()
 
 
 def apex_pose(cfg, built):
-    expr = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps)
-    index = int(np.argmax(expr.factors.sum(1)))
-    return deform.apply(built, expr.factors[[index]])
+    expr = runner.job_expression(cfg, built)
+    return runner.pose_frames(built, expr.factors[[expr.apex_frame]])
 
 
 def timed_frame(renderer, poses, repeats):

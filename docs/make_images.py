@@ -18,15 +18,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pipeline import config, deform, expression, headpose, jit, media, outputs, render, rig  # noqa: E402
+from pipeline import config, jit, media, outputs, render, rig, runner  # noqa: E402
 
 jit.prepare_llvm()
 
 
 def apex_image(cfg, built, settings, variant) -> np.ndarray:
-    expr = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps)
-    factors = expr.factors[[int(np.argmax(expr.factors.sum(1)))]]
-    poses = headpose.apply(built, deform.apply(built, factors), factors)
+    expr = runner.job_expression(cfg, built)
+    poses = runner.pose_frames(built, expr.factors[[expr.apex_frame]])
     renderer = render.Renderer(built, cfg.camera, settings, variant)
     frame = renderer.frame(poses.skin[0], parts={k: v[0] for k, v in poses.parts.items()})
     return outputs.srgb_from_linear(frame.composited(settings.background))

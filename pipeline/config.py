@@ -152,6 +152,7 @@ class JobConfig:
     mapping: str
     poses: dict[str, Pose]
     keyframes: tuple[Keyframe, ...]
+    envelopes: tuple[Envelope, ...]
     expression_source: ExpressionSource | None
     fps: float
     n_frames: int
@@ -456,6 +457,7 @@ def validate(
     mechanisms = config_rig.parse(ck, top.get("mechanisms"), ("mechanisms",))
     channels = tuple(z.name for z in zones) + config_rig.channel_names(mechanisms)
     mapping, poses, keyframes = _expression(ck, top.get("expression"), channels)
+    envelopes = _envelopes(ck, top.get("expression"))
     expression_source = _source(ck, top.get("expression"), base_dir)
     fps, n_frames = _timeline(ck, top.get("timeline"), keyframes, expression_source)
     is_atlas = isinstance(top.get("expression"), dict) and "atlas" in top["expression"]
@@ -480,6 +482,7 @@ def validate(
         mapping=mapping,
         poses=poses,
         keyframes=keyframes,
+        envelopes=envelopes,
         expression_source=expression_source,
         fps=fps,
         n_frames=n_frames,
@@ -571,7 +574,9 @@ def _expression(
     ck: _Checker, value: Any, channels: tuple[str, ...]
 ) -> tuple[str, dict[str, Pose], tuple[Keyframe, ...]]:
     expr = ck.mapping(
-        value, ("expression",), ("mapping", "poses", "keyframes", "from", "options", "atlas")
+        value,
+        ("expression",),
+        ("mapping", "poses", "keyframes", "envelopes", "from", "options", "atlas"),
     )
     mapping = (
         ck.choice(
@@ -597,6 +602,8 @@ def _expression(
     kpath: Path_ = ("expression", "keyframes")
     if "from" in expr and raw_keys is None:
         return mapping, poses, ()
+    if "envelopes" in expr and raw_keys is None:  # envelopes over a neutral face
+        return mapping, poses, (Keyframe(0.0, Pose(), NEUTRAL_POSE, "linear"),)
     if "atlas" in expr:
         if raw_keys is not None or "from" in expr:
             ck.fail(("expression", "atlas"), "'atlas' replaces 'keyframes' and 'from'")
@@ -642,6 +649,60 @@ def _expression(
                 )
             keyframes.append(Keyframe(float(time), pose, pose_name, curve, where=ck.where(path)))
     return mapping, poses, tuple(keyframes)
+
+
+ENVELOPE_KEYS = ("au", "onset", "apex_start", "apex_end", "offset", "peak", "curve")
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A FACS-style AU event (as FACSHuman's .fani holds): 0 until ``onset``, rising to
+    ``peak`` at ``apex_start``, held until ``apex_end``, back to 0 at ``offset``.
+    Times in seconds; ``curve`` shapes both ramps (``linear`` or ``smoothstep``)."""
+
+    au: str
+    onset: float
+    apex_start: float
+    apex_end: float
+    offset: float
+    peak: float
+    curve: str = "linear"
+    where: str = ""
+
+
+def _envelopes(ck: _Checker, value: Any) -> tuple[Envelope, ...]:
+    expr = value if isinstance(value, dict) else {}
+    path: Path_ = ("expression", "envelopes")
+    raw = expr.get("envelopes")
+    if raw is None:
+        return ()
+    if not isinstance(raw, list) or not raw:
+        ck.fail(path, "expected a list of {au, onset, apex_start, apex_end, offset, peak}")
+        return ()
+    out = []
+    for i, item in enumerate(raw):
+        epath = path + (i,)
+        spec = ck.mapping(item, epath, ENVELOPE_KEYS)
+        missing = [k for k in ENVELOPE_KEYS[:5] if k not in spec]
+        if missing:
+            ck.fail(epath, f"missing {', '.join(missing)}")
+            continue
+        try:
+            au = str(facs.parse_au(spec["au"]))
+            peak = facs.intensity(spec.get("peak", 1.0))
+        except ValueError as exc:
+            ck.fail(epath, str(exc))
+            continue
+        times = [ck.number(spec[k], epath + (k,), lo=0.0) for k in ENVELOPE_KEYS[1:5]]
+        if any(t is None for t in times):
+            continue
+        if any(b < a for a, b in zip(times, times[1:], strict=False)):
+            ck.fail(epath, "need onset <= apex_start <= apex_end <= offset")
+            continue
+        curve = ck.choice(spec.get("curve", "linear"), epath + ("curve",), ("linear", "smoothstep"))
+        out.append(Envelope(au, *map(float, times), float(peak), curve or "linear",  # type: ignore[arg-type]
+                            where=ck.where(epath)))
+    return tuple(out)
 
 
 def _atlas(ck: _Checker, value: Any, path: Path_) -> tuple[Keyframe, ...]:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline import facs, importers, timeline
-from pipeline.config import Keyframe
+from pipeline.config import Envelope, Keyframe
 
 
 @dataclass(frozen=True)
@@ -39,19 +39,37 @@ class Expression:
     factors: np.ndarray
     emotions: tuple[str, ...]
 
+    @property
+    def apex_frame(self) -> int:
+        """0-based frame where the summed contraction peaks (first such frame)."""
+        return int(np.argmax(self.factors.sum(axis=1)))
+
 
 def evaluate(
-    keyframes: Sequence[Keyframe], channel_names: Sequence[str], n_frames: int, fps: float
+    keyframes: Sequence[Keyframe],
+    channel_names: Sequence[str],
+    n_frames: int,
+    fps: float,
+    envelopes: Sequence[Envelope] = (),
 ) -> Expression:
-    """Interpolate the keyframes at every frame and map AUs onto the rig's channels."""
+    """Interpolate the keyframes at every frame, lay the AU envelopes over them (an AU
+    takes the larger of its keyframed and enveloped value) and map AUs onto channels."""
     times = timeline.frame_times(n_frames, fps)
     key_times = np.array([k.time for k in keyframes], np.float64)
     curves = [k.curve for k in keyframes]
-    au_keys = tuple(sorted({au for k in keyframes for au in k.pose.aus}, key=_au_order))
+    used = {au for k in keyframes for au in k.pose.aus} | {e.au for e in envelopes}
+    au_keys = tuple(sorted(used, key=_au_order))
     key_aus = np.array(
         [[k.pose.aus.get(au, 0.0) for au in au_keys] for k in keyframes], np.float64
     ).reshape(len(keyframes), len(au_keys))
-    au_values = np.clip(timeline.sample(key_times, key_aus, curves, times), 0.0, 1.0)
+    au_values = timeline.sample(key_times, key_aus, curves, times)
+    for e in envelopes:
+        j = au_keys.index(e.au)
+        shape = timeline.envelope(
+            times, e.onset, e.apex_start, e.apex_end, e.offset, e.peak, e.curve
+        )
+        au_values[:, j] = np.maximum(au_values[:, j], shape)
+    au_values = np.clip(au_values, 0.0, 1.0)
     matrix = facs.au_matrix([facs.parse_au(au) for au in au_keys], channel_names)
     direct = timeline.factors(keyframes, channel_names, n_frames, fps)
     factors = np.clip(au_values @ matrix + direct, 0.0, 1.0).astype(np.float32)

@@ -48,11 +48,13 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def _expression(config: JobConfig, the_rig: rig.Rig, log: Callable[[str], None]):
-    """Keyframes or an imported track -> per-frame AUs and factors."""
+def job_expression(
+    config: JobConfig, the_rig: rig.Rig, log: Callable[[str], None] = lambda message: None
+) -> expression.Expression:
+    """Keyframes (+ envelopes) or an imported track -> per-frame AUs and factors."""
     if config.expression_source is None:
         return expression.evaluate(
-            config.keyframes, the_rig.channel_names, config.n_frames, config.fps
+            config.keyframes, the_rig.channel_names, config.n_frames, config.fps, config.envelopes
         )
     from pipeline import facs, importers
 
@@ -68,6 +70,11 @@ def _expression(config: JobConfig, the_rig: rig.Rig, log: Callable[[str], None])
         config.fps,
         emotion=f"imported:{Path(config.expression_source.path).name}",
     )
+
+
+def pose_frames(the_rig: rig.Rig, factors: np.ndarray, backend=None) -> deform.Poses:
+    """Deformation then head pose and gaze: the posed skin and parts of ``(T, K)`` factors."""
+    return headpose.apply(the_rig, deform.apply(the_rig, factors, backend=backend), factors)
 
 
 def frame_input_hash(
@@ -138,7 +145,7 @@ def run(
     the_rig = rig.build(config)
     seconds["rig"] = time.perf_counter() - started
 
-    expr = _expression(config, the_rig, log)
+    expr = job_expression(config, the_rig, log)
     all_factors = expr.factors
     job_dir = outputs.inside(Path(config.output.root), config.job)
     versions = package_versions()
@@ -178,8 +185,7 @@ def run(
         for start in range(0, len(todo), DEFORM_CHUNK):
             chunk = todo[start : start + DEFORM_CHUNK]
             t0 = time.perf_counter()
-            posed = deform.apply(the_rig, all_factors[chunk], backend=backend)
-            posed = headpose.apply(the_rig, posed, all_factors[chunk])
+            posed = pose_frames(the_rig, all_factors[chunk], backend)
             poses = posed.skin
             deform_each = (time.perf_counter() - t0) / len(chunk)
             seconds["deform"] = seconds.get("deform", 0.0) + deform_each * len(chunk)

@@ -51,6 +51,27 @@ CURVES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
 """Segment curves by the name used in YAML; ``cubic`` is handled per channel."""
 
 
+def envelope(
+    times: np.ndarray,
+    onset: float,
+    apex_start: float,
+    apex_end: float,
+    offset: float,
+    peak: float,
+    curve: str = "linear",
+) -> np.ndarray:
+    """FACS onset-apex-offset envelope at ``times (T,)`` seconds: 0 before ``onset``,
+    ``curve`` up to ``peak`` at ``apex_start``, ``peak`` until ``apex_end``, ``curve``
+    down to 0 at ``offset``. Returns ``(T,) float64``."""
+    shape = CURVES[curve]
+    rise = np.clip((times - onset) / max(apex_start - onset, 1e-12), 0.0, 1.0)
+    fall = np.clip((offset - times) / max(offset - apex_end, 1e-12), 0.0, 1.0)
+    up = np.where(times >= apex_start, 1.0, shape(rise))
+    down = np.where(times <= apex_end, 1.0, shape(fall))
+    inside = (times >= onset) & (times <= offset)
+    return np.where(inside, peak * np.minimum(up, down), 0.0)
+
+
 def frame_times(n_frames: int, fps: float) -> np.ndarray:
     """Times of frames 0..n_frames-1 in seconds: ``(T,) float64``."""
     return np.arange(n_frames, dtype=np.float64) / fps

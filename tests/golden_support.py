@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from helpers import REPO
 
-from pipeline import config, deform, expression, headpose, outputs, render, rig
+from pipeline import config, outputs, render, rig, runner
 
 GOLDEN = REPO / "tests" / "golden"
 FAILURES = REPO / "outputs" / "test-failures"
@@ -65,14 +65,14 @@ def load_case(case: Case):
 
 
 def case_frame(cfg, built, case: Case) -> tuple[int, np.ndarray]:
-    expr = expression.evaluate(cfg.keyframes, built.channel_names, cfg.n_frames, cfg.fps)
-    index = case.frame - 1 if case.frame is not None else int(np.argmax(expr.factors.sum(1)))
+    expr = runner.job_expression(cfg, built)
+    index = case.frame - 1 if case.frame is not None else expr.apex_frame
     return index, expr.factors[index]
 
 
 def pose_of(built, factors: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Posed skin ``(V, 3)`` and moving parts of one frame."""
-    poses = headpose.apply(built, deform.apply(built, factors[None]), factors[None])
+    poses = runner.pose_frames(built, factors[None])
     return poses.skin[0], {name: part[0] for name, part in poses.parts.items()}
 
 

@@ -183,3 +183,19 @@ def facs_value(emotion: str, mapping: str, au: str) -> float:
     from pipeline import facs
 
     return {str(k): v for k, v in facs.emotion_aus(emotion, mapping).items()}[au]
+
+
+def test_config_envelopes_parse_and_check_order(tmp_path, toy):
+    text = TOY_CONFIG.format(**toy)
+    start, end = text.index("expression:"), text.index("timeline:")
+    body = (
+        "expression:\n  envelopes:\n"
+        "    - {au: R12, onset: 0.1, apex_start: 0.3, apex_end: 0.6, offset: 0.9, peak: D}\n"
+        "    - {au: 6, onset: 0.5, apex_start: 0.2, apex_end: 0.6, offset: 0.9}\n"
+    )
+    found = problems_of(tmp_path, text[:start] + body + text[end:])
+    assert len(found) == 1 and "expression.envelopes[1]: need onset <= apex_start" in found[0]
+    good = body.replace("onset: 0.5, apex_start: 0.2", "onset: 0.1, apex_start: 0.2")
+    cfg = config.load(write_config(tmp_path, text[:start] + good + text[end:]))
+    assert [e.au for e in cfg.envelopes] == ["R12", "AU6"] and cfg.envelopes[0].peak == 0.75
+    assert len(cfg.keyframes) == 1  # a neutral base under the envelopes

@@ -40,3 +40,14 @@ def test_factors_are_clipped_to_unit_range():
     keys = [Keyframe(0.0, Pose(aus={"AU26": 1.0, "AU27": 1.0}), None, "linear")]
     expr = expression.evaluate(keys, ("jaw_open",), 1, 1.0)
     assert expr.factors[0, 0] == pytest.approx(1.0)
+
+
+def test_envelopes_lay_over_keyframes():
+    from pipeline.config import Envelope
+
+    keys = [Keyframe(0.0, Pose(aus={"AU12": 0.3}), None, "step")]
+    env = (Envelope("AU12", 1.0, 2.0, 3.0, 4.0, 1.0), Envelope("AU1", 0.0, 0.0, 1.0, 2.0, 0.5))
+    expr = expression.evaluate(keys, ("zygomatic_major_left", "frontalis_inner_left"), 5, 1.0, env)
+    assert expr.au_keys == ("AU1", "AU12")
+    np.testing.assert_allclose(expr.au_values[:, 1], [0.3, 0.3, 1.0, 1.0, 0.3], atol=1e-6)
+    np.testing.assert_allclose(expr.au_values[:, 0], [0.5, 0.5, 0.0, 0.0, 0.0], atol=1e-6)

@@ -57,6 +57,7 @@ def test_mouth_corner_labels_sit_on_the_rendered_mouth_corners(tmp_path: Path):
     """On the real head at apex: each labelled 2D mouth corner lies on the rendered skin
     at its labelled depth, inside the rendered mask of its mouth-corner zone."""
     from helpers import REPO
+
     from pipeline import outputs
 
     config = REPO / "configs" / "happiness.yaml"

@@ -53,3 +53,12 @@ def test_values_hold_outside_keys_and_missing_channels_are_zero():
 
 def test_frame_times_are_index_over_fps():
     np.testing.assert_allclose(timeline.frame_times(4, 8.0), [0.0, 0.125, 0.25, 0.375])
+
+
+def test_envelope_onset_apex_offset_shape():
+    times = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0])
+    out = timeline.envelope(times, onset=1.0, apex_start=2.0, apex_end=3.0, offset=4.0, peak=0.8)
+    np.testing.assert_allclose(out, [0, 0, 0, 0.4, 0.8, 0.8, 0.8, 0.4, 0], atol=1e-12)
+    smooth = timeline.envelope(times, 1.0, 2.0, 3.0, 4.0, 0.8, "smoothstep")
+    np.testing.assert_allclose(smooth[[3, 7]], [0.4, 0.4], atol=1e-12)  # symmetric midpoints
+    assert smooth.max() == pytest.approx(0.8) and smooth.min() == 0.0

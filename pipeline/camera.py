@@ -97,6 +97,25 @@ def at_frame(camera: CameraConfig, index: int, n_frames: int) -> CameraConfig:
     return dataclasses.replace(camera, yaw=yaw)
 
 
+def fit_face(camera: CameraConfig, points: np.ndarray, resolution: tuple[int, int]) -> CameraConfig:
+    """The camera re-aimed at the centre of ``points (L, 3)`` (head space) from the
+    distance at which their bounding box fills ``camera.fit_face`` of the image height
+    (or width, if that is the tighter one). A camera without ``fit_face`` is returned."""
+    if camera.fit_face is None or len(points) == 0:
+        return camera
+    lo, hi = points.min(0), points.max(0)
+    centre = 0.5 * (lo + hi)
+    width, height = resolution
+    tan_x = math.tan(math.radians(camera.fov) / 2)
+    tan_y = tan_x * height / width
+    half_h, half_w = 0.5 * (hi[1] - lo[1]), 0.5 * (hi[0] - lo[0])
+    depth = 0.5 * (hi[2] - lo[2])  # the nearest landmarks sit this far in front of the centre
+    distance = max(half_h / tan_y, half_w / tan_x) / camera.fit_face + depth
+    return dataclasses.replace(
+        camera, target=tuple(float(c) for c in centre), distance=float(distance)
+    )
+
+
 def build(camera: CameraConfig, resolution: tuple[int, int]) -> Camera:
     """The camera a config describes, at ``resolution`` (W, H) pixels."""
     origin = camera_origin(camera)

@@ -100,6 +100,9 @@ class CameraConfig:
     target: tuple[float, float, float] = (0.0, -0.02, 0.03)
     turntable: float = 0.0
     """Degrees of yaw swept linearly from the first frame to the last (0: still)."""
+    fit_face: float | None = None
+    """Crop to the face: aim at the landmarks' centre from the distance at which they
+    span this fraction of the image height (``target`` and ``distance`` are ignored)."""
 
 
 QUALITY_PRESETS = {
@@ -873,9 +876,12 @@ def _timeline(
 
 def _camera(ck: _Checker, value: Any) -> CameraConfig:
     spec = ck.mapping(
-        value, ("camera",), ("fov", "distance", "yaw", "pitch", "target", "turntable")
+        value, ("camera",), ("fov", "distance", "yaw", "pitch", "target", "turntable", "fit_face")
     )
     d = CameraConfig()
+    fit_face = None
+    if "fit_face" in spec:
+        fit_face = ck.number(spec["fit_face"], ("camera", "fit_face"), lo=0.05, hi=1.0)
     target = d.target
     if "target" in spec:
         raw = spec["target"]
@@ -900,6 +906,7 @@ def _camera(ck: _Checker, value: Any) -> CameraConfig:
             ck.number(spec.get("turntable", 0.0), ("camera", "turntable"), lo=-3600.0, hi=3600.0)
             or 0.0
         ),
+        fit_face=None if fit_face is None else float(fit_face),
     )
 
 

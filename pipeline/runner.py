@@ -7,6 +7,7 @@ its input hash and whose files exist is skipped, which makes a re-run resume.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import platform
@@ -143,6 +144,10 @@ def run(
     started = time.perf_counter()
     variant = render.select_variant(config.render.variant)
     the_rig = rig.build(config)
+    if config.camera.fit_face is not None:
+        face = the_rig.skin.positions[labels.landmark_sets(the_rig.landmarks).get("ibug68", [])]
+        fitted = camera.fit_face(config.camera, face, config.render.resolution)
+        config = dataclasses.replace(config, camera=fitted)
     seconds["rig"] = time.perf_counter() - started
 
     expr = job_expression(config, the_rig, log)

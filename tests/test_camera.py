@@ -35,3 +35,15 @@ def test_front_camera_sees_subject_left_on_image_right():
     cam = camera.build(CameraConfig(distance=0.7, target=(0.0, 0.0, 0.0)), (100, 100))
     pixels, _ = cam.project(np.array([[0.05, 0.0, 0.1]]))  # +X = subject's left
     assert pixels[0, 0] > 50
+
+
+def test_fit_face_frames_the_points():
+    points = np.array([[-0.05, -0.1, 0.05], [0.05, 0.04, 0.1]])
+    fitted = camera.fit_face(CameraConfig(fov=30.0, fit_face=0.8), points, (100, 100))
+    cam = camera.build(fitted, (100, 100))
+    np.testing.assert_allclose(fitted.target, [0.0, -0.03, 0.075])
+    corners = np.array([[x, y, 0.1] for x in (-0.05, 0.05) for y in (-0.1, 0.04)])
+    pixels, _ = cam.project(corners)
+    span = pixels[:, 1].max() - pixels[:, 1].min()
+    assert 75 <= span <= 85  # the taller extent fills 80 % of the height (front plane)
+    assert camera.fit_face(CameraConfig(), points, (100, 100)) == CameraConfig()

@@ -121,7 +121,8 @@ class Renderer:
         weights = rig.channel_weights() if with_masks else np.zeros((0, rig.n_vertices))
         keep = [k for k in range(len(weights)) if weights[k].any()]
         self.mask_names = tuple(rig.channel_names[k] for k in keep)
-        self.influence = weights[keep]
+        self.influence = weights[keep].astype(np.float32)
+        self.influence_any = self.influence.any(axis=0)
         self.mask_integrator = mi.load_dict(
             {
                 "type": "aov",
@@ -224,12 +225,16 @@ class Renderer:
         on_skin = (aov[..., 5] > 0) & (np.rint(aov[..., 0]) == self.skin_index)
         prim = np.rint(aov[..., 1][on_skin]).astype(np.int64)
         point = aov[..., 2:5][on_skin].astype(np.float64)
-        corners = pose[self.faces[prim]].astype(np.float64)  # (P, 3, 3)
-        bary = _barycentric(point, corners)
+        triangles = self.faces[prim]  # (P, 3)
+        bary = _barycentric(point, pose[triangles].astype(np.float64)).astype(np.float32)
+        # Only triangles some channel touches need the per-channel interpolation.
+        touched = self.influence_any[triangles].any(axis=1)
         out = {}
         for k, name in enumerate(self.mask_names):
-            values = np.einsum("pc,pc->p", bary, self.influence[k][self.faces[prim]])
             image = np.zeros(on_skin.shape, np.float32)
+            weights = self.influence[k][triangles[touched]]  # (P', 3)
+            values = np.zeros(len(prim), np.float32)
+            values[touched] = np.einsum("pc,pc->p", bary[touched], weights)
             image[on_skin] = np.clip(values, 0.0, 1.0)
             out[name] = image
         return out

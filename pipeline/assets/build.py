@@ -51,7 +51,7 @@ def _log(msg: str, t0: float, verbose: bool) -> None:
 
 
 def detail_centres(hp: HeadParams) -> list[tuple[tuple[float, float, float], float]]:
-    """Regions magnified before decimation so they keep more vertices: (centre, sigma)."""
+    """Regions that keep a denser mesh when decimating: ``(centre, sigma)`` pairs."""
     return [
         ((hp.eye_x, hp.eye_y, hp.eye_z + 0.008), 0.016),
         ((-hp.eye_x, hp.eye_y, hp.eye_z + 0.008), 0.016),
@@ -60,28 +60,34 @@ def detail_centres(hp: HeadParams) -> list[tuple[tuple[float, float, float], flo
     ]
 
 
-def _displacement(p: Array, centres, gain: float) -> Array:
-    d = np.zeros_like(p, dtype=np.float64)
-    for c, sigma in centres:
-        q = p - np.asarray(c)
-        w = np.exp(-np.einsum("ij,ij->i", q, q) / (sigma * sigma))
-        d += gain * w[:, None] * q
-    return d
+def decimate_with_detail(v: Array, f: Array, bp: BuildParams) -> tuple[Array, Array]:
+    """Decimate with a larger share of vertices around eyes, mouth and nose.
 
-
-def warp(p: Array, centres, gain: float) -> Array:
-    """Local magnification ``p + sum_c g exp(-|p-c|^2/s^2) (p - c)`` (monotone for g < 2)."""
-    p = p.astype(np.float64)
-    return p + _displacement(p, centres, gain)
-
-
-def unwarp(q: Array, centres, gain: float, iters: int = 60) -> Array:
-    """Inverse of :func:`warp` by fixed-point iteration (a contraction for g < 1)."""
-    q = q.astype(np.float64)
-    p = q.copy()
-    for _ in range(iters):
-        p = q - _displacement(p, centres, gain)
-    return p
+    Quadric decimation alone spreads vertices almost evenly here, so the surface is
+    split into a detail region (faces near :func:`detail_centres`) and the rest, each
+    decimated with its border kept, welded back, and given a final global pass that
+    mostly removes the dense ring along the split.
+    """
+    hp = bp.head
+    c = v[f].mean(axis=1).astype(np.float64)
+    w = np.zeros(len(c))
+    for centre, sigma in detail_centres(hp):
+        q = c - np.asarray(centre)
+        w = np.maximum(w, np.exp(-np.einsum("ij,ij->i", q, q) / (1.4 * sigma) ** 2))
+    detail = w > 0.35
+    pieces = []
+    for sel, target in (
+        (detail, bp.detail_vertices),
+        (~detail, bp.target_vertices - bp.detail_vertices + 2000),
+    ):
+        pv, pf, _ = mesh.remove_unreferenced(v, f[sel])
+        pieces.append(mesh.decimate(pv, pf, target, preserve_border=True))
+    allv = np.concatenate([pieces[0][0], pieces[1][0]]).astype(np.float64)
+    allf = np.concatenate([pieces[0][1], pieces[1][1] + len(pieces[0][0])])
+    # Kept borders are bit-identical on both sides, so an exact weld joins them.
+    uniq, inv = np.unique(allv, axis=0, return_inverse=True)
+    allf = inv.ravel()[allf].astype(np.uint32)
+    return mesh.decimate(uniq, allf, bp.target_vertices, preserve_border=True)
 
 
 def build_skin(bp: BuildParams, t0: float, verbose: bool):
@@ -103,10 +109,7 @@ def build_skin(bp: BuildParams, t0: float, verbose: bool):
     cut = sculpt.pocket_cut_mask(hi_v[hi_f].mean(axis=1), hp)
     hi_v, hi_f, _ = mesh.remove_unreferenced(hi_v, hi_f[~cut])
     hi_v, hi_f = mesh.largest_component(hi_v, hi_f)
-    centres = detail_centres(hp)
-    wv = warp(hi_v, centres, bp.detail_boost)
-    lo_v, lo_f = mesh.decimate(wv, hi_f, bp.target_vertices, preserve_border=True)
-    lo_v = unwarp(lo_v, centres, bp.detail_boost).astype(np.float32)
+    lo_v, lo_f = decimate_with_detail(hi_v, hi_f, bp)
     lo_v, lo_f = mesh.largest_component(lo_v, lo_f)
     lo_v = mesh.project_to_surface(fn, lo_v)
     lo_v, lo_f = mesh.clean(lo_v, lo_f)

@@ -70,7 +70,7 @@ def upper_lip_border(hp: HeadParams, x: Array) -> Array:
     """Height of the upper vermilion border (top of the upper-lip tube), metres."""
     s = np.clip(np.abs(x) / hp.mouth_half_width, 0.0, 1.0)
     taper = np.sqrt(np.maximum(1.0 - s * s, 0.0))
-    fall = 0.30 + 0.70 * taper**0.8
+    fall = 0.40 + 0.60 * taper**0.8
     t = np.abs(x)
     bow = 0.0011 * np.exp(-(((t - 0.0058) / 0.0035) ** 2)) - 0.0007 * np.exp(-((t / 0.0022) ** 2))
     return sculpt.mouth_line_y(hp, x) + 0.0030 + 0.0060 * fall + bow * taper
@@ -80,7 +80,7 @@ def lower_lip_border(hp: HeadParams, x: Array) -> Array:
     w = hp.mouth_half_width - 0.001
     s = np.clip(np.abs(x) / w, 0.0, 1.0)
     taper = np.sqrt(np.maximum(1.0 - s * s, 0.0))
-    fall = 0.30 + 0.70 * taper**0.8
+    fall = 0.40 + 0.60 * taper**0.8
     return sculpt.mouth_line_y(hp, x) - 0.0044 - 0.0062 * fall
 
 

@@ -132,8 +132,20 @@ def decimate(
     agg: float = 7.0,
     preserve_border: bool = False,
 ):
-    """Quadric decimation (fast_simplification) to about ``target_vertices`` vertices."""
+    """Quadric decimation (fast_simplification) to about ``target_vertices`` vertices.
+
+    The decimator sweeps faces in index order and stops once the target is met, so a
+    light reduction would thin out whichever part comes first (marching cubes emits
+    vertices sorted along x: one side of the face). A fixed shuffle of vertex and face
+    order spreads collapses evenly and keeps the result deterministic.
+    """
     target_faces = int(2 * target_vertices)
+    rng = np.random.default_rng(12345)
+    perm = rng.permutation(len(positions))
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(len(perm))
+    faces = inv[faces.astype(np.int64)][rng.permutation(len(faces))]
+    positions = positions[perm]
     pts, tri = fast_simplification.simplify(
         positions.astype(np.float64),
         faces.astype(np.int64),

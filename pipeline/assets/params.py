@@ -73,8 +73,8 @@ class BuildParams:
     grid_step: float = 0.0008
     """Marching-cubes grid step of the high-res sculpt (0.35 % of head height)."""
     target_vertices: int = 40000
-    detail_boost: float = 0.55
-    """Local magnification around eyes and mouth before decimation (more vertices there)."""
+    detail_vertices: int = 9000
+    """Share of ``target_vertices`` spent near eyes, mouth and nose (~2x the density)."""
     texture_size: int = 1024
     normal_size: int = 1024
     roughness_size: int = 512

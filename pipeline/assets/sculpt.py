@@ -81,7 +81,7 @@ def lip_tube(
     t = np.clip(x, -half_width, half_width)
     s = t / half_width
     taper = np.sqrt(np.maximum(1.0 - s * s, 0.0))
-    fall = 0.30 + 0.70 * taper**0.8
+    fall = 0.40 + 0.60 * taper**0.8
     yc = mouth_line_y(hp, t) + dy
     zc = arch_z(hp, t) + dz - 0.0020 * s * s
     ro = ry_out * fall

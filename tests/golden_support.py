@@ -24,6 +24,15 @@ GOLDEN = REPO / "tests" / "golden"
 FAILURES = REPO / "outputs" / "test-failures"
 RESOLUTION = (128, 128)
 SPP = 64
+THRESHOLDS = {"psnr_min": 60.0, "flip_max": 5e-4, "tile_max": 1.0}
+"""From ``benchmarks/golden_variation.py`` (LLVM, 2 cores, 128x128, 64 spp): the same case
+rendered again in-process, in a fresh process and with 1 instead of 2 Dr.Jit threads was
+bit-identical (PSNR inf, FLIP 0, tile 0); another sampler seed, the size of a legitimate
+noise change such as a new Mitsuba sampling pattern, gave 34-37 dB / FLIP 0.022-0.026 /
+tile 6.0-6.5; the smallest deliberate regression (one contraction factor +10 %) gave
+54.4 dB / 0.0011 / 2.2 and the key light +10 % 36.5 dB / 0.079 / 6.0. Same-version runs
+are therefore held to within about one 8-bit level (a margin for rounding on other CPUs),
+and other versions are skipped rather than compared against a noise-sized tolerance."""
 EMOTIONS = ("happiness", "sadness", "anger", "fear", "surprise", "disgust", "contempt")
 
 

@@ -59,7 +59,8 @@ def test_golden_image(case, update):
 
 
 def test_golden_geometry(update):
-    """Posed skin of each emotion at apex, within 1e-5 of the head height."""
+    """Posed skin of each emotion at apex, within 1e-5 of the head height. Stored as the
+    displacement from rest (float32, mostly zeros, so it compresses well)."""
     from pipeline.conventions import HEAD_HEIGHT
 
     path = gs.GOLDEN / "geometry.npz"
@@ -68,7 +69,7 @@ def test_golden_geometry(update):
         case = gs.Case(emotion, f"configs/{emotion}.yaml")
         cfg, built = gs.load_case(case)
         _, factors = gs.case_frame(cfg, built, case)
-        poses[emotion] = gs.pose_of(built, factors)[0].astype(np.float32)
+        poses[emotion] = (gs.pose_of(built, factors)[0] - built.skin.positions).astype(np.float32)
     if update:
         np.savez_compressed(path, **poses)
         return
@@ -88,6 +89,7 @@ def test_golden_meta_records_how_references_were_made(update):
                 "variant": "llvm_ad_rgb",
                 "resolution": list(gs.RESOLUTION),
                 "spp": gs.SPP,
+                "thresholds": gs.THRESHOLDS,
                 "cases": {
                     c.name: {"config": c.config, "frame": c.frame, "overrides": c.overrides}
                     for c in gs.CASES
@@ -97,4 +99,4 @@ def test_golden_meta_records_how_references_were_made(update):
         (gs.GOLDEN / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         return
     assert set(META["cases"]) == {c.name for c in gs.CASES}
-    assert {"psnr_min", "flip_max", "tile_max"} <= set(META["thresholds"])
+    assert META["thresholds"] == gs.THRESHOLDS, "thresholds changed: re-run --update-golden"

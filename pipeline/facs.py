@@ -42,10 +42,10 @@ this table is the code's):
 AU side name                 region channels (weight)
  1 L/R  Inner Brow Raiser    brow   frontalis_inner_* 1, secondary_frontalis_* 0.4, brow_inner 0.3
  2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.5, brow_* 0.3
- 4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6
- 5 L/R  Upper Lid Raiser     lids   levator_palpebrae_* 1, eyelid_raise_* 1
+ 4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6, depressor_supercilii_* 0.5
+ 5 L/R  Upper Lid Raiser     lids   eyelid_raise_* 1
  6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1
- 7 L/R  Lid Tightener        lids   orbicularis_oculi_palpebral_* 1, eyelid_close_* 0.15
+ 7 L/R  Lid Tightener        lids   orbicularis_oculi_palpebral_* 1, orbicularis_oculi_* 0.3, eyelid_close_* 0.15
  9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 0.6
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
 11 L/R  Nasolabial Deepener  mouth  labii_nasi_* 0.5, zygomatic_major_* 0.25
@@ -145,6 +145,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline import config_rig
+
 REGIONS = ("brow", "lids", "cheek", "nose", "mouth", "jaw", "head", "eyes")
 """Anatomical regions an AU belongs to (FACS upper face, lower face, head and eyes)."""
 
@@ -153,49 +155,24 @@ SIDES = ("L", "R")
 
 SIDE_SUFFIX = {"L": "_left", "R": "_right"}
 
-PAIRED_CHANNELS = (
-    "zygomatic_major",
-    "angular_depressor",
-    "frontalis_inner",
-    "frontalis_major",
-    "frontalis_outer",
-    "labii_nasi",
-    "inner_labii_nasi",
-    "lateral_corrugator",
-    "secondary_frontalis",
-    "levator_labii",
-    "depressor_labii",
-    "risorius",
-    "buccinator",
-    "nasalis",
-    "corrugator",
-    "levator_palpebrae",
-    "orbicularis_oculi_orbital",
-    "orbicularis_oculi_palpebral",
+PAIRED_CHANNELS = config_rig.PAIRED_MUSCLES + (
+    "orbicularis_oculi",
     "eyelid_close",
     "eyelid_raise",
     "brow",
     "mouth_corner",
 )
-"""Channels that come as ``<name>_left`` and ``<name>_right`` (the last two are seed zones)."""
+"""Channels that come as ``<name>_left`` and ``<name>_right``: the rig's paired linear
+muscles (``config_rig.PAIRED_MUSCLES``, the one list of them), the orbicularis oculi
+sphincters, the eyelids, and the seed's brow and mouth-corner zones."""
 
 MIDLINE_CHANNELS = (
     "mentalis",
     "orbicularis_oris",
-    "jaw_open",
+    config_rig.JAW_CHANNEL,
     "brow_inner",
-    "head_turn_left",
-    "head_turn_right",
-    "head_up",
-    "head_down",
-    "head_tilt_left",
-    "head_tilt_right",
-    "head_forward",
-    "head_back",
-    "eyes_left",
-    "eyes_right",
-    "eyes_up",
-    "eyes_down",
+    *config_rig.HEAD_CHANNELS,
+    *config_rig.GAZE_CHANNELS,
 )
 """Channels without a side: midline muscles, the jaw, the inner-brow zone, head and gaze."""
 
@@ -273,17 +250,17 @@ _CATALOGUE = (
         {"frontalis_outer": 1.0, "frontalis_major": 0.5, "brow": 0.3},
         "frontalis, pars lateralis"),
     _au(4, "Brow Lowerer", "brow", True,
-        {"corrugator": 1.0, "lateral_corrugator": 0.6},
+        {"corrugator": 1.0, "lateral_corrugator": 0.6, "depressor_supercilii": 0.5},
         "depressor glabellae, depressor supercilii, corrugator supercilii"),
     # Upper face: lids and cheeks.
     _au(5, "Upper Lid Raiser", "lids", True,
-        {"levator_palpebrae": 1.0, "eyelid_raise": 1.0},
+        {"eyelid_raise": 1.0},
         "levator palpebrae superioris"),
     _au(6, "Cheek Raiser", "cheek", True,
         {"orbicularis_oculi_orbital": 1.0},
         "orbicularis oculi, pars orbitalis"),
     _au(7, "Lid Tightener", "lids", True,
-        {"orbicularis_oculi_palpebral": 1.0, "eyelid_close": 0.15},
+        {"orbicularis_oculi_palpebral": 1.0, "orbicularis_oculi": 0.3, "eyelid_close": 0.15},
         "orbicularis oculi, pars palpebralis"),
     # Nose and lower face.
     _au(9, "Nose Wrinkler", "nose", True,

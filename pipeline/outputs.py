@@ -102,6 +102,22 @@ def write_jpg(path: Path, linear_rgb: np.ndarray, quality: int = 95) -> None:
     write_bytes(path, jpg_bytes(linear_rgb, quality))
 
 
+EXR_LAYERS = (
+    "R",
+    "G",
+    "B",
+    "A",
+    "albedo.R",
+    "albedo.G",
+    "albedo.B",
+    "normal.X",
+    "normal.Y",
+    "normal.Z",
+    "depth.Z",
+)
+"""Channels every frame's EXR holds, before the ``mask.<channel>`` layers."""
+
+
 def exr_channels(
     rgba: np.ndarray,
     albedo: np.ndarray,

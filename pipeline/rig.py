@@ -832,8 +832,8 @@ def zone_feather(positions: np.ndarray, mask: np.ndarray, zone: ZoneConfig) -> n
     distance = _edge_distance(positions, zone)
     if zone.feather <= 0 or not np.isfinite(distance).any():
         return mask.astype(np.float32)
-    t = np.clip(distance / zone.feather, 0.0, 1.0)
-    return np.where(mask, t * t * (3.0 - 2.0 * t), 0.0).astype(np.float32)
+    weight = muscle_math.smoothstep(distance / zone.feather)
+    return np.where(mask, weight, 0.0).astype(np.float32)
 
 
 def _zone_mask(

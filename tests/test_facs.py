@@ -17,8 +17,8 @@ PAIRED = [
     "zygomatic_major", "angular_depressor", "frontalis_inner", "frontalis_major",
     "frontalis_outer", "labii_nasi", "inner_labii_nasi", "lateral_corrugator",
     "secondary_frontalis", "levator_labii", "depressor_labii", "risorius", "buccinator",
-    "nasalis", "corrugator", "levator_palpebrae", "orbicularis_oculi_orbital",
-    "orbicularis_oculi_palpebral", "eyelid_close", "eyelid_raise",
+    "nasalis", "corrugator", "depressor_supercilii", "orbicularis_oculi_orbital",
+    "orbicularis_oculi_palpebral", "orbicularis_oculi", "eyelid_close", "eyelid_raise",
     "brow", "mouth_corner",  # seed zones brow_left/right, mouth_corner_left/right
 ]
 MIDLINE = [
@@ -34,9 +34,10 @@ ZONES = ["brow_left", "brow_right", "brow_inner", "mouth_corner_left", "mouth_co
 CHANNEL_REGION = {
     **dict.fromkeys(
         ["frontalis_inner", "frontalis_major", "frontalis_outer", "secondary_frontalis",
-         "corrugator", "lateral_corrugator", "brow", "brow_inner"], "brow"),
+         "corrugator", "lateral_corrugator", "depressor_supercilii", "brow", "brow_inner"],
+        "brow"),
     **dict.fromkeys(
-        ["levator_palpebrae", "orbicularis_oculi_palpebral", "eyelid_close", "eyelid_raise"],
+        ["orbicularis_oculi", "orbicularis_oculi_palpebral", "eyelid_close", "eyelid_raise"],
         "lids"),
     "orbicularis_oculi_orbital": "cheek",
     **dict.fromkeys(["nasalis", "inner_labii_nasi"], "nose"),
@@ -150,7 +151,7 @@ def test_catalogue_text_lists_every_au_and_is_the_docstring_table():
         assert line.split()[0] == str(number)
         assert facs.ACTION_UNITS[number].name in line
     assert all(line in facs.__doc__ for line in lines), "module docstring table is stale"
-    assert all(len(line) <= 100 for line in lines)
+    assert all(len(line) <= 120 for line in lines)
 
 
 # --------------------------------------------------------------------------- keys

@@ -19,19 +19,7 @@ def test_exr_round_trip_has_every_channel(tmp_path):
     path = tmp_path / "f.exr"
     outputs.write_exr(path, outputs.exr_channels(rgba, albedo, normal, depth, half=True))
     back = outputs.read_exr(path)
-    assert set(back) == {
-        "R",
-        "G",
-        "B",
-        "A",
-        "albedo.R",
-        "albedo.G",
-        "albedo.B",
-        "normal.X",
-        "normal.Y",
-        "normal.Z",
-        "depth.Z",
-    }
+    assert set(back) == set(outputs.EXR_LAYERS)
     assert back["R"].dtype == np.float16 and back["depth.Z"].dtype == np.float32
     np.testing.assert_allclose(back["G"], rgba[..., 1], atol=1e-3)
     np.testing.assert_array_equal(back["depth.Z"], depth)

@@ -150,19 +150,5 @@ def test_exr_of_cli_run_reopens_with_documented_channels(tmp_path: Path, toy):
     cfg, _ = toy
     assert cli.main([cfg.source, "--quiet", "--frames", "2", "--output", str(tmp_path)]) == 0
     channels = outputs.read_exr(tmp_path / "toy" / "exr" / "toy.0002.exr")
-    expected = {
-        "R",
-        "G",
-        "B",
-        "A",
-        "albedo.R",
-        "albedo.G",
-        "albedo.B",
-        "normal.X",
-        "normal.Y",
-        "normal.Z",
-        "depth.Z",
-        "mask.brow",
-        "mask.corner",
-    }
+    expected = {*outputs.EXR_LAYERS, "mask.brow", "mask.corner"}
     assert set(channels) == expected

@@ -21,6 +21,8 @@ from pipeline.errors import RenderError
 from pipeline.rig import Rig
 
 VARIANTS = {"cuda": "cuda_ad_rgb", "llvm": "llvm_ad_rgb", "scalar": "scalar_rgb"}
+ON_SURFACE = 2e-5
+"""Metres a mask-pass hit may lie off the skin triangle it names (float32 rounding)."""
 AOV_SPP = 4
 """Samples for the albedo/normal/depth pass: these converge far faster than shading."""
 
@@ -126,15 +128,9 @@ class Renderer:
         self.mask_integrator = mi.load_dict(
             {
                 "type": "aov",
-                "aovs": "shape:shape_index,prim:prim_index,position:position,distance:depth",
+                "aovs": "prim:prim_index,position:position,distance:depth",
             }
         )
-        # The shape_index AOV holds Dr.Jit's registry id of the hit shape (0 = no hit),
-        # not its position in scene.shapes(); ids depend on what else is alive.
-        import drjit as dr
-
-        skin = next(shape for shape in self.scene.shapes() if shape.id() == "skin")
-        self.skin_index = int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(skin))[0])
 
     def frame(
         self,
@@ -162,13 +158,11 @@ class Renderer:
             self.params["sensor.to_world"] = mi.Transform4f(
                 scene.sensor_to_world(mi, camera).matrix
             )
-        self.params[scene.SKIN_POSITIONS] = mi.Float(np.ascontiguousarray(pose, np.float32).ravel())
+        scene.set_buffer(self.params, scene.SKIN_POSITIONS, np.asarray(pose, np.float32))
         for name, positions in (parts or {}).items():
-            if name not in self.part_names:  # e.g. a cornea left out of this scene
-                continue
-            self.params[f"{name}.vertex_positions"] = mi.Float(
-                np.ascontiguousarray(positions, np.float32).ravel()
-            )
+            if name in self.part_names:  # not a part left out of this scene (a cornea)
+                key = f"{name}.vertex_positions"
+                scene.set_buffer(self.params, key, np.asarray(positions, np.float32))
         self.params.update()
         updated = time.perf_counter()
         rgba = np.array(
@@ -222,11 +216,21 @@ class Renderer:
             mi.render(self.scene, integrator=self.mask_integrator, spp=1, seed=self.seed),
             np.float32,
         )
-        on_skin = (aov[..., 5] > 0) & (np.rint(aov[..., 0]) == self.skin_index)
-        prim = np.rint(aov[..., 1][on_skin]).astype(np.int64)
-        point = aov[..., 2:5][on_skin].astype(np.float64)
+        # A hit is on the skin when it lies on the skin triangle its prim_index names: a
+        # test that works in every variant (the shape_index AOV holds a JIT registry id,
+        # which the scalar variants lack) and that an eye or tooth hit never passes.
+        hit = aov[..., 4] > 0
+        prim = np.rint(aov[..., 0][hit]).astype(np.int64)
+        point = aov[..., 1:4][hit].astype(np.float64)
+        valid = prim < len(self.faces)
+        corners = pose[self.faces[np.where(valid, prim, 0)]].astype(np.float64)
+        bary = _barycentric(point, corners)
+        off_surface = np.linalg.norm(np.einsum("pc,pck->pk", bary, corners) - point, axis=1)
+        on_triangle = valid & (bary.min(axis=1) > -1e-3) & (off_surface < ON_SURFACE)
+        on_skin = np.zeros(hit.shape, bool)
+        on_skin[hit] = on_triangle
+        prim, bary = prim[on_triangle], bary[on_triangle].astype(np.float32)
         triangles = self.faces[prim]  # (P, 3)
-        bary = _barycentric(point, pose[triangles].astype(np.float64)).astype(np.float32)
         # Only triangles some channel touches need the per-channel interpolation.
         touched = self.influence_any[triangles].any(axis=1)
         out = {}

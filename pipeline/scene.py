@@ -268,6 +268,12 @@ def environment_map(width: int = 256) -> np.ndarray:
     return (sky + 9.0 * lobe * np.float32([1.0, 0.93, 0.85])).astype(np.float32)
 
 
+def set_buffer(params: Any, key: str, values: np.ndarray) -> None:
+    """Write a flat mesh buffer in the array type the variant uses for it (a JIT array,
+    or a host array in the scalar variants, where ``mi.Float`` is a Python float)."""
+    params[key] = type(params[key])(np.ascontiguousarray(values).ravel())
+
+
 def mesh(mi: Any, part: MeshPart, bsdf: dict[str, Any]) -> Any:
     """A ``mi.Mesh`` holding the part's arrays in their own order (no merging)."""
     props = mi.Properties()
@@ -282,12 +288,12 @@ def mesh(mi: Any, part: MeshPart, bsdf: dict[str, Any]) -> Any:
         has_vertex_texcoords=has_uv,
     )
     params = mi.traverse(shape)
-    params["vertex_positions"] = mi.Float(part.positions.ravel())
-    params["faces"] = mi.UInt32(part.faces.ravel())
+    set_buffer(params, "vertex_positions", part.positions)
+    set_buffer(params, "faces", part.faces)
     if has_uv:
         flipped = part.uvs.copy()
         flipped[:, 1] = 1.0 - flipped[:, 1]
-        params["vertex_texcoords"] = mi.Float(flipped.ravel())
+        set_buffer(params, "vertex_texcoords", flipped)
     params.update()
     return shape
 
@@ -346,7 +352,8 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
     }
     if render.mode == "zones":
         colours = zone_colours(rig.channel_weights())
-        scene["skin"].add_attribute("vertex_color", 3, mi.Float(colours.ravel()))
+        attribute = type(mi.traverse(scene["skin"])["vertex_positions"])(colours.ravel())
+        scene["skin"].add_attribute("vertex_color", 3, attribute)
     for part in rendered_parts(rig, render):
         scene[part.name] = mesh(mi, part, part_bsdf(part, rig, render.mode))
     # Emitters are instantiated here, not left as nested dicts: the scene keeps

@@ -152,3 +152,17 @@ def test_exr_of_cli_run_reopens_with_documented_channels(tmp_path: Path, toy):
     channels = outputs.read_exr(tmp_path / "toy" / "exr" / "toy.0002.exr")
     expected = {*outputs.EXR_LAYERS, "mask.brow", "mask.corner"}
     assert set(channels) == expected
+
+
+def test_scalar_variant_renders_the_same_scene(toy):
+    cfg, built = toy
+    frames = {}
+    for variant in ("scalar_rgb", render.select_variant("auto")):
+        renderer = render.Renderer(built, cfg.camera, cfg.render, variant, with_masks=True)
+        frames[variant] = renderer.frame(built.skin.positions)
+    scalar, jit = frames["scalar_rgb"], frames[render.select_variant("auto")]
+    # Same silhouette up to edge pixels, where 4 samples land differently.
+    assert np.mean((scalar.rgba[..., 3] > 0.5) != (jit.rgba[..., 3] > 0.5)) < 0.02
+    assert scalar.rgba[..., :3].mean() == pytest.approx(jit.rgba[..., :3].mean(), rel=0.1)
+    assert set(scalar.masks) == set(jit.masks)
+    np.testing.assert_allclose(scalar.masks["brow"].mean(), jit.masks["brow"].mean(), rtol=0.1)

@@ -72,6 +72,20 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
         raise
 
 
+def remove_stale_temporaries(job_dir: Path) -> list[Path]:
+    """Delete the temporary files a killed run left behind (``atomic_write`` names them
+    ``.<stem>.<random><suffix>`` beside their target); call with the job lock held."""
+    removed = []
+    for folder in (
+        [job_dir, *(p for p in job_dir.iterdir() if p.is_dir())] if job_dir.is_dir() else []
+    ):
+        for path in folder.glob(".*"):
+            if path.is_file() and path.name != ".lock":
+                path.unlink(missing_ok=True)
+                removed.append(path)
+    return removed
+
+
 def write_bytes(path: Path, data: bytes) -> None:
     atomic_write(path, lambda tmp: tmp.write_bytes(data))
 

@@ -177,6 +177,9 @@ def run(
         return summary
 
     with outputs.job_lock(job_dir):
+        stale = outputs.remove_stale_temporaries(job_dir)
+        if stale:
+            log(f"{config.job}: removed {len(stale)} partial file(s) of an interrupted run")
         todo = []
         for i in config.frame_indices:
             (

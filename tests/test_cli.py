@@ -200,3 +200,55 @@ def test_cli_fani_without_clip_seconds_is_a_config_error(tmp_path, toy, capsys):
     )
     assert cli.main([str(write_config(tmp_path, text))]) == 2
     assert "a .fani source needs 'clip_seconds'" in capsys.readouterr().err
+
+
+def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):
+    """SIGKILL in the middle of a job: every file on disk is complete, a re-run renders
+    only the frames that were not finished and leaves no temporary files."""
+    import signal
+    import time
+
+    from PIL import Image
+
+    text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 40")
+    path = write_config(tmp_path, text)
+    job = Path(toy["root"]) / "toy"
+    args = [sys.executable, "-m", "pipeline.cli", str(path), "--quiet", "--resolution", "160x160",
+            "--spp", "64"]
+    process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < 3:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    done = sorted((job / "state").glob("*.json"))
+    assert 3 <= len(done) < 40, "the job finished before it could be killed"
+    for jpg in (job / "frames").glob("toy.*.jpg"):
+        with Image.open(jpg) as image:
+            image.load()  # a truncated JPG raises here
+    result = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert f"skipped {len(done)} already done" in result.stderr
+    assert len(list((job / "frames").glob("toy.*.jpg"))) == 40
+    leftovers = [p for d in ("frames", "exr", "state") for p in (job / d).glob(".*")]
+    assert leftovers == []
+
+
+def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy):
+    import signal
+    import time
+
+    text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 40")
+    path = write_config(tmp_path, text)
+    job = Path(toy["root"]) / "toy"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pipeline.cli", str(path), "--quiet", "--resolution", "160x160",
+         "--spp", "64"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < 2:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert err.strip().splitlines()[-1].startswith("run-pipeline: interrupted")
+    assert len(list((job / "state").glob("*.json"))) >= 2

@@ -79,12 +79,17 @@ def pose_frames(the_rig: rig.Rig, factors: np.ndarray, backend=None) -> deform.P
 
 
 def frame_input_hash(
-    config: JobConfig, index: int, asset_hash: str, factors: np.ndarray, versions: dict
+    config: JobConfig,
+    index: int,
+    asset_hash: str,
+    expr: expression.Expression,
+    versions: dict,
 ) -> str:
-    """Hash of everything that decides one frame's files."""
+    """Hash of everything that decides one frame's files and label."""
     digest = hashlib.sha256()
     for part in (
         asset_hash,
+        repr((expr.au_keys, expr.emotions[index], config.mapping, index / config.fps)),
         repr(camera.at_frame(config.camera, index, config.n_frames)),
         repr(config.render),
         repr((config.output.kinds, config.output.jpg_quality, config.output.exr_half)),
@@ -92,7 +97,8 @@ def frame_input_hash(
         repr(sorted(versions.items())),
     ):
         digest.update(part.encode())
-    digest.update(np.ascontiguousarray(factors, np.float32).tobytes())
+    digest.update(np.ascontiguousarray(expr.factors[index], np.float32).tobytes())
+    digest.update(np.ascontiguousarray(expr.au_values[index], np.float32).tobytes())
     return digest.hexdigest()[:20]
 
 
@@ -155,7 +161,7 @@ def run(
     job_dir = outputs.inside(Path(config.output.root), config.job)
     versions = package_versions()
     hashes = {
-        i: frame_input_hash(config, i, the_rig.asset_hash, all_factors[i], versions)
+        i: frame_input_hash(config, i, the_rig.asset_hash, expr, versions)
         for i in config.frame_indices
     }
     summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds)

@@ -371,7 +371,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=28,
         start=0.95,
         end=1.3,
-        pull=0.004,
+        pull=0.007,
     ),
     "nasalis": _linear(
         _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.0), depth=0.004),
@@ -404,7 +404,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=40,
         start=0.95,
         end=1.58,
-        pull=0.004,
+        pull=0.007,
     ),
     "orbicularis_oculi_palpebral": {
         "type": "sphincter",
@@ -419,19 +419,21 @@ _LEFT_MUSCLES: dict[str, dict] = {
 _SINGLE_MUSCLES: dict[str, dict] = {
     "mentalis": _linear(
         _ref("ibug:57", (0.0, -0.008, 0.0), depth=0.01),
-        _ref("ibug:8", (0.0, 0.012, 0.0)),
-        angle=30,
+        # The insertion sits on the chin's front surface (ibug 8 is its underside), so
+        # the chin skin lies inside the cone rather than on its edge.
+        _ref("ibug:8", (0.0, 0.014, 0.012)),
+        angle=60,
         start=0.95,
-        end=1.4,
-        pull=0.004,
+        end=1.7,
+        pull=0.005,
         exclude=["lip_upper"],
     ),
     "orbicularis_oris": {
         "type": "sphincter",
         "centre": _ref(["ibug:62", "ibug:66"]),
         "semi_axes": [0.036, 0.024],
-        "squeeze": [0.25, 0.2],
-        "pucker": 0.004,
+        "squeeze": [0.35, 0.28],
+        "pucker": 0.007,
         "depth": 0.03,
     },
 }

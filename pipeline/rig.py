@@ -521,6 +521,10 @@ def build_jaw(
     if "jaw" not in points.groups:
         raise AssetError(f"{jaw.where}: jaw: the asset has no 'jaw' vertex group")
     weights = points.groups["jaw"].astype(np.float32)
+    if "lip_upper" in points.groups:
+        # The upper lip hangs from the maxilla: where the asset's jaw weights reach into
+        # it along the closed-mouth line, the open jaw would drag it down past the lower lip.
+        weights = weights * (1.0 - points.groups["lip_upper"].astype(np.float32))
     moving = []
     stomion = _stomion_y(points)
     for part in parts:

@@ -114,6 +114,12 @@ def face(tmp_path_factory):
     return rig.build(config.load(folder / "job.yaml"))
 
 
+@pytest.fixture(params=["toy face", "head asset"])
+def any_face(request, face, happiness):
+    """The symmetric toy face and the real head with the default mechanisms."""
+    return face if request.param == "toy face" else happiness[1]
+
+
 def channel(built, name, value=1.0, n_frames=1):
     factors = np.zeros((n_frames, len(built.channel_names)), np.float32)
     factors[:, built.channel_names.index(name)] = value
@@ -229,37 +235,39 @@ def built_asset(built):
 
 
 @pytest.mark.parametrize("cf", [0.25, 0.5, 0.75, 1.0])
-def test_lips_do_not_cross_when_the_jaw_opens(face, cf):
-    posed = deform.apply(face, channel(face, "jaw_open", cf)).skin[0]
-    assert lip_order_violations(face, posed) <= lip_order_violations(face, face.skin.positions)
-    lower = rig.load_group_weights(built_asset(face), face.n_vertices)["lip_lower"] > 0.5
-    assert posed[lower, 1].mean() < face.skin.positions[lower, 1].mean() - 0.005 * cf
+def test_lips_do_not_cross_when_the_jaw_opens(any_face, cf):
+    posed = deform.apply(any_face, channel(any_face, "jaw_open", cf)).skin[0]
+    assert lip_order_violations(any_face, posed) <= lip_order_violations(
+        any_face, any_face.skin.positions
+    )
+    lower = rig.load_group_weights(built_asset(any_face), any_face.n_vertices)["lip_lower"] > 0.5
+    assert posed[lower, 1].mean() < any_face.skin.positions[lower, 1].mean() - 0.005 * cf
 
 
 @pytest.mark.parametrize("side", [0, 1])
-def test_eyelids_never_pass_through_the_eyeball(face, side):
-    lids = face.eyelids
+def test_eyelids_never_pass_through_the_eyeball(any_face, side):
+    lids = any_face.eyelids
     tag = ("left", "right")[side]
     lid = (lids.upper_weights[side] > 0) | (lids.lower_weights[side] > 0)
-    rest_distance = np.linalg.norm(face.skin.positions[lid] - lids.centres[side], axis=1)
+    rest_distance = np.linalg.norm(any_face.skin.positions[lid] - lids.centres[side], axis=1)
     assert rest_distance.min() >= lids.radii[side]
     for cf in np.linspace(0.0, 1.0, 6):
-        factors = channel(face, f"eyelid_close_{tag}", cf)
+        factors = channel(any_face, f"eyelid_close_{tag}", cf)
         # Squeezing muscles push the lids toward the eye at the same time.
         for name in (f"orbicularis_oculi_{tag}", f"orbicularis_oculi_palpebral_{tag}"):
-            factors[0, face.channel_names.index(name)] = 1.0
-        posed = deform.apply(face, factors).skin[0]
+            factors[0, any_face.channel_names.index(name)] = 1.0
+        posed = deform.apply(any_face, factors).skin[0]
         distance = np.linalg.norm(posed[lid] - lids.centres[side], axis=1)
         assert distance.min() >= lids.radii[side] - 1e-6
 
 
-def test_eyelid_closure_brings_the_margins_together(face):
-    lids = face.eyelids
+def test_eyelid_closure_brings_the_margins_together(any_face):
+    lids = any_face.eyelids
     upper = lids.upper_weights[0] > 0.5
     lower = lids.lower_weights[0] > 0.5
     assert upper.sum() >= 2 and lower.sum() >= 2
-    posed = deform.apply(face, channel(face, "eyelid_close_left", 1.0)).skin[0]
-    gap_before = face.skin.positions[upper, 1].min() - face.skin.positions[lower, 1].max()
+    posed = deform.apply(any_face, channel(any_face, "eyelid_close_left", 1.0)).skin[0]
+    gap_before = any_face.skin.positions[upper, 1].min() - any_face.skin.positions[lower, 1].max()
     gap_after = posed[upper, 1].min() - posed[lower, 1].max()
     assert gap_after < 0.25 * gap_before
 

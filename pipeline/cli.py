@@ -1,16 +1,18 @@
 """``run-pipeline``: argument parsing, progress display, one-line errors and exit codes.
 
 Exit codes: 0 success, 2 config error, 3 asset error, 4 render error,
-5 output error, 130 interrupted (Ctrl-C; finished frames stay valid, a re-run
+5 output error, 130 interrupted (Ctrl-C or SIGTERM; finished frames stay valid, a re-run
 resumes), 1 anything unexpected (the traceback only with ``--debug``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 from pipeline import __version__
 from pipeline.errors import ConfigError, MimikaError
@@ -147,6 +149,27 @@ def _progress_factory(quiet: bool):
     return factory
 
 
+@contextlib.contextmanager
+def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
+    """While rendering, Ctrl-C (SIGINT) or SIGTERM asks the run to stop after the frame
+    in flight, whose result is then thrown away; a second Ctrl-C stops at once. The
+    flag does not depend on Python seeing a KeyboardInterrupt: Mitsuba installs its own
+    SIGINT handler during a render, cuts the render short and only then chains to ours."""
+    requested = []
+
+    def handler(signum, frame):
+        if requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        requested.append(signum)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: bool(requested)
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     cli = parser()
     args = cli.parse_args(argv)
@@ -169,7 +192,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         cfg = config_module.load(args.config, _overrides(args))
         from pipeline import runner
 
-        summary = runner.run(cfg, dry_run=args.dry_run, progress=_progress_factory(args.quiet))
+        with _stop_on_interrupt() as stop_requested:
+            summary = runner.run(
+                cfg,
+                dry_run=args.dry_run,
+                progress=_progress_factory(args.quiet),
+                stop_requested=stop_requested,
+            )
     except KeyboardInterrupt:
         print(
             "run-pipeline: interrupted; finished frames are kept, run again to resume",

@@ -129,6 +129,7 @@ def run(
     dry_run: bool = False,
     progress: Callable[[int], Progress] | None = None,
     log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
+    stop_requested: Callable[[], bool] = lambda: False,
 ) -> RunSummary:
     """Render the job's selected frames.
 
@@ -143,6 +144,11 @@ def run(
         called after each frame with (frames done, frame index).
     log
         Where one-line status messages go.
+    stop_requested
+        Polled before and after every frame's render; when it turns true the run
+        raises ``KeyboardInterrupt`` without writing that frame. Mitsuba's own Ctrl-C
+        handler may cut a render short, so a frame rendered while a stop was asked
+        for is never trusted.
     """
     from pipeline import render
 
@@ -227,6 +233,7 @@ def run(
                     hashes[index],
                     deform_each,
                     seconds,
+                    stop_requested,
                 )
                 summary.rendered.append(index)
                 if tick:
@@ -288,10 +295,15 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
 
 
 def _render_one(
-    config, renderer, the_rig, job_dir, index, pose, parts, expr, input_hash, deform_s, seconds
+    config, renderer, the_rig, job_dir, index, pose, parts, expr, input_hash, deform_s, seconds,
+    stop_requested,
 ):
+    if stop_requested():
+        raise KeyboardInterrupt
     frame_camera = camera.at_frame(config.camera, index, config.n_frames)
     frame = renderer.frame(pose, frame_camera, parts)
+    if stop_requested():
+        raise KeyboardInterrupt
     label = labels.frame_label(
         index,
         index / config.fps,

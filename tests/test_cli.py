@@ -234,9 +234,12 @@ def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):
     assert leftovers == []
 
 
-def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy):
+@pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM"])
+def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy, signum):
     import signal
     import time
+
+    from PIL import Image
 
     text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 40")
     path = write_config(tmp_path, text)
@@ -247,8 +250,13 @@ def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy):
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < 2:
         time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(getattr(signal, signum))
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 130
+    assert process.returncode == 130, err
     assert err.strip().splitlines()[-1].startswith("run-pipeline: interrupted")
-    assert len(list((job / "state").glob("*.json"))) >= 2
+    states = list((job / "state").glob("*.json"))
+    assert 2 <= len(states) < 40
+    # Every frame that claims to be done is complete (none is a cut-short render).
+    for state in states:
+        with Image.open(job / "frames" / f"toy.{state.stem}.jpg") as image:
+            image.load()

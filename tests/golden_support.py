@@ -8,9 +8,7 @@ references (posed skin per emotion apex) are ``tests/golden/geometry.npz``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -64,7 +62,6 @@ class Perturbation:
     """Deliberate regressions the golden comparison must catch."""
 
     factor_scale: dict[str, float] = field(default_factory=dict)
-    rig_edit: Callable[[rig.Rig], rig.Rig] | None = None
     light_scale: dict[str, float] = field(default_factory=dict)
 
 
@@ -89,8 +86,6 @@ def render_case(case: Case, perturbation: Perturbation | None = None) -> np.ndar
     """The case's frame as ``(H, W, 3) uint8`` sRGB, as the JPG writer would encode it."""
     cfg, built = load_case(case)
     perturbation = perturbation or Perturbation()
-    if perturbation.rig_edit is not None:
-        built = perturbation.rig_edit(built)
     _, factors = case_frame(cfg, built, case)
     factors = factors.copy()
     for name, scale in perturbation.factor_scale.items():
@@ -155,6 +150,3 @@ def write_failure(name: str, test: np.ndarray, golden: np.ndarray) -> Path:
     )
     return FAILURES / f"{name}.diff.png"
 
-
-def replace(obj, **changes):
-    return dataclasses.replace(obj, **changes)

@@ -121,6 +121,16 @@ def _is_done(job_dir: Path, index: int, input_hash: str, files: dict[str, str]) 
     return all((job_dir / rel).is_file() for rel in files.values())
 
 
+def _split_done(
+    config: JobConfig, job_dir: Path, hashes: dict[int, str]
+) -> tuple[list[int], list[int]]:
+    """The selected frames as (to render, already done with matching inputs)."""
+    todo, done = [], []
+    for i in config.frame_indices:
+        (done if _is_done(job_dir, i, hashes[i], frame_files(config, i)) else todo).append(i)
+    return todo, done
+
+
 Progress = Callable[[int, int], None]
 
 
@@ -173,30 +183,21 @@ def run(
     summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds)
 
     if dry_run:
-        todo = [
-            i
-            for i in config.frame_indices
-            if not _is_done(job_dir, i, hashes[i], frame_files(config, i))
-        ]
+        todo, summary.skipped = _split_done(config, job_dir, hashes)
         log(
             f"{config.job}: {len(config.frame_indices)} frame(s) selected, {len(todo)} to render, "
             f"{config.render.resolution[0]}x{config.render.resolution[1]} "
-            f"at {config.render.spp} spp, "
-            f"variant {variant}, {the_rig.n_vertices} skin vertices, zones: "
-            f"{', '.join(the_rig.channel_names) or 'none'}; output {job_dir}"
+            f"at {config.render.spp} spp, variant {variant}, {the_rig.n_vertices} skin "
+            f"vertices, {len(the_rig.channel_names)} channels ({the_rig.n_zones} zones); "
+            f"output {job_dir}"
         )
-        summary.skipped = [i for i in config.frame_indices if i not in todo]
         return summary
 
     with outputs.job_lock(job_dir):
         stale = outputs.remove_stale_temporaries(job_dir)
         if stale:
             log(f"{config.job}: removed {len(stale)} partial file(s) of an interrupted run")
-        todo = []
-        for i in config.frame_indices:
-            (
-                summary.skipped if _is_done(job_dir, i, hashes[i], frame_files(config, i)) else todo
-            ).append(i)
+        todo, summary.skipped = _split_done(config, job_dir, hashes)
         if summary.skipped:
             log(f"{config.job}: {len(summary.skipped)} frame(s) already done, skipping them")
         tick = progress(len(todo)) if progress else None

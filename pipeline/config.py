@@ -371,9 +371,18 @@ class _Checker:
         return (float(lo), float(hi))
 
     def name(self, value: Any, path: Path_) -> str | None:
-        ok = isinstance(value, str) and value and all(c.isalnum() or c in "_-." for c in value)
+        # Names become file and folder names: no separators, and no leading dot (".." or
+        # a hidden file).
+        ok = (
+            isinstance(value, str)
+            and value
+            and not value.startswith(".")
+            and all(c.isascii() and (c.isalnum() or c in "_-.") for c in value)
+        )
         if not ok:
-            self.fail(path, f"expected a name of letters, digits, '_', '-', '.', got {value!r}")
+            self.fail(
+                path, f"expected a name of letters, digits, '_', '-', '.' (not first), got {value!r}"
+            )
             return None
         return value
 

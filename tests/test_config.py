@@ -199,3 +199,10 @@ def test_config_envelopes_parse_and_check_order(tmp_path, toy):
     cfg = config.load(write_config(tmp_path, text[:start] + good + text[end:]))
     assert [e.au for e in cfg.envelopes] == ["R12", "AU6"] and cfg.envelopes[0].peak == 0.75
     assert len(cfg.keyframes) == 1  # a neutral base under the envelopes
+
+
+@pytest.mark.parametrize("job", ["..", ".hidden", "a/b", "a b", "naïve"])
+def test_config_job_name_must_be_a_safe_file_name(tmp_path, toy, job):
+    text = TOY_CONFIG.format(**toy).replace("job: toy", f"job: {job!r}")
+    (problem,) = problems_of(tmp_path, text)
+    assert "job: expected a name" in problem

@@ -381,7 +381,8 @@ class _Checker:
         )
         if not ok:
             self.fail(
-                path, f"expected a name of letters, digits, '_', '-', '.' (not first), got {value!r}"
+                path,
+                f"expected a name of letters, digits, '_', '-', '.' (not first), got {value!r}",
             )
             return None
         return value
@@ -712,8 +713,15 @@ def _envelopes(ck: _Checker, value: Any) -> tuple[Envelope, ...]:
             ck.fail(epath, "need onset <= apex_start <= apex_end <= offset")
             continue
         curve = ck.choice(spec.get("curve", "linear"), epath + ("curve",), ("linear", "smoothstep"))
-        out.append(Envelope(au, *map(float, times), float(peak), curve or "linear",  # type: ignore[arg-type]
-                            where=ck.where(epath)))
+        out.append(
+            Envelope(
+                au,
+                *map(float, times),
+                float(peak),
+                curve or "linear",  # type: ignore[arg-type]
+                where=ck.where(epath),
+            )
+        )
     return tuple(out)
 
 
@@ -935,8 +943,11 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
     spec = dict(ck.mapping(value, ("render",), keys))
     d = RenderConfig()
     if "quality" in spec or "quality" in overrides:
-        quality = ck.choice(overrides.get("quality", spec.get("quality")), ("render", "quality"),
-                            tuple(QUALITY_PRESETS))
+        quality = ck.choice(
+            overrides.get("quality", spec.get("quality")),
+            ("render", "quality"),
+            tuple(QUALITY_PRESETS),
+        )
         preset = QUALITY_PRESETS.get(quality or "", {})
         # A preset named on the command line beats the file's keys; one named in the file
         # is a default that the file's own keys refine. CLI flags beat both.
@@ -963,7 +974,10 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
         overrides.get("variant", spec.get("variant", d.variant)), ("render", "variant"), VARIANTS
     )
     seed = ck.number(
-        overrides.get("seed", spec.get("seed", d.seed)), ("render", "seed"), lo=0, hi=2**31 - 1,
+        overrides.get("seed", spec.get("seed", d.seed)),
+        ("render", "seed"),
+        lo=0,
+        hi=2**31 - 1,
         integer=True,
     )
     max_depth = ck.number(

@@ -123,8 +123,7 @@ class Renderer:
         weights = rig.channel_weights() if with_masks else np.zeros((0, rig.n_vertices))
         keep = [k for k in range(len(weights)) if weights[k].any()]
         self.mask_names = tuple(rig.channel_names[k] for k in keep)
-        self.influence = weights[keep].astype(np.float32)
-        self.influence_any = self.influence.any(axis=0)
+        self.influence_by_vertex = np.ascontiguousarray(weights[keep].T, np.float32)  # (V, K)
         self.mask_integrator = mi.load_dict(
             {
                 "type": "aov",
@@ -231,17 +230,11 @@ class Renderer:
         on_skin[hit] = on_triangle
         prim, bary = prim[on_triangle], bary[on_triangle].astype(np.float32)
         triangles = self.faces[prim]  # (P, 3)
-        # Only triangles some channel touches need the per-channel interpolation.
-        touched = self.influence_any[triangles].any(axis=1)
-        out = {}
-        for k, name in enumerate(self.mask_names):
-            image = np.zeros(on_skin.shape, np.float32)
-            weights = self.influence[k][triangles[touched]]  # (P', 3)
-            values = np.zeros(len(prim), np.float32)
-            values[touched] = np.einsum("pc,pc->p", bary[touched], weights)
-            image[on_skin] = np.clip(values, 0.0, 1.0)
-            out[name] = image
-        return out
+        # All channels at once: one gather of (P, K) rows per triangle corner.
+        values = sum(bary[:, c, None] * self.influence_by_vertex[triangles[:, c]] for c in range(3))
+        images = np.zeros(on_skin.shape + (len(self.mask_names),), np.float32)
+        images[on_skin] = np.clip(values, 0.0, 1.0)
+        return {name: images[..., k] for k, name in enumerate(self.mask_names)}
 
 
 def _barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:

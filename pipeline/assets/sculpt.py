@@ -111,11 +111,8 @@ def fissure_sdf2(hp: HeadParams, dx: Array, dy: Array) -> Array:
     wm, wl = hp.fissure_medial, hp.fissure_lateral
     xm = 0.5 * (wl - wm)
     w = 0.5 * (wl + wm)
-    s = np.clip((dx - xm) / w, -1.0, 1.0)
-    yc = hp.canthus_medial_y + (hp.canthus_lateral_y - hp.canthus_medial_y) * (s + 1.0) * 0.5
-    a = np.maximum(1.0 - s * s, 0.0)
-    up = yc + hp.fissure_up * a**0.62 * (1.0 - 0.18 * s)
-    lo = yc - hp.fissure_down * a**0.80 * (1.0 + 0.12 * s)
+    up = lid_margin(hp, dx, upper=True)
+    lo = lid_margin(hp, dx, upper=False)
     return np.maximum(np.maximum(dy - up, lo - dy), np.abs(dx - xm) - w).astype(F32)
 
 

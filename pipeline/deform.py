@@ -422,18 +422,11 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
     table = m.Float(factors.ravel())
     p = dr.gather(m.Array3f, a["rest"], vertex)
 
-    # 1. Zones, eq. 3.1 (Z is fixed per rig, so the loop unrolls into the kernel).
+    # 1. Zones, eq. 3.1.
     if arrays.n_zones:
-        numerator = dr.zeros(m.Array3f, n_frames * n_total)
-        denominator = dr.zeros(m.Float, n_frames * n_total)
-        for z in range(arrays.n_zones):
-            factor = dr.gather(m.Float, table, row + z)
-            weight = factor * dr.gather(m.Float, a["zone_weights"], z * n_total + vertex)
-            numerator += (
-                weight * factor * dr.gather(m.Array3f, a["zone_basis"], z * n_total + vertex)
-            )
-            denominator += weight
-        p += dr.select(denominator > 0, numerator / dr.maximum(denominator, 1e-30), 0)
+        p += _zone_stage(
+            m, a["zone_weights"], a["zone_basis"], table, row, vertex, arrays.n_zones, n_total
+        )
 
     # 2. Muscles and sphincters: J sparse influences per vertex.
     for j in range(arrays.n_influences):
@@ -474,6 +467,31 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
     return Poses(skin, parts)
 
 
+def _zone_stage(
+    m: ModuleType,
+    weights: Any,
+    basis: Any,
+    table: Any,
+    row: Any,
+    vertex: Any,
+    n_zones: int,
+    n_vertices: int,
+) -> Any:
+    """Eq. 3.1 zone displacement as a JIT expression: ``weights`` and ``basis`` are flat
+    ``(Z, V)`` and ``(Z, V, 3)`` arrays, ``table`` the flat factors with this lane's
+    frame starting at ``row``. Z is small and fixed per rig, so the loop unrolls."""
+    import drjit as dr
+
+    numerator = dr.zeros(m.Array3f, dr.width(vertex))
+    denominator = dr.zeros(m.Float, dr.width(vertex))
+    for z in range(n_zones):
+        factor = dr.gather(m.Float, table, row + z)
+        weight = factor * dr.gather(m.Float, weights, z * n_vertices + vertex)
+        numerator += weight * factor * dr.gather(m.Array3f, basis, z * n_vertices + vertex)
+        denominator += weight
+    return dr.select(denominator > 0, numerator / dr.maximum(denominator, 1e-30), 0)
+
+
 def zones(
     rest_positions: np.ndarray,
     zone_weights: np.ndarray,
@@ -497,20 +515,16 @@ def zones(
     frame = index // n_vertices
     vertex = index - frame * n_vertices
     rest = m.Float(np.ascontiguousarray(rest_positions, np.float32).ravel())
-    factor_table = m.Float(factors.ravel())
-    masks = m.Float(np.ascontiguousarray(zone_weights, np.float32).ravel())
-    basis = m.Float(np.ascontiguousarray(zone_basis, np.float32).ravel())
-
-    numerator = dr.zeros(m.Array3f, n_frames * n_vertices)
-    denominator = dr.zeros(m.Float, n_frames * n_vertices)
-    # Z is small and fixed per rig, so the zone loop unrolls into one kernel.
-    for z in range(n_zones):
-        factor = dr.gather(m.Float, factor_table, frame * n_channels + z)
-        weight = factor * dr.gather(m.Float, masks, z * n_vertices + vertex)
-        offset = dr.gather(m.Array3f, basis, z * n_vertices + vertex)
-        numerator += weight * factor * offset
-        denominator += weight
-    displacement = dr.select(denominator > 0, numerator / dr.maximum(denominator, 1e-30), 0)
+    displacement = _zone_stage(
+        m,
+        m.Float(np.ascontiguousarray(zone_weights, np.float32).ravel()),
+        m.Float(np.ascontiguousarray(zone_basis, np.float32).ravel()),
+        m.Float(factors.ravel()),
+        frame * n_channels,
+        vertex,
+        n_zones,
+        n_vertices,
+    )
     posed = dr.gather(m.Array3f, rest, vertex) + displacement
     out = np.asarray(posed, dtype=np.float32)  # (3, T*V): Dr.Jit arrays are SoA
     return np.ascontiguousarray(out.T.reshape(n_frames, n_vertices, 3))

@@ -49,6 +49,10 @@ MODES = ("textured", "clay", "wireframe", "zones")
 OUTPUT_KINDS = ("jpg", "exr", "mp4", "sheet")
 ZONE_SHAPES = ("rectangle", "triangle")
 NEUTRAL_POSE = "neutral"
+ZONE_FEATHER = 0.008
+"""Default zone ``feather``, metres: on the project head, the seed's hard-edged rule
+(feather 0) flips 44 skin triangles with the three brow zones at Cf 0.3, 5 mm flips 12,
+8 mm flips 5."""
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -70,7 +74,7 @@ class ZoneConfig:
     depth: tuple[float, float] | None = None
     points: tuple[tuple[float, float], ...] | None = None
     group: str | None = None
-    feather: float = 0.005
+    feather: float = ZONE_FEATHER
     """Metres inside the zone's edges over which its effect fades to 0 (smoothstep), so
     displacement is continuous across the boundary; 0 is the seed's exact, hard-edged
     rule."""
@@ -516,7 +520,7 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
         if ck.name(name, path) is None:
             continue
         spec = ck.mapping(spec, path, ("shape", "x", "up", "depth", "points", "group", "feather"))
-        feather = ck.number(spec.get("feather", 0.005), path + ("feather",), lo=0.0, hi=0.05)
+        feather = ck.number(spec.get("feather", ZONE_FEATHER), path + ("feather",), lo=0.0, hi=0.05)
         shape = ck.choice(spec.get("shape"), path + ("shape",), ZONE_SHAPES)
         group = spec.get("group")
         if group is not None and ck.name(group, path + ("group",)) is None:
@@ -559,7 +563,7 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
                     depth,
                     points,
                     group,
-                    feather=0.005 if feather is None else float(feather),
+                    feather=ZONE_FEATHER if feather is None else float(feather),
                     where=ck.where(path),
                 )
             )

@@ -213,8 +213,17 @@ def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):
     text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 40")
     path = write_config(tmp_path, text)
     job = Path(toy["root"]) / "toy"
-    args = [sys.executable, "-m", "pipeline.cli", str(path), "--quiet", "--resolution", "160x160",
-            "--spp", "64"]
+    args = [
+        sys.executable,
+        "-m",
+        "pipeline.cli",
+        str(path),
+        "--quiet",
+        "--resolution",
+        "160x160",
+        "--spp",
+        "64",
+    ]
     process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < 3:
@@ -245,8 +254,21 @@ def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy, signum):
     path = write_config(tmp_path, text)
     job = Path(toy["root"]) / "toy"
     process = subprocess.Popen(
-        [sys.executable, "-m", "pipeline.cli", str(path), "--quiet", "--resolution", "160x160",
-         "--spp", "64"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "pipeline.cli",
+            str(path),
+            "--quiet",
+            "--resolution",
+            "160x160",
+            "--spp",
+            "64",
+        ],
+        cwd=REPO,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < 2:
         time.sleep(0.05)
@@ -260,3 +282,22 @@ def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy, signum):
     for state in states:
         with Image.open(job / "frames" / f"toy.{state.stem}.jpg") as image:
             image.load()
+
+
+def test_readme_commands_and_ci_entry_agree():
+    readme = (REPO / "README.md").read_text()
+    ci = (REPO / ".ci" / "run").read_text()
+    assert "bash scripts/demo.sh" in readme and "bash scripts/test.sh" in readme
+    commands = [
+        line.strip() for line in ci.splitlines() if line.strip() and not line.startswith("#")
+    ]
+    assert commands[-1] == "bash scripts/test.sh"
+
+
+def test_cli_list_aus_and_quality_preset(tmp_path, toy, capsys):
+    assert cli.main(["--list-aus"]) == 0
+    out = capsys.readouterr().out
+    assert "12 L/R  Lip Corner Puller" in out and "64 -    Eyes Down" in out
+    path = write_config(tmp_path, **toy)
+    assert cli.main([str(path), "--dry-run", "--quality", "final"]) == 0
+    assert "at 64 spp" in capsys.readouterr().err

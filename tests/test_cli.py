@@ -202,43 +202,46 @@ def test_cli_fani_without_clip_seconds_is_a_config_error(tmp_path, toy, capsys):
     assert "a .fani source needs 'clip_seconds'" in capsys.readouterr().err
 
 
+LONG_JOB_FRAMES = 40
+
+
+def start_long_job(tmp_path, toy, wait_for: int, text: bool = False):
+    """Start a 40-frame toy job in a subprocess and return once ``wait_for`` frames are
+    done: (CLI arguments, the running process, the job folder)."""
+    import time
+
+    path = write_config(
+        tmp_path, TOY_CONFIG.format(**toy).replace("frames: 5", f"frames: {LONG_JOB_FRAMES}")
+    )
+    job = Path(toy["root"]) / "toy"
+    args = [sys.executable, "-m", "pipeline.cli", str(path), "--quiet",
+            "--resolution", "160x160", "--spp", "64"]  # fmt: skip
+    process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE, text=text)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < wait_for:
+        time.sleep(0.05)
+    return args, process, job
+
+
 def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):
     """SIGKILL in the middle of a job: every file on disk is complete, a re-run renders
     only the frames that were not finished and leaves no temporary files."""
     import signal
-    import time
 
     from PIL import Image
 
-    text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 40")
-    path = write_config(tmp_path, text)
-    job = Path(toy["root"]) / "toy"
-    args = [
-        sys.executable,
-        "-m",
-        "pipeline.cli",
-        str(path),
-        "--quiet",
-        "--resolution",
-        "160x160",
-        "--spp",
-        "64",
-    ]
-    process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < 3:
-        time.sleep(0.05)
+    args, process, job = start_long_job(tmp_path, toy, wait_for=3)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
     done = sorted((job / "state").glob("*.json"))
-    assert 3 <= len(done) < 40, "the job finished before it could be killed"
+    assert 3 <= len(done) < LONG_JOB_FRAMES, "the job finished before it could be killed"
     for jpg in (job / "frames").glob("toy.*.jpg"):
         with Image.open(jpg) as image:
             image.load()  # a truncated JPG raises here
     result = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     assert f"skipped {len(done)} already done" in result.stderr
-    assert len(list((job / "frames").glob("toy.*.jpg"))) == 40
+    assert len(list((job / "frames").glob("toy.*.jpg"))) == LONG_JOB_FRAMES
     leftovers = [p for d in ("frames", "exr", "state") for p in (job / d).glob(".*")]
     assert leftovers == []
 
@@ -246,38 +249,16 @@ def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):
 @pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM"])
 def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy, signum):
     import signal
-    import time
 
     from PIL import Image
 
-    text = TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 40")
-    path = write_config(tmp_path, text)
-    job = Path(toy["root"]) / "toy"
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "pipeline.cli",
-            str(path),
-            "--quiet",
-            "--resolution",
-            "160x160",
-            "--spp",
-            "64",
-        ],
-        cwd=REPO,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < 2:
-        time.sleep(0.05)
+    _, process, job = start_long_job(tmp_path, toy, wait_for=2, text=True)
     process.send_signal(getattr(signal, signum))
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
     assert err.strip().splitlines()[-1].startswith("run-pipeline: interrupted")
     states = list((job / "state").glob("*.json"))
-    assert 2 <= len(states) < 40
+    assert 2 <= len(states) < LONG_JOB_FRAMES
     # Every frame that claims to be done is complete (none is a cut-short render).
     for state in states:
         with Image.open(job / "frames" / f"toy.{state.stem}.jpg") as image:

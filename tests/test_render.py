@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import drjit as dr
@@ -86,15 +87,13 @@ def test_denoise_brings_low_spp_closer_to_reference(toy):
     variant = render.select_variant("auto")
     settings = cfg.render
     reference = (
-        render.Renderer(
-            built, cfg.camera, type(settings)(**{**vars(settings), "spp": 256}), variant
-        )
+        render.Renderer(built, cfg.camera, dataclasses.replace(settings, spp=256), variant)
         .frame(built.skin.positions)
         .rgba[..., :3]
     )
-    noisy_cfg = type(settings)(**{**vars(settings), "spp": 4})
+    noisy_cfg = dataclasses.replace(settings, spp=4)
     noisy = render.Renderer(built, cfg.camera, noisy_cfg, variant).frame(built.skin.positions)
-    denoised_cfg = type(settings)(**{**vars(settings), "spp": 4, "denoise": True})
+    denoised_cfg = dataclasses.replace(settings, spp=4, denoise=True)
     denoised = render.Renderer(built, cfg.camera, denoised_cfg, variant).frame(built.skin.positions)
     error = lambda image: float(np.sqrt(np.mean((image[..., :3] - reference) ** 2)))  # noqa: E731
     assert error(denoised.rgba) < 0.8 * error(noisy.rgba)

@@ -43,9 +43,10 @@ from pipeline.config_rig import channel_names as mechanism_channels
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError
 
-RECT_DEPTH_PER_UP = -0.1
-"""Seed chapter 3: a rectangle zone's vertex moves by -0.1 in depth per unit it rises.
-Depth points into the head (-z here), so the vertex comes forward by 0.1 per unit up."""
+RECT_DEPTH_PER_UP = 0.1
+"""Seed chapter 3: a rectangle zone's vertex moves 0.1 into the depth per unit it rises
+("pri posúvaní vertexov nahor ... sa vertex posúva do hĺbky"): depth points into the
+head (-z here), so a rising brow slides back over the curving forehead."""
 
 
 @dataclass(frozen=True)
@@ -693,7 +694,8 @@ def _in_depth(z: np.ndarray, zone: ZoneConfig) -> np.ndarray:
 
 
 def rectangle_basis(positions: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Seed chapter 3 rectangle rule at Cf = 1: ``d_up = up_root - up``, depth ``-0.1 d_up``.
+    """Seed chapter 3 rectangle rule at Cf = 1: ``d_up = up_root - up``, and the vertex
+    moves ``RECT_DEPTH_PER_UP d_up`` into the head (-z).
 
     The root is the zone's highest vertex, so every vertex rises toward it.
 

@@ -43,14 +43,14 @@ def test_triangle_selection_is_the_line_side_test():
 
 
 def test_rectangle_rule_reproduces_seed_example():
-    # Seed ch. 3: z += (z_root - z) Cf, y += -0.1 (z_root - z) Cf in Blender axes.
-    # Root at up 0.05, vertex at up 0.03, Cf 0.5: up rises 0.01 m; depth (into the
-    # head, -z here) changes by -0.001 m, i.e. the vertex comes 1 mm forward.
+    # Seed ch. 3: the vertex rises by (up_root - up) Cf and moves 0.1 of that "into the
+    # depth". Root at up 0.05, vertex at up 0.03, Cf 0.5: up rises 0.01 m and the
+    # vertex goes 1 mm into the head (-z here), back over the forehead.
     p = np.float32([[0.0, 0.05, 0.10], [0.0, 0.03, 0.10], [0.5, 0.0, 0.0]])
     mask = np.array([True, True, False])
     basis = rig.rectangle_basis(p, mask)
     moved = p + 0.5 * basis
-    np.testing.assert_allclose(moved[1], [0.0, 0.04, 0.101], atol=1e-7)
+    np.testing.assert_allclose(moved[1], [0.0, 0.04, 0.099], atol=1e-7)
     np.testing.assert_array_equal(moved[0], p[0])  # the root itself does not move
     np.testing.assert_array_equal(basis[2], 0.0)
 

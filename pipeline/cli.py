@@ -190,6 +190,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     started = time.perf_counter()
     try:
         cfg = config_module.load(args.config, _overrides(args))
+        for name in jit.NATIVE_MODULES:  # a bare root lacks their shared libraries: one line
+            jit.import_native(name)
         from pipeline import runner
 
         with _stop_on_interrupt() as stop_requested:

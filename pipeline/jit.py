@@ -5,14 +5,24 @@ image may ship libLLVM 14 (rejected by Dr.Jit) and 15 (crashes inside LLVM's
 instruction selection), so ``prepare_llvm`` points ``DRJIT_LIBLLVM_PATH`` at the
 newest libLLVM >= 16 it finds *before* drjit is imported, and ``backend`` checks
 the version that was really loaded and fails with a clear message otherwise.
+
+The wheels also need shared libraries that slim Debian/Ubuntu images lack (Dr.Jit
+links ``libatomic.so.1``). ``import_native`` turns a failed import of such a module
+into one ``RenderError`` line naming the missing library, its Debian package and the
+command that installs it, instead of the loader's message or Dr.Jit's follow-on
+``NameError``.
 """
 
 from __future__ import annotations
 
+import ctypes
 import glob
+import importlib
+import importlib.util
 import os
 import re
 import sys
+from pathlib import Path
 from types import ModuleType
 
 from pipeline.errors import RenderError
@@ -25,6 +35,20 @@ LIB_GLOBS = (
     "/usr/local/lib/libLLVM*.so*",
 )
 INSTALL_HINT = "install it with 'apt-get install libllvm19' or set DRJIT_LIBLLVM_PATH"
+SETUP_COMMAND = "bash scripts/setup.sh"
+NATIVE_MODULES = ("drjit", "mitsuba", "OpenEXR")
+"""Modules with native code every render needs; the CLI imports them up front."""
+DEBIAN_PACKAGES = {
+    "libatomic.so.1": "libatomic1",
+    "libgomp.so.1": "libgomp1",
+    "libstdc++.so.6": "libstdc++6",
+    "libgcc_s.so.1": "libgcc-s1",
+    "libz.so.1": "zlib1g",
+    "libexpat.so.1": "libexpat1",
+}
+"""Debian/Ubuntu package of shared libraries the native wheels may miss on a bare root
+(of these, ``scripts/setup.sh`` installs what the wheels need: libatomic1)."""
+_MISSING = re.compile(r"([\w.+-]+\.so[\w.]*): cannot open shared object file")
 
 
 def find_libllvm() -> str | None:
@@ -51,11 +75,73 @@ def prepare_llvm() -> None:
         os.environ["DRJIT_LIBLLVM_PATH"] = path
 
 
+def missing_library(error: BaseException, package: str | None = None) -> str | None:
+    """The shared library whose absence made an import fail, or None.
+
+    Looks through the exception chain for the loader's ``cannot open shared object
+    file`` message (Dr.Jit replaces it by a ``NameError``, keeping it as the context),
+    then, if given the package name, loads each of its bundled ``.so`` files to ask
+    the loader directly.
+    """
+    seen: set[int] = set()
+    exc: BaseException | None = error
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        match = _MISSING.search(str(exc))
+        if match:
+            return match.group(1)
+        exc = exc.__cause__ or exc.__context__
+    spec = importlib.util.find_spec(package) if package else None
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for folder in spec.submodule_search_locations:
+        for path in sorted(Path(folder).glob("*.so*")):
+            try:
+                ctypes.CDLL(str(path))
+            except OSError as exc:
+                match = _MISSING.search(str(exc))
+                if match:
+                    return match.group(1)
+    return None
+
+
+def import_failure(name: str, error: BaseException) -> str:
+    """One line saying why ``import name`` failed and which command fixes it."""
+    if isinstance(error, ModuleNotFoundError) and error.name == name:
+        return (
+            f"the Python package '{name}' is not installed in {sys.prefix}; "
+            f"run '{SETUP_COMMAND}' (or 'pip install .')"
+        )
+    try:
+        library = missing_library(error, name)
+    except (ImportError, ValueError):  # find_spec re-runs a broken package's parent
+        library = None
+    if library:
+        package = DEBIAN_PACKAGES.get(library)
+        fix = (
+            f"'apt-get install {package}' or '{SETUP_COMMAND}'"
+            if package
+            else (f"'{SETUP_COMMAND}', or install the Debian package that provides it")
+        )
+        return f"cannot load {name}: the shared library {library} is missing; install it with {fix}"
+    reason = " ".join(str(error).split()) or type(error).__name__
+    return f"cannot load {name}: {reason[:200]}; reinstall it with '{SETUP_COMMAND}'"
+
+
+def import_native(name: str) -> ModuleType:
+    """``import name`` for a module with native code (drjit, mitsuba, OpenEXR, pyoidn),
+    after ``prepare_llvm``. Raises ``RenderError`` with ``import_failure``'s line."""
+    prepare_llvm()
+    try:
+        return importlib.import_module(name)
+    except (ImportError, NameError, OSError) as exc:
+        raise RenderError(import_failure(name, exc)) from None
+
+
 def backend(prefer_cuda: bool = True) -> ModuleType:
     """The Dr.Jit array namespace to run kernels on: ``drjit.cuda`` if present and
     preferred, else ``drjit.llvm``. Raises ``RenderError`` if neither works."""
-    prepare_llvm()
-    import drjit as dr
+    dr = import_native("drjit")
 
     if prefer_cuda and dr.has_backend(dr.JitBackend.CUDA):
         import drjit.cuda
@@ -74,3 +160,22 @@ def backend(prefer_cuda: bool = True) -> ModuleType:
     raise RenderError(
         f"no Dr.Jit backend: no CUDA device and no usable libLLVM found; {INSTALL_HINT}"
     )
+
+
+def main() -> int:
+    """``python -m pipeline.jit``: import every native module the pipeline uses and
+    print their versions, or the one-line reason one fails (exit 4)."""
+    loaded = []
+    try:
+        for name in (*NATIVE_MODULES, "pyoidn"):
+            module = import_native(name)
+            loaded.append(f"{name} {getattr(module, '__version__', '?')}")
+    except RenderError as exc:
+        print(f"mimika: {exc}", file=sys.stderr)
+        return exc.exit_code
+    print("mimika: native modules load: " + ", ".join(loaded))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Set up everything Mimika needs on a fresh Debian machine: the system libLLVM that
-# Dr.Jit's LLVM backend loads, a virtualenv in .venv, and the Python packages.
+# Set up everything Mimika needs on a fresh Debian/Ubuntu machine (slim container images
+# and debootstrap minbase roots included): the shared libraries the wheels link, the
+# system libLLVM that Dr.Jit's LLVM backend loads, a virtualenv in .venv, the Python
+# packages, and a final check that the native modules load.
 # Idempotent: a second run only checks. Needs root (or sudo) for apt-get.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,6 +15,20 @@ apt_install() {
     if [ -z "$APT_UPDATED" ]; then $SUDO apt-get update -qq; APT_UPDATED=1; fi
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "$@" >/dev/null
 }
+
+# Shared libraries the wheels link but a minimal root lacks, as soname:package. `ldd` on
+# every .so of drjit, mitsuba, OpenEXR and pyoidn in a debootstrap minbase bookworm root
+# (scripts/check_fresh_debian.sh) finds only libatomic.so.1 (drjit, mitsuba) missing
+# among the libraries they need; the others it reports are optional plugins loaded only
+# when present (libcuda, HIP, Level Zero/UMF GPU devices of OIDN, hwloc for TBB pinning).
+SYSTEM_LIBS="libatomic.so.1:libatomic1"
+LDCONFIG=$(command -v ldconfig || echo /sbin/ldconfig)
+for entry in $SYSTEM_LIBS; do
+    if ! "$LDCONFIG" -p | grep -q "${entry%%:*}"; then
+        echo "setup: installing ${entry#*:} (${entry%%:*}, needed by the Dr.Jit/Mitsuba wheels)" >&2
+        apt_install "${entry#*:}"
+    fi
+done
 
 # Dr.Jit rejects libLLVM 14 and crashes inside libLLVM 15 (see DESIGN.md): need >= 16.
 has_llvm() {
@@ -40,3 +56,6 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
     .venv/bin/python -m pip install -q -e '.[dev]'
     touch "$stamp"
 fi
+
+# The native modules must load now; otherwise one line names the missing library.
+.venv/bin/python -m pipeline.jit

@@ -18,6 +18,7 @@ so a killed job never leaves a half-written frame behind.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import errno
 import fcntl
@@ -26,6 +27,7 @@ import json
 import os
 import tempfile
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -204,3 +206,47 @@ def job_lock(job_dir: Path) -> Iterator[None]:
         yield
     finally:
         handle.close()
+
+
+class BackgroundWriter:
+    """Runs write jobs one at a time, in submission order, on a worker thread.
+
+    At most ``depth`` jobs wait or run at once: ``submit`` blocks on the oldest when
+    the queue is full, so memory stays bounded and a slow disk slows the renderer
+    instead of piling up frames. A job's exception is raised again by the ``submit``
+    or ``close`` that collects it. Each job's return value is passed to ``on_done`` in
+    the caller's thread.
+    """
+
+    def __init__(self, depth: int = 2, on_done: Callable[[Any], None] = lambda result: None):
+        self.depth = depth
+        self.on_done = on_done
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mimika-writer")
+        self._pending: collections.deque[Future] = collections.deque()
+
+    def submit(self, job: Callable[[], Any]) -> None:
+        """Queue ``job``; first waits for (and collects) the oldest when ``depth`` are queued."""
+        while len(self._pending) >= self.depth:
+            self._collect()
+        self._pending.append(self._pool.submit(job))
+
+    def _collect(self) -> None:
+        future = self._pending[0]
+        result = future.result()  # re-raises the job's exception here
+        self._pending.popleft()
+        self.on_done(result)
+
+    def close(self) -> None:
+        """Wait for every queued job (raising the first failure), then stop the thread."""
+        try:
+            while self._pending:
+                self._collect()
+        finally:
+            self._pending.clear()
+            self._pool.shutdown(wait=True)
+
+    def __enter__(self) -> BackgroundWriter:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()

@@ -10,12 +10,14 @@ so a config renders the same pixels on every run on one machine.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from pipeline import camera as pipeline_camera
-from pipeline import jit, scene
+from pipeline import jit, scene, wrinkles
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.errors import RenderError
 from pipeline.rig import Rig
@@ -123,21 +125,26 @@ class Renderer:
         weights = rig.channel_weights() if with_masks else np.zeros((0, rig.n_vertices))
         keep = [k for k in range(len(weights)) if weights[k].any()]
         self.mask_names = tuple(rig.channel_names[k] for k in keep)
-        self.influence_by_vertex = np.ascontiguousarray(weights[keep].T, np.float32)  # (V, K)
+        self.influence_by_channel = np.ascontiguousarray(weights[keep], np.float32)  # (K, V)
+        self.channel_faces = (self.influence_by_channel[:, self.faces] > 0).any(-1)  # (K, F)
+        self._uploaded: dict[str, np.ndarray] = {}  # mesh buffers as last written
         self.mask_integrator = mi.load_dict(
             {
                 "type": "aov",
                 "aovs": "prim:prim_index,position:position,distance:depth",
             }
         )
+        self.wrinkles = wrinkles.blender(self.params, rig.textures, render.mode)
 
     def frame(
         self,
         pose: np.ndarray,
         camera: CameraConfig | None = None,
         parts: dict[str, np.ndarray] | None = None,
+        updates: dict[str, Any] | None = None,
+        aus: Mapping[str, float] | None = None,
     ) -> Frame:
-        """Render one pose of the skin.
+        """Render one pose of the skin: ``render_passes`` then ``Passes.finish``.
 
         Parameters
         ----------
@@ -148,7 +155,26 @@ class Renderer:
         parts : dict of str to (Vp, 3) float32
             Posed positions of parts that move with the face (lower teeth with the
             jaw, eyes with the head), by part name.
+        updates : dict of str to value
+            Further ``mi.traverse`` parameters to set for this frame (a texture's
+            data, say), applied before the scene is updated.
+        aus : dict of str to float
+            This frame's AU intensities (``AU12``, ``L12``, ...), which crease the skin's
+            normal map (``pipeline.wrinkles``); None renders no wrinkles.
         """
+        return self.render_passes(pose, camera, parts, updates, aus).finish()
+
+    def render_passes(
+        self,
+        pose: np.ndarray,
+        camera: CameraConfig | None = None,
+        parts: dict[str, np.ndarray] | None = None,
+        updates: dict[str, Any] | None = None,
+        aus: Mapping[str, float] | None = None,
+    ) -> Passes:
+        """Everything of a frame that needs the scene (arguments as ``frame``): update it
+        and run the shading, AOV and mask passes. The rest (depth, denoising, masks) is
+        numpy on the result and may run on another thread while the next frame renders."""
         mi = self._mi
         start = time.perf_counter()
         if camera is not None and camera != self.camera_config:
@@ -157,11 +183,21 @@ class Renderer:
             self.params["sensor.to_world"] = mi.Transform4f(
                 scene.sensor_to_world(mi, camera).matrix
             )
-        scene.set_buffer(self.params, scene.SKIN_POSITIONS, np.asarray(pose, np.float32))
+        pose = np.asarray(pose, np.float32)
+        buffers = {scene.SKIN_POSITIONS: pose}
         for name, positions in (parts or {}).items():
             if name in self.part_names:  # not a part left out of this scene (a cornea)
-                key = f"{name}.vertex_positions"
-                scene.set_buffer(self.params, key, np.asarray(positions, np.float32))
+                buffers[f"{name}.vertex_positions"] = np.asarray(positions, np.float32)
+        for key, values in buffers.items():
+            # An unchanged buffer is not rewritten: a dirty shape costs its share of the
+            # BVH rebuild in params.update(), and most parts hold still most frames.
+            if not np.array_equal(self._uploaded.get(key), values):
+                scene.set_buffer(self.params, key, values)
+                self._uploaded[key] = values.copy()
+        if self.wrinkles is not None:
+            self.wrinkles.set(wrinkles.layer_weights(aus or {}))
+        for key, value in (updates or {}).items():
+            self.params[key] = value
         self.params.update()
         updated = time.perf_counter()
         rgba = np.array(
@@ -173,6 +209,74 @@ class Renderer:
             np.float32,
         )
         finished = time.perf_counter()
+        timings = {
+            "update": updated - start,
+            "render": rendered - updated,
+            "aov": finished - rendered,
+        }
+        mask_aov = None
+        if self.mask_names:
+            mask_aov = np.array(
+                mi.render(self.scene, integrator=self.mask_integrator, spp=1, seed=self.seed),
+                np.float32,
+            )
+            timings["masks"] = time.perf_counter() - finished
+        return Passes(self, pose, rgba, aov, mask_aov, self.camera, timings)
+
+    def _masks(self, pose: np.ndarray, aov: np.ndarray) -> dict[str, np.ndarray]:
+        """Channel influence per pixel from the 1-spp mask pass: the hit triangle and
+        point, and barycentric interpolation of the per-vertex influence (averaging
+        triangle ids over several samples would be meaningless)."""
+        # A hit is on the skin when it lies on the skin triangle its prim_index names: a
+        # test that works in every variant (the shape_index AOV holds a JIT registry id,
+        # which the scalar variants lack) and that an eye or tooth hit never passes.
+        hit = aov[..., 4].ravel() > 0
+        pixels = np.flatnonzero(hit)
+        prim = np.rint(aov[..., 0].ravel()[pixels]).astype(np.int64)
+        point = aov[..., 1:4].reshape(-1, 3)[pixels].astype(np.float64)
+        valid = prim < len(self.faces)
+        corners = pose[self.faces[np.where(valid, prim, 0)]].astype(np.float64)
+        bary = _barycentric(point, corners)
+        off_surface = np.linalg.norm(np.einsum("pc,pck->pk", bary, corners) - point, axis=1)
+        on_triangle = valid & (bary.min(axis=1) > -1e-3) & (off_surface < ON_SURFACE)
+        pixels, prim = pixels[on_triangle], prim[on_triangle]
+        bary = bary[on_triangle].astype(np.float32)
+        triangles = self.faces[prim]  # (P, 3)
+        # Channel by channel over only the pixels whose triangle it touches: a channel
+        # covers ~10 % of the skin, so this does a tenth of the gathers of all-at-once.
+        images = np.zeros((len(self.mask_names), hit.size), np.float32)
+        for k, influence in enumerate(self.influence_by_channel):
+            sel = np.flatnonzero(self.channel_faces[k][prim])
+            corner = triangles[sel]
+            b = bary[sel]
+            values = b[:, 0] * influence[corner[:, 0]]
+            values += b[:, 1] * influence[corner[:, 1]]
+            values += b[:, 2] * influence[corner[:, 2]]
+            images[k, pixels[sel]] = np.clip(values, 0.0, 1.0)
+        images = images.reshape(len(self.mask_names), *aov.shape[:2])
+        return dict(zip(self.mask_names, images, strict=True))
+
+
+@dataclass
+class Passes:
+    """A frame's raw pass results (numpy, copied out of Mitsuba) before post-processing.
+
+    ``finish`` touches no Mitsuba state, so it may run on a worker thread while the
+    renderer goes on to the next frame.
+    """
+
+    renderer: Renderer
+    pose: np.ndarray
+    rgba: np.ndarray
+    aov: np.ndarray
+    mask_aov: np.ndarray | None
+    camera: pipeline_camera.Camera
+    timings: dict[str, float]
+
+    def finish(self) -> Frame:
+        """Depth from the AOV positions, optional OIDN denoising, channel masks."""
+        start = time.perf_counter()
+        rgba, aov, timings = self.rgba, self.aov, dict(self.timings)
         # Mitsuba's depth AOV counts from the near-clip plane, so depth comes from the hit
         # position instead; AOVs average misses in as zeros, so divide by coverage.
         coverage = rgba[..., 3:4]
@@ -182,12 +286,7 @@ class Renderer:
         z = (position - self.camera.origin) @ forward
         depth = np.where(hit, z, np.inf).astype(np.float32)
         albedo, normal = aov[..., 0:3], aov[..., 3:6]
-        timings = {
-            "update": updated - start,
-            "render": rendered - updated,
-            "aov": finished - rendered,
-        }
-        if self.denoise:
+        if self.renderer.denoise:
             import pyoidn
 
             rgba[..., :3] = pyoidn.denoise(
@@ -196,45 +295,15 @@ class Renderer:
                 np.ascontiguousarray(normal),
                 hdr=True,
             )
-            timings["denoise"] = time.perf_counter() - finished
+            timings["denoise"] = time.perf_counter() - start
         masks = {}
-        if self.mask_names:
+        if self.mask_aov is not None:
             masks_start = time.perf_counter()
-            masks = self._masks(pose)
-            timings["masks"] = time.perf_counter() - masks_start
+            masks = self.renderer._masks(self.pose, self.mask_aov)
+            timings["masks"] += time.perf_counter() - masks_start
         return Frame(
             rgba=rgba, albedo=albedo, normal=normal, depth=depth, masks=masks, timings=timings
         )
-
-    def _masks(self, pose: np.ndarray) -> dict[str, np.ndarray]:
-        """Channel influence per pixel: one sample per pixel gives the hit triangle and
-        point, and barycentric interpolation of the per-vertex influence gives the mask
-        (averaging triangle ids over several samples would be meaningless)."""
-        mi = self._mi
-        aov = np.array(
-            mi.render(self.scene, integrator=self.mask_integrator, spp=1, seed=self.seed),
-            np.float32,
-        )
-        # A hit is on the skin when it lies on the skin triangle its prim_index names: a
-        # test that works in every variant (the shape_index AOV holds a JIT registry id,
-        # which the scalar variants lack) and that an eye or tooth hit never passes.
-        hit = aov[..., 4] > 0
-        prim = np.rint(aov[..., 0][hit]).astype(np.int64)
-        point = aov[..., 1:4][hit].astype(np.float64)
-        valid = prim < len(self.faces)
-        corners = pose[self.faces[np.where(valid, prim, 0)]].astype(np.float64)
-        bary = _barycentric(point, corners)
-        off_surface = np.linalg.norm(np.einsum("pc,pck->pk", bary, corners) - point, axis=1)
-        on_triangle = valid & (bary.min(axis=1) > -1e-3) & (off_surface < ON_SURFACE)
-        on_skin = np.zeros(hit.shape, bool)
-        on_skin[hit] = on_triangle
-        prim, bary = prim[on_triangle], bary[on_triangle].astype(np.float32)
-        triangles = self.faces[prim]  # (P, 3)
-        # All channels at once: one gather of (P, K) rows per triangle corner.
-        values = sum(bary[:, c, None] * self.influence_by_vertex[triangles[:, c]] for c in range(3))
-        images = np.zeros(on_skin.shape + (len(self.mask_names),), np.float32)
-        images[on_skin] = np.clip(values, 0.0, 1.0)
-        return {name: images[..., k] for k, name in enumerate(self.mask_names)}
 
 
 def _barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ its input hash and whose files exist is skipped, which makes a re-run resume.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import platform
@@ -17,14 +18,20 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pipeline import __version__, camera, deform, expression, headpose, jit, labels, outputs, rig
-from pipeline.config import JobConfig
+from pipeline.config import CameraConfig, JobConfig
+
+if TYPE_CHECKING:
+    from pipeline import render
 
 DEFORM_CHUNK = 64
 """Frames posed per Dr.Jit launch: bounds memory at T x V x 3 floats per launch."""
+WRITE_QUEUE = 2
+"""Rendered frames that may wait for (or be in) the background writer at once."""
 
 
 @dataclass
@@ -203,42 +210,55 @@ def run(
         tick = progress(len(todo)) if progress else None
         renderer = None
         backend = jit.backend(prefer_cuda=variant.startswith("cuda"))
-        for start in range(0, len(todo), DEFORM_CHUNK):
-            chunk = todo[start : start + DEFORM_CHUNK]
-            t0 = time.perf_counter()
-            posed = pose_frames(the_rig, all_factors[chunk], backend)
-            poses = posed.skin
-            deform_each = (time.perf_counter() - t0) / len(chunk)
-            seconds["deform"] = seconds.get("deform", 0.0) + deform_each * len(chunk)
-            if renderer is None:
+
+        def add_seconds(timings: dict[str, float]) -> None:
+            for key, value in timings.items():
+                seconds[key] = seconds.get(key, 0.0) + value
+
+        # Files of frame n are written while frame n + 1 renders; the queue holds one
+        # frame in flight plus one waiting, so memory stays at two frames' buffers.
+        with outputs.BackgroundWriter(WRITE_QUEUE, on_done=add_seconds) as writer:
+            for start in range(0, len(todo), DEFORM_CHUNK):
+                chunk = todo[start : start + DEFORM_CHUNK]
                 t0 = time.perf_counter()
-                renderer = render.Renderer(
-                    the_rig,
-                    config.camera,
-                    config.render,
-                    variant,
-                    with_masks="exr" in config.output.kinds,
-                )
-                seconds["scene"] = time.perf_counter() - t0
-            for k, (pose, index) in enumerate(zip(poses, chunk, strict=True)):
-                parts = {name: part[k] for name, part in posed.parts.items()}
-                _render_one(
-                    config,
-                    renderer,
-                    the_rig,
-                    job_dir,
-                    index,
-                    pose,
-                    parts,
-                    expr,
-                    hashes[index],
-                    deform_each,
-                    seconds,
-                    stop_requested,
-                )
-                summary.rendered.append(index)
-                if tick:
-                    tick(len(summary.rendered), index)
+                posed = pose_frames(the_rig, all_factors[chunk], backend)
+                poses = posed.skin
+                deform_each = (time.perf_counter() - t0) / len(chunk)
+                if renderer is None:
+                    t0 = time.perf_counter()
+                    renderer = render.Renderer(
+                        the_rig,
+                        config.camera,
+                        config.render,
+                        variant,
+                        with_masks="exr" in config.output.kinds,
+                    )
+                    seconds["scene"] = time.perf_counter() - t0
+                for k, (pose, index) in enumerate(zip(poses, chunk, strict=True)):
+                    parts = {name: part[k] for name, part in posed.parts.items()}
+                    if stop_requested():
+                        raise KeyboardInterrupt
+                    frame_camera = camera.at_frame(config.camera, index, config.n_frames)
+                    passes = renderer.render_passes(pose, frame_camera, parts)
+                    if stop_requested():
+                        raise KeyboardInterrupt
+                    writer.submit(
+                        functools.partial(
+                            _write_frame,
+                            config,
+                            the_rig,
+                            job_dir,
+                            index,
+                            frame_camera,
+                            passes,
+                            expr,
+                            hashes[index],
+                            deform_each,
+                        )
+                    )
+                    summary.rendered.append(index)
+                    if tick:
+                        tick(len(summary.rendered), index)
         seconds["total"] = time.perf_counter() - started
         _write_manifest(config, job_dir, the_rig, variant, versions, seconds)
         _write_previews(config, job_dir, log)
@@ -295,16 +315,21 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
         )
 
 
-def _render_one(
-    config, renderer, the_rig, job_dir, index, pose, parts, expr, input_hash, deform_s, seconds,
-    stop_requested,
-):
-    if stop_requested():
-        raise KeyboardInterrupt
-    frame_camera = camera.at_frame(config.camera, index, config.n_frames)
-    frame = renderer.frame(pose, frame_camera, parts)
-    if stop_requested():
-        raise KeyboardInterrupt
+def _write_frame(
+    config: JobConfig,
+    the_rig: rig.Rig,
+    job_dir: Path,
+    index: int,
+    frame_camera: CameraConfig,
+    passes: render.Passes,
+    expr: expression.Expression,
+    input_hash: str,
+    deform_s: float,
+) -> dict[str, float]:
+    """Finish one rendered frame and write its files, the state record last; returns the
+    frame's timings. Runs on the writer thread and touches no Mitsuba state."""
+    frame = passes.finish()
+    pose = passes.pose
     label = labels.frame_label(
         index,
         index / config.fps,
@@ -334,8 +359,6 @@ def _render_one(
         outputs.write_ply(outputs.inside(job_dir, files["ply"]), pose, the_rig.skin.faces)
     write_s = time.perf_counter() - t0
     timings = dict(frame.timings, deform=deform_s, write=write_s)
-    for key, value in timings.items():
-        seconds[key] = seconds.get(key, 0.0) + value
     outputs.write_json(
         job_dir / "state" / f"{index + 1:04d}.json",
         {
@@ -350,6 +373,7 @@ def _render_one(
             "label": label,
         },
     )
+    return timings
 
 
 def _write_manifest(config, job_dir, the_rig, variant, versions, seconds) -> None:

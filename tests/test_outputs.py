@@ -62,3 +62,38 @@ def test_job_lock_refuses_second_holder(tmp_path):
                 pass
     with outputs.job_lock(tmp_path):  # released again
         pass
+
+
+def test_background_writer_keeps_order_bounds_queue_and_reraises():
+    import threading
+
+    done, running = [], []
+    gate = threading.Event()
+
+    def job(i):
+        def run():
+            running.append(i)
+            if i == 0:
+                gate.wait(5)
+            return i
+
+        return run
+
+    writer = outputs.BackgroundWriter(depth=2, on_done=done.append)
+    writer.submit(job(0))
+    writer.submit(job(1))
+    # The queue is full: a third submit must wait for job 0, which waits for the gate.
+    timer = threading.Timer(0.2, gate.set)
+    timer.start()
+    writer.submit(job(2))
+    assert gate.is_set() and done == [0]
+    writer.close()
+    assert done == [0, 1, 2] and running == [0, 1, 2]
+
+    def fail():
+        raise OutputError("disk full")
+
+    writer = outputs.BackgroundWriter(depth=2)
+    writer.submit(fail)
+    with pytest.raises(OutputError, match="disk full"):
+        writer.close()

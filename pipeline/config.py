@@ -55,6 +55,16 @@ ZONE_FEATHER = 0.008
 8 mm flips 5."""
 
 
+def default_head() -> Path:
+    """The head used when a config has no ``head.asset``: inside an installed wheel it
+    ships as ``pipeline/_head`` (pyproject.toml maps it from ``assets/head``); in a
+    source checkout it is ``assets/head`` itself."""
+    packaged = Path(__file__).resolve().parent / "_head"
+    if (packaged / "asset.json").is_file():
+        return packaged
+    return Path(__file__).resolve().parents[1] / "assets" / "head"
+
+
 # --------------------------------------------------------------------------- dataclasses
 
 
@@ -451,7 +461,7 @@ def validate(
             ck.fail((), "the config is empty")
         raise ConfigError(ck.problems)
 
-    for required in ("job", "head", "expression"):
+    for required in ("job", "expression"):  # no head.asset: default_head()
         if required not in top:
             ck.fail((), f"missing required key '{required}'")
 
@@ -467,8 +477,8 @@ def validate(
             if not (resolved / "asset.json").is_file():
                 ck.fail(("head", "asset"), f"no head asset at {resolved} (asset.json missing)")
             asset = str(resolved)
-    elif head or "head" in top:
-        ck.fail(("head",), "missing required key 'asset'")
+    else:
+        asset = str(default_head())
 
     zones = _zones(ck, top.get("zones"))
     mechanisms = config_rig.parse(ck, top.get("mechanisms"), ("mechanisms",))

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 
 from pipeline import __version__
-from pipeline.errors import ConfigError, MimikaError
+from pipeline.errors import ConfigError, MimikaError, exit_code
 
 EXIT_INTERRUPTED = 130
 
@@ -51,6 +51,11 @@ def parser() -> argparse.ArgumentParser:
         "--list-aus",
         action="store_true",
         help="print the FACS Action Unit catalogue (numbers, sides, channels) and exit",
+    )
+    p.add_argument(
+        "--print-schema",
+        action="store_true",
+        help="print the config's JSON Schema (for editors: yaml-language-server) and exit",
     )
     p.add_argument(
         "--output",
@@ -181,6 +186,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BrokenPipeError:  # e.g. piped into head
             pass
         return 0
+    if args.print_schema:
+        import json
+
+        from pipeline.config import json_schema
+
+        with contextlib.suppress(BrokenPipeError):
+            print(json.dumps(json_schema(), indent=2))
+        return 0
     if args.config is None:
         cli.error("the config argument is required (or use --list-aus)")
     from pipeline import config as config_module
@@ -188,6 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     jit.prepare_llvm()
     started = time.perf_counter()
+    cfg = None
     try:
         cfg = config_module.load(args.config, _overrides(args))
         for name in jit.NATIVE_MODULES:  # a bare root lacks their shared libraries: one line
@@ -215,7 +229,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.debug:
             raise
         print(f"run-pipeline: {exc}", file=sys.stderr)
-        return exc.exit_code
+        return exit_code(exc, cfg.files if cfg is not None else ())
     except Exception as exc:  # a bug or a library failure: one line unless --debug
         if args.debug:
             raise

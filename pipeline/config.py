@@ -25,6 +25,7 @@ Minimal config::
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import json
@@ -36,7 +37,7 @@ from typing import Any
 import yaml
 
 from pipeline import config_rig, facs
-from pipeline.errors import ConfigError
+from pipeline.errors import EXCERPT_CHARS, ConfigError, excerpt
 
 Path_ = tuple[str | int, ...]
 Mark = tuple[str, int, int]
@@ -185,58 +186,181 @@ class JobConfig:
         """``file:line:col: key.path`` for a config key, for errors raised downstream."""
         return _where(self.source, self.marks, tuple(path))
 
+    @property
+    def files(self) -> tuple[str, ...]:
+        """The config files this job was read from (itself and what it extends)."""
+        return tuple(sorted({mark[0] for mark in self.marks.values()} | {self.source}))
+
 
 # --------------------------------------------------------------------------- YAML with marks
 
+MAX_CONFIG_BYTES = 2 << 20
+"""A config file is at most 2 MiB; the shipped ones are a few kB."""
+MAX_DEPTH = 64
+"""Deepest nesting of mappings and lists, counted after aliases are followed."""
+MAX_VALUES = 100_000
+"""Most values one file may hold once its aliases are expanded: a YAML alias bomb
+(a kB of nested ``&a``/``*a``) expands to billions and is refused at this count."""
+MAX_PROBLEM_CHARS = 400
+
+_PLAIN_TAGS = {"tag:yaml.org,2002:" + name for name in ("str", "int", "float", "bool", "null")}
+_TIMESTAMP_TAG = "tag:yaml.org,2002:timestamp"
+_CONTAINER_TAGS = {
+    yaml.MappingNode: "tag:yaml.org,2002:map",
+    yaml.SequenceNode: "tag:yaml.org,2002:seq",
+}
+
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys (a silent overwrite hides typos)."""
+    """SafeLoader whose composer refuses nesting deeper than ``MAX_DEPTH``: PyYAML
+    composes recursively, so deep input would otherwise end in a RecursionError."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None,
+                    None,
+                    f"nested deeper than {MAX_DEPTH} levels",
+                    self.peek_event().start_mark,
+                )
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _line_col(text: str, index: int) -> tuple[int, int]:
+    line = text.count("\n", 0, index) + 1
+    return line, index - (text.rfind("\n", 0, index) + 1) + 1
+
+
+def _read_config(path: Path, where: str) -> str:
+    """The text of one config file, refused with a position if it is not small UTF-8 text."""
+    try:
+        with path.open("rb") as stream:
+            raw = stream.read(MAX_CONFIG_BYTES + 1)
+    except FileNotFoundError:
+        raise ConfigError([f"{where}: config file not found: {excerpt(str(path))}"]) from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise ConfigError([f"{where}: cannot read config {excerpt(str(path))}: {reason}"]) from None
+    source = str(path)
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(
+            [f"{source}:1:1: <root>: file is larger than {MAX_CONFIG_BYTES >> 20} MiB"]
+        )
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line, col = _line_col(raw.decode("latin-1"), exc.start)
+        byte = raw[exc.start]
+        raise ConfigError(
+            [f"{source}:{line}:{col}: <root>: not UTF-8 text (byte 0x{byte:02x})"]
+        ) from None
+    if "\0" in text:
+        line, col = _line_col(text, text.index("\0"))
+        raise ConfigError([f"{source}:{line}:{col}: <root>: NUL byte in the file"])
+    return text
+
+
+def _yaml_problem(exc: yaml.YAMLError, text: str, source: str) -> str:
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    context = getattr(exc, "context", None)
+    if context and "document" in context:
+        problem = f"{context}, {problem}"
+    if "'\\t'" in problem:
+        problem += " (indent with spaces, not tabs)"
+    if isinstance(exc, yaml.reader.ReaderError):  # a control character: no mark, an index
+        line, col = _line_col(text, exc.position)
+        return f"{source}:{line}:{col}: malformed YAML: {exc.reason} {exc.character!r}"
+    if mark is not None:
+        return f"{source}:{mark.line + 1}:{mark.column + 1}: malformed YAML: {problem}"
+    return f"{source}:1:1: malformed YAML: {problem}"
 
 
 def _load_with_marks(text: str, source: str) -> tuple[Any, dict[Path_, Mark]]:
-    """Parse YAML, returning plain data and a map key path -> (line, col), 1-based."""
+    """Parse YAML, returning plain data and a map key path -> (line, col), 1-based.
+
+    Only the safe loader's plain scalars (str, int, float, bool, null), mappings and
+    lists are accepted; aliases are followed, but never in a cycle, never deeper than
+    ``MAX_DEPTH`` and never to more than ``MAX_VALUES`` values.
+    """
+    loader = _Loader(text)
     try:
-        root = yaml.compose(text, Loader=_Loader)
+        root = loader.get_single_node()
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        if mark is not None:
-            raise ConfigError(
-                [f"{source}:{mark.line + 1}:{mark.column + 1}: malformed YAML: {problem}"]
-            ) from None
-        raise ConfigError([f"{source}: malformed YAML: {problem}"]) from None
+        raise ConfigError([_yaml_problem(exc, text, source)]) from None
+    finally:
+        loader.dispose()
     marks: dict[Path_, Mark] = {}
     problems: list[str] = []
+    constructor = yaml.SafeLoader("")
+    count = 0
+    open_nodes: set[int] = set()
+
+    def at(node: yaml.Node, path: Path_) -> str:
+        return f"{source}:{node.start_mark.line + 1}:{node.start_mark.column + 1}: {_dotted(path)}"
 
     def build(node: yaml.Node, path: Path_) -> Any:
+        nonlocal count
+        count += 1
+        if count > MAX_VALUES:
+            raise ConfigError(
+                [f"{at(node, path)}: more than {MAX_VALUES} values once aliases are expanded"]
+            )
+        if len(path) > MAX_DEPTH:
+            raise ConfigError([f"{at(node, path)}: nested deeper than {MAX_DEPTH} levels"])
         marks[path] = (source, node.start_mark.line + 1, node.start_mark.column + 1)
-        if isinstance(node, yaml.MappingNode):
+        if isinstance(node, yaml.ScalarNode):
+            return _scalar(node, path)
+        if node.tag != _CONTAINER_TAGS[type(node)]:
+            problems.append(f"{at(node, path)}: unsupported tag {excerpt(node.tag)}")
+            return None
+        if id(node) in open_nodes:
+            raise ConfigError([f"{at(node, path)}: an alias refers to a value that contains it"])
+        open_nodes.add(id(node))
+        try:
+            if isinstance(node, yaml.SequenceNode):
+                return [build(child, path + (i,)) for i, child in enumerate(node.value)]
             out: dict[Any, Any] = {}
             for key_node, value_node in node.value:
-                key = key_node.value if isinstance(key_node, yaml.ScalarNode) else str(key_node)
+                if not isinstance(key_node, yaml.ScalarNode):
+                    problems.append(f"{at(key_node, path)}: a key must be plain text")
+                    continue
+                key = key_node.value
                 if key in out:
-                    line, col = key_node.start_mark.line + 1, key_node.start_mark.column + 1
-                    dotted = _dotted(path + (key,))
-                    problems.append(f"{source}:{line}:{col}: {dotted}: duplicate key")
+                    problems.append(f"{at(key_node, path + (key,))}: duplicate key")
                 out[key] = build(value_node, path + (key,))
             return out
-        if isinstance(node, yaml.SequenceNode):
-            return [build(child, path + (i,)) for i, child in enumerate(node.value)]
-        return _scalar(node)
+        finally:
+            open_nodes.discard(id(node))
 
-    data = build(root, ()) if root is not None else None
+    def _scalar(node: yaml.ScalarNode, path: Path_) -> Any:
+        if node.tag == _TIMESTAMP_TAG:  # a date is text here, never a datetime
+            return node.value
+        if node.tag not in _PLAIN_TAGS:
+            problems.append(f"{at(node, path)}: unsupported tag {excerpt(node.tag)}")
+            return None
+        try:
+            return constructor.construct_object(node, deep=True)
+        except (yaml.YAMLError, ValueError, OverflowError, KeyError):  # KeyError: !!bool 'maybe'
+            tag = node.tag.rsplit(":", 1)[-1]
+            problems.append(f"{at(node, path)}: {excerpt(node.value)} is not a valid {tag}")
+            return None
+
+    try:
+        data = build(root, ()) if root is not None else None
+    finally:
+        constructor.dispose()
     if problems:
         raise ConfigError(problems)
     return data, marks
-
-
-def _scalar(node: yaml.ScalarNode) -> Any:
-    """Resolve one scalar with SafeLoader's implicit tags (int, float, bool, null, str)."""
-    loader = _Loader("")
-    try:
-        return loader.construct_object(node, deep=True)
-    finally:
-        loader.dispose()
 
 
 def _dotted(path: Path_) -> str:
@@ -256,34 +380,42 @@ def _where(source: str, marks: dict[Path_, Mark], path: Path_) -> str:
 
 
 MAX_EXTENDS = 8
+MAX_MAGNITUDE = 10**15
+"""Largest integer a number field takes before its range is checked: a float keeps it
+exactly, so a 400-digit integer never reaches ``float()``."""
+MAX_NAME_CHARS = 64
+"""Names become file names (at most 255 bytes) together with frame numbers."""
+_NAME_PATTERN = f"^[A-Za-z0-9_-][A-Za-z0-9_.-]{{0,{MAX_NAME_CHARS - 1}}}$"
+"""``_Checker.name`` as a regular expression, for the schema."""
 
 
-def _load_file(path: Path, chain: tuple[Path, ...] = ()) -> tuple[Any, dict[Path_, Mark]]:
+def _load_file(
+    path: Path, chain: tuple[Path, ...] = (), where: str | None = None
+) -> tuple[Any, dict[Path_, Mark]]:
     """Parse one config file and, through ``extends: other.yaml``, the files it builds on.
 
     The child's mappings merge into the parent's key by key; a list or a scalar
     replaces the parent's whole. Every value keeps the file it came from, so errors
-    and relative paths refer to the file that wrote them.
+    and relative paths refer to the file that wrote them. ``where`` is the position
+    of the ``extends`` that named this file.
     """
     source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        where = f"{chain[-1]}: extends" if chain else source
-        raise ConfigError([f"{where}: config file not found: {source}"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError([f"{source}: cannot read config: {exc}"]) from None
-    data, marks = _load_with_marks(text, source)
+    data, marks = _load_with_marks(_read_config(path, where or source), source)
     if not isinstance(data, dict) or "extends" not in data:
         return data, marks
     parent_ref = data.pop("extends")
     line = marks[("extends",)]
-    if not isinstance(parent_ref, str):
-        raise ConfigError([f"{source}:{line[1]}:{line[2]}: extends: expected a file path"])
-    parent = (path.parent / parent_ref).resolve()
-    if parent in chain or parent == path.resolve() or len(chain) >= MAX_EXTENDS:
-        raise ConfigError([f"{source}:{line[1]}:{line[2]}: extends: cycle or chain too long"])
-    base, base_marks = _load_file(parent, chain + (path.resolve(),))
+    at = f"{source}:{line[1]}:{line[2]}: extends"
+    if not isinstance(parent_ref, str) or not parent_ref:
+        raise ConfigError([f"{at}: expected a file path, got {_kind(parent_ref)}"])
+    try:
+        parent = (path.parent / parent_ref).resolve()
+        here = path.resolve()
+    except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, symlink loop
+        raise ConfigError([f"{at}: cannot resolve {excerpt(parent_ref)}: {exc}"]) from None
+    if parent in chain or parent == here or len(chain) >= MAX_EXTENDS:
+        raise ConfigError([f"{at}: cycle or chain too long"])
+    base, base_marks = _load_file(parent, chain + (here,), at)
     if not isinstance(base, dict):
         raise ConfigError([f"{parent}:1:1: <root>: an extended config must be a mapping"])
     return _merge(base, data), {
@@ -303,6 +435,229 @@ def _merge(base: dict[str, Any], child: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+# --------------------------------------------------------------------------- declaration
+
+MAX_FRAMES = 100_000
+"""Most frames one job may have (69 minutes at 24 fps); split longer jobs. It bounds
+what a dry run plans (per-frame factors and hashes) to seconds and megabytes."""
+MAX_SECONDS = 86_400.0
+"""Latest time any key, envelope or clip may name (a day)."""
+MAX_COORD = 10.0
+"""Head-space coordinates are metres: anything beyond 10 m is a typo."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One node of the config's declaration: what the validator checks and what
+    ``json_schema`` writes for editors. ``kind`` is one of number, integer, choice,
+    bool, name, text, list, section (fixed keys), entries (named entries, any key),
+    any_of, const, anything."""
+
+    kind: str
+    doc: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    default: Any = None
+    options: tuple[Any, ...] = ()
+    item: Spec | None = None
+    length: int | None = None
+    fields: dict[str, Spec] | None = None
+    pattern: str | None = None
+    message: str = ""
+
+
+def _num(lo: float | None, hi: float | None, default: Any = None, doc: str = "") -> Spec:
+    return Spec("number", doc, lo, hi, default)
+
+
+def _int(lo: int, hi: int, default: Any = None, doc: str = "") -> Spec:
+    return Spec("integer", doc, lo, hi, default)
+
+
+def _choice(options: tuple[str, ...], default: Any = None, doc: str = "") -> Spec:
+    return Spec("choice", doc, default=default, options=tuple(options))
+
+
+def _flag(default: Any = None, doc: str = "", message: str = "expected true or false") -> Spec:
+    return Spec("bool", doc, default=default, message=message)
+
+
+def _list(item: Spec, length: int | None = None, doc: str = "", lo: int | None = None) -> Spec:
+    return Spec("list", doc, item=item, length=length, lo=lo)
+
+
+def _section(doc: str = "", **fields: Spec) -> Spec:
+    return Spec("section", doc, fields=fields)
+
+
+def _entries(item: Spec, doc: str = "", pattern: str | None = None) -> Spec:
+    return Spec("entries", doc, item=item, pattern=pattern)
+
+
+def _any_of(*options: Spec, doc: str = "") -> Spec:
+    return Spec("any_of", doc, options=options)
+
+
+def _fields_of(cls: type) -> dict[str, Spec]:
+    """Unchecked fields named after a dataclass's (less ``where``), for sections that
+    ``pipeline.config_rig`` validates itself."""
+    return {f.name: _ANY for f in dataclasses.fields(cls) if f.name != "where"}
+
+
+_NAME = Spec("name", "letters, digits, '_', '-', '.' (not first); it becomes a file name")
+_PATH = Spec("text", "a path, relative to the file that writes it")
+_ANY = Spec("anything")
+_COORD = _num(-MAX_COORD, MAX_COORD)
+_SECONDS = _num(0.0, MAX_SECONDS, doc="seconds")
+_UNIT = _num(0.0, 1.0)
+_AU_KEY = _any_of(
+    _int(1, max(facs.AU_NUMBERS)),
+    Spec("text", pattern=r"^\s*([LlRr]|[Aa][Uu])?[0-9]+\s*$"),
+    doc="an Action Unit: 12, AU12, L12 (subject's left) or R12",
+)
+_AU_AMOUNT = _any_of(
+    _UNIT,
+    Spec("text", pattern=r"^\s*[A-Ea-e]\s*$"),
+    doc="intensity in [0, 1] or a FACS letter A-E",
+)
+_POSE_FIELDS = {
+    "emotion": _choice(facs.EMOTIONS, doc="emotion preset from the mapping's table"),
+    "intensity": _num(0.0, 1.0, 1.0, "scales the emotion preset"),
+    "blend": _section(
+        "mix in a second emotion",
+        **{"with": _choice(facs.EMOTIONS), "weight": _num(0.0, 1.0, 0.5)},
+    ),
+    "aus": _entries(
+        _AU_AMOUNT, "Action Unit intensities, e.g. {12: D, L6: 0.5}", _AU_KEY.options[1].pattern
+    ),
+    "channels": _entries(_UNIT, "contraction factor per zone or mechanism channel"),
+}
+POSE = _section("an emotion preset plus AU overrides plus channels", **_POSE_FIELDS)
+ZONE = _section(
+    "a seed deformation zone (section 1.6), head space, metres",
+    shape=_choice(ZONE_SHAPES),
+    x=_list(_COORD, 2, "[min, max]"),
+    up=_list(_COORD, 2, "[min, max]"),
+    depth=_list(_COORD, 2, "[z_min, z_max]"),
+    points=_list(_list(_COORD, 2), 3, "triangle corners [x, up], root first"),
+    group=_NAME,
+    feather=_num(0.0, 0.05, ZONE_FEATHER, "metres over which the zone fades out"),
+)
+_POINT = _any_of(
+    Spec("text"),
+    _list(_ANY),
+    _section(at=_ANY, offset=_list(_COORD, 3), depth=_num(-0.1, 0.1)),
+    doc="ibug:N, landmark:NAME, group:NAME, eye_left, eye_right, [x, y, z] or {at, offset, depth}",
+)
+_MUSCLE = _section(
+    "a linear (Waters) or sphincter muscle",
+    type=_choice(config_rig.MUSCLE_TYPES),
+    **{k: _ANY for k in config_rig.LINEAR_KEYS + config_rig.SPHINCTER_KEYS if k != "type"},
+)
+MECHANISMS = _section(
+    "muscles, jaw and eyelids (pipeline.config_rig)",
+    defaults=_flag(doc="the default set of muscles, jaw and eyelids"),
+    preset=_choice(config_rig.PRESETS),
+    smooth=_flag(),
+    muscles=_entries(_any_of(Spec("const", default=False), _MUSCLE), pattern=_NAME_PATTERN),
+    jaw=_any_of(Spec("const", default=False), _section(**_fields_of(config_rig.JawConfig))),
+    eyelids=_any_of(Spec("const", default=False), _section(**_fields_of(config_rig.EyelidsConfig))),
+)
+KEYFRAME = _section(
+    "a key: time, pose (a name or inline keys), curve of the segment leaving it",
+    time=_SECONDS,
+    pose=Spec("text", "a pose name (neutral is built in)"),
+    curve=_choice(CURVES, "linear"),
+    **_POSE_FIELDS,
+)
+ENVELOPE = _section(
+    "an onset-apex-offset AU event",
+    au=_AU_KEY,
+    onset=_SECONDS,
+    apex_start=_SECONDS,
+    apex_end=_SECONDS,
+    offset=_SECONDS,
+    peak=_AU_AMOUNT,
+    curve=_choice(("linear", "smoothstep"), "linear"),
+)
+SOURCE_FIELDS = {
+    "clip_seconds": _num(0.01, MAX_SECONDS, doc="clip length (.fani)"),
+    "scale": _choice(("auto", "0-5", "0-1"), "auto"),
+    "min_confidence": _num(0.0, 1.0, 0.8),
+    "head_pose": _flag(False),
+    "full_angle_deg": _num(1.0, 90.0, 30.0),
+    "full_gaze_deg": _num(1.0, 90.0, 25.0),
+}
+EXPRESSION = _section(
+    "what the face does over time",
+    mapping=_choice(facs.MAPPINGS, facs.DEFAULT_MAPPING),
+    poses=_entries(POSE, "named poses", _NAME_PATTERN),
+    keyframes=_list(KEYFRAME, lo=1),
+    envelopes=_list(ENVELOPE, lo=1),
+    **{"from": _PATH},
+    options=_section("importer options", **SOURCE_FIELDS),
+    atlas=_any_of(
+        Spec("const", default=True),
+        _section(aus=_list(_AU_KEY, lo=1), intensity=_num(0.0, 1.0, 1.0)),
+        doc="one frame per Action Unit",
+    ),
+)
+TIMELINE = _section(
+    fps=_num(0.1, 1000.0, 24),
+    frames=_int(1, MAX_FRAMES),
+    duration=_SECONDS,
+)
+CAMERA = _section(
+    fov=_num(1.0, 170.0, CameraConfig.fov),
+    distance=_num(0.05, 100.0, CameraConfig.distance),
+    yaw=_num(-180.0, 180.0, CameraConfig.yaw),
+    pitch=_num(-89.0, 89.0, CameraConfig.pitch),
+    target=_list(_COORD, 3, "[x, y, z] metres"),
+    turntable=_num(-3600.0, 3600.0, CameraConfig.turntable),
+    fit_face=_num(0.05, 1.0),
+)
+RENDER = _section(
+    quality=_choice(tuple(QUALITY_PRESETS)),
+    resolution=_list(_int(8, 16384), 2, "[width, height] pixels"),
+    spp=_int(1, 65536, RenderConfig.spp),
+    variant=_choice(VARIANTS, RenderConfig.variant),
+    seed=_int(0, 2**31 - 1, RenderConfig.seed),
+    max_depth=_int(1, 64, RenderConfig.max_depth),
+    lighting=_choice(LIGHTING, RenderConfig.lighting),
+    background=_list(_UNIT, 3, "linear [r, g, b]"),
+    mode=_choice(MODES, RenderConfig.mode),
+    denoise=_flag(RenderConfig.denoise),
+)
+OUTPUTS = _section(
+    root=_PATH,
+    kinds=_list(_choice(OUTPUT_KINDS), lo=1),
+    jpg_quality=_int(1, 100, OutputConfig.jpg_quality),
+    exr_half=_flag(OutputConfig.exr_half, message="expected true (half float) or false (float)"),
+    export_meshes=_flag(OutputConfig.export_meshes),
+)
+CONFIG = _section(
+    "a Mimika job (pipeline/config.py)",
+    extends=_PATH,
+    job=_NAME,
+    head=_section(asset=_PATH),
+    zones=_entries(ZONE, "named deformation zones", _NAME_PATTERN),
+    mechanisms=MECHANISMS,
+    expression=EXPRESSION,
+    timeline=TIMELINE,
+    camera=CAMERA,
+    render=RENDER,
+    outputs=OUTPUTS,
+)
+"""The whole config. ``validate`` checks values through these specs (``_Checker.get``)
+and ``json_schema`` turns them into the schema editors use: one declaration."""
+REQUIRED = ("job", "head", "expression")
+
+
+def keys_of(spec: Spec) -> tuple[str, ...]:
+    """The keys a ``section`` spec allows."""
+    return tuple(spec.fields or ())
+
+
 # --------------------------------------------------------------------------- validation
 
 
@@ -315,6 +670,8 @@ class _Checker:
         self.problems: list[str] = []
 
     def fail(self, path: Path_, message: str) -> None:
+        if len(message) > MAX_PROBLEM_CHARS:
+            message = message[: MAX_PROBLEM_CHARS - 3] + "..."
         self.problems.append(f"{_where(self.source, self.marks, path)}: {message}")
 
     def where(self, path: Path_) -> str:
@@ -325,20 +682,45 @@ class _Checker:
         mark = self.marks.get(path)
         return Path(mark[0]).resolve().parent if mark else default
 
-    def mapping(self, value: Any, path: Path_, allowed: tuple[str, ...]) -> dict[str, Any]:
+    def mapping(
+        self, value: Any, path: Path_, allowed: tuple[str, ...] | None = None
+    ) -> dict[str, Any]:
+        """``value`` if it is a mapping (None: empty) whose keys are all ``allowed``
+        (None: any key, for named entries such as zones), else ``{}`` and a problem."""
         if value is None:
             return {}
         if not isinstance(value, dict):
             self.fail(path, f"expected a mapping, got {_kind(value)}")
             return {}
+        if allowed is None:
+            return value
         for key in value:
             if key not in allowed:
-                hint = difflib.get_close_matches(str(key), allowed, n=1)
-                extra = (
-                    f" (did you mean '{hint[0]}'?)" if hint else f" (allowed: {', '.join(allowed)})"
-                )
-                self.fail(path + (key,), f"unknown key '{key}'{extra}")
+                hint = _hint(key, allowed)
+                extra = hint or f" (allowed: {', '.join(allowed)})"
+                self.fail(path + (key,), f"unknown key {excerpt(key)}{extra}")
         return value
+
+    def get(self, section: Spec, values: dict[str, Any], key: str, path: Path_) -> Any:
+        """``values[key]``, or the declared default, checked against ``section``'s field."""
+        spec = (section.fields or {})[key]
+        return self.check(spec, values.get(key, spec.default), path + (key,))
+
+    def check(self, spec: Spec, value: Any, path: Path_) -> Any:
+        """``value`` if it satisfies a leaf ``spec`` (number, integer, choice, bool, name),
+        else None and a problem. Other kinds are checked by their section's code."""
+        if spec.kind in ("number", "integer"):
+            return self.number(value, path, spec.lo, spec.hi, integer=spec.kind == "integer")
+        if spec.kind == "choice":
+            return self.choice(value, path, spec.options)
+        if spec.kind == "name":
+            return self.name(value, path)
+        if spec.kind == "bool":
+            if isinstance(value, bool):
+                return value
+            self.fail(path, spec.message)
+            return None
+        raise ValueError(f"a '{spec.kind}' spec is checked by its section's code")
 
     def number(
         self,
@@ -354,21 +736,21 @@ class _Checker:
             )
             return None
         if integer and not isinstance(value, int):
-            self.fail(path, f"expected an integer, got {value!r}")
+            self.fail(path, f"expected an integer, got {excerpt(value)}")
             return None
-        if value != value or value in (float("inf"), float("-inf")):
-            self.fail(path, f"expected a finite number, got {value!r}")
+        # abs() first: math.isfinite() would overflow on a 400-digit integer.
+        if not abs(value) <= MAX_MAGNITUDE:  # also false for NaN
+            self.fail(path, f"expected a finite number within +-1e15, got {excerpt(value)}")
             return None
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            self.fail(path, f"{value!r} is out of range [{lo}, {hi}]")
+            self.fail(path, f"{excerpt(value)} is out of range [{lo}, {hi}]")
             return None
         return value
 
     def choice(self, value: Any, path: Path_, options: tuple[str, ...]) -> str | None:
         if not isinstance(value, str) or value not in options:
-            hint = difflib.get_close_matches(str(value), options, n=1)
-            extra = f" (did you mean '{hint[0]}'?)" if hint else ""
-            self.fail(path, f"{value!r} is not one of {', '.join(options)}{extra}")
+            hint = _hint(value, options)
+            self.fail(path, f"{excerpt(value)} is not one of {', '.join(options)}{hint}")
             return None
         return value
 
@@ -376,7 +758,7 @@ class _Checker:
         if not isinstance(value, list) or len(value) != 2:
             self.fail(path, f"expected [min, max], got {_kind(value)}")
             return None
-        lo, hi = (self.number(v, path + (i,)) for i, v in enumerate(value))
+        lo, hi = (self.check(_COORD, v, path + (i,)) for i, v in enumerate(value))
         if lo is None or hi is None:
             return None
         if ordered and lo >= hi:
@@ -389,14 +771,15 @@ class _Checker:
         # a hidden file).
         ok = (
             isinstance(value, str)
-            and value
+            and 0 < len(value) <= MAX_NAME_CHARS
             and not value.startswith(".")
             and all(c.isascii() and (c.isalnum() or c in "_-.") for c in value)
         )
         if not ok:
             self.fail(
                 path,
-                f"expected a name of letters, digits, '_', '-', '.' (not first), got {value!r}",
+                f"expected a name of at most {MAX_NAME_CHARS} letters, digits, '_', '-', '.' "
+                f"(not first), got {excerpt(value)}",
             )
             return None
         return value
@@ -404,21 +787,19 @@ class _Checker:
 
 def _kind(value: Any) -> str:
     return {dict: "a mapping", list: "a list", str: "a string", type(None): "nothing"}.get(
-        type(value), f"{type(value).__name__} {value!r}"
+        type(value), f"{type(value).__name__} {excerpt(value)}"
     )
 
 
-TOP_KEYS = (
-    "job",
-    "head",
-    "zones",
-    "mechanisms",
-    "expression",
-    "timeline",
-    "camera",
-    "render",
-    "outputs",
-)
+def _hint(value: Any, options: Any) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``options``, or ``""``."""
+    text = str(value)[:EXCERPT_CHARS] if isinstance(value, str | int | float) else ""
+    hint = difflib.get_close_matches(text, [str(o) for o in options], n=1) if text else []
+    return f" (did you mean '{hint[0]}'?)" if hint else ""
+
+
+TOP_KEYS = tuple(k for k in keys_of(CONFIG) if k != "extends")
+"""Keys of a config once its ``extends`` chain is merged."""
 
 
 def load(
@@ -467,15 +848,14 @@ def validate(
 
     job = ck.name(top.get("job", "job"), ("job",)) or "job"
 
-    head = ck.mapping(top.get("head"), ("head",), ("asset",))
+    head = ck.mapping(top.get("head"), ("head",), keys_of((CONFIG.fields or {})["head"]))
     asset = ""
     if "asset" in head:
-        if not isinstance(head["asset"], str):
-            ck.fail(("head", "asset"), f"expected a path, got {_kind(head['asset'])}")
-        else:
-            resolved = (ck.folder(("head", "asset"), base_dir) / head["asset"]).resolve()
-            if not (resolved / "asset.json").is_file():
-                ck.fail(("head", "asset"), f"no head asset at {resolved} (asset.json missing)")
+        apath: Path_ = ("head", "asset")
+        resolved = _path(ck, head["asset"], apath, ck.folder(apath, base_dir))
+        if resolved is not None:
+            if not _is_file(resolved / "asset.json"):
+                ck.fail(apath, f"no head asset at {excerpt(str(resolved))} (asset.json missing)")
             asset = str(resolved)
     else:
         asset = str(default_head())
@@ -525,13 +905,13 @@ def validate(
 
 def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
     zones = []
-    for name, spec in ck.mapping(value, ("zones",), tuple(value or ())).items():
+    for name, spec in ck.mapping(value, ("zones",)).items():
         path: Path_ = ("zones", name)
         if ck.name(name, path) is None:
             continue
-        spec = ck.mapping(spec, path, ("shape", "x", "up", "depth", "points", "group", "feather"))
-        feather = ck.number(spec.get("feather", ZONE_FEATHER), path + ("feather",), lo=0.0, hi=0.05)
-        shape = ck.choice(spec.get("shape"), path + ("shape",), ZONE_SHAPES)
+        spec = ck.mapping(spec, path, keys_of(ZONE))
+        feather = ck.get(ZONE, spec, "feather", path)
+        shape = ck.get(ZONE, spec, "shape", path)
         group = spec.get("group")
         if group is not None and ck.name(group, path + ("group",)) is None:
             group = None
@@ -580,7 +960,7 @@ def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:
     return tuple(zones)
 
 
-POSE_KEYS = ("emotion", "intensity", "blend", "aus", "channels")
+POSE_KEYS = keys_of(POSE)
 
 
 @dataclass(frozen=True)
@@ -600,21 +980,10 @@ class Pose:
 def _expression(
     ck: _Checker, value: Any, channels: tuple[str, ...]
 ) -> tuple[str, dict[str, Pose], tuple[Keyframe, ...]]:
-    expr = ck.mapping(
-        value,
-        ("expression",),
-        ("mapping", "poses", "keyframes", "envelopes", "from", "options", "atlas"),
-    )
-    mapping = (
-        ck.choice(
-            expr.get("mapping", facs.DEFAULT_MAPPING), ("expression", "mapping"), facs.MAPPINGS
-        )
-        or facs.DEFAULT_MAPPING
-    )
+    expr = ck.mapping(value, ("expression",), keys_of(EXPRESSION))
+    mapping = ck.get(EXPRESSION, expr, "mapping", ("expression",)) or facs.DEFAULT_MAPPING
     poses: dict[str, Pose] = {NEUTRAL_POSE: Pose()}
-    raw_poses = ck.mapping(
-        expr.get("poses"), ("expression", "poses"), tuple(expr.get("poses") or ())
-    )
+    raw_poses = ck.mapping(expr.get("poses"), ("expression", "poses"))
     for pose_name, pose in raw_poses.items():
         path: Path_ = ("expression", "poses", pose_name)
         if ck.name(pose_name, path) is None:
@@ -622,19 +991,19 @@ def _expression(
         if pose_name == NEUTRAL_POSE:
             ck.fail(path, f"'{NEUTRAL_POSE}' is built in (every channel at 0)")
             continue
-        poses[pose_name] = _pose(ck, ck.mapping(pose, path, POSE_KEYS), path, channels, mapping)
+        poses[pose_name] = _pose(ck, ck.mapping(pose, path, keys_of(POSE)), path, channels, mapping)
 
     keyframes: list[Keyframe] = []
     raw_keys = expr.get("keyframes")
     kpath: Path_ = ("expression", "keyframes")
+    if "atlas" in expr:
+        if raw_keys is not None or "from" in expr or "envelopes" in expr:
+            ck.fail(("expression", "atlas"), "'atlas' replaces 'keyframes', 'envelopes' and 'from'")
+        return mapping, poses, _atlas(ck, expr["atlas"], ("expression", "atlas"))
     if "from" in expr and raw_keys is None:
         return mapping, poses, ()
     if "envelopes" in expr and raw_keys is None:  # envelopes over a neutral face
         return mapping, poses, (Keyframe(0.0, Pose(), NEUTRAL_POSE, "linear"),)
-    if "atlas" in expr:
-        if raw_keys is not None or "from" in expr:
-            ck.fail(("expression", "atlas"), "'atlas' replaces 'keyframes' and 'from'")
-        return mapping, poses, _atlas(ck, expr["atlas"], ("expression", "atlas"))
     if "from" in expr:
         ck.fail(kpath, "give 'keyframes' or 'from', not both")
     if not isinstance(raw_keys, list) or not raw_keys:
@@ -642,21 +1011,23 @@ def _expression(
         return mapping, poses, ()
     for i, key in enumerate(raw_keys):
         path = kpath + (i,)
-        key = ck.mapping(key, path, ("time", "pose", "curve") + POSE_KEYS)
-        time = ck.number(key.get("time"), path + ("time",), lo=0.0) if "time" in key else None
+        key = ck.mapping(key, path, keys_of(KEYFRAME))
+        time = ck.get(KEYFRAME, key, "time", path) if "time" in key else None
         if "time" not in key:
             ck.fail(path, "missing required key 'time' (seconds)")
-        curve = ck.choice(key.get("curve", "linear"), path + ("curve",), CURVES) or "linear"
+        curve = ck.get(KEYFRAME, key, "curve", path) or "linear"
         pose_name = key.get("pose")
+        if pose_name is not None and not isinstance(pose_name, str):
+            ck.fail(path + ("pose",), f"expected a pose name, got {_kind(pose_name)}")
+            pose_name = None
         inline = {k: v for k, v in key.items() if k in POSE_KEYS}
         pose = _pose(ck, inline, path, channels, mapping)
         if pose_name is not None:
             if pose_name not in poses:
-                hint = difflib.get_close_matches(str(pose_name), list(poses), n=1)
-                extra = f" (did you mean '{hint[0]}'?)" if hint else ""
                 ck.fail(
                     path + ("pose",),
-                    f"unknown pose {pose_name!r}{extra}; defined: {', '.join(poses)}",
+                    f"unknown pose {excerpt(pose_name)}{_hint(pose_name, poses)}; "
+                    f"defined: {', '.join(poses)}",
                 )
             else:
                 base = poses[pose_name]
@@ -678,7 +1049,7 @@ def _expression(
     return mapping, poses, tuple(keyframes)
 
 
-ENVELOPE_KEYS = ("au", "onset", "apex_start", "apex_end", "offset", "peak", "curve")
+ENVELOPE_KEYS = keys_of(ENVELOPE)
 
 
 @dataclass(frozen=True)
@@ -709,24 +1080,22 @@ def _envelopes(ck: _Checker, value: Any) -> tuple[Envelope, ...]:
     out = []
     for i, item in enumerate(raw):
         epath = path + (i,)
-        spec = ck.mapping(item, epath, ENVELOPE_KEYS)
+        spec = ck.mapping(item, epath, keys_of(ENVELOPE))
         missing = [k for k in ENVELOPE_KEYS[:5] if k not in spec]
         if missing:
             ck.fail(epath, f"missing {', '.join(missing)}")
             continue
-        try:
-            au = str(facs.parse_au(spec["au"]))
-            peak = facs.intensity(spec.get("peak", 1.0))
-        except ValueError as exc:
-            ck.fail(epath, str(exc))
+        key, peak = _au_key(ck, spec["au"], epath), _amount(ck, spec.get("peak", 1.0), epath)
+        if key is None or peak is None:
             continue
-        times = [ck.number(spec[k], epath + (k,), lo=0.0) for k in ENVELOPE_KEYS[1:5]]
+        au = str(key)
+        times = [ck.get(ENVELOPE, spec, k, epath) for k in ENVELOPE_KEYS[1:5]]
         if any(t is None for t in times):
             continue
         if any(b < a for a, b in zip(times, times[1:], strict=False)):
             ck.fail(epath, "need onset <= apex_start <= apex_end <= offset")
             continue
-        curve = ck.choice(spec.get("curve", "linear"), epath + ("curve",), ("linear", "smoothstep"))
+        curve = ck.get(ENVELOPE, spec, "curve", epath)
         out.append(
             Envelope(
                 au,
@@ -746,8 +1115,9 @@ def _atlas(ck: _Checker, value: Any, path: Path_) -> tuple[Keyframe, ...]:
     (Wink) is shown on the subject's left. Keys sit one second apart with ``step``
     curves and the job runs at 1 fps with one frame per key, whatever ``timeline`` says.
     """
-    spec = ck.mapping(value if value is not True else {}, path, ("aus", "intensity"))
-    amount = ck.number(spec.get("intensity", 1.0), path + ("intensity",), lo=0.0, hi=1.0) or 0.0
+    table = (EXPRESSION.fields or {})["atlas"].options[1]
+    spec = ck.mapping(value if value is not True else {}, path, keys_of(table))
+    amount = ck.get(table, spec, "intensity", path) or 0.0
     raw = spec.get("aus")
     if raw is None:
         raw = [f"L{n}" if facs.ACTION_UNITS[n].needs_side else str(n) for n in facs.AU_NUMBERS]
@@ -756,10 +1126,8 @@ def _atlas(ck: _Checker, value: Any, path: Path_) -> tuple[Keyframe, ...]:
         return ()
     keys = [Keyframe(0.0, Pose(emotion="neutral"), NEUTRAL_POSE, "step")]
     for i, item in enumerate(raw):
-        try:
-            key = facs.parse_au(item)
-        except ValueError as exc:
-            ck.fail(path + ("aus", i), str(exc))
+        key = _au_key(ck, item, path + ("aus", i))
+        if key is None:
             continue
         label = f"{key} {key.unit.name}"
         keys.append(
@@ -791,50 +1159,79 @@ class ExpressionSource:
 
 
 def _source(ck: _Checker, value: Any, base_dir: Path) -> ExpressionSource | None:
+    """``expression.from``: the file is read here, so that a bad one is a config error
+    found before any work (the runner reads it again when it plans the frames)."""
     expr = value if isinstance(value, dict) else {}
     if "from" not in expr:
         if "options" in expr:
             ck.fail(("expression", "options"), "'options' goes with 'from'")
         return None
     path: Path_ = ("expression", "from")
-    raw = expr["from"]
-    if not isinstance(raw, str):
-        ck.fail(path, f"expected a file path, got {_kind(raw)}")
+    resolved = _path(ck, expr["from"], path, ck.folder(path, base_dir))
+    if resolved is None:
         return None
-    resolved = (ck.folder(path, base_dir) / raw).resolve()
     suffix = resolved.suffix.lower()
     if suffix not in SOURCE_OPTIONS:
-        ck.fail(path, f"unknown expression source '{suffix}' (known: {', '.join(SOURCE_OPTIONS)})")
+        ck.fail(
+            path,
+            f"unknown expression source {excerpt(suffix)} (known: {', '.join(SOURCE_OPTIONS)})",
+        )
         return None
-    if not resolved.is_file():
-        ck.fail(path, f"no such file: {resolved}")
+    if not _is_file(resolved):
+        ck.fail(path, f"no such file: {excerpt(str(resolved))}")
         return None
     opath: Path_ = ("expression", "options")
     options = dict(ck.mapping(expr.get("options"), opath, SOURCE_OPTIONS[suffix]))
-    if suffix == ".fani":
-        if "clip_seconds" not in options:
-            ck.fail(opath, "a .fani source needs 'clip_seconds' (the clip length)")
-        else:
-            ck.number(options["clip_seconds"], opath + ("clip_seconds",), lo=0.01)
-    if "min_confidence" in options:
-        ck.number(options["min_confidence"], opath + ("min_confidence",), lo=0.0, hi=1.0)
-    for key in ("full_angle_deg", "full_gaze_deg"):
-        if key in options:
-            ck.number(options[key], opath + (key,), lo=1.0, hi=90.0)
-    if "scale" in options:
-        ck.choice(options["scale"], opath + ("scale",), ("auto", "0-5", "0-1"))
-    if "head_pose" in options and not isinstance(options["head_pose"], bool):
-        ck.fail(opath + ("head_pose",), "expected true or false")
+    if suffix == ".fani" and "clip_seconds" not in options:
+        ck.fail(opath, "a .fani source needs 'clip_seconds' (the clip length)")
+    table = (EXPRESSION.fields or {})["options"]
+    n_problems = len(ck.problems)
+    for key in options:
+        ck.get(table, options, key, opath)
+    if len(ck.problems) == n_problems:
+        from pipeline import importers
+
+        try:
+            importers.load_track(resolved, modelled=facs.AU_NUMBERS, **options)
+        except (importers.TrackFileError, ValueError) as exc:
+            ck.fail(path, str(exc))
     return ExpressionSource(str(resolved), options, where=ck.where(path))
 
 
-def _emotion_name(ck: _Checker, value: Any, path: Path_) -> str | None:
-    if not isinstance(value, str) or value.lower() not in facs.EMOTIONS:
-        hint = difflib.get_close_matches(str(value).lower(), facs.EMOTIONS, n=1)
-        extra = f" (did you mean '{hint[0]}'?)" if hint else ""
-        ck.fail(path, f"unknown emotion {value!r}{extra}; valid: {', '.join(facs.EMOTIONS)}")
+def _is_file(path: Path) -> bool:
+    """``path.is_file()``, false instead of an error for a name the system refuses."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def _au_key(ck: _Checker, value: Any, path: Path_) -> facs.AUKey | None:
+    try:
+        return facs.parse_au(value)
+    except (ValueError, OverflowError) as exc:
+        ck.fail(path, str(exc))
         return None
-    return value.lower()
+
+
+def _amount(ck: _Checker, value: Any, path: Path_) -> float | None:
+    """An AU intensity: a number in [0, 1] or a FACS letter."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        number = ck.number(value, path, 0.0, 1.0)
+        return None if number is None else float(number)
+    try:
+        return facs.intensity(value)
+    except ValueError as exc:
+        ck.fail(path, str(exc))
+        return None
+
+
+def _emotion_name(ck: _Checker, value: Any, path: Path_) -> str | None:
+    if not isinstance(value, str) or value not in facs.EMOTIONS:
+        hint = _hint(value.lower() if isinstance(value, str) else value, facs.EMOTIONS)
+        ck.fail(path, f"unknown emotion {excerpt(value)}{hint}; valid: {', '.join(facs.EMOTIONS)}")
+        return None
+    return value
 
 
 def _pose(
@@ -845,16 +1242,15 @@ def _pose(
     label = None
     if "emotion" in spec:
         emotion = _emotion_name(ck, spec["emotion"], path + ("emotion",))
-        scale = ck.number(spec.get("intensity", 1.0), path + ("intensity",), lo=0.0, hi=1.0)
+        scale = ck.get(POSE, spec, "intensity", path)
         if emotion is not None and scale is not None:
             preset = facs.emotion_aus(emotion, mapping, float(scale))
             label = emotion
             if "blend" in spec:
-                blend = ck.mapping(spec["blend"], path + ("blend",), ("with", "weight"))
+                table = _POSE_FIELDS["blend"]
+                blend = ck.mapping(spec["blend"], path + ("blend",), keys_of(table))
                 other = _emotion_name(ck, blend.get("with"), path + ("blend", "with"))
-                weight = ck.number(
-                    blend.get("weight", 0.5), path + ("blend", "weight"), lo=0.0, hi=1.0
-                )
+                weight = ck.get(table, blend, "weight", path + ("blend",))
                 if other is not None and weight is not None:
                     preset = facs.blend(
                         preset, facs.emotion_aus(other, mapping, float(scale)), float(weight)
@@ -865,17 +1261,14 @@ def _pose(
         for key in ("intensity", "blend"):
             if key in spec:
                 ck.fail(path + (key,), f"'{key}' goes with 'emotion'")
-    for raw_key, amount in ck.mapping(
-        spec.get("aus"), path + ("aus",), tuple(spec.get("aus") or ())
-    ).items():
-        try:
-            au = str(facs.parse_au(raw_key))
-            aus[au] = facs.intensity(amount)
-        except ValueError as exc:
-            ck.fail(path + ("aus", raw_key), str(exc))
+    for raw_key, amount in ck.mapping(spec.get("aus"), path + ("aus",)).items():
+        key = _au_key(ck, raw_key, path + ("aus", raw_key))
+        value = _amount(ck, amount, path + ("aus", raw_key)) if key is not None else None
+        if key is not None and value is not None:
+            aus[str(key)] = value
     values: dict[str, float] = {}
     for channel, amount in ck.mapping(spec.get("channels"), path + ("channels",), channels).items():
-        number = ck.number(amount, path + ("channels", channel), lo=0.0, hi=1.0)
+        number = ck.check(_UNIT, amount, path + ("channels", channel))
         if channel in channels and number is not None:
             values[channel] = float(number)
     return Pose(aus, values, label)
@@ -884,185 +1277,172 @@ def _pose(
 def _timeline(
     ck: _Checker, value: Any, keyframes: tuple[Keyframe, ...], source: ExpressionSource | None
 ) -> tuple[float, int]:
-    spec = ck.mapping(value, ("timeline",), ("fps", "frames", "duration"))
-    fps = ck.number(spec.get("fps", 24), ("timeline", "fps"), lo=0.1, hi=1000.0) or 24.0
+    path: Path_ = ("timeline",)
+    spec = ck.mapping(value, path, keys_of(TIMELINE))
+    fps = ck.get(TIMELINE, spec, "fps", path) or 24.0
     if "frames" in spec and "duration" in spec:
-        ck.fail(("timeline",), "give 'frames' or 'duration', not both")
+        ck.fail(path, "give 'frames' or 'duration', not both")
     if source is not None and "frames" not in spec and "duration" not in spec:
         seconds = source.options.get("clip_seconds")
         if isinstance(seconds, int | float) and not isinstance(seconds, bool):
-            return float(fps), int(round(seconds * fps)) + 1
-        ck.fail(("timeline",), "an imported expression needs 'frames' or 'duration'")
+            return float(fps), _frame_count(ck, seconds, fps, path)
+        ck.fail(path, "an imported expression needs 'frames' or 'duration'")
         return float(fps), 1
     if "frames" in spec:
-        n_frames = ck.number(
-            spec["frames"], ("timeline", "frames"), lo=1, hi=1_000_000, integer=True
-        )
+        n_frames = ck.get(TIMELINE, spec, "frames", path)
     else:
         end = keyframes[-1].time if keyframes else 0.0
-        duration = ck.number(spec.get("duration", end), ("timeline", "duration"), lo=0.0)
-        n_frames = int(round((duration or 0.0) * fps)) + 1 if duration is not None else None
+        duration = ck.get(TIMELINE, {"duration": end, **spec}, "duration", path)
+        n_frames = None if duration is None else _frame_count(ck, duration, fps, path)
     return float(fps), int(n_frames or 1)
 
 
+def _frame_count(ck: _Checker, seconds: float, fps: float, path: Path_) -> int:
+    """Frames of ``seconds`` at ``fps``, both ends included; at most ``MAX_FRAMES``."""
+    n_frames = int(round(min(seconds * fps, MAX_FRAMES))) + 1
+    if n_frames > MAX_FRAMES:
+        ck.fail(
+            path,
+            f"{seconds:g} s at {fps:g} fps is more than {MAX_FRAMES} frames; split the job",
+        )
+        return 1
+    return n_frames
+
+
 def _camera(ck: _Checker, value: Any) -> CameraConfig:
-    spec = ck.mapping(
-        value, ("camera",), ("fov", "distance", "yaw", "pitch", "target", "turntable", "fit_face")
-    )
+    path: Path_ = ("camera",)
+    spec = ck.mapping(value, path, keys_of(CAMERA))
     d = CameraConfig()
-    fit_face = None
-    if "fit_face" in spec:
-        fit_face = ck.number(spec["fit_face"], ("camera", "fit_face"), lo=0.05, hi=1.0)
+    fit_face = ck.get(CAMERA, spec, "fit_face", path) if "fit_face" in spec else None
     target = d.target
     if "target" in spec:
         raw = spec["target"]
         if not isinstance(raw, list) or len(raw) != 3:
-            ck.fail(("camera", "target"), "expected [x, y, z] in metres")
+            ck.fail(path + ("target",), "expected [x, y, z] in metres")
         else:
-            nums = [ck.number(v, ("camera", "target", i)) for i, v in enumerate(raw)]
+            nums = [ck.check(_COORD, v, path + ("target", i)) for i, v in enumerate(raw)]
             if all(n is not None for n in nums):
                 target = tuple(float(n) for n in nums)  # type: ignore[assignment]
+
+    def number(key: str) -> float:
+        found = ck.get(CAMERA, spec, key, path)
+        return float(getattr(d, key) if found is None else found)
+
     return CameraConfig(
-        fov=float(ck.number(spec.get("fov", d.fov), ("camera", "fov"), lo=1.0, hi=170.0) or d.fov),
-        distance=float(
-            ck.number(spec.get("distance", d.distance), ("camera", "distance"), lo=0.05, hi=100.0)
-            or d.distance
-        ),
-        yaw=float(ck.number(spec.get("yaw", d.yaw), ("camera", "yaw"), lo=-180.0, hi=180.0) or 0.0),
-        pitch=float(
-            ck.number(spec.get("pitch", d.pitch), ("camera", "pitch"), lo=-89.0, hi=89.0) or 0.0
-        ),
+        fov=number("fov"),
+        distance=number("distance"),
+        yaw=number("yaw"),
+        pitch=number("pitch"),
         target=target,
-        turntable=float(
-            ck.number(spec.get("turntable", 0.0), ("camera", "turntable"), lo=-3600.0, hi=3600.0)
-            or 0.0
-        ),
+        turntable=number("turntable"),
         fit_face=None if fit_face is None else float(fit_face),
     )
 
 
 def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig:
-    keys = (
-        "quality",
-        "resolution",
-        "spp",
-        "variant",
-        "seed",
-        "max_depth",
-        "lighting",
-        "background",
-        "mode",
-        "denoise",
-    )
-    spec = dict(ck.mapping(value, ("render",), keys))
+    path: Path_ = ("render",)
+    spec = dict(ck.mapping(value, path, keys_of(RENDER)))
     d = RenderConfig()
     if "quality" in spec or "quality" in overrides:
-        quality = ck.choice(
+        quality = ck.check(
+            (RENDER.fields or {})["quality"],
             overrides.get("quality", spec.get("quality")),
-            ("render", "quality"),
-            tuple(QUALITY_PRESETS),
+            path + ("quality",),
         )
         preset = QUALITY_PRESETS.get(quality or "", {})
         # A preset named on the command line beats the file's keys; one named in the file
         # is a default that the file's own keys refine. CLI flags beat both.
         spec = {**spec, **preset} if "quality" in overrides else {**preset, **spec}
+    # CLI flags replace the file's values before the checks.
+    spec.update({k: v for k, v in overrides.items() if k in RENDER.fields and k != "quality"})  # type: ignore[operator]
     resolution = d.resolution
-    raw = overrides.get("resolution", spec.get("resolution", list(d.resolution)))
+    raw = spec.get("resolution", list(d.resolution))
     if not isinstance(raw, list | tuple) or len(raw) != 2:
-        ck.fail(("render", "resolution"), "expected [width, height] in pixels")
+        ck.fail(path + ("resolution",), "expected [width, height] in pixels")
     else:
-        wh = [
-            ck.number(v, ("render", "resolution", i), lo=8, hi=16384, integer=True)
-            for i, v in enumerate(raw)
-        ]
+        item = (RENDER.fields or {})["resolution"].item
+        wh = [ck.check(item, v, path + ("resolution", i)) for i, v in enumerate(raw)]  # type: ignore[arg-type]
         if all(v is not None for v in wh):
             resolution = (int(wh[0]), int(wh[1]))  # type: ignore[arg-type]
-    spp = ck.number(
-        overrides.get("spp", spec.get("spp", d.spp)),
-        ("render", "spp"),
-        lo=1,
-        hi=65536,
-        integer=True,
-    )
-    variant = ck.choice(
-        overrides.get("variant", spec.get("variant", d.variant)), ("render", "variant"), VARIANTS
-    )
-    seed = ck.number(
-        overrides.get("seed", spec.get("seed", d.seed)),
-        ("render", "seed"),
-        lo=0,
-        hi=2**31 - 1,
-        integer=True,
-    )
-    max_depth = ck.number(
-        spec.get("max_depth", d.max_depth), ("render", "max_depth"), lo=1, hi=64, integer=True
-    )
-    lighting = ck.choice(spec.get("lighting", d.lighting), ("render", "lighting"), LIGHTING)
-    mode = ck.choice(overrides.get("mode", spec.get("mode", d.mode)), ("render", "mode"), MODES)
-    denoise = overrides.get("denoise", spec.get("denoise", d.denoise))
-    if not isinstance(denoise, bool):
-        ck.fail(("render", "denoise"), "expected true or false")
     background = d.background
     if "background" in spec:
         raw = spec["background"]
         if not isinstance(raw, list) or len(raw) != 3:
-            ck.fail(("render", "background"), "expected linear [r, g, b] in [0, 1]")
+            ck.fail(path + ("background",), "expected linear [r, g, b] in [0, 1]")
         else:
-            rgb = [
-                ck.number(v, ("render", "background", i), lo=0.0, hi=1.0) for i, v in enumerate(raw)
-            ]
+            rgb = [ck.check(_UNIT, v, path + ("background", i)) for i, v in enumerate(raw)]
             if all(v is not None for v in rgb):
                 background = tuple(float(v) for v in rgb)  # type: ignore[assignment]
+
+    def field(key: str) -> Any:
+        found = ck.get(RENDER, spec, key, path)
+        return getattr(d, key) if found is None else found
+
     return RenderConfig(
         resolution=resolution,
-        spp=int(spp or d.spp),
-        variant=variant or d.variant,
-        seed=int(seed or 0),
-        max_depth=int(max_depth or d.max_depth),
-        lighting=lighting or d.lighting,
+        spp=int(field("spp")),
+        variant=field("variant"),
+        seed=int(field("seed")),
+        max_depth=int(field("max_depth")),
+        lighting=field("lighting"),
         background=background,
-        mode=mode or d.mode,
-        denoise=bool(denoise),
+        mode=field("mode"),
+        denoise=bool(field("denoise")),
     )
 
 
 def _outputs(ck: _Checker, value: Any, base_dir: Path, overrides: dict[str, Any]) -> OutputConfig:
-    spec = ck.mapping(
-        value, ("outputs",), ("root", "kinds", "jpg_quality", "exr_half", "export_meshes")
-    )
+    path: Path_ = ("outputs",)
+    spec = ck.mapping(value, path, keys_of(OUTPUTS))
     root_value = overrides.get("output") or spec.get("root")
     if root_value is None:
         root = str((Path.cwd() / "outputs").resolve())
-    elif not isinstance(root_value, str):
-        ck.fail(("outputs", "root"), f"expected a folder path, got {_kind(root_value)}")
-        root = ""
+    elif "output" in overrides:
+        root = str(_path(ck, root_value, path + ("root",), Path.cwd(), folder=True) or "")
     else:
-        root = str(
-            Path(root_value).resolve()
-            if "output" in overrides
-            else (ck.folder(("outputs", "root"), base_dir) / root_value).resolve()
-        )
+        folder = ck.folder(path + ("root",), base_dir)
+        root = str(_path(ck, root_value, path + ("root",), folder, folder=True) or "")
     kinds = spec.get("kinds", list(OUTPUT_KINDS))
     if not isinstance(kinds, list) or not kinds:
-        ck.fail(("outputs", "kinds"), f"expected a list of writers from {', '.join(OUTPUT_KINDS)}")
+        ck.fail(path + ("kinds",), f"expected a list of writers from {', '.join(OUTPUT_KINDS)}")
         kinds = list(OUTPUT_KINDS)
-    kinds = [k for i, k in enumerate(kinds) if ck.choice(k, ("outputs", "kinds", i), OUTPUT_KINDS)]
-    quality = ck.number(
-        spec.get("jpg_quality", 95), ("outputs", "jpg_quality"), lo=1, hi=100, integer=True
-    )
-    exr_half = spec.get("exr_half", True)
-    if not isinstance(exr_half, bool):
-        ck.fail(("outputs", "exr_half"), "expected true (half float) or false (float)")
-    export = overrides.get("export_meshes") or spec.get("export_meshes", False)
-    if not isinstance(export, bool):
-        ck.fail(("outputs", "export_meshes"), "expected true or false")
+    kind = (OUTPUTS.fields or {})["kinds"].item
+    kinds = [k for i, k in enumerate(kinds) if ck.check(kind, k, path + ("kinds", i))]  # type: ignore[arg-type]
+    spec = {**spec, **({"export_meshes": True} if overrides.get("export_meshes") else {})}
+
+    def field(key: str) -> Any:
+        found = ck.get(OUTPUTS, spec, key, path)
+        return getattr(OutputConfig, key) if found is None else found
+
     return OutputConfig(
         root=root,
         kinds=tuple(dict.fromkeys(kinds)),
-        jpg_quality=int(quality or 95),
-        exr_half=bool(exr_half),
-        export_meshes=bool(export),
+        jpg_quality=int(field("jpg_quality")),
+        exr_half=bool(field("exr_half")),
+        export_meshes=bool(field("export_meshes")),
     )
+
+
+def _path(ck: _Checker, value: Any, path: Path_, base: Path, folder: bool = False) -> Path | None:
+    """``value`` as an absolute path (a relative one starts at ``base``), or
+    None and a problem: not text, a NUL byte, a symlink loop, a name longer than the
+    file system takes, or (``folder=True``) an existing file where a folder belongs."""
+    if not isinstance(value, str) or not value:
+        ck.fail(path, f"expected a path, got {_kind(value)}")
+        return None
+    try:
+        if "\0" in value:
+            raise ValueError("a NUL byte in the path")
+        resolved = (base / value).resolve()
+        too_long = [p for p in resolved.parts if len(os.fsencode(p)) > 255]
+        if too_long or len(os.fsencode(str(resolved))) > 4095:
+            raise ValueError("a file or folder name is longer than 255 bytes")
+        if folder and resolved.exists() and not resolved.is_dir():
+            raise ValueError(f"{excerpt(str(resolved))} is a file, not a folder")
+    except (OSError, ValueError, RuntimeError) as exc:  # RuntimeError: a symlink loop
+        ck.fail(path, f"cannot use {excerpt(value)} as a path: {exc}")
+        return None
+    return resolved
 
 
 def parse_frame_spec(spec: str, n_frames: int) -> tuple[int, ...]:
@@ -1095,3 +1475,74 @@ def _frame_selection(ck: _Checker, spec: Any, n_frames: int) -> tuple[int, ...]:
     except ValueError as exc:
         ck.problems.append(f"--frames {spec!r}: {exc}")
         return ()
+
+
+# --------------------------------------------------------------------------- JSON Schema
+
+SCHEMA_ID = "https://mimika.invalid/config.schema.json"
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a config file, made from ``CONFIG``.
+
+    A file that ``extends`` another needs none of the required keys. The schema
+    accepts every config the validator accepts; rules across keys (a rectangle's
+    ranges, increasing key times, known channel names, files on disk) stay with
+    the validator.
+    """
+    schema = {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": SCHEMA_ID,
+        "title": "Mimika job config",
+        **_schema(CONFIG),
+        "if": {"not": {"required": ["extends"]}},
+        "then": {"required": list(REQUIRED)},
+    }
+    schema["type"] = "object"
+    return schema
+
+
+def _schema(spec: Spec) -> dict[str, Any]:
+    out: dict[str, Any] = {"description": spec.doc} if spec.doc else {}
+    kind = spec.kind
+    if kind in ("number", "integer"):
+        out["type"] = kind
+        if spec.lo is not None:
+            out["minimum"] = spec.lo
+        if spec.hi is not None:
+            out["maximum"] = spec.hi
+    elif kind == "choice":
+        out["enum"] = list(spec.options)
+    elif kind == "bool":
+        out["type"] = "boolean"
+    elif kind == "name":
+        out.update(type="string", pattern=_NAME_PATTERN)
+    elif kind == "text":
+        out["type"] = "string"
+        if spec.pattern:
+            out["pattern"] = spec.pattern
+    elif kind == "list":
+        out.update(type="array", items=_schema(spec.item))  # type: ignore[arg-type]
+        if spec.length is not None:
+            out.update(minItems=spec.length, maxItems=spec.length)
+        elif spec.lo is not None:
+            out["minItems"] = int(spec.lo)
+    elif kind == "section":
+        out.update(
+            type=["object", "null"],
+            properties={k: _schema(v) for k, v in (spec.fields or {}).items()},
+            additionalProperties=False,
+        )
+    elif kind == "entries":
+        out.update(type=["object", "null"], additionalProperties=_schema(spec.item))  # type: ignore[arg-type]
+        if spec.pattern:
+            out["propertyNames"] = {"pattern": spec.pattern}
+    elif kind == "any_of":
+        out["anyOf"] = [_schema(o) for o in spec.options]
+    elif kind == "const":
+        out["const"] = spec.default
+    elif kind != "anything":
+        raise ValueError(f"no schema for spec kind {kind!r}")
+    if spec.default is not None and kind != "const":
+        out["default"] = spec.default
+    return out

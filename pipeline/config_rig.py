@@ -552,7 +552,7 @@ def _muscles(
     ck: Any, value: Any, path: tuple, defaults: bool, smooth: bool
 ) -> tuple[MuscleConfig, ...]:
     specs: dict[str, Any] = default_muscle_specs() if defaults else {}
-    given = ck.mapping(value, path, tuple(value or ())) if value is not None else {}
+    given = ck.mapping(value, path) if value is not None else {}
     origin: dict[str, tuple] = {name: path for name in specs}
     for name, spec in given.items():
         if ck.name(name, path + (name,)) is None:
@@ -607,7 +607,7 @@ def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> Muscle
         common["depth"] = _float(ck, spec["depth"], path + ("depth",), 0.0, 0.3)
     if kind == "linear":
         for key in ("attachment", "insertion"):
-            if key not in spec:
+            if spec.get(key) is None:  # a null would otherwise drop the muscle silently
                 ck.fail(path, f"a linear muscle needs '{key}'")
         params: dict[str, Any] = {
             "attachment": _point(ck, spec.get("attachment"), path + ("attachment",)),
@@ -625,7 +625,7 @@ def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> Muscle
         ):
             ck.fail(path + ("end",), f"end {params['end']} must exceed start {params['start']}")
     else:
-        if "centre" not in spec:
+        if spec.get("centre") is None:
             ck.fail(path, "a sphincter needs 'centre'")
         params = {"centre": _point(ck, spec.get("centre"), path + ("centre",))}
         d = MuscleConfig(name, kind)

@@ -2,6 +2,19 @@
 
 from __future__ import annotations
 
+import re
+from collections.abc import Collection
+from typing import Any
+
+EXCERPT_CHARS = 60
+"""Longest excerpt of a user's value that an error line repeats."""
+
+
+def excerpt(value: Any) -> str:
+    """``repr(value)`` cut to ``EXCERPT_CHARS``: an error line never repeats a megabyte."""
+    text = repr(value)
+    return text if len(text) <= EXCERPT_CHARS else text[: EXCERPT_CHARS - 3] + "..."
+
 
 class MimikaError(Exception):
     """Base of every error Mimika reports to a user as one line."""
@@ -41,3 +54,16 @@ class OutputError(MimikaError):
     """Writing results failed: disk full, path outside the output root, job locked."""
 
     exit_code = 5
+
+
+def exit_code(error: MimikaError, config_files: Collection[str] = ()) -> int:
+    """The exit code for ``error``. An ``AssetError`` whose message starts at a position
+    in one of ``config_files`` is a config error (2): the rig found that the config
+    names what the asset lacks (a vertex group, a landmark) or asks for what it cannot
+    build (a zone that selects no vertex, a muscle of zero length), and the config is
+    what the user fixes."""
+    if isinstance(error, AssetError):
+        for name in config_files:
+            if re.match(re.escape(name) + r":\d+:\d+: ", str(error)):
+                return ConfigError.exit_code
+    return error.exit_code

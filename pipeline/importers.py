@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.errors import MimikaError
+from pipeline.errors import MimikaError, excerpt
 
 AU_NUMBERS = range(1, 65)
 """AU numbers an importer accepts when the caller gives no ``modelled`` set."""
@@ -58,6 +58,12 @@ _KEY = re.compile(r"^(?P<side>[LR]?)(?P<number>[1-9][0-9]?)$")
 _TARGET = re.compile(r"^(?P<side>[LR]?)(?P<number>[0-9]+)(?:_(?P<suffix>\w+))?$")
 _OPENFACE_AU = re.compile(r"^AU(?P<number>[0-9]+)_(?P<kind>[rc])$")
 _STEP_ATOL = 1e-12
+MAX_JSON_BYTES = 16 << 20
+"""A .facs or .fani file is at most 16 MiB (FACSHuman writes a few kB)."""
+MAX_CSV_BYTES = 1 << 30
+"""An OpenFace CSV is at most 1 GiB (about four hours of 30 fps video)."""
+MAX_FANI_EVENTS = 500
+"""Most events a .fani may hold: the exact merge costs events x breakpoints."""
 
 
 class TrackFileError(MimikaError, ValueError):
@@ -190,14 +196,26 @@ def resample(track: AUTrack, frame_times: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- shared
 
 
-def _read_text(path: Path) -> str:
+def _read_text(path: Path, limit: int) -> str:
+    """The file as text: at most ``limit`` bytes of UTF-8 without NUL bytes."""
+    try:
+        with path.open("rb") as stream:
+            raw = stream.read(limit + 1)
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        reason = getattr(exc, "strerror", None) or exc
+        raise TrackFileError(f"{path}:1: cannot read: {reason}") from None
+    if len(raw) > limit:
+        raise TrackFileError(f"{path}:1: larger than {limit >> 20} MiB")
     try:
         # utf-8-sig: files saved by Windows tools often start with a byte-order mark.
-        return path.read_text(encoding="utf-8-sig")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise TrackFileError(f"{path}:1: not UTF-8 text ({exc.reason})") from None
-    except OSError as exc:
-        raise TrackFileError(f"{path}:1: cannot read: {exc.strerror or exc}") from None
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise TrackFileError(f"{path}:{line}: not UTF-8 text ({exc.reason})") from None
+    if "\0" in text:
+        line = text.count("\n", 0, text.index("\0")) + 1
+        raise TrackFileError(f"{path}:{line}: NUL byte in the file")
+    return text
 
 
 def _line_of(text: str, *names: str) -> int:
@@ -212,13 +230,13 @@ def _line_of(text: str, *names: str) -> int:
 
 
 def _read_json_object(path: Path, warnings: list[str]) -> tuple[str, dict[str, Any]]:
-    text = _read_text(path)
+    text = _read_text(path, MAX_JSON_BYTES)
 
     def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
         seen: dict[str, Any] = {}
         for name, value in items:
             if name in seen:
-                warnings.append(f"{name}: listed twice, the last value is used")
+                warnings.append(f"{_short(name)}: listed twice, the last value is used")
             seen[name] = value
         return seen
 
@@ -226,6 +244,10 @@ def _read_json_object(path: Path, warnings: list[str]) -> tuple[str, dict[str, A
         data = json.loads(text, object_pairs_hook=pairs)
     except json.JSONDecodeError as exc:
         raise TrackFileError(f"{path}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    except RecursionError:  # the C decoder recurses once per nested [ or {
+        raise TrackFileError(f"{path}:1: invalid JSON: nested too deeply") from None
+    except ValueError:  # Python's limit on integer digits
+        raise TrackFileError(f"{path}:1: invalid JSON: an integer of over 4300 digits") from None
     if not isinstance(data, dict):
         raise TrackFileError(f"{path}:1: expected a JSON object, found {type(data).__name__}")
     return text, data
@@ -235,8 +257,15 @@ def _number(value: Any) -> float | None:
     """``value`` as a finite float, or None if it is not a number (bools are not)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         return None
+    if isinstance(value, int) and abs(value) > 2**53:  # float() would overflow or round
+        return None
     value = float(value)
     return value if math.isfinite(value) else None
+
+
+def _short(name: str) -> str:
+    """A name from the file as an error or warning shows it: at most 60 characters."""
+    return name if len(name) <= 60 else excerpt(name)
 
 
 def _accepted(modelled: Collection[int] | None) -> Collection[int]:
@@ -245,9 +274,9 @@ def _accepted(modelled: Collection[int] | None) -> Collection[int]:
 
 def _target_key(name: str, accepted: Collection[int], warnings: list[str]) -> str | None:
     """The AU key a FACSHuman target name stands for, or None (with a warning)."""
-    match = _TARGET.match(name)
+    match = _TARGET.match(name) if len(name) <= 60 else None
     if match is None:
-        warnings.append(f"{name}: unknown target name, ignored")
+        warnings.append(f"{_short(name)}: unknown target name, ignored")
         return None
     number, suffix = int(match["number"]), match["suffix"]
     if number not in AU_NUMBERS:
@@ -315,7 +344,7 @@ def load_facs(path: str | Path, modelled: Collection[int] | None = None) -> AUTr
         if weight is None:
             line = _line_of(text, name)
             raise TrackFileError(
-                f"{path}:{line}: {name}: weight must be a number, got {data[name]!r}"
+                f"{path}:{line}: {_short(name)}: weight must be a number, got {excerpt(data[name])}"
             )
         weights[i] = weight
     groups = _group_targets(names, _accepted(modelled), warnings)
@@ -350,29 +379,40 @@ class _Event:
     times: np.ndarray  # (4,) float64 seconds: start, apex start, apex stop, stop
     levels: np.ndarray  # (4,) float64 intensities at those times
 
-    def right(self, t: float, clip_end: float) -> float | None:
-        """Value from ``t`` on (None when inactive); active on ``[start, stop)``.
 
-        The stop is closed only at the clip end, so the last value is held after it.
-        """
-        start, stop = self.times[0], self.times[3]
-        if not (start <= t < stop or t == stop == clip_end):
-            return None
-        k = min(int(np.searchsorted(self.times, t, side="right")) - 1, 2)
-        return self._lerp(k, t)
+_GRID_BLOCK = 256
+"""Grid times evaluated at once by ``_active_mean`` (bounds its memory to block x events)."""
 
-    def left(self, t: float) -> float | None:
-        """Value just before ``t`` (None when inactive there); active on ``(start, stop]``."""
-        if not self.times[0] < t <= self.times[3]:
-            return None
-        k = max(int(np.searchsorted(self.times, t, side="left")) - 1, 0)
-        return self._lerp(k, t)
 
-    def _lerp(self, k: int, t: float) -> float:
-        t0, t1 = self.times[k], self.times[k + 1]
-        if t1 <= t0:
-            return float(self.levels[k + 1])
-        return float(self.levels[k] + (t - t0) / (t1 - t0) * (self.levels[k + 1] - self.levels[k]))
+def _active_mean(events: list[_Event], grid: np.ndarray, clip_end: float, side: str) -> np.ndarray:
+    """``(G,)`` mean, over the events active at each grid time, of their value there; 0
+    where none is. ``side="right"``: the value from that time on, events active on
+    ``[start, stop)`` (the stop closed only at the clip end, so the last value is held);
+    ``"left"``: the value just before it, events active on ``(start, stop]``."""
+    out = np.zeros(len(grid))
+    if not events:
+        return out
+    times = np.array([e.times for e in events])  # (E, 4)
+    levels = np.array([e.levels for e in events])
+    index = np.arange(len(events))[None, :]
+    start, stop = times[None, :, 0], times[None, :, 3]
+    for lo in range(0, len(grid), _GRID_BLOCK):
+        t = grid[lo : lo + _GRID_BLOCK, None]  # (g, 1)
+        if side == "right":
+            active = ((start <= t) & (t < stop)) | ((t == stop) & (stop == clip_end))
+            segment = (times[None] <= t[..., None]).sum(-1) - 1
+        else:
+            active = (start < t) & (t <= stop)
+            segment = (times[None] < t[..., None]).sum(-1) - 1
+        segment = np.clip(segment, 0, 2)  # inactive events may give -1 or 3: masked below
+        t0, t1 = times[index, segment], times[index, segment + 1]
+        v0, v1 = levels[index, segment], levels[index, segment + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            value = np.where(t1 <= t0, v1, v0 + (t - t0) / (t1 - t0) * (v1 - v0))
+        count = active.sum(axis=1)
+        total = np.where(active, value, 0.0).sum(axis=1)
+        out[lo : lo + _GRID_BLOCK] = np.where(count > 0, total / np.maximum(count, 1), 0.0)
+    return out
 
 
 def _parse_event(
@@ -384,36 +424,35 @@ def _parse_event(
     clip_seconds: float,
     warnings: list[str],
 ) -> _Event:
-    line = _line_of(text, name, event_id)
-    where = f"{path}:{line}: {name}.{event_id}"
+
+    def where() -> str:  # found only for an error: a search of the whole text
+        return f"{path}:{_line_of(text, name, event_id)}: {name}.{_short(event_id)}"
+
     if not isinstance(event, dict):
-        raise TrackFileError(f"{where}: expected an object, found {type(event).__name__}")
+        raise TrackFileError(f"{where()}: expected an object, found {type(event).__name__}")
     missing = [f for f in _FANI_FIELDS if f not in event]
     if missing:
-        raise TrackFileError(f"{where}: missing {', '.join(missing)}")
+        raise TrackFileError(f"{where()}: missing {', '.join(missing)}")
     numbers: dict[str, float] = {}
     for field_name in _FANI_FIELDS:
         value = _number(event[field_name])
         if value is None:
             raise TrackFileError(
-                f"{where}.{field_name}: must be a number, got {event[field_name]!r}"
+                f"{where()}.{field_name}: must be a number, got {excerpt(event[field_name])}"
             )
         numbers[field_name] = value
     fractions = [numbers[f] for f in _FANI_FIELDS[:4]]
     if not 0.0 <= fractions[0] <= fractions[1] <= fractions[2] <= fractions[3] <= 1.0:
         raise TrackFileError(
-            f"{where}: need 0 <= image_start <= apex_start <= apex_stop <= image_stop <= 1,"
+            f"{where()}: need 0 <= image_start <= apex_start <= apex_stop <= image_stop <= 1,"
             f" got {fractions}"
         )
     if fractions[0] == fractions[3]:
-        raise TrackFileError(f"{where}: image_start equals image_stop (empty event)")
-    levels = [_clip_unit(numbers[f], f"{name}.{event_id}.{f}", warnings) for f in _FANI_FIELDS[4:]]
+        raise TrackFileError(f"{where()}: image_start equals image_stop (empty event)")
+    levels = [
+        _clip_unit(numbers[f], f"{name}.{_short(event_id)}.{f}", warnings) for f in _FANI_FIELDS[4:]
+    ]
     return _Event(np.array(fractions) * clip_seconds, np.array(levels))
-
-
-def _mean(values: list[float | None]) -> float:
-    active = [v for v in values if v is not None]
-    return sum(active) / len(active) if active else 0.0
 
 
 def _upper_envelope(
@@ -496,6 +535,9 @@ def load_fani(
     groups = _group_targets(names, _accepted(modelled), warnings)
     # Only mapped targets are parsed: an ignored key never stops the import.
     kept = sorted({i for members in groups.values() for i in members})
+    n_events = sum(len(data[names[i]]) for i in kept if isinstance(data[names[i]], dict))
+    if n_events > MAX_FANI_EVENTS:
+        raise TrackFileError(f"{path}:1: {n_events} events; at most {MAX_FANI_EVENTS}")
     events: dict[int, list[_Event]] = {}
     for i in kept:
         name = names[i]
@@ -515,17 +557,20 @@ def load_fani(
             breakpoints.update(float(t) for t in event.times)
     grid = sorted(breakpoints)
 
+    times_grid = np.array(grid, dtype=np.float64)
+    right = np.zeros((len(grid), len(kept)))
+    left = np.zeros((len(grid), len(kept)))
+    for c, i in enumerate(kept):
+        right[:, c] = _active_mean(events[i], times_grid, clip_seconds, "right")
+        left[:, c] = _active_mean(events[i], times_grid, clip_seconds, "left")
     row_times: list[float] = []
-    rows: list[list[float]] = []
+    rows: list[np.ndarray] = []
     for n, t in enumerate(grid):
-        right = [_mean([e.right(t, clip_seconds) for e in events[i]]) for i in kept]
-        if n > 0:
-            left = [_mean([e.left(t) for e in events[i]]) for i in kept]
-            if not np.allclose(left, right, rtol=0.0, atol=_STEP_ATOL):
-                row_times.append(t)
-                rows.append(left)
+        if n > 0 and not np.allclose(left[n], right[n], rtol=0.0, atol=_STEP_ATOL):
+            row_times.append(t)
+            rows.append(left[n])
         row_times.append(t)
-        rows.append(right)
+        rows.append(right[n])
     raw = np.array(rows, dtype=np.float64).reshape(len(rows), len(kept))
     column = {name_index: c for c, name_index in enumerate(kept)}
     times, values = _upper_envelope(
@@ -570,7 +615,9 @@ def _openface_rows(path: Path, text: str) -> tuple[list[str], np.ndarray, list[i
     names = [cell.strip() for cell in header_line.split(",")]
     if len(set(names)) != len(names):
         duplicate = next(n for n in names if names.count(n) > 1)
-        raise TrackFileError(f"{path}:{header_index + 1}: column {duplicate!r} appears twice")
+        raise TrackFileError(
+            f"{path}:{header_index + 1}: column {excerpt(duplicate)} appears twice"
+        )
     if "timestamp" not in names:
         raise TrackFileError(
             f"{path}:{header_index + 1}: no 'timestamp' column; is this an OpenFace"
@@ -589,7 +636,7 @@ def _openface_rows(path: Path, text: str) -> tuple[list[str], np.ndarray, list[i
         except ValueError:
             bad = next(c for c, cell in enumerate(row) if not _is_float(cell))
             raise TrackFileError(
-                f"{path}:{i + 1}: column {names[bad]!r}: not a number: {row[bad]!r}"
+                f"{path}:{i + 1}: column {excerpt(names[bad])}: not a number: {excerpt(row[bad])}"
             ) from None
         line_numbers.append(i + 1)
     if not cells:
@@ -671,7 +718,7 @@ def load_openface_csv(
     if not (full_angle_deg > 0 and full_gaze_deg > 0):
         raise ValueError("full_angle_deg and full_gaze_deg must be > 0")
     warnings: list[str] = []
-    names, cells, line_numbers, padded = _openface_rows(path, _read_text(path))
+    names, cells, line_numbers, padded = _openface_rows(path, _read_text(path, MAX_CSV_BYTES))
     col = {name: c for c, name in enumerate(names)}
 
     if "face_id" in col:

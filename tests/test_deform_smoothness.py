@@ -1,0 +1,298 @@
+"""Smooth deformation of the real head: no flipped triangle, no fold or step, at every
+emotion apex (both mappings) and every facial AU at E.
+
+Per pose, against the rest pose: a triangle is *flipped* when its posed normal points
+away from its rest normal (dot < 0); the *dihedral change* of an interior edge is
+``|angle(n_a, n_b) - angle_rest(n_a, n_b)|`` for its two faces' normals. A smooth
+displacement bends the surface gradually, so it changes each edge's dihedral by a few
+degrees; a fold or a step concentrates the bend onto one row of edges (the happiness
+apex's cheek folds, seen in clay mode, change single edges by over 100 deg).
+
+Run as a script to print the table of every pose::
+
+    .venv/bin/python tests/test_deform_smoothness.py
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline import jit
+
+jit.prepare_llvm()  # as conftest.py does, for the script mode
+
+from pipeline import config, deform, facs, rig, runner  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+
+RIG_CONFIG = REPO / "configs" / "happiness.yaml"
+"""Every emotion config extends base.yaml: this one builds the rig they all share."""
+APEX_TIME = 1.0
+"""The emotion configs hold their apex from t = 1.0 s (frame 11)."""
+FLIP_DOT = 0.0
+"""A face whose posed normal has a negative dot product with its rest normal is flipped."""
+MAX_DIHEDRAL_CHANGE_DEG = 30.0
+"""Largest allowed per-edge dihedral change (deg). ``calibration_poses`` on this head
+(median edge 2.4 mm): smooth fields of expression size change no edge by more than
+22 deg (a 5 or 10 mm Gaussian slide up: 7-17; a 5 mm bulge out of the forehead: 22),
+while a 0.5 mm step changes one by 39-65, a cone (C0 kink) by 46-149 and the folds the
+clay renders show (happiness apex cheeks) by over 100."""
+MIN_QUALITY = 0.1
+"""Faces less regular than this (``4 sqrt(3) area / sum of squared edges``: 1 for an
+equilateral triangle, 0 for a degenerate one) are left out of both measures: a sliver's
+normal swings with sub-micrometre motion of its vertices, so a smooth bump already
+turns it by 90 deg. About 2 % of the head's faces are such slivers."""
+
+FACE_AUS = tuple(
+    facs.AUKey(n, "L" if facs.ACTION_UNITS[n].needs_side else None)
+    for n in facs.AU_NUMBERS
+    if facs.ACTION_UNITS[n].region not in ("head", "eyes")  # rigid: no skin deformation
+)
+CASES = tuple(str(k) for k in FACE_AUS) + tuple(
+    f"{mapping}:{emotion}" for mapping in facs.MAPPINGS for emotion in facs.EMOTIONS
+)
+
+KNOWN_FAILURES: dict[str, str] = {
+    "AU1": "3 flipped, 178.3 deg",
+    "AU2": "2 flipped, 136.2 deg",
+    "AU4": "0 flipped, 76 deg",
+    "AU5": "1 flipped, 167.1 deg",
+    "AU6": "2 flipped, 170.8 deg",
+    "AU7": "29 flipped, 177.2 deg",
+    "AU9": "1 flipped, 65.3 deg",
+    "AU10": "12 flipped, 163.7 deg",
+    "AU11": "0 flipped, 90.5 deg",
+    "AU12": "99 flipped, 163.4 deg",
+    "AU13": "1 flipped, 127.7 deg",
+    "AU15": "1 flipped, 138.3 deg",
+    "AU16": "0 flipped, 44.7 deg",
+    "AU17": "1 flipped, 93.8 deg",
+    "AU20": "1 flipped, 165 deg",
+    "AU23": "0 flipped, 37 deg",
+    "AU24": "0 flipped, 49.5 deg",
+    "AU25": "0 flipped, 108.1 deg",
+    "AU26": "11 flipped, 180 deg",
+    "AU27": "779 flipped, 180 deg",
+    "AU28": "0 flipped, 47.4 deg",
+    "AU41": "1 flipped, 93.9 deg",
+    "AU42": "24 flipped, 170 deg",
+    "AU43": "53 flipped, 177.4 deg",
+    "AU44": "15 flipped, 178.9 deg",
+    "AU45": "53 flipped, 177.4 deg",
+    "L46": "27 flipped, 176.8 deg",
+    "thesis:anger": "19 flipped, 178.8 deg",
+    "thesis:contempt": "4 flipped, 103.4 deg",
+    "thesis:disgust": "14 flipped, 177.2 deg",
+    "thesis:fear": "6 flipped, 178.2 deg",
+    "thesis:happiness": "105 flipped, 176 deg",
+    "thesis:sadness": "2 flipped, 178.1 deg",
+    "thesis:surprise": "12 flipped, 178.3 deg",
+    "emfacs:anger": "14 flipped, 176.9 deg",
+    "emfacs:contempt": "4 flipped, 103.4 deg",
+    "emfacs:disgust": "1 flipped, 91.7 deg",
+    "emfacs:fear": "3 flipped, 178.1 deg",
+    "emfacs:happiness": "104 flipped, 178 deg",
+    "emfacs:sadness": "2 flipped, 178.1 deg",
+    "emfacs:surprise": "12 flipped, 178.3 deg",
+}
+"""Cases the rig of 2026-12-15 05:39 UTC failed, with what it measured then (the
+baseline, /work/notes/smoothness_baseline.txt): strict xfails until the rig is fixed,
+so that a fixed case shows as XPASS and its entry goes."""
+
+
+@dataclass(frozen=True)
+class Smoothness:
+    """How smoothly one pose deforms the skin, against the rest pose."""
+
+    flipped: int
+    max_dihedral_change_deg: float
+    worst_edge_mm: tuple[int, int, int]  # rest position of the worst edge's midpoint
+    edges_over_limit: int
+
+
+def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit normals ``(..., F, 3)`` of ``faces (F, 3)`` on ``positions (..., V, 3)``."""
+    p = np.asarray(positions, np.float64)
+    n = np.cross(p[..., faces[:, 1], :] - p[..., faces[:, 0], :],
+                 p[..., faces[:, 2], :] - p[..., faces[:, 0], :])
+    return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-30)
+
+
+def interior_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Edges shared by exactly two faces: ``(E, 2)`` vertex pairs and ``(E, 2)`` face pairs."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    owner = np.tile(np.arange(len(faces)), 3)
+    key = np.sort(edges, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, owner = key[order], owner[order]
+    same = np.all(key[1:] == key[:-1], axis=1)
+    # An edge of three or more faces (non-manifold) would pair arbitrarily: leave it out.
+    before = np.r_[False, same[:-1]]
+    after = np.r_[same[1:], False]
+    pair = same & ~before & ~after
+    return key[:-1][pair], np.column_stack([owner[:-1][pair], owner[1:][pair]])
+
+
+def dihedral(normals: np.ndarray, face_pairs: np.ndarray) -> np.ndarray:
+    """Angle (rad) between the normals of each face pair, ``(..., E)``."""
+    dot = (normals[..., face_pairs[:, 0], :] * normals[..., face_pairs[:, 1], :]).sum(-1)
+    return np.arccos(np.clip(dot, -1.0, 1.0))
+
+
+def face_quality(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``4 sqrt(3) area / sum of squared edge lengths`` per face: 1 equilateral, 0 degenerate."""
+    p = np.asarray(positions, np.float64)
+    a, b, c = (p[faces[:, k]] for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    squares = ((b - a) ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
+    return 4.0 * np.sqrt(3.0) * area / np.maximum(squares, 1e-30)
+
+
+def measure(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> list[Smoothness]:
+    """``Smoothness`` of each pose in ``posed (T, V, 3)`` against ``rest (V, 3)``, over the
+    faces of rest quality at least ``MIN_QUALITY``."""
+    regular = face_quality(rest, faces) >= MIN_QUALITY
+    edges, pairs = interior_edges(faces)
+    keep = regular[pairs].all(axis=1)
+    edges, pairs = edges[keep], pairs[keep]
+    n0 = face_normals(rest, faces)
+    d0 = dihedral(n0, pairs)
+    n = face_normals(posed, faces)
+    flipped = (((n * n0).sum(-1) < FLIP_DOT) & regular).sum(-1)
+    change = np.degrees(np.abs(dihedral(n, pairs) - d0))
+    out = []
+    for t in range(len(posed)):
+        worst = int(change[t].argmax())
+        mid = 1000.0 * rest[edges[worst]].mean(0)
+        out.append(Smoothness(
+            int(flipped[t]), float(change[t, worst]), tuple(int(round(c)) for c in mid),
+            int((change[t] > MAX_DIHEDRAL_CHANGE_DEG).sum()),
+        ))
+    return out
+
+
+def case_factors(the_rig: rig.Rig, work: Path) -> dict[str, np.ndarray]:
+    """``(K,)`` factors of every case: AUs at E, and the emotion configs' frame at
+    ``APEX_TIME`` under each mapping (a child config that ``extends`` the file swaps it)."""
+    names = the_rig.channel_names
+    out = {str(k): facs.channel_factors({k: 1.0}, names) for k in FACE_AUS}
+    for mapping in facs.MAPPINGS:
+        for emotion in facs.EMOTIONS:
+            child = work / f"{emotion}_{mapping}.yaml"
+            source = REPO / "configs" / f"{emotion}.yaml"
+            child.write_text(f"extends: {source}\nexpression: {{mapping: {mapping}}}\n")
+            cfg = config.load(child)
+            expr = runner.job_expression(cfg, the_rig)
+            out[f"{mapping}:{emotion}"] = expr.factors[round(APEX_TIME * cfg.fps)]
+    return out
+
+
+def measure_all(the_rig: rig.Rig | None = None) -> dict[str, Smoothness]:
+    """Pose every case in one deformation launch and measure each."""
+    the_rig = the_rig or rig.build(config.load(RIG_CONFIG))
+    with tempfile.TemporaryDirectory() as tmp:
+        factors = case_factors(the_rig, Path(tmp))
+    posed = deform.apply(the_rig, np.stack(list(factors.values()))).skin
+    found = measure(the_rig.skin.positions, posed, the_rig.skin.faces.astype(np.int64))
+    return dict(zip(factors, found, strict=True))
+
+
+@pytest.fixture(scope="module")
+def head() -> rig.Rig:
+    return rig.build(config.load(RIG_CONFIG))
+
+
+@pytest.fixture(scope="module")
+def results(head) -> dict[str, Smoothness]:
+    return measure_all(head)
+
+
+def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(V, 3)``."""
+    p = np.asarray(positions, np.float64)
+    n = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
+    out = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(out, faces[:, k], n)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+
+
+def calibration_poses(rest: np.ndarray, faces: np.ndarray) -> dict[str, tuple[np.ndarray, bool]]:
+    """Known displacement fields on the head, each with whether it is smooth: smooth ones
+    of expression size the limit must let through, steps, C0 kinks and a dent it must
+    catch (head-space metres; ``g(s)`` is the Gaussian ``exp(-r^2 / 2 s^2)``)."""
+    p = np.asarray(rest, np.float64)
+    normals = vertex_normals(p, faces)
+    up = np.array([0.0, 1.0, 0.0])
+    out = {}
+    for name, point in (("forehead", (0.0, 0.05, 0.095)), ("cheek", (0.045, -0.03, 0.08))):
+        r = np.linalg.norm(p - p[np.argmin(np.linalg.norm(p - point, axis=1))], axis=1)[:, None]
+
+        def g(sigma, r=r):
+            return np.exp(-(r**2) / (2 * sigma**2))
+
+        out[f"{name}: slide up 5 mm g(10 mm)"] = (p + 0.005 * g(0.010) * up, True)
+        out[f"{name}: slide up 10 mm g(15 mm)"] = (p + 0.010 * g(0.015) * up, True)
+        out[f"{name}: step 0.5 mm out"] = (p + 0.0005 * (r < 0.010) * normals, False)
+        out[f"{name}: cone up 8 mm over 12 mm"] = (
+            p + 0.008 * np.clip(1.0 - r / 0.012, 0.0, 1.0) * up, False)
+        if name == "forehead":  # a bulge out of a flat patch
+            out[f"{name}: bump 5 mm out g(10 mm)"] = (p + 0.005 * g(0.010) * normals, True)
+    dent = p.copy()
+    dent[int(np.argmax(p[:, 2])), 2] -= 0.005  # the nose tip pushed 5 mm in
+    out["nose tip dent 5 mm"] = (dent, False)
+    return out
+
+
+def test_measure_is_zero_at_rest_and_separates_smooth_from_folds(head):
+    """The measure itself, and the justification of ``MAX_DIHEDRAL_CHANGE_DEG``: the rest
+    pose scores 0; smooth fields of expression size pass; a 0.5 mm step, a C0 cone
+    (displacement with a kink) and a dent fail."""
+    rest = head.skin.positions
+    faces = head.skin.faces.astype(np.int64)
+    cases = calibration_poses(rest, faces)
+    posed = np.stack([rest] + [pose for pose, _ in cases.values()])
+    same, *found = measure(rest, posed, faces)
+    assert same.flipped == 0 and same.max_dihedral_change_deg == 0.0
+    for (name, (_, smooth)), r in zip(cases.items(), found, strict=True):
+        bad = r.flipped > 0 or r.max_dihedral_change_deg > MAX_DIHEDRAL_CHANGE_DEG
+        assert bad != smooth, f"{name}: {r}"
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        pytest.param(
+            c, marks=pytest.mark.xfail(strict=True, reason=f"rig folds: {KNOWN_FAILURES[c]}")
+        )
+        if c in KNOWN_FAILURES
+        else c
+        for c in CASES
+    ],
+)
+def test_pose_deforms_smoothly(results, case):
+    r = results[case]
+    assert r.flipped == 0 and r.max_dihedral_change_deg <= MAX_DIHEDRAL_CHANGE_DEG, (
+        f"{case}: {r.flipped} flipped triangle(s); largest dihedral change "
+        f"{r.max_dihedral_change_deg:.1f} deg (limit {MAX_DIHEDRAL_CHANGE_DEG:g}) at "
+        f"{r.worst_edge_mm} mm, {r.edges_over_limit} edge(s) over the limit"
+    )
+
+
+def main() -> None:
+    """Print every case's numbers (the baseline the rig is tuned against)."""
+    found = measure_all()
+    print(f"{'case':<20} {'flipped':>7} {'max ddihedral':>13} {'edges>lim':>9}  worst edge (mm)")
+    for case, r in found.items():
+        ok = r.flipped == 0 and r.max_dihedral_change_deg <= MAX_DIHEDRAL_CHANGE_DEG
+        print(f"{case:<20} {r.flipped:>7} {r.max_dihedral_change_deg:>12.1f}  "
+              f"{r.edges_over_limit:>9}  {r.worst_edge_mm}  {'ok' if ok else 'FAIL'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -115,7 +115,8 @@ DEFAULT_CHANNELS = (
     "orbicularis_oculi_palpebral_left",
     "orbicularis_oculi_palpebral_right",  # AU7
     "mentalis",  # AU17
-    "orbicularis_oris",  # AU18/22/23/24
+    "orbicularis_oris",  # AU18/22 (pucker, funnel)
+    "orbicularis_oris_marginal",  # AU23/24/28 (tighten, press, suck)
     "orbicularis_oculi_left",
     "orbicularis_oculi_right",  # AU43/45 squeeze
     "jaw_open",  # AU26/27
@@ -123,6 +124,8 @@ DEFAULT_CHANNELS = (
     "eyelid_close_right",  # AU43/45/46
     "eyelid_raise_left",
     "eyelid_raise_right",  # AU5 (levator palpebrae)
+    "eyelid_lower_raise_left",
+    "eyelid_lower_raise_right",  # AU7, AU6 (lower lid up)
 )
 """Every channel of ``defaults: true``, in the rig's order. ``pipeline/facs.py`` maps
 AUs onto these names: rename nothing here without changing it there."""
@@ -133,8 +136,10 @@ EYELID_CHANNELS = (
     "eyelid_close_right",
     "eyelid_raise_left",
     "eyelid_raise_right",
+    "eyelid_lower_raise_left",
+    "eyelid_lower_raise_right",
 )
-"""Order of the eyelid channels: closure L, R, then raise L, R."""
+"""Order of the eyelid channels: closure L, R, upper-lid raise L, R, lower-lid raise L, R."""
 
 HEAD_CHANNELS = (
     "head_turn_left", "head_turn_right", "head_up", "head_down",
@@ -182,8 +187,12 @@ class MuscleConfig:
     Sphincter: ``centre``; ``semi_axes`` (x, up) metres; ``squeeze`` (x, up) fraction
     of the offset from the centre removed at the centre's weight 1; ``pucker``
     metres forward (+z) at the centre.
-    Both: ``smooth`` (C1 falloffs), ``group`` (only these vertices), ``exclude``
-    (never these groups), ``depth`` (metres behind the muscle's front that still move).
+    Linear only: ``slide`` (the skin slides along its surface: the basis loses its
+    component along the rest normal), ``bulge`` (metres the skin at the insertion moves
+    outward along its normal at Cf = 1, fading with the falloff: gathered tissue).
+    Both: ``smooth`` (C1 falloffs and a diffusion of the basis over the skin),
+    ``group`` (only these vertices), ``exclude`` (never these groups), ``depth``
+    (metres behind the muscle's front that still move).
     """
 
     name: str
@@ -194,6 +203,8 @@ class MuscleConfig:
     start: float = 0.6
     end: float = 1.3
     pull: float = 0.006
+    slide: bool = True
+    bulge: float = 0.0
     centre: PointRef | None = None
     semi_axes: tuple[float, float] = (0.03, 0.02)
     squeeze: tuple[float, float] = (0.2, 0.2)
@@ -226,7 +237,9 @@ class EyelidsConfig:
     ``closure`` scales the rotation that makes the margins meet (1 = just closed);
     ``meet`` is where they meet, as a fraction of the fissure from the lower lid
     (the upper lid does most of the travel); ``raise_angle`` degrees the upper lid
-    opens at ``eyelid_raise_*`` = 1 (AU5); ``gap`` metres kept between lid skin and
+    opens at ``eyelid_raise_*`` = 1 (AU5); ``lower_raise_angle`` degrees the lower lid
+    rises at ``eyelid_lower_raise_*`` = 1 (AU 7 straightens and raises it, and AU 6's
+    cheek pushes it); ``gap`` metres kept between lid skin and
     eyeball; ``upper_angle``/``lower_angle`` (degrees) override the rotations that
     the asset's lid landmarks give.
     """
@@ -234,6 +247,7 @@ class EyelidsConfig:
     closure: float = 1.0
     meet: float = 0.3
     raise_angle: float = 9.0
+    lower_raise_angle: float = 16.0
     gap: float = 0.0004
     upper_angle: float | None = None
     lower_angle: float | None = None
@@ -265,12 +279,12 @@ def _linear(attachment: dict, insertion: Any, **params: Any) -> dict:
 # (HEAD_HEIGHT 0.23 m) so that each muscle's insertion moves a visible few mm.
 _LEFT_MUSCLES: dict[str, dict] = {
     "zygomatic_major": _linear(
-        _ref("ibug:45", (0.016, -0.03, 0.0), depth=0.012),
+        _ref("ibug:45", (0.012, -0.014, 0.0), depth=0.012),
         "ibug:54",
         angle=32,
         start=0.95,
         end=1.37,
-        pull=0.012,
+        pull=0.017,
         exclude=["nose"],
     ),
     "angular_depressor": _linear(
@@ -279,7 +293,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=30,
         start=0.95,
         end=1.37,
-        pull=0.007,
+        pull=0.009,
     ),
     "frontalis_inner": _linear(
         _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012),
@@ -287,7 +301,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=14,
         start=0.95,
         end=1.4,
-        pull=0.007,
+        pull=0.010,
     ),
     "frontalis_major": _linear(
         _ref("ibug:24", (0.0, 0.06, 0.0), depth=0.012),
@@ -295,7 +309,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=14,
         start=0.95,
         end=1.4,
-        pull=0.007,
+        pull=0.009,
     ),
     "frontalis_outer": _linear(
         _ref("ibug:26", (-0.008, 0.055, 0.0), depth=0.012),
@@ -303,7 +317,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=14,
         start=0.95,
         end=1.4,
-        pull=0.006,
+        pull=0.009,
     ),
     "secondary_frontalis": _linear(
         _ref(["ibug:23", "ibug:24"], (0.0, 0.06, 0.0), depth=0.012),
@@ -328,7 +342,8 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=20,
         start=0.95,
         end=1.37,
-        pull=0.003,
+        pull=0.005,
+        slide=False,
         exclude=["lip_lower", "chin"],
     ),
     "lateral_corrugator": _linear(
@@ -340,7 +355,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         pull=0.004,
     ),
     "levator_labii": _linear(
-        _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.0), depth=0.006),
+        _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.012), depth=0.006),
         "ibug:51",
         angle=24,
         start=0.95,
@@ -354,7 +369,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=26,
         start=0.95,
         end=1.3,
-        pull=0.005,
+        pull=0.007,
         exclude=["lip_upper"],
     ),
     "risorius": _linear(
@@ -374,12 +389,14 @@ _LEFT_MUSCLES: dict[str, dict] = {
         pull=0.007,
     ),
     "nasalis": _linear(
-        _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.0), depth=0.004),
+        _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.006), depth=0.004),
         "ibug:35",
         angle=24,
         start=0.95,
         end=1.37,
-        pull=0.003,
+        pull=0.005,
+        slide=False,
+        bulge=0.001,
         exclude=["lip_upper", "lip_lower"],
     ),
     "corrugator": _linear(
@@ -388,7 +405,8 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=20,
         start=0.95,
         end=1.48,
-        pull=0.005,
+        pull=0.006,
+        bulge=0.0015,
     ),
     "depressor_supercilii": _linear(
         _ref(["ibug:27", "ibug:42"], (0.0, -0.002, 0.0), depth=0.006),
@@ -396,7 +414,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=20,
         start=0.95,
         end=1.44,
-        pull=0.004,
+        pull=0.009,
     ),
     "orbicularis_oculi_orbital": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, 0.0, 0.0), depth=0.006),
@@ -404,7 +422,8 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=40,
         start=0.95,
         end=1.58,
-        pull=0.007,
+        pull=0.006,
+        bulge=0.0035,
     ),
     "orbicularis_oculi_palpebral": {
         "type": "sphincter",
@@ -418,14 +437,15 @@ _LEFT_MUSCLES: dict[str, dict] = {
 
 _SINGLE_MUSCLES: dict[str, dict] = {
     "mentalis": _linear(
-        _ref("ibug:57", (0.0, -0.008, 0.0), depth=0.01),
+        _ref("ibug:33", (0.0, 0.0, 0.0), depth=0.012),
         # The insertion sits on the chin's front surface (ibug 8 is its underside), so
         # the chin skin lies inside the cone rather than on its edge.
         _ref("ibug:8", (0.0, 0.014, 0.012)),
-        angle=60,
+        angle=40,
         start=0.95,
-        end=1.7,
-        pull=0.005,
+        end=1.35,
+        pull=0.006,
+        bulge=0.003,
         exclude=["lip_upper"],
     ),
     "orbicularis_oris": {
@@ -434,6 +454,16 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         "semi_axes": [0.036, 0.024],
         "squeeze": [0.35, 0.28],
         "pucker": 0.007,
+        "depth": 0.03,
+    },
+    # Pars marginalis: the red of the lips thins and the lips press together, with no
+    # pucker; a flat ellipse that holds the vermilion only.
+    "orbicularis_oris_marginal": {
+        "type": "sphincter",
+        "centre": _ref(["ibug:62", "ibug:66"]),
+        "semi_axes": [0.034, 0.018],
+        "squeeze": [0.08, 0.7],
+        "pucker": -0.0015,
         "depth": 0.03,
     },
 }
@@ -494,6 +524,8 @@ LINEAR_KEYS = (
     "start",
     "end",
     "pull",
+    "slide",
+    "bulge",
     "smooth",
     "group",
     "exclude",
@@ -618,6 +650,11 @@ def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> Muscle
         params["start"] = _float(ck, spec.get("start", d.start), path + ("start",), 0.0, 10.0)
         params["end"] = _float(ck, spec.get("end", d.end), path + ("end",), 0.01, 10.0)
         params["pull"] = _float(ck, spec.get("pull", d.pull), path + ("pull",), 0.0, 0.1)
+        params["bulge"] = _float(ck, spec.get("bulge", d.bulge), path + ("bulge",), -0.02, 0.02)
+        params["slide"] = spec.get("slide", d.slide)
+        if not isinstance(params["slide"], bool):
+            ck.fail(path + ("slide",), "expected true or false")
+            params["slide"] = None
         if (
             params["start"] is not None
             and params["end"] is not None
@@ -739,13 +776,25 @@ def _eyelids(ck: Any, value: Any, path: tuple) -> EyelidsConfig | None:
     if value is False:
         return None
     spec = ck.mapping(
-        value, path, ("closure", "meet", "raise_angle", "gap", "upper_angle", "lower_angle")
+        value,
+        path,
+        (
+            "closure", "meet", "raise_angle", "lower_raise_angle", "gap", "upper_angle",
+            "lower_angle",
+        ),
     )
     d = EyelidsConfig()
     closure = _float(ck, spec.get("closure", d.closure), path + ("closure",), 0.0, 1.2)
     meet = _float(ck, spec.get("meet", d.meet), path + ("meet",), 0.0, 1.0)
     raise_angle = _float(
         ck, spec.get("raise_angle", d.raise_angle), path + ("raise_angle",), 0.0, 30.0
+    )
+    lower_raise = _float(
+        ck,
+        spec.get("lower_raise_angle", d.lower_raise_angle),
+        path + ("lower_raise_angle",),
+        0.0,
+        30.0,
     )
     gap = _float(ck, spec.get("gap", d.gap), path + ("gap",), 0.0, 0.005)
     upper = (
@@ -762,6 +811,7 @@ def _eyelids(ck: Any, value: Any, path: tuple) -> EyelidsConfig | None:
         closure=d.closure if closure is None else closure,
         meet=d.meet if meet is None else meet,
         raise_angle=d.raise_angle if raise_angle is None else raise_angle,
+        lower_raise_angle=d.lower_raise_angle if lower_raise is None else lower_raise,
         gap=d.gap if gap is None else gap,
         upper_angle=upper,
         lower_angle=lower,

@@ -20,7 +20,8 @@ How the mechanisms combine, per frame, every frame from the rest pose:
    with the skin's jaw weight ``w`` (1 on the mandible, falling off across the cheeks;
    lower teeth w = 1).
 4. **Eyelids** rotate the lid skin about each eyeball centre's x axis by
-   ``w_up (Cf_close close_up - Cf_raise raise_up) - w_low Cf_close close_low`` and push
+   ``w_up (Cf_close close_up - Cf_raise raise_up) - w_low (Cf_close close_low +
+   Cf_lower_raise raise_low)`` and push
    any vertex closer to the centre than its clearance (eyeball radius + gap) back out
    onto that sphere, so the lids slide over the eyeball and never pass through it.
 
@@ -188,10 +189,11 @@ def eyelids_reference(positions: np.ndarray, lids: EyelidArrays, factors: np.nda
     for side in range(2):
         close = f[:, lids.close_channels[side], None]
         lift = f[:, lids.raise_channels[side], None]
-        angle = (
-            lids.upper_weights[side][None]
-            * (close * lids.close_upper[side] - lift * lids.raise_upper[side])
-            - lids.lower_weights[side][None] * close * lids.close_lower[side]
+        lift_lower = f[:, lids.lower_raise_channels[side], None]
+        angle = lids.upper_weights[side][None] * (
+            close * lids.close_upper[side] - lift * lids.raise_upper[side]
+        ) - lids.lower_weights[side][None] * (
+            close * lids.close_lower[side] + lift_lower * lids.raise_lower[side]
         )
         centre = lids.centres[side]
         p = p + rotation_offset_reference(p, centre, np.array(X_AXIS), angle)
@@ -449,11 +451,15 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
         for side in range(2):
             close = dr.gather(m.Float, table, row + int(lids.close_channels[side]))
             lift = dr.gather(m.Float, table, row + int(lids.raise_channels[side]))
+            lift_lower = dr.gather(m.Float, table, row + int(lids.lower_raise_channels[side]))
             upper = dr.gather(m.Float, a["upper"], side * n_total + vertex)
             lower = dr.gather(m.Float, a["lower"], side * n_total + vertex)
             angle = upper * (
                 close * float(lids.close_upper[side]) - lift * float(lids.raise_upper[side])
-            ) - lower * close * float(lids.close_lower[side])
+            ) - lower * (
+                close * float(lids.close_lower[side])
+                + lift_lower * float(lids.raise_lower[side])
+            )
             centre = m.Array3f(*(float(c) for c in lids.centres[side]))
             p += _rotation_offset(m, p, lids.centres[side], X_AXIS, angle)
             d = p - centre

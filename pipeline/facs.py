@@ -32,9 +32,12 @@ Channels
 A channel's factor is the sum over AUs of intensity x weight, clipped to [0, 1].
 Channel names are fixed (the rig implements them); paired ones, written ``name_*``
 below, exist as ``name_left`` (x > 0) and ``name_right``. Channels a rig lacks are
-dropped, so a zones-only head (the seed's ``brow_left``, ``brow_right``,
-``brow_inner``, ``mouth_corner_left``, ``mouth_corner_right``) still responds to AU 1,
-2 and 12, and a muscle rig ignores the zones.
+dropped. The seed's zones (``brow_left``, ``brow_right``, ``brow_inner``,
+``mouth_corner_left``, ``mouth_corner_right``) stand in for muscles: an AU drives its
+zones only on a rig that has none of the AU's other channels, so a zones-only head
+still responds to AU 1, 2 and 12, and a muscle rig leaves its zones to explicit
+``channels:`` (a zone moves a whole block of skin, and its edge shows as a fold where a
+muscle's falloff does not).
 
 The catalogue (``catalogue_text()``, ``run-pipeline --list-aus``; a test checks that
 this table is the code's):
@@ -42,11 +45,11 @@ this table is the code's):
 AU side name                 region channels (weight)
  1 L/R  Inner Brow Raiser    brow   frontalis_inner_* 1, secondary_frontalis_* 0.4, brow_inner 0.3
  2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.5, brow_* 0.3
- 4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6, depressor_supercilii_* 0.5
+ 4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6, depressor_supercilii_* 1
  5 L/R  Upper Lid Raiser     lids   eyelid_raise_* 1
- 6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1
- 7 L/R  Lid Tightener        lids   orbicularis_oculi_palpebral_* 1, orbicularis_oculi_* 0.3, eyelid_close_* 0.15
- 9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 0.6
+ 6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 0.45
+ 7 L/R  Lid Tightener        lids   eyelid_lower_raise_* 1, orbicularis_oculi_palpebral_* 0.6, orbicularis_oculi_* 0.15
+ 9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 1, levator_labii_* 0.35, depressor_supercilii_* 0.4
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
 11 L/R  Nasolabial Deepener  mouth  labii_nasi_* 0.5, zygomatic_major_* 0.25
 12 L/R  Lip Corner Puller    mouth  zygomatic_major_* 1, mouth_corner_* 0.15
@@ -54,20 +57,20 @@ AU side name                 region channels (weight)
 14 L/R  Dimpler              mouth  buccinator_* 1
 15 L/R  Lip Corner Depressor mouth  angular_depressor_* 1
 16 L/R  Lower Lip Depressor  mouth  depressor_labii_* 1
-17 -    Chin Raiser          mouth  mentalis 1
+17 -    Chin Raiser          mouth  mentalis 1, orbicularis_oris_marginal 0.2
 18 -    Lip Pucker           mouth  orbicularis_oris 0.6, mentalis 0.2
 20 L/R  Lip Stretcher        mouth  risorius_* 1
 22 -    Lip Funneler         mouth  orbicularis_oris 0.5, depressor_labii_* 0.3, levator_labii_* 0.2
-23 -    Lip Tightener        mouth  orbicularis_oris 0.8
-24 -    Lip Presser          mouth  orbicularis_oris 1, mentalis 0.3
+23 -    Lip Tightener        mouth  orbicularis_oris_marginal 1, orbicularis_oris 0.1
+24 -    Lip Presser          mouth  orbicularis_oris_marginal 0.8, mentalis 0.5
 25 -    Lips Part            jaw    jaw_open 0.1, depressor_labii_* 0.3
 26 -    Jaw Drop             jaw    jaw_open 0.5
 27 -    Mouth Stretch        jaw    jaw_open 1
-28 -    Lip Suck             mouth  orbicularis_oris 0.6, buccinator_* 0.3
+28 -    Lip Suck             mouth  orbicularis_oris_marginal 1, orbicularis_oris 0.3, buccinator_* 0.3
 41 L/R  Lid Droop            lids   eyelid_close_* 0.3
 42 L/R  Slit                 lids   eyelid_close_* 0.7
 43 L/R  Eyes Closed          lids   eyelid_close_* 1
-44 L/R  Squint               lids   eyelid_close_* 0.4, orbicularis_oculi_palpebral_* 0.6
+44 L/R  Squint               lids   eyelid_close_* 0.35, eyelid_lower_raise_* 0.6, orbicularis_oculi_palpebral_* 0.6
 45 -    Blink                lids   eyelid_close_* 1
 46 L|R  Wink                 lids   eyelid_close_* 1, orbicularis_oculi_palpebral_* 0.5
 51 -    Head Turn Left       head   head_turn_left 1
@@ -96,8 +99,14 @@ tightening (23), then pucker, suck and funnel, which also move the lips with oth
 muscles. ``jaw_open`` is the jaw's rotation over its range: AU 25 lips part with a
 hint of it, AU 26 drops the jaw half-way, AU 27 opens it fully. The eyelid AUs are
 steps of lid closure (droop 0.3, slit 0.7, closed 1). Head and gaze AUs each drive
-one rigid channel whose angle at factor 1 is the renderer's. A seed zone gets 0.5
-of its AU: the zones move the whole brow or mouth corner, a muscle only its fibres.
+one rigid channel whose angle at factor 1 is the renderer's. A seed zone gets 0.15-0.3
+of its AU (it moves a whole brow or mouth corner, a muscle only its fibres), and only
+on a rig without the AU's muscles. AU 7 raises and straightens the lower lid
+(``eyelid_lower_raise``) and narrows the eye with the palpebral ring, instead of
+closing the upper lid; AU 6's cheek pushes the lower lid up too. AU 9 also lifts the
+upper lip and lowers the inner brows (procerus), as FACS describes its appearance.
+AU 23, 24 and 28 thin and press the red of the lips (``orbicularis_oris_marginal``),
+without the pucker of AU 18 and 22.
 
 Left out of AUs 1-28: 3 (FACS has no AU 3), 8 (Lips Toward Each Other: needs lip
 contact with the lips apart, which a displacement rig cannot hold), 19 (Tongue Show)
@@ -159,6 +168,7 @@ PAIRED_CHANNELS = config_rig.PAIRED_MUSCLES + (
     "orbicularis_oculi",
     "eyelid_close",
     "eyelid_raise",
+    "eyelid_lower_raise",
     "brow",
     "mouth_corner",
 )
@@ -169,12 +179,16 @@ sphincters, the eyelids, and the seed's brow and mouth-corner zones."""
 MIDLINE_CHANNELS = (
     "mentalis",
     "orbicularis_oris",
+    "orbicularis_oris_marginal",
     config_rig.JAW_CHANNEL,
     "brow_inner",
     *config_rig.HEAD_CHANNELS,
     *config_rig.GAZE_CHANNELS,
 )
 """Channels without a side: midline muscles, the jaw, the inner-brow zone, head and gaze."""
+
+ZONE_CHANNELS = ("brow", "brow_inner", "mouth_corner")
+"""Base names of the seed's zone channels, which stand in for an AU's muscles."""
 
 CHANNEL_NAMES = tuple(
     f"{base}{suffix}" for base in PAIRED_CHANNELS for suffix in ("_left", "_right")
@@ -250,21 +264,23 @@ _CATALOGUE = (
         {"frontalis_outer": 1.0, "frontalis_major": 0.5, "brow": 0.3},
         "frontalis, pars lateralis"),
     _au(4, "Brow Lowerer", "brow", True,
-        {"corrugator": 1.0, "lateral_corrugator": 0.6, "depressor_supercilii": 0.5},
+        {"corrugator": 1.0, "lateral_corrugator": 0.6, "depressor_supercilii": 1.0},
         "depressor glabellae, depressor supercilii, corrugator supercilii"),
     # Upper face: lids and cheeks.
     _au(5, "Upper Lid Raiser", "lids", True,
         {"eyelid_raise": 1.0},
         "levator palpebrae superioris"),
     _au(6, "Cheek Raiser", "cheek", True,
-        {"orbicularis_oculi_orbital": 1.0},
+        {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 0.45},
         "orbicularis oculi, pars orbitalis"),
     _au(7, "Lid Tightener", "lids", True,
-        {"orbicularis_oculi_palpebral": 1.0, "orbicularis_oculi": 0.3, "eyelid_close": 0.15},
+        {"eyelid_lower_raise": 1.0, "orbicularis_oculi_palpebral": 0.6,
+         "orbicularis_oculi": 0.15},
         "orbicularis oculi, pars palpebralis"),
     # Nose and lower face.
     _au(9, "Nose Wrinkler", "nose", True,
-        {"nasalis": 1.0, "inner_labii_nasi": 0.6},
+        {"nasalis": 1.0, "inner_labii_nasi": 1.0, "levator_labii": 0.35,
+         "depressor_supercilii": 0.4},
         "levator labii superioris alaeque nasi"),
     _au(10, "Upper Lip Raiser", "mouth", True,
         {"levator_labii": 1.0, "labii_nasi": 0.4},
@@ -288,7 +304,7 @@ _CATALOGUE = (
         {"depressor_labii": 1.0},
         "depressor labii inferioris"),
     _au(17, "Chin Raiser", "mouth", False,
-        {"mentalis": 1.0},
+        {"mentalis": 1.0, "orbicularis_oris_marginal": 0.2},
         "mentalis"),
     _au(18, "Lip Pucker", "mouth", False,
         {"orbicularis_oris": 0.6, "mentalis": 0.2},
@@ -300,10 +316,10 @@ _CATALOGUE = (
         {"orbicularis_oris": 0.5, "depressor_labii": 0.3, "levator_labii": 0.2},
         "orbicularis oris"),
     _au(23, "Lip Tightener", "mouth", False,
-        {"orbicularis_oris": 0.8},
+        {"orbicularis_oris_marginal": 1.0, "orbicularis_oris": 0.1},
         "orbicularis oris"),
     _au(24, "Lip Presser", "mouth", False,
-        {"orbicularis_oris": 1.0, "mentalis": 0.3},
+        {"orbicularis_oris_marginal": 0.8, "mentalis": 0.5},
         "orbicularis oris"),
     _au(25, "Lips Part", "jaw", False,
         {"jaw_open": 0.1, "depressor_labii": 0.3},
@@ -315,14 +331,14 @@ _CATALOGUE = (
         {"jaw_open": 1.0},
         "pterygoids, digastric"),
     _au(28, "Lip Suck", "mouth", False,
-        {"orbicularis_oris": 0.6, "buccinator": 0.3},
+        {"orbicularis_oris_marginal": 1.0, "orbicularis_oris": 0.3, "buccinator": 0.3},
         "orbicularis oris"),
     # Eyelids (FACS 2002 codes these with AU 43 and timing; kept separate here).
     _au(41, "Lid Droop", "lids", True, {"eyelid_close": 0.3}, "relaxed levator palpebrae"),
     _au(42, "Slit", "lids", True, {"eyelid_close": 0.7}, "orbicularis oculi"),
     _au(43, "Eyes Closed", "lids", True, {"eyelid_close": 1.0}, "relaxed levator palpebrae"),
     _au(44, "Squint", "lids", True,
-        {"eyelid_close": 0.4, "orbicularis_oculi_palpebral": 0.6},
+        {"eyelid_close": 0.35, "eyelid_lower_raise": 0.6, "orbicularis_oculi_palpebral": 0.6},
         "orbicularis oculi, pars palpebralis"),
     _au(45, "Blink", "lids", False, {"eyelid_close": 1.0},
         "relaxed levator palpebrae, orbicularis oculi pars palpebralis"),
@@ -539,10 +555,17 @@ def au_matrix(au_keys: Sequence[AUKey], channel_names: Sequence[str]) -> np.ndar
     column = {name: k for k, name in enumerate(channel_names)}
     matrix = np.zeros((len(au_keys), len(channel_names)), dtype=np.float32)
     for a, key in enumerate(au_keys):
-        for name, weight in au_channels(parse_au(key)).items():
+        channels = au_channels(parse_au(key))
+        if any(name in column and not _is_zone(name) for name in channels):
+            channels = {name: w for name, w in channels.items() if not _is_zone(name)}
+        for name, weight in channels.items():
             if name in column:
                 matrix[a, column[name]] = weight
     return matrix
+
+
+def _is_zone(channel: str) -> bool:
+    return channel.removesuffix("_left").removesuffix("_right") in ZONE_CHANNELS
 
 
 def channel_factors(
@@ -586,26 +609,26 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # Inner brows up and drawn together (1 > 2, with 4), wide lids, mouth slightly
         # open and stretched sideways.
         "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 1.0, "15": 0.3, "20": 0.7, "26": 0.35},
-        # Brows down and together, lids tight, upper lip raised, mouth stretched; the jaw
-        # only at a trace (an open jaw reads as surprise), AU 2 low (the brows are down).
-        "anger": {"2": 0.15, "4": 1.0, "7": 0.8, "9": 0.4, "10": 0.6, "20": 0.5, "26": 0.1},
-        # Corners toward the ears, cheeks push the lower lids up; brows inactive (1 trace).
-        "happiness": {"1": 0.1, "6": 0.8, "12": 1.0, "14": 0.3},
+        # Brows down and together, lids tight from below, upper lip raised; AU 2 and the
+        # jaw only at a trace (raised outer brows and an open jaw read as surprise).
+        "anger": {"2": 0.05, "4": 1.0, "7": 0.8, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
+        # Corners up toward the ears, cheeks push the lower lids up; brows inactive (1 trace).
+        "happiness": {"1": 0.05, "6": 1.0, "12": 1.0, "14": 0.25},
         # Inner brow corners up, corners down, lips tight.
-        "sadness": {"1": 0.9, "4": 0.5, "15": 0.7, "23": 0.3},
+        "sadness": {"1": 1.0, "4": 0.6, "15": 0.8, "23": 0.35},
         # Inner brows down, squint, nose wrinkle, upper lip up to one side, chin up.
-        "disgust": {"4": 0.5, "44": 0.6, "9": 0.9, "R10": 0.8, "L10": 0.4, "17": 0.4},
+        "disgust": {"4": 0.6, "44": 0.6, "9": 1.0, "R10": 1.0, "L10": 0.55, "17": 0.5},
     },
     "emfacs": {
-        "happiness": {"6": 0.8, "12": 1.0},
-        "sadness": {"1": 0.9, "4": 0.5, "15": 0.8},
+        "happiness": {"6": 1.0, "12": 1.0},
+        "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 0.7},
         "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 1.0, "7": 0.3, "20": 0.8, "26": 0.35},
         # A glare (5 with 4) and tightly pressed lips: anger needs the mouth.
-        "anger": {"4": 1.0, "5": 0.4, "7": 0.7, "23": 0.9},
+        "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
-        # EMFACS: R12A + R14A; raised to B/C so that it shows (see the module docstring).
-        "contempt": {"R12": "B", "R14": "C"},
+        # EMFACS: R12A + R14A; raised so that it shows (see the module docstring).
+        "contempt": {"R12": 0.6, "R14": 1.0},
     },
 }
 """Emotion presets as written: mapping -> emotion -> AU key -> intensity (number or letter)."""

@@ -28,6 +28,14 @@ and (for the lips) pushes forward.
 A restriction weight ``(V,)`` in [0, 1] (vertex group, excluded groups, and a depth cut
 behind the muscle's front) multiplies every basis, so no muscle pulls the back of the
 head or the inside of the mouth through the skin.
+
+Skin slides over the skull; it does not sink into it. Waters' rule pulls toward an
+attachment under the skin, so a raw basis also pushes the skin inward, most where the
+falloff changes fastest: that is the crease a smile showed across the cheek. The rig
+therefore removes each linear basis' component along the rest normal (``slide``), adds
+an explicit outward ``bulge`` where a contracting muscle gathers tissue (the cheek of
+AU 6, the chin boss of AU 17), and smooths every linear basis with a small Gaussian
+(``smooth_fields``) before its restriction, so that no cone edge leaves a kink.
 """
 
 from __future__ import annotations
@@ -205,3 +213,56 @@ def depth_restriction(z: np.ndarray, z_min: float, smooth: bool = True) -> np.nd
     if smooth:
         return smoothstep((z - (z_min - DEPTH_BAND)) / DEPTH_BAND)
     return (z >= z_min).astype(np.float64)
+
+
+SMOOTHING_SIGMA = 0.0025
+"""Metres: the Gaussian that ``smooth_fields`` spreads a linear basis over. Waters'
+angular falloff shears the skin hardest near the cone's apex, where a kink would show;
+2.5 mm on a 1.5 mm mesh rounds it off without blurring a muscle's reach."""
+
+
+def smooth_fields(
+    positions: np.ndarray, fields: np.ndarray, sigma: float = SMOOTHING_SIGMA
+) -> np.ndarray:
+    """Gaussian-smoothed ``fields (M, V, 3)``: each vertex gets the mean of the vertices
+    closer than ``3 sigma`` in space, weighted ``exp(-d^2 / 2 sigma^2)``.
+
+    Spatial, not along the mesh, so the result depends on where vertices are and not on
+    how they are triangulated: a mirror-symmetric head stays mirror-symmetric. Only the
+    vertices within ``3 sigma`` of a non-zero value are touched (the rest stay 0).
+
+    Returns
+    -------
+    (M, V, 3) float64
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(positions, np.float64)
+    values = np.asarray(fields, np.float64)
+    out = np.zeros_like(values)
+    support = np.any(values != 0, axis=(0, 2))
+    if not support.any():
+        return out
+    radius = 3.0 * sigma
+    near, _ = cKDTree(p[support]).query(p, distance_upper_bound=radius)
+    region = np.flatnonzero(np.isfinite(near))
+    q = p[region]
+    n = len(region)
+    pairs = cKDTree(q).query_pairs(radius, output_type="ndarray")
+    w = np.exp(-0.5 * np.sum((q[pairs[:, 0]] - q[pairs[:, 1]]) ** 2, axis=1) / sigma**2)
+    rows = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(n)])
+    cols = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(n)])
+    matrix = coo_matrix((np.concatenate([w, w, np.ones(n)]), (rows, cols)), shape=(n, n)).tocsr()
+    total = np.asarray(matrix.sum(axis=1)).ravel()
+    stacked = values[:, region].transpose(1, 0, 2).reshape(n, -1)  # (n, M * 3)
+    smoothed = (matrix @ stacked) / total[:, None]
+    out[:, region] = smoothed.reshape(n, len(values), 3).transpose(1, 0, 2)
+    return out
+
+
+def slide(basis: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``basis (V, 3)`` without its component along the unit rest ``normals (V, 3)``."""
+    b = np.asarray(basis, np.float64)
+    n = np.asarray(normals, np.float64)
+    return b - np.einsum("vi,vi->v", b, n)[:, None] * n

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import muscles as muscle_math
+from pipeline.assets.mesh import vertex_normals
 from pipeline.config import JobConfig, ZoneConfig
 from pipeline.config_rig import (
     EYELID_CHANNELS,
@@ -137,20 +138,21 @@ class EyelidArrays:
     """Lids rotate about each eyeball centre's x axis, then stay outside the eyeball.
 
     Index 0 is the subject's left eye (x > 0), 1 the right. A vertex turns by
-    ``w_up (Cf_close close_upper - Cf_raise raise_upper) - w_low Cf_close close_lower``
+    ``w_up (Cf_close close_upper - Cf_raise raise_upper)
+    - w_low (Cf_close close_lower + Cf_lower_raise raise_lower)``
     radians (positive = margin goes down), then is pushed out to ``clearance``.
 
     Attributes
     ----------
-    close_channels, raise_channels : (2,) int64
-        Columns of ``eyelid_close_*`` and ``eyelid_raise_*``.
+    close_channels, raise_channels, lower_raise_channels : (2,) int64
+        Columns of ``eyelid_close_*``, ``eyelid_raise_*`` and ``eyelid_lower_raise_*``.
     centres : (2, 3) float64
         Eyeball centres, metres.
     radii : (2,) float64
         Eyeball radii, metres.
     upper_weights, lower_weights : (2, V) float32
         Lid weights of the skin (asset groups ``upper_lid_*``, ``lower_lid_*``).
-    close_upper, close_lower, raise_upper : (2,) float64
+    close_upper, close_lower, raise_upper, raise_lower : (2,) float64
         Radians at Cf = 1.
     clearance : (2, V) float32
         Minimum distance of each skin vertex from each eye centre:
@@ -159,6 +161,7 @@ class EyelidArrays:
 
     close_channels: np.ndarray
     raise_channels: np.ndarray
+    lower_raise_channels: np.ndarray
     centres: np.ndarray
     radii: np.ndarray
     upper_weights: np.ndarray
@@ -166,6 +169,7 @@ class EyelidArrays:
     close_upper: np.ndarray
     close_lower: np.ndarray
     raise_upper: np.ndarray
+    raise_lower: np.ndarray
     clearance: np.ndarray
 
 
@@ -345,6 +349,8 @@ class AssetPoints:
     groups: dict[str, np.ndarray]
     eye_centres: np.ndarray | None
     eye_radii: np.ndarray | None
+    faces: np.ndarray | None = None
+    """Skin triangles: muscle bases slide along and diffuse over them (None: neither)."""
 
 
 def resolve_point(ref: PointRef, points: AssetPoints, where: str) -> np.ndarray:
@@ -434,9 +440,14 @@ def _restriction(
 def build_muscles(
     muscles: tuple[MuscleConfig, ...], points: AssetPoints, first_channel: int
 ) -> MuscleArrays:
-    """Every muscle's basis at Cf = 1 (``pipeline.muscles``), once."""
+    """Every muscle's basis at Cf = 1 (``pipeline.muscles``), once.
+
+    A linear muscle's raw Waters basis slides along the skin and gains its bulge, and a
+    ``smooth`` one is then smoothed before its restriction (``pipeline.muscles``).
+    """
     positions = points.positions
-    bases, centres, insertions = [], [], []
+    normals = None if points.faces is None else vertex_normals(positions, points.faces)
+    bases, keeps, centres, insertions = [], [], [], []
     for muscle in muscles:
         if muscle.type == "linear":
             a = resolve_point(muscle.attachment, points, muscle.where)
@@ -445,32 +456,40 @@ def build_muscles(
             if length < 1e-6:
                 raise AssetError(f"{muscle.where}: attachment and insertion coincide")
             keep = _restriction(muscle, positions, points.groups, max(a[2], i[2]))
+            shape = (np.radians(muscle.angle), muscle.start * length, muscle.end * length)
             try:
                 basis = muscle_math.linear_basis(
-                    positions,
-                    a,
-                    i,
-                    np.radians(muscle.angle),
-                    muscle.start * length,
-                    muscle.end * length,
-                    muscle.pull,
-                    keep,
-                    muscle.smooth,
+                    positions, a, i, *shape, muscle.pull, None, muscle.smooth
                 )
             except ValueError as exc:
                 raise AssetError(f"{muscle.where}: muscle '{muscle.name}': {exc}") from None
+            if normals is not None:
+                if muscle.slide:
+                    basis = muscle_math.slide(basis, normals)
+                if muscle.bulge:
+                    falloff = muscle_math.linear_falloff(positions, a, i, *shape, muscle.smooth)
+                    at_insertion = muscle_math.linear_falloff(i[None], a, i, *shape, muscle.smooth)
+                    basis = basis + muscle.bulge * (falloff / at_insertion[0])[:, None] * normals
         else:
             a = i = resolve_point(muscle.centre, points, muscle.where)
             keep = _restriction(muscle, positions, points.groups, a[2])
             basis = muscle_math.sphincter_basis(
-                positions, a, muscle.semi_axes, muscle.squeeze, muscle.pucker, keep, muscle.smooth
+                positions, a, muscle.semi_axes, muscle.squeeze, muscle.pucker, None, muscle.smooth
             )
-        if not np.any(basis):
-            raise AssetError(f"{muscle.where}: muscle '{muscle.name}' moves no vertex of the skin")
-        bases.append(basis)
+        bases.append(np.asarray(basis, np.float64))
+        keeps.append(keep)
         centres.append(a)
         insertions.append(i)
     n = len(muscles)
+    smoothed = [k for k, m in enumerate(muscles) if m.smooth and m.type == "linear"]
+    if smoothed:
+        fields = muscle_math.smooth_fields(positions, np.array([bases[k] for k in smoothed]))
+        for k, basis in zip(smoothed, fields, strict=True):
+            bases[k] = basis
+    for k, muscle in enumerate(muscles):
+        bases[k] = (bases[k] * keeps[k][:, None]).astype(np.float32)
+        if not np.any(bases[k]):
+            raise AssetError(f"{muscle.where}: muscle '{muscle.name}' moves no vertex of the skin")
     return MuscleArrays(
         names=tuple(m.name for m in muscles),
         kinds=tuple(m.type for m in muscles),
@@ -565,6 +584,7 @@ def build_eyelids(
     points: AssetPoints,
     close_channels: tuple[int, int],
     raise_channels: tuple[int, int],
+    lower_raise_channels: tuple[int, int],
 ) -> EyelidArrays:
     """Lid weights, per-eye rotation angles (from the lid landmarks) and clearances."""
     if points.eye_centres is None:
@@ -616,6 +636,7 @@ def build_eyelids(
     return EyelidArrays(
         close_channels=_frozen(np.array(close_channels, np.int64)),
         raise_channels=_frozen(np.array(raise_channels, np.int64)),
+        lower_raise_channels=_frozen(np.array(lower_raise_channels, np.int64)),
         centres=_frozen(np.asarray(centres, np.float64)),
         radii=_frozen(np.asarray(radii, np.float64)),
         upper_weights=_frozen(upper),
@@ -623,6 +644,7 @@ def build_eyelids(
         close_upper=_frozen(close_upper),
         close_lower=_frozen(close_lower),
         raise_upper=_frozen(np.full(2, np.radians(eyelids.raise_angle))),
+        raise_lower=_frozen(np.full(2, np.radians(eyelids.lower_raise_angle))),
         clearance=_frozen(np.maximum(clearance, 0.0).astype(np.float32)),
     )
 
@@ -645,7 +667,9 @@ def build_mechanisms(
         jaw_arrays = build_jaw(mechanisms.jaw, points, parts, metadata, column[JAW_CHANNEL])
     if mechanisms.eyelids is not None:
         c = [column[name] for name in EYELID_CHANNELS]
-        eyelid_arrays = build_eyelids(mechanisms.eyelids, points, (c[0], c[1]), (c[2], c[3]))
+        eyelid_arrays = build_eyelids(
+            mechanisms.eyelids, points, (c[0], c[1]), (c[2], c[3]), (c[4], c[5])
+        )
     return muscle_arrays, jaw_arrays, eyelid_arrays
 
 
@@ -784,6 +808,7 @@ def build(config: JobConfig) -> Rig:
         groups=load_group_weights(config.asset, n_vertices),
         eye_centres=None if eyes is None else eyes[0],
         eye_radii=None if eyes is None else eyes[1],
+        faces=skin.faces,
     )
     muscle_arrays, jaw_arrays, eyelid_arrays = build_mechanisms(
         config.mechanisms, points, parts, metadata, len(config.zones)

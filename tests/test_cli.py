@@ -110,7 +110,7 @@ def test_cli_dry_run_writes_nothing(tmp_path, toy, capsys):
         (lambda t: t + "extra: [\n", 2, "malformed YAML"),
         (
             lambda t: t.replace("x: [-0.04, 0.04]", "x: [0.9, 0.95]"),
-            3,
+            2,  # found at rig build, but the config is what to fix
             "zone 'brow' selects no vertex",
         ),
     ],

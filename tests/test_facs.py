@@ -19,10 +19,11 @@ PAIRED = [
     "secondary_frontalis", "levator_labii", "depressor_labii", "risorius", "buccinator",
     "nasalis", "corrugator", "depressor_supercilii", "orbicularis_oculi_orbital",
     "orbicularis_oculi_palpebral", "orbicularis_oculi", "eyelid_close", "eyelid_raise",
+    "eyelid_lower_raise",
     "brow", "mouth_corner",  # seed zones brow_left/right, mouth_corner_left/right
 ]
 MIDLINE = [
-    "mentalis", "orbicularis_oris", "jaw_open", "brow_inner",
+    "mentalis", "orbicularis_oris", "orbicularis_oris_marginal", "jaw_open", "brow_inner",
     "head_turn_left", "head_turn_right", "head_up", "head_down",
     "head_tilt_left", "head_tilt_right", "head_forward", "head_back",
     "eyes_left", "eyes_right", "eyes_up", "eyes_down",
@@ -37,18 +38,25 @@ CHANNEL_REGION = {
          "corrugator", "lateral_corrugator", "depressor_supercilii", "brow", "brow_inner"],
         "brow"),
     **dict.fromkeys(
-        ["orbicularis_oculi", "orbicularis_oculi_palpebral", "eyelid_close", "eyelid_raise"],
+        ["orbicularis_oculi", "orbicularis_oculi_palpebral", "eyelid_close", "eyelid_raise",
+         "eyelid_lower_raise"],
         "lids"),
     "orbicularis_oculi_orbital": "cheek",
     **dict.fromkeys(["nasalis", "inner_labii_nasi"], "nose"),
     **dict.fromkeys(
         ["zygomatic_major", "angular_depressor", "labii_nasi", "levator_labii",
          "depressor_labii", "risorius", "buccinator", "mentalis", "orbicularis_oris",
-         "mouth_corner"], "mouth"),
+         "orbicularis_oris_marginal", "mouth_corner"], "mouth"),
     "jaw_open": "jaw",
 }
-# An AU may drive channels of these regions; the jaw AUs (25-27) also part the lips.
-ALLOWED_REGIONS = {r: {r} for r in facs.REGIONS} | {"jaw": {"jaw", "mouth"}}
+# An AU may drive channels of these regions: the jaw AUs (25-27) also part the lips, the
+# cheek raiser (6) pushes the lower lid up, and the nose wrinkler (9) also raises the
+# upper lip, lowers the inner brows and narrows the eye (FACS 2002, AU 9 appearance).
+ALLOWED_REGIONS = {r: {r} for r in facs.REGIONS} | {
+    "jaw": {"jaw", "mouth"},
+    "cheek": {"cheek", "lids"},
+    "nose": {"nose", "mouth", "brow", "lids"},
+}
 
 
 def channel_region(name: str) -> str:
@@ -140,7 +148,17 @@ def test_left_plus_right_is_bilateral(number):
 def test_left_side_is_positive_x_channels():
     factors = facs.channel_factors({AUKey(12, "L"): 1.0}, RIG_CHANNELS)
     on = {name for name, f in zip(RIG_CHANNELS, factors, strict=True) if f > 0}
-    assert on == {"zygomatic_major_left", "mouth_corner_left"}
+    assert on == {"zygomatic_major_left"}
+
+
+def test_zones_stand_in_only_for_missing_muscles():
+    # A zones-only head (the seed's) answers AU 1, 2 and 12 through its zones ...
+    factors = facs.channel_factors({"L12": 1.0, "1": 1.0, "2": 1.0}, ZONES)
+    on = {name for name, f in zip(ZONES, factors, strict=True) if f > 0}
+    assert on == {"mouth_corner_left", "brow_inner", "brow_left", "brow_right"}
+    # ... and a head with the muscles leaves its zones still.
+    factors = facs.channel_factors({"12": 1.0, "1": 1.0, "2": 1.0}, RIG_CHANNELS)
+    assert not any(f > 0 for name, f in zip(RIG_CHANNELS, factors, strict=True) if name in ZONES)
 
 
 def test_catalogue_text_lists_every_au_and_is_the_docstring_table():

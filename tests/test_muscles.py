@@ -167,7 +167,7 @@ def test_mechanism_overrides_and_drops(tmp_path):
     mech = config.load(tmp_path / "job.yaml").mechanisms
     by_name = {m.name: m for m in mech.muscles}
     assert by_name["zygomatic_major_left"].pull == 0.02
-    assert by_name["zygomatic_major_right"].pull == 0.012
+    assert by_name["zygomatic_major_right"].pull == 0.017
     assert "risorius_right" not in by_name and mech.eyelids is None
     n_pose = len(config_rig.HEAD_CHANNELS + config_rig.GAZE_CHANNELS)
     assert config_rig.channel_names(mech)[-1 - n_pose] == "jaw_open"

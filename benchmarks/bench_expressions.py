@@ -241,8 +241,10 @@ class Stage:
         self.backend = jit.backend(prefer_cuda=self.variant.startswith("cuda"))
         self.renderer = render.Renderer(self.rig, self.camera, cfg.render, self.variant)
 
-    def images(self, factors: np.ndarray, yaws) -> list[list[np.ndarray]]:
-        """sRGB uint8 renders ``[pose][yaw]`` of ``(T, K)`` factors."""
+    def images(self, factors: np.ndarray, aus: list[dict[str, float]], yaws
+               ) -> list[list[np.ndarray]]:
+        """sRGB uint8 renders ``[pose][yaw]`` of ``(T, K)`` factors with their AU
+        intensities ``aus`` (which drive the wrinkle maps)."""
         posed = runner.pose_frames(self.rig, factors, self.backend)
         out = []
         for t in range(len(factors)):
@@ -250,7 +252,7 @@ class Stage:
             row = []
             for yaw in yaws:
                 cam = dataclasses.replace(self.camera, yaw=float(yaw))
-                frame = self.renderer.frame(posed.skin[t], cam, parts)
+                frame = self.renderer.frame(posed.skin[t], cam, parts, aus=aus[t])
                 row.append(outputs.srgb_from_linear(frame.composited(self.cfg.render.background)))
             out.append(row)
         return out
@@ -267,10 +269,12 @@ def load_config(path: Path, overrides: dict, mapping: str | None = None) -> conf
         return config.load(child, overrides)
 
 
-def apex_factors(cfg: config.JobConfig, the_rig: rig.Rig) -> np.ndarray:
-    """``(K,)`` factors of the config's frame at ``APEX_TIME``."""
+def apex_pose(cfg: config.JobConfig, the_rig: rig.Rig) -> tuple[np.ndarray, dict[str, float]]:
+    """``(K,)`` factors and the AU intensities of the config's frame at ``APEX_TIME``."""
     expr = runner.job_expression(cfg, the_rig)
-    return expr.factors[min(round(APEX_TIME * cfg.fps), cfg.n_frames - 1)]
+    frame = min(round(APEX_TIME * cfg.fps), cfg.n_frames - 1)
+    return expr.factors[frame], dict(zip(expr.au_keys, map(float, expr.au_values[frame]),
+                                         strict=True))
 
 
 def same_rig(a: config.JobConfig, b: config.JobConfig) -> bool:
@@ -434,7 +438,7 @@ def main(argv=None) -> int:
     names = stage.rig.channel_names
     t_rig = time.perf_counter() - t_start
 
-    emotion_rows = []  # (mapping, emotion, stage, factors)
+    emotion_rows = []  # (mapping, emotion, stage, factors, AU intensities)
     if not args.no_emotions:
         for mapping in mappings:
             for emotion in facs.EMOTIONS:
@@ -447,23 +451,23 @@ def main(argv=None) -> int:
                 if owner is None:  # an emotion config with its own zones or muscles
                     owner = Stage(cfg)
                     stages.append(owner)
-                emotion_rows.append((mapping, emotion, owner, apex_factors(cfg, owner.rig)))
+                emotion_rows.append((mapping, emotion, owner, *apex_pose(cfg, owner.rig)))
 
     factors = np.zeros((1 + len(keys), len(names)), np.float32)
     for i, key in enumerate(keys):
         factors[1 + i] = facs.channel_factors({key: 1.0}, names)
     t0 = time.perf_counter()
-    au_images = stage.images(factors, yaws)  # [0] is neutral
-    emo_images = [owner.images(f[None], yaws)[0] for _, _, owner, f in emotion_rows]
+    au_images = stage.images(factors, [{}] + [{str(k): 1.0} for k in keys], yaws)  # [0]: neutral
+    emo_images = [owner.images(f[None], [aus], yaws)[0] for _, _, owner, f, aus in emotion_rows]
     for owner in stages[1:]:  # its own neutral, for its own emotions
         owner.neutral = owner.images(np.zeros((1, len(owner.rig.channel_names)), np.float32),
-                                     yaws)[0]
+                                     [{}], yaws)[0]
     t_render = time.perf_counter() - t0
     n_renders = (len(factors) + len(emotion_rows) + len(stages) - 1) * len(yaws)
 
     if args.emotions:
         args.out.mkdir(parents=True, exist_ok=True)
-        for (mapping, emotion, _, _), row in zip(emotion_rows, emo_images, strict=True):
+        for (mapping, emotion, *_), row in zip(emotion_rows, emo_images, strict=True):
             for yaw, image in zip(yaws, row, strict=True):
                 write_jpg(args.out / f"{mapping}_{emotion}_yaw{int(yaw):+03d}.jpg", image)
         for yaw, image in zip(yaws, au_images[0], strict=True):
@@ -522,7 +526,7 @@ def main(argv=None) -> int:
                      neutral_pts[0.0], CROP_REGION[key.number], f"{key} at E")
 
     emotion_results = []
-    for (mapping, emotion, owner, _), row in zip(emotion_rows, emo_images, strict=True):
+    for (mapping, emotion, owner, *_), row in zip(emotion_rows, emo_images, strict=True):
         own_neutral = getattr(owner, "neutral", None)
         per_yaw = {}
         for j, yaw in enumerate(yaws):

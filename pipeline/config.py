@@ -1182,10 +1182,10 @@ def _source(ck: _Checker, value: Any, base_dir: Path) -> ExpressionSource | None
         return None
     opath: Path_ = ("expression", "options")
     options = dict(ck.mapping(expr.get("options"), opath, SOURCE_OPTIONS[suffix]))
+    n_problems = len(ck.problems)
     if suffix == ".fani" and "clip_seconds" not in options:
         ck.fail(opath, "a .fani source needs 'clip_seconds' (the clip length)")
     table = (EXPRESSION.fields or {})["options"]
-    n_problems = len(ck.problems)
     for key in options:
         ck.get(table, options, key, opath)
     if len(ck.problems) == n_problems:

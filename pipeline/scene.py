@@ -24,10 +24,12 @@ environment    a procedural equirectangular sky (``environment_map``): warm key
 =============  =================================================================
 
 Render modes (``render.mode``): ``textured`` (albedo, roughness and normal maps),
-``clay`` (one grey material, geometry only), ``wireframe`` (the mesh's edges drawn
-into a UV-space texture over clay, so the lines deform with the surface for free
-and cost nothing per frame), ``zones`` (each zone/muscle channel's influence as a
-colour, stored as a per-vertex ``vertex_color`` attribute).
+``clay`` (one grey material: geometry and the expression wrinkles only), ``wireframe``
+(the mesh's edges drawn into a UV-space texture over clay, so the lines deform with
+the surface for free and cost nothing per frame), ``zones`` (each zone/muscle
+channel's influence as a colour, stored as a per-vertex ``vertex_color`` attribute).
+Where the asset has ``wrinkles.npz``, the textured and clay skins get a float normal
+map that ``pipeline.wrinkles`` rewrites per frame (flat in clay until a wrinkle shows).
 
 Emitters get ``sampling_weight`` proportional to power (radiance x area) so that
 light samples go where the light is; there is no background emitter, the film is
@@ -41,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline import wrinkles
 from pipeline.camera import camera_origin
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.rig import MeshPart, Rig
@@ -101,7 +104,7 @@ WIREFRAME_TEXELS = 4096
 def skin_bsdf(rig: Rig, mode: str = "textured") -> dict[str, Any]:
     """The skin's material for a render mode (see the module docstring)."""
     if mode == "clay":
-        return CLAY
+        return _wrinkled(rig, mode, CLAY) if wrinkles.enabled(rig.textures, mode) else CLAY
     if mode == "zones":
         return {
             "type": "diffuse",
@@ -132,12 +135,27 @@ def skin_bsdf(rig: Rig, mode: str = "textured") -> dict[str, Any]:
             "filename": str(tex["skin_roughness"]),
             "raw": True,
         }
+    if wrinkles.enabled(tex, mode):
+        return _wrinkled(rig, mode, principled)
     if "skin_normal" not in tex:
         return principled
     return {
         "type": "normalmap",
         "normalmap": {"type": "bitmap", "filename": str(tex["skin_normal"]), "raw": True},
         "bsdf": principled,
+    }
+
+
+def _wrinkled(rig: Rig, mode: str, bsdf: dict[str, Any]) -> dict[str, Any]:
+    """``bsdf`` under a float normal map that ``pipeline.wrinkles`` rewrites per frame."""
+    import mitsuba as mi
+
+    size = wrinkles.load_maps(rig.textures["skin_wrinkles"]).size
+    texels = wrinkles.base_texture(rig.textures, mode, size)
+    return {
+        "type": "normalmap",
+        "normalmap": {"type": "bitmap", "bitmap": mi.Bitmap(texels), "raw": True},
+        "bsdf": bsdf,
     }
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from . import bake, groups, mesh, sculpt, textures, uv
+from . import bake, groups, mesh, sculpt, textures, uv, wrinkles
 from .params import FORMAT_VERSION, BuildParams, HeadParams
 
 Array = np.ndarray
@@ -42,6 +42,7 @@ FILES = (
     "part_weights.npz",
     "landmarks.json",
     "asset.json",
+    "wrinkles.npz",
 )
 
 
@@ -334,7 +335,9 @@ def build_asset(out_dir: str | Path = "assets/head", bp: BuildParams | None = No
     (out / "landmarks.json").write_text(json.dumps(lms, indent=1) + "\n")
     meta = _metadata(bp, v, f, parts, lms, stats)
     (out / "asset.json").write_text(json.dumps(meta, indent=2) + "\n")
-    _log(f"written to {out}", t0, verbose)
+    # From the files just written, so `python -m pipeline.assets wrinkles` gives the same bytes.
+    wrinkles.bake_asset(out)
+    _log(f"wrinkles baked; written to {out}", t0, verbose)
     return meta
 
 
@@ -391,6 +394,7 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             "skin_normal": "skin_normal.png",
             "skin_roughness": "skin_roughness.png",
             "eye_albedo": "eye_albedo.png",
+            "skin_wrinkles": wrinkles.FILE,
         },
         "texture_encoding": {
             "skin_albedo.png": "sRGB 8-bit",
@@ -398,6 +402,10 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             "skin_normal.png": (
                 "tangent space, linear 8-bit, n = 2 * rgb / 255 - 1; s = dp/du (Mitsuba's "
                 "frame), t = n x s = +v (OpenGL, green up); load with raw: true"
+            ),
+            wrinkles.FILE: (
+                "expression wrinkle layers, offsets to skin_normal's red/green per texel "
+                "(pipeline/assets/wrinkles.py; blended per frame by pipeline/wrinkles.py)"
             ),
             "eye_albedo.png": (
                 "sRGB lat-long: rows = polar angle from the eye's +Z gaze axis (top row = "

@@ -1,4 +1,4 @@
-"""Command line: ``python -m pipeline.assets {build,preview}``."""
+"""Command line: ``python -m pipeline.assets {build,preview,wrinkles}``."""
 
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ def main(argv: list[str] | None = None) -> int:
     b = sub.add_parser("build", help="generate assets/head/ from code")
     b.add_argument("--out", type=Path, default=Path("assets/head"))
     b.add_argument("--quiet", action="store_true")
+    w = sub.add_parser("wrinkles", help="bake wrinkles.npz from the asset's skin and landmarks")
+    w.add_argument("--asset", type=Path, default=Path("assets/head"))
     p = sub.add_parser("preview", help="render self-check images with Mitsuba 3")
     p.add_argument("--asset", type=Path, default=Path("assets/head"))
     p.add_argument("--out", type=Path, default=Path("outputs/asset-preview"))
@@ -24,6 +26,10 @@ def main(argv: list[str] | None = None) -> int:
         from .build import build_asset
 
         build_asset(args.out, verbose=not args.quiet)
+    elif args.cmd == "wrinkles":
+        from .wrinkles import bake_asset
+
+        print(bake_asset(args.asset))
     else:
         from .preview import write_previews
 

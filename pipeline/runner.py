@@ -239,7 +239,8 @@ def run(
                     if stop_requested():
                         raise KeyboardInterrupt
                     frame_camera = camera.at_frame(config.camera, index, config.n_frames)
-                    passes = renderer.render_passes(pose, frame_camera, parts)
+                    aus = dict(zip(expr.au_keys, map(float, expr.au_values[index]), strict=True))
+                    passes = renderer.render_passes(pose, frame_camera, parts, aus=aus)
                     if stop_requested():
                         raise KeyboardInterrupt
                     writer.submit(

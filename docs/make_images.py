@@ -1,9 +1,13 @@
-"""Regenerate the side-by-side images in docs/: render modes and lighting presets.
+"""Regenerate the sheets in docs/: render modes, lighting presets, emotions x yaws, AU atlas.
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
+        [--panel 256] [--spp 64] [--only modes,lighting,emotions,atlas] [--out docs]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
-(three-point, studio, environment), each panel the config's apex at ``size`` x ``size``.
+(three-point, studio, environment), each panel the config's apex at ``size`` x ``size``;
+``docs/emotions.jpg``, the seven emotion configs' apexes (rows) at camera yaw -30, -15,
+0, 15 and 30 deg (columns); and ``docs/au_atlas.jpg``, ``configs/examples/au_atlas.yaml``
+(neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel.
 """
 
 from __future__ import annotations
@@ -18,41 +22,111 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pipeline import config, jit, media, outputs, render, rig, runner  # noqa: E402
+from pipeline import config, facs, jit, media, outputs, render, rig, runner  # noqa: E402
 
 jit.prepare_llvm()
+
+SHEETS = ("modes", "lighting", "emotions", "atlas")
+YAWS = (-30, -15, 0, 15, 30)
+ATLAS_CONFIG = ROOT / "configs" / "examples" / "au_atlas.yaml"
+
+
+def frame_aus(expr, index: int) -> dict[str, float]:
+    """AU intensities of one frame, for the renderer's wrinkle maps."""
+    return dict(zip(expr.au_keys, map(float, expr.au_values[index]), strict=True))
+
+
+def render_frames(cfg, built, settings, variant, indices, yaws=(None,)) -> list[np.ndarray]:
+    """sRGB renders of the job's frames ``indices`` (each at every yaw, None: the config's
+    own camera) with one Renderer; frame-major order."""
+    expr = runner.job_expression(cfg, built)
+    poses = runner.pose_frames(built, expr.factors[list(indices)])
+    renderer = render.Renderer(built, cfg.camera, settings, variant)
+    images = []
+    for k, index in enumerate(indices):
+        parts = {name: part[k] for name, part in poses.parts.items()}
+        for yaw in yaws:
+            camera = cfg.camera if yaw is None else dataclasses.replace(cfg.camera, yaw=float(yaw))
+            frame = renderer.frame(poses.skin[k], camera, parts, aus=frame_aus(expr, index))
+            images.append(outputs.srgb_from_linear(frame.composited(settings.background)))
+    return images
+
+
+def full_width(columns: int, panel: int) -> int:
+    """Sheet width at which ``columns`` panels keep their full ``panel`` pixels."""
+    return columns * panel + (columns + 1) * media.GAP
 
 
 def apex_image(cfg, built, settings, variant) -> np.ndarray:
     expr = runner.job_expression(cfg, built)
-    poses = runner.pose_frames(built, expr.factors[[expr.apex_frame]])
-    renderer = render.Renderer(built, cfg.camera, settings, variant)
-    frame = renderer.frame(poses.skin[0], parts={k: v[0] for k, v in poses.parts.items()})
-    return outputs.srgb_from_linear(frame.composited(settings.background))
+    return render_frames(cfg, built, settings, variant, [expr.apex_frame])[0]
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--config", default=str(ROOT / "configs" / "happiness.yaml"))
-    p.add_argument("--size", type=int, default=512)
+    p.add_argument("--size", type=int, default=512, help="panel size of modes and lighting")
+    p.add_argument("--panel", type=int, default=256, help="panel size of emotions and atlas")
     p.add_argument("--spp", type=int, default=64)
+    p.add_argument("--only", default=",".join(SHEETS), help=f"comma-separated of {SHEETS}")
+    p.add_argument("--out", type=Path, default=ROOT / "docs", help="folder for the sheets")
     args = p.parse_args()
-    cfg = config.load(args.config, {"resolution": (args.size, args.size), "spp": args.spp})
-    built = rig.build(cfg)
+    wanted = [s.strip() for s in args.only.split(",") if s.strip()]
+    unknown = sorted(set(wanted) - set(SHEETS))
+    if unknown:
+        p.error(f"--only: unknown sheet(s) {', '.join(unknown)}; valid: {', '.join(SHEETS)}")
     variant = render.select_variant("auto")
-    sheets = {
-        "modes": [("mode", m) for m in ("textured", "clay", "wireframe", "zones")],
-        "lighting": [("lighting", name) for name in ("three-point", "studio", "environment")],
-    }
-    for sheet, panels in sheets.items():
-        images = [apex_image(cfg, built, dataclasses.replace(cfg.render, **{key: value}), variant)
-                  for key, value in panels]
+
+    if {"modes", "lighting"} & set(wanted):
+        cfg = config.load(args.config, {"resolution": (args.size, args.size), "spp": args.spp})
+        built = rig.build(cfg)
+        sheets = {
+            "modes": [("mode", m) for m in ("textured", "clay", "wireframe", "zones")],
+            "lighting": [("lighting", name) for name in ("three-point", "studio", "environment")],
+        }
+        for sheet, panels in sheets.items():
+            if sheet not in wanted:
+                continue
+            images = [
+                apex_image(cfg, built, dataclasses.replace(cfg.render, **{key: value}), variant)
+                for key, value in panels
+            ]
+            media.write_contact_sheet(
+                args.out / f"{sheet}.jpg", images, [value for _, value in panels],
+                columns=len(images), max_width=len(images) * args.size,
+                title=f"{cfg.job} apex, {args.size}x{args.size}, {args.spp} spp, {variant}",
+            )
+            print(f"wrote {args.out / sheet}.jpg")
+
+    overrides = {"resolution": (args.panel, args.panel), "spp": args.spp}
+    if "emotions" in wanted:
+        images, captions, built, first = [], [], None, None
+        for emotion in facs.EMOTIONS:
+            cfg = config.load(ROOT / "configs" / f"{emotion}.yaml", overrides)
+            if built is None or (cfg.asset, cfg.zones, cfg.mechanisms) != first:
+                built, first = rig.build(cfg), (cfg.asset, cfg.zones, cfg.mechanisms)
+            apex = runner.job_expression(cfg, built).apex_frame
+            images += render_frames(cfg, built, cfg.render, variant, [apex], YAWS)
+            captions += [f"{emotion} ({cfg.mapping}), yaw {yaw:+d}" for yaw in YAWS]
         media.write_contact_sheet(
-            ROOT / "docs" / f"{sheet}.jpg", images, [value for _, value in panels],
-            columns=len(images), max_width=len(images) * args.size,
-            title=f"{cfg.job} apex, {args.size}x{args.size}, {args.spp} spp, {variant}",
+            args.out / "emotions.jpg", images, captions, columns=len(YAWS),
+            max_width=full_width(len(YAWS), args.panel),
+            title=f"emotion apexes x camera yaw, {args.panel}x{args.panel}, {args.spp} spp",
         )
-        print(f"wrote docs/{sheet}.jpg")
+        print(f"wrote {args.out / 'emotions.jpg'}")
+    if "atlas" in wanted:
+        cfg = config.load(ATLAS_CONFIG, overrides)
+        built = rig.build(cfg)
+        expr = runner.job_expression(cfg, built)
+        images = render_frames(cfg, built, cfg.render, variant, range(cfg.n_frames))
+        columns = 8
+        media.write_contact_sheet(
+            args.out / "au_atlas.jpg", images, list(expr.emotions), columns=columns,
+            max_width=full_width(columns, args.panel),
+            title=f"AU atlas: neutral, then each AU at E, {args.panel}x{args.panel}, "
+            f"{args.spp} spp",
+        )
+        print(f"wrote {args.out / 'au_atlas.jpg'}")
 
 
 if __name__ == "__main__":

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
+import helpers
 import pytest
 from helpers import TOY_CONFIG, make_toy_asset, write_config
 
@@ -206,3 +208,158 @@ def test_config_job_name_must_be_a_safe_file_name(tmp_path, toy, job):
     text = TOY_CONFIG.format(**toy).replace("job: toy", f"job: {job!r}")
     (problem,) = problems_of(tmp_path, text)
     assert "job: expected a name" in problem
+
+
+# --------------------------------------------------------------------------- hostile input
+
+HEAD = "head: {{asset: {asset}}}\n"
+BASE = "job: hostile\n" + HEAD + "expression: {{keyframes: [{{time: 0, pose: neutral}}]}}\n"
+BOMB = 'a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]\n' + "".join(
+    f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join([f'*{chr(97 + i)}'] * 9)}]\n" for i in range(9)
+)
+BIG = "9" * 400
+HOSTILE = {
+    "alias bomb": (BOMB, "values once aliases are expanded"),
+    "non-UTF-8": (b"job: \xff\xfe\n", "1:6: <root>: not UTF-8 text (byte 0xff)"),
+    "NUL byte": ("job: a\0b\n", "1:7: <root>: NUL byte"),
+    "tab indent": ("job: x\nhead:\n\tasset: y\n", "3:1: malformed YAML: found character '\\t'"),
+    "two documents": ("job: x\n---\njob: y\n", "2:1: malformed YAML: expected a single document"),
+    "custom tag": (BASE + "camera: !custom 5\n", "camera: unsupported tag '!custom'"),
+    "tagged mapping": (BASE + "camera: !foo {{fov: 3}}\n", "camera: unsupported tag '!foo'"),
+    "bad !!int": (
+        BASE.replace("job: hostile", "job: !!int 'abc'"),
+        "job: 'abc' is not a valid int",
+    ),
+    "bad !!bool": (
+        BASE + "mechanisms: {{defaults: !!bool 'maybe'}}\n",
+        "'maybe' is not a valid bool",
+    ),
+    "400-digit target": (
+        BASE + f"camera: {{{{target: [{BIG}, 0, 0]}}}}\n",
+        "camera.target[0]: expected",
+    ),
+    "400-digit key time": (
+        BASE.replace("time: 0,", f"time: {BIG},"),
+        "expression.keyframes[0].time: expected a finite number",
+    ),
+    "400-digit zone bound": (
+        BASE
+        + f"zones: {{{{z: {{{{shape: rectangle, x: [0, {BIG}], up: [0, 1], depth: [0, 1]}}}}}}}}\n",
+        "zones.z.x[1]: expected a finite number",
+    ),
+    "400-digit AU": (
+        BASE.replace("pose: neutral", f"aus: {{{{12: {BIG}}}}}"),
+        "expression.keyframes[0].aus.12: expected a finite number",
+    ),
+    "400-digit envelope": (
+        BASE.replace(
+            "keyframes: [{{time: 0, pose: neutral}}]",
+            f"envelopes: [{{{{au: 12, onset: 0, apex_start: 1, apex_end: 2, offset: {BIG}}}}}]",
+        ),
+        "expression.envelopes[0].offset: expected a finite number",
+    ),
+    "NaN": (BASE + "camera: {{fov: .nan}}\n", "camera.fov: expected a finite number"),
+    "inf": (BASE + "timeline: {{duration: .inf}}\n", "timeline.duration: expected a finite"),
+    "1 MB string": (BASE + "render: {{mode: " + "x" * 1_000_000 + "}}\n", "render.mode: 'xxx"),
+    "1 MB name": (BASE.replace("job: hostile", "job: " + "x" * 1_000_000), "job: expected a name"),
+    "depth 1000": (BASE + "camera: " + "[" * 1000 + "]" * 1000 + "\n", "nested deeper than 64"),
+    "recursive alias": (BASE + "camera: &r [*r]\n", "camera[0]: an alias refers to a value that"),
+    "zones: 5": (BASE + "zones: 5\n", "zones: expected a mapping, got int 5"),
+    "poses: 5": (
+        BASE.replace("expression: {{", "expression: {{poses: 5, "),
+        "expression.poses: expected a mapping, got int 5",
+    ),
+    "aus: 1.5": (
+        BASE.replace("pose: neutral", "aus: 1.5"),
+        "expression.keyframes[0].aus: expected a mapping, got float 1.5",
+    ),
+    "muscles: 5": (BASE + "mechanisms: {{muscles: 5}}\n", "mechanisms.muscles: expected a mapping"),
+    "list as pose name": (
+        BASE.replace("pose: neutral", "pose: [a]"),
+        "expression.keyframes[0].pose: expected a pose name, got a list",
+    ),
+    "duration 1e308": (BASE + "timeline: {{duration: 1.0e+308}}\n", "timeline.duration: expected"),
+    "duration 1e10": (BASE + "timeline: {{duration: 10000000000}}\n", "timeline.duration: 1000"),
+    "a million frames": (BASE + "timeline: {{frames: 1000000}}\n", "out of range [1, 100000]"),
+    "a day at 1000 fps": (
+        BASE + "timeline: {{fps: 1000, duration: 86400}}\n",
+        "timeline: 86400 s at 1000 fps is more than 100000 frames",
+    ),
+    "NUL in outputs.root": (BASE + 'outputs: {{root: "a\\0b"}}\n', "outputs.root: cannot use"),
+    "NUL in head.asset": (
+        BASE.replace("asset: {asset}", 'asset: "a\\0b"'),
+        "head.asset: cannot use 'a\\x00b' as a path: a NUL byte",
+    ),
+    "NUL in extends": ('extends: "a\\0b"\n', "extends: cannot resolve"),
+    "NUL in expression.from": (
+        BASE.replace("keyframes: [{{time: 0, pose: neutral}}]", 'from: "a\\0b.facs"'),
+        "expression.from: cannot use",
+    ),
+    "long name in outputs.root": (
+        BASE + f"outputs: {{{{root: {'a' * 300}}}}}\n",
+        "outputs.root: cannot use 'aaa",
+    ),
+    "long name in head.asset": (
+        BASE.replace("asset: {asset}", f"asset: {'a' * 300}"),
+        "longer than 255 bytes",
+    ),
+    "long name in extends": (f"extends: {'a' * 300}.yaml\n", "extends: cannot read config"),
+    "long name in expression.from": (
+        BASE.replace("keyframes: [{{time: 0, pose: neutral}}]", f"from: {'a' * 300}.facs"),
+        "expression.from: cannot use",
+    ),
+    "symlink loop in outputs.root": (BASE + "outputs: {{root: loop/x}}\n", "Symlink loop"),
+    "symlink loop in head.asset": (BASE.replace("asset: {asset}", "asset: loop"), "Symlink loop"),
+    "symlink loop in extends": ("extends: loop/x.yaml\n", "extends: cannot resolve"),
+    "symlink loop in expression.from": (
+        BASE.replace("keyframes: [{{time: 0, pose: neutral}}]", "from: loop/x.facs"),
+        "Symlink loop",
+    ),
+    "extends itself": ("extends: job.yaml\n", "extends: cycle or chain too long"),
+    "deep .facs": (
+        BASE.replace("keyframes: [{{time: 0, pose: neutral}}]", "from: deep.facs")
+        + "timeline: {{frames: 2}}\n",
+        "expression.from: {tmp}/deep.facs:1: invalid JSON: nested too deeply",
+    ),
+    "null muscle centre": (
+        BASE + "mechanisms: {{defaults: true, muscles: {{orbicularis_oris: {{centre: null}}}}}}\n",
+        "mechanisms.muscles.orbicularis_oris: a sphincter needs 'centre'",
+    ),
+    "null muscle attachment": (
+        BASE + "mechanisms: {{defaults: true, muscles: {{mentalis: {{attachment: null}}}}}}\n",
+        "mechanisms.muscles.mentalis: a linear muscle needs 'attachment'",
+    ),
+    "atlas with from": (
+        BASE.replace("keyframes: [{{time: 0, pose: neutral}}]", "atlas: true, from: deep.facs"),
+        "expression.atlas: 'atlas' replaces 'keyframes', 'envelopes' and 'from'",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(HOSTILE))
+def test_config_hostile_input_is_one_short_line_per_problem(tmp_path, name):
+    body, needle = HOSTILE[name]
+    (tmp_path / "loop").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop")
+    (tmp_path / "deep.facs").write_text("[" * 100_000 + "]" * 100_000)
+    path = tmp_path / "job.yaml"
+    if isinstance(body, bytes):
+        path.write_bytes(body)
+    else:
+        path.write_text(body.format(asset=helpers.HEAD_ASSET), encoding="utf-8")
+    with pytest.raises(ConfigError) as info:
+        config.load(path)
+    found = info.value.problems
+    assert any(needle.format(tmp=tmp_path) in p for p in found), found
+    for problem in found:
+        assert re.match(r"^/\S+:\d+:\d+: ", problem) and "\n" not in problem, problem
+        assert len(problem) < 600, problem[:200]
+
+
+def test_config_rig_time_mistake_exits_as_a_config_error(tmp_path, toy, capsys):
+    from pipeline import cli
+
+    text = TOY_CONFIG.format(**toy)
+    text = text.replace("  brow: {shape: rectangle,", "  brow: {group: nowhere, shape: rectangle,")
+    assert cli.main([str(write_config(tmp_path, text)), "--dry-run", "--quiet"]) == 2
+    assert "zones.brow: unknown vertex group 'nowhere'" in capsys.readouterr().err

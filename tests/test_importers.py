@@ -399,3 +399,78 @@ def test_load_track_picks_the_importer_by_suffix(tmp_path):
     assert len(importers.load_track(DATA / "facsvatar.csv").times) == 24
     with pytest.raises(TrackFileError, match="unknown expression source format"):
         importers.load_track(write(tmp_path, "pose.bvh", "HIERARCHY"))
+
+
+# --------------------------------------------------------------------------- hostile files
+
+FANI_EVENT = (
+    '{"image_start": 0.1, "apex_start": 0.2, "apex_stop": 0.3, "image_stop": 0.4, '
+    '"intensity_start": 0, "apex_intensity_start": 1, "apex_intensity_stop": 1, '
+    '"intensity_stop": 0}'
+)
+HOSTILE_FILES = {
+    "deep JSON": ("x.facs", "[" * 100_000 + "]" * 100_000, ":1: invalid JSON: nested too deeply"),
+    "5000-digit integer": ("x.facs", '{"12": ' + "9" * 5000 + "}", "over 4300 digits"),
+    "400-digit weight": ("x.facs", '{"12": ' + "9" * 400 + "}", "12: weight must be a number"),
+    "NaN weight": ("x.facs", '{"12": NaN}', "12: weight must be a number, got nan"),
+    "NUL byte": ("x.facs", '{"12":\n 0.5\0}', ":2: NUL byte in the file"),
+    "not UTF-8": ("x.csv", b"timestamp, AU12_r\n\xff\xfe\n", ":2: not UTF-8 text"),
+    "1 MB cell": ("x.csv", "timestamp, AU12_r\n0, " + "x" * 1_000_000 + "\n", "not a number: 'xxx"),
+    "1 MB column": ("x.csv", "timestamp, " + "y" * 1_000_000 + "\n0, 1\n", "no AU columns"),
+    "too many events": (
+        "x.fani",
+        '{"12": {' + ", ".join(f'"{i}": {FANI_EVENT}' for i in range(501)) + "}}",
+        ":1: 501 events; at most 500",
+    ),
+    "400-digit event time": (
+        "x.fani",
+        '{"12": {"e": ' + FANI_EVENT.replace("0.4", "9" * 400) + "}}",
+        "12.e.image_stop: must be a number, got 999",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(HOSTILE_FILES))
+def test_hostile_files_give_one_short_positioned_line(tmp_path, name):
+    file_name, body, needle = HOSTILE_FILES[name]
+    path = tmp_path / file_name
+    path.write_bytes(body if isinstance(body, bytes) else body.encode())
+    with pytest.raises(TrackFileError) as info:
+        importers.load_track(path, **({"clip_seconds": 2.0} if file_name.endswith("fani") else {}))
+    message = str(info.value)
+    assert message.startswith(f"{path}:") and needle in message, message[:300]
+    assert "\n" not in message and len(message) < 300, message[:300]
+
+
+def test_hostile_target_names_are_cut_in_warnings(tmp_path):
+    track = importers.load_facs(write(tmp_path, "x.facs", '{"' + "x" * 1_000_000 + '": 1}'))
+    assert all(len(w) < 200 for w in track.warnings) and "unknown target name" in track.warnings[0]
+
+
+def test_oversized_import_is_refused_before_parsing(tmp_path, monkeypatch):
+    monkeypatch.setattr(importers, "MAX_JSON_BYTES", 100)
+    with pytest.raises(TrackFileError, match=r"x.facs:1: larger than 0 MiB"):
+        importers.load_facs(write(tmp_path, "x.facs", '{"12": 0.5}' + " " * 100))
+
+
+def test_fani_with_many_overlapping_events_matches_a_scalar_merge(tmp_path):
+    """The vectorised event merge against a direct evaluation of the documented rule."""
+    r = np.random.default_rng(3)
+    events = {}
+    for i in range(40):
+        t = np.sort(r.uniform(0, 1, 4)).round(3)
+        levels = r.uniform(0, 1, 4).round(3)
+        events[str(i)] = dict(zip(importers._FANI_FIELDS, [*t, *levels], strict=True))
+    track = importers.load_fani(write(tmp_path, "x.fani", json.dumps({"12": events})), 2.0)
+
+    def rule(t: float) -> float:  # mean over events active on [start, stop) of their value
+        active = []
+        for e in events.values():
+            times = 2.0 * np.array([e[f] for f in importers._FANI_FIELDS[:4]])
+            levels = [e[f] for f in importers._FANI_FIELDS[4:]]
+            if times[0] <= t < times[3]:
+                active.append(np.interp(t, times, levels))
+        return float(np.mean(active)) if active else 0.0
+
+    for t in np.linspace(0.0, 1.999, 97):
+        assert at(track, "12", t) == pytest.approx(rule(t), abs=1e-5)

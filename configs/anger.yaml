@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Anger (seed table 1.2: AU 2, 4, 7, 9, 10, 20, 26): brows down and in, lids tight, lip raised.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml

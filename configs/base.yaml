@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Shared by the job configs: the head, the seed's five zones, the default muscles,
 # camera and render settings. A job says `extends: base.yaml` and adds its expression.
 # Head-space metres (pipeline/conventions.py: +Y up, +Z out of the face, +X the

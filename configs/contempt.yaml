@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Contempt (EMFACS: unilateral R12 + R14; the thesis has no table row, see pipeline/facs.py).
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml

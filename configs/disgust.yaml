@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Disgust (seed prose: AU 4, squint, AU 9, asymmetric AU 10, AU 17): nose wrinkled, lip raised.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml

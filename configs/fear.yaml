@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Fear (seed table 1.2: AU 1, 2, 4, 5, 15, 20, 26): brows up and together, lids wide, lips stretched.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml

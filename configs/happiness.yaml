@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Happiness (seed table 1.2: AU 1, 6, 12, 14), neutral -> apex -> neutral.
 # The seed's zones (base.yaml) get their own contraction factors here on top of the
 # FACS preset, which drives the default muscles.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Sadness (seed table 1.2: AU 1, 4, 15, 23): inner brows up, corners down.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml

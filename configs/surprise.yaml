@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=mimika.schema.json
 # Surprise (seed table 1.2: AU 1, 2, 5, 15, 16, 20, 26): brows up, lids wide, jaw dropped.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml

@@ -1479,27 +1479,25 @@ def _frame_selection(ck: _Checker, spec: Any, n_frames: int) -> tuple[int, ...]:
 
 # --------------------------------------------------------------------------- JSON Schema
 
-SCHEMA_ID = "https://mimika.invalid/config.schema.json"
-
+SCHEMA_FILE = Path(__file__).resolve().parents[1] / "configs" / "mimika.schema.json"
+"""The schema as committed for editors (``run-pipeline --print-schema`` writes it)."""
+SCHEMA_HEADER = "# yaml-language-server: $schema="
+"""First line of every shipped config, followed by the schema file's relative path."""
 
 def json_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of a config file, made from ``CONFIG``.
 
-    A file that ``extends`` another needs none of the required keys. The schema
-    accepts every config the validator accepts; rules across keys (a rectangle's
-    ranges, increasing key times, known channel names, files on disk) stay with
-    the validator.
+    It requires no key: a file may be a base that others ``extends`` (``REQUIRED``
+    holds once the chain is merged). The schema accepts every config the validator
+    accepts; rules across keys (a rectangle's ranges, increasing key times, known
+    channel names, files on disk) stay with the validator.
     """
-    schema = {
+    return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "$id": SCHEMA_ID,
         "title": "Mimika job config",
         **_schema(CONFIG),
-        "if": {"not": {"required": ["extends"]}},
-        "then": {"required": list(REQUIRED)},
+        "type": "object",
     }
-    schema["type"] = "object"
-    return schema
 
 
 def _schema(spec: Spec) -> dict[str, Any]:

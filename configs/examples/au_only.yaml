@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../mimika.schema.json
 # Action Units only, no emotion preset: a brow flash (AU 1+2) and a jaw drop (AU 26)
 # at FACS letter intensities (A 0.1, B 0.25, C 0.5, D 0.75, E 1.0).
 extends: ../base.yaml

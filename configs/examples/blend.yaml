@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../mimika.schema.json
 # Neutral -> happiness -> surprise -> neutral with a slow turntable, plus a blend of
 # the two (a delighted surprise) on the way; previews, contact sheet and labels.
 extends: ../base.yaml

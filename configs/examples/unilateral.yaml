@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../mimika.schema.json
 # Unilateral Action Units: a one-sided smile (L12 + L6, the subject's left = image right)
 # and a right wink (R46). L/R follow pipeline/conventions.py: L is +X.
 extends: ../base.yaml

@@ -247,7 +247,7 @@ class EyelidsConfig:
     closure: float = 1.0
     meet: float = 0.3
     raise_angle: float = 9.0
-    lower_raise_angle: float = 16.0
+    lower_raise_angle: float = 11.0
     gap: float = 0.0004
     upper_angle: float | None = None
     lower_angle: float | None = None

@@ -48,7 +48,7 @@ AU side name                 region channels (weight)
  4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6, depressor_supercilii_* 1
  5 L/R  Upper Lid Raiser     lids   eyelid_raise_* 1
  6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 0.45
- 7 L/R  Lid Tightener        lids   eyelid_lower_raise_* 1, orbicularis_oculi_palpebral_* 0.6, orbicularis_oculi_* 0.15
+ 7 L/R  Lid Tightener        lids   eyelid_lower_raise_* 1, orbicularis_oculi_palpebral_* 0.35, orbicularis_oculi_* 0.15
  9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 1, levator_labii_* 0.35, depressor_supercilii_* 0.4
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
 11 L/R  Nasolabial Deepener  mouth  labii_nasi_* 0.5, zygomatic_major_* 0.25
@@ -274,7 +274,7 @@ _CATALOGUE = (
         {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 0.45},
         "orbicularis oculi, pars orbitalis"),
     _au(7, "Lid Tightener", "lids", True,
-        {"eyelid_lower_raise": 1.0, "orbicularis_oculi_palpebral": 0.6,
+        {"eyelid_lower_raise": 1.0, "orbicularis_oculi_palpebral": 0.35,
          "orbicularis_oculi": 0.15},
         "orbicularis oculi, pars palpebralis"),
     # Nose and lower face.

@@ -577,6 +577,20 @@ def _stomion_y(points: AssetPoints) -> float | None:
 
 IBUG_LIDS = {0: ((43, 44), (46, 47)), 1: ((37, 38), (40, 41))}
 """iBUG-68 upper- and lower-lid margin landmarks of the left (0) and right (1) eye."""
+IBUG_CANTHI = {0: (42, 45), 1: (36, 39)}
+"""iBUG-68 eye-corner landmarks of the left (0) and right (1) eye."""
+CANTHUS_TAPER = 0.18
+"""Fraction of the fissure's width over which the lid weights fade to 0 at each eye
+corner: the canthi are tied to the bone, so a closing or rising lid turns its middle
+and leaves its corners in place (a lid turned whole folds the skin at the corners)."""
+
+
+def canthus_taper(x: np.ndarray, corner_x: tuple[float, float]) -> np.ndarray:
+    """``(V,)`` weight: smoothstep from 0 at either eye corner (head-space x, metres) to 1
+    ``CANTHUS_TAPER`` of the fissure inward; 0 beyond the corners."""
+    lo, hi = min(corner_x), max(corner_x)
+    inward = np.minimum(x - lo, hi - x) / (CANTHUS_TAPER * (hi - lo))
+    return muscle_math.smoothstep(inward)
 
 
 def build_eyelids(
@@ -603,6 +617,11 @@ def build_eyelids(
                     f"{eyelids.where}: eyelids: the asset has no '{name}' vertex group"
                 )
             store[side] = points.groups[name]
+        if ibug and len(ibug) >= 68:
+            corner_x = tuple(float(positions[int(ibug[i]), 0]) for i in IBUG_CANTHI[side])
+            taper = canthus_taper(positions[:, 0], corner_x)
+            upper[side] *= taper
+            lower[side] *= taper
         if eyelids.upper_angle is not None and eyelids.lower_angle is not None:
             close_upper[side] = np.radians(eyelids.upper_angle)
             close_lower[side] = np.radians(eyelids.lower_angle)

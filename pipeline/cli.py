@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import logging
+import os
 import signal
 import sys
 import time
@@ -18,6 +20,10 @@ from pipeline import __version__
 from pipeline.errors import ConfigError, MimikaError, exit_code
 
 EXIT_INTERRUPTED = 130
+LOG = logging.getLogger("pipeline")
+"""The pipeline's logger; Mitsuba's log arrives as its child ``pipeline.mitsuba``."""
+PLAIN_PROGRESS_SECONDS = 10.0
+"""Without a terminal, a progress line at most this often (and one for the last frame)."""
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -127,11 +133,61 @@ def _overrides(args: argparse.Namespace) -> dict:
     return out
 
 
+class _ConsoleHandler(logging.Handler):
+    """Each record as one ``run-pipeline: ...`` line on stderr, written above a live
+    progress bar (tqdm clears and redraws it) instead of into it."""
+
+    PREFIX = {logging.DEBUG: "debug: ", logging.WARNING: "warning: ", logging.ERROR: "error: "}
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            from tqdm import tqdm
+
+            prefix = self.PREFIX.get(record.levelno, "")
+            tqdm.write(f"run-pipeline: {prefix}{record.getMessage()}", file=sys.stderr)
+        except Exception:
+            self.handleError(record)
+
+
+def _console(debug: bool) -> None:
+    """Route the pipeline's log (and, once loaded, Mitsuba's) to stderr, one line each."""
+    LOG.handlers[:] = [_ConsoleHandler()]  # main() may run several times in one process
+    LOG.setLevel(logging.DEBUG if debug else logging.INFO)
+    LOG.propagate = False
+
+
+def _terminal_columns() -> int:
+    """Width of the terminal stderr is, 0 when it is none (or reports no size)."""
+    try:
+        return os.get_terminal_size(sys.stderr.fileno()).columns if sys.stderr.isatty() else 0
+    except (OSError, ValueError):
+        return 0
+
+
 def _progress_factory(quiet: bool):
+    """One progress line: a tqdm bar on a terminal; otherwise (a log file, a pipe) plain
+    lines, since a bar's carriage returns would run together there."""
     if quiet:
         return None
 
     def factory(total: int):
+        started = time.perf_counter()
+        if not _terminal_columns():
+            last = [started]
+
+            def plain(done: int, index: int) -> None:
+                now = time.perf_counter()
+                if done < total and now - last[0] < PLAIN_PROGRESS_SECONDS:
+                    return
+                last[0] = now
+                each = (now - started) / done
+                LOG.info(
+                    f"{done}/{total} frames (last: frame {index + 1}), {each:.1f} s/frame, "
+                    f"{each * (total - done):.0f} s left"
+                )
+
+            return plain
+
         from tqdm import tqdm
 
         bar = tqdm(
@@ -139,12 +195,12 @@ def _progress_factory(quiet: bool):
             unit="frame",
             dynamic_ncols=True,
             file=sys.stderr,
-            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, "
-            "{rate_fmt}]{postfix}",
+            bar_format="{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} frames "
+            "[{elapsed}<{remaining}, {rate_fmt}]{postfix}",
         )
 
         def tick(done: int, index: int) -> None:
-            bar.set_postfix_str(f"frame {index + 1}", refresh=False)
+            bar.set_postfix_str(f"last: frame {index + 1}", refresh=False)
             bar.update(done - bar.n)
             if done == total:
                 bar.close()
@@ -200,12 +256,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from pipeline import jit
 
     jit.prepare_llvm()
+    _console(args.debug)
     started = time.perf_counter()
     cfg = None
     try:
         cfg = config_module.load(args.config, _overrides(args))
         for name in jit.NATIVE_MODULES:  # a bare root lacks their shared libraries: one line
             jit.import_native(name)
+        jit.route_mitsuba_log(debug=args.debug)
         from pipeline import runner
 
         with _stop_on_interrupt() as stop_requested:
@@ -213,6 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cfg,
                 dry_run=args.dry_run,
                 progress=_progress_factory(args.quiet),
+                log=LOG.info,
                 stop_requested=stop_requested,
             )
     except KeyboardInterrupt:

@@ -15,10 +15,12 @@ command that installs it, instead of the loader's message or Dr.Jit's follow-on
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import glob
 import importlib
 import importlib.util
+import logging
 import os
 import re
 import sys
@@ -136,6 +138,42 @@ def import_native(name: str) -> ModuleType:
         return importlib.import_module(name)
     except (ImportError, NameError, OSError) as exc:
         raise RenderError(import_failure(name, exc)) from None
+
+
+MITSUBA_LOG = logging.getLogger("pipeline.mitsuba")
+REPORTED_BY_US = ("Sample count rounded up",)
+"""Mitsuba warnings the pipeline reports itself, once, in its own words (render.py);
+Mitsuba repeats this one on every render call."""
+_routed: list = []  # the appender and formatter must outlive the call that installs them
+
+
+def route_mitsuba_log(debug: bool = False) -> None:
+    """Send Mitsuba's log to ``MITSUBA_LOG`` instead of its own coloured stdout lines:
+    Warn and Error keep their level, Info and below become DEBUG (its Info lines are
+    timings such as "Embree ready"). Mitsuba is asked for Info only when ``debug``."""
+    mi = import_native("mitsuba")
+    levels = {mi.LogLevel.Warn: logging.WARNING, mi.LogLevel.Error: logging.ERROR}
+
+    class Formatter(mi.Formatter):
+        def format(self, level, cname, fname, line, msg):
+            return f"[{cname}] {msg}" if cname else msg
+
+    class Appender(mi.Appender):
+        def append(self, level, text):
+            quiet = any(part in text for part in REPORTED_BY_US)
+            MITSUBA_LOG.log(logging.DEBUG if quiet else levels.get(level, logging.DEBUG), text)
+
+        def log_progress(self, progress, name, formatted, eta, ptr=None):
+            pass  # the CLI draws its own progress line
+
+    logger = mi.logger()
+    if not _routed:
+        _routed.extend((Appender(), Formatter()))
+        atexit.register(logger.clear_appenders)  # no call into Python after shutdown
+    logger.clear_appenders()
+    logger.add_appender(_routed[0])
+    logger.set_formatter(_routed[1])
+    logger.set_log_level(mi.LogLevel.Info if debug else mi.LogLevel.Warn)
 
 
 def backend(prefer_cuda: bool = True) -> ModuleType:

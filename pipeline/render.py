@@ -9,6 +9,7 @@ so a config renders the same pixels on every run on one machine.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,6 +22,8 @@ from pipeline import jit, scene, wrinkles
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.errors import RenderError
 from pipeline.rig import Rig
+
+LOG = logging.getLogger(__name__)
 
 VARIANTS = {"cuda": "cuda_ad_rgb", "llvm": "llvm_ad_rgb", "scalar": "scalar_rgb"}
 ON_SURFACE = 2e-5
@@ -111,7 +114,13 @@ class Renderer:
             raise RenderError(f"building the Mitsuba scene failed: {exc}") from None
         self.params = mi.traverse(self.scene)
         self.part_names = {part.name for part in scene.rendered_parts(rig, render)}
-        self.spp = render.spp
+        # The multijitter sampler renders the next rows x columns count; render with that
+        # count (Mitsuba would otherwise warn on every frame) and say so once.
+        self.spp = self.scene.sensors()[0].sampler().sample_count()
+        if self.spp != render.spp:
+            LOG.info(
+                f"spp {render.spp} rounded up to {self.spp} (multijitter needs rows x columns)"
+            )
         self.seed = render.seed
         self.aov_integrator = mi.load_dict(
             {"type": "aov", "aovs": "albedo:albedo,normal:sh_normal,position:position"}

@@ -8,7 +8,10 @@ as the real asset (``asset.json``, OBJ parts, textures, ``groups.npz``).
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -102,3 +105,30 @@ def write_config(folder: Path, text: str | None = None, **fields: str) -> Path:
     body = text if text is not None else TOY_CONFIG.format(**fields)
     path.write_text(textwrap.dedent(body))
     return path
+
+
+LONG_JOB_FRAMES = 40
+
+
+def start_long_job(
+    tmp_path: Path,
+    toy: dict[str, str],
+    wait_for: int,
+    text: bool = False,
+    frames: int = LONG_JOB_FRAMES,
+    size: str = "160x160",
+    spp: int = 64,
+) -> tuple[list[str], subprocess.Popen, Path]:
+    """Start a toy job of ``frames`` frames in a subprocess and return once ``wait_for``
+    frames are done: (CLI arguments, the running process, the job folder)."""
+    path = write_config(
+        tmp_path, TOY_CONFIG.format(**toy).replace("frames: 5", f"frames: {frames}")
+    )
+    job = Path(toy["root"]) / "toy"
+    args = [sys.executable, "-m", "pipeline.cli", str(path), "--quiet",
+            "--resolution", size, "--spp", str(spp)]  # fmt: skip
+    process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE, text=text)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < wait_for:
+        time.sleep(0.05)
+    return args, process, job

@@ -9,7 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import REPO, TOY_CONFIG, make_toy_asset, write_config
+from helpers import (
+    LONG_JOB_FRAMES,
+    REPO,
+    TOY_CONFIG,
+    make_toy_asset,
+    start_long_job,
+    write_config,
+)
 
 from pipeline import cli, outputs
 
@@ -200,27 +207,6 @@ def test_cli_fani_without_clip_seconds_is_a_config_error(tmp_path, toy, capsys):
     )
     assert cli.main([str(write_config(tmp_path, text))]) == 2
     assert "a .fani source needs 'clip_seconds'" in capsys.readouterr().err
-
-
-LONG_JOB_FRAMES = 40
-
-
-def start_long_job(tmp_path, toy, wait_for: int, text: bool = False):
-    """Start a 40-frame toy job in a subprocess and return once ``wait_for`` frames are
-    done: (CLI arguments, the running process, the job folder)."""
-    import time
-
-    path = write_config(
-        tmp_path, TOY_CONFIG.format(**toy).replace("frames: 5", f"frames: {LONG_JOB_FRAMES}")
-    )
-    job = Path(toy["root"]) / "toy"
-    args = [sys.executable, "-m", "pipeline.cli", str(path), "--quiet",
-            "--resolution", "160x160", "--spp", "64"]  # fmt: skip
-    process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE, text=text)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < wait_for:
-        time.sleep(0.05)
-    return args, process, job
 
 
 def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):

@@ -15,6 +15,11 @@ at least 5 % IOD for AUs 1, 2, 4, 10, 12, 15, 16, 17, 20, 25, 26, 27 and at leas
 (one missed landmark fit does not decide it); the minimum is printed too. Other
 AUs get their measure without a target.
 
+dlib's 68-point model places the lid points of a closed or narrowed eye barely closer
+than open ones (a fully closed AU 43 reads about -15 %), so the lid AUs get a second
+measure too: the change of the sclera area inside the neutral eye boxes, from the
+render's albedo pass (bright, grey albedo; no highlights), with its own verdict.
+
 dlib's predictor refines a face box; every pose of one yaw uses the box dlib's HOG
 detector found on that yaw's neutral render, so box jitter between renders does not
 count as motion (the camera and head do not move). Whether HOG also finds a face in
@@ -116,6 +121,16 @@ def aperture(p: np.ndarray, sides: str = "RL") -> float:
     return float(np.mean([np.linalg.norm(p[a] - p[b]) for s in sides for a, b in LID_PAIRS[s]]))
 
 
+def eye_box(p: np.ndarray, side: str) -> tuple[slice, slice]:
+    """Pixel rows and columns around one eye's six points (wide enough for a lid that
+    opens to twice its neutral aperture)."""
+    pts = p[36:42] if side == "R" else p[42:48]
+    lo, hi = pts.min(0), pts.max(0)
+    w, h = hi - lo
+    return (slice(max(0, int(lo[1] - 0.8 * h)), int(hi[1] + 0.8 * h) + 1),
+            slice(max(0, int(lo[0] - 0.15 * w)), int(hi[0] + 0.15 * w) + 1))
+
+
 def _gap(p: np.ndarray, pairs) -> float:
     return float(np.mean([np.linalg.norm(p[a] - p[b]) for a, b in pairs]))
 
@@ -128,6 +143,8 @@ class Measure:
     unit: str  # "iod" or "aperture"
     target: float | None
     fn: Callable[[np.ndarray, np.ndarray, np.ndarray, float], tuple[float, dict]]
+    sign: int = 1  # aperture measures: +1 opening, -1 closing is the FACS way
+    sides: str = "RL"  # aperture measures: the eyes it looks at
 
 
 def _iod(what, target, fn) -> Measure:
@@ -144,7 +161,7 @@ def _aperture(what, target, sign, sides="RL") -> Measure:
         change = 100.0 * (aperture(p, sides) - a0) / a0
         return sign * change, {"aperture_change": change}
 
-    return Measure(what, "aperture", target, measure)
+    return Measure(what, "aperture", target, measure, sign, sides)
 
 
 def _single(fn):
@@ -226,6 +243,29 @@ def face_aus() -> list[facs.AUKey]:
 # --------------------------------------------------------------------------- rendering
 
 
+SCLERA_MIN_ALBEDO = 0.35
+SCLERA_MAX_SATURATION = 0.25
+"""Sclera in the albedo pass: bright and nearly grey (skin albedo is about (0.62, 0.32,
+0.22), saturation 0.65; brows and lashes are dark). Albedo has no highlights, so lid
+skin in a specular light never counts as sclera."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Shot:
+    """One render: sRGB pixels, and where it shows sclera (from its albedo pass)."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    sclera: np.ndarray  # (H, W) bool
+
+
+def sclera_mask(frame) -> np.ndarray:
+    """Pixels of a ``render.Frame`` whose albedo is the sclera's (``SCLERA_*``)."""
+    albedo = frame.albedo / np.maximum(frame.rgba[..., 3:4], 1e-4)  # AOVs average misses in
+    top, bottom = albedo.max(axis=2), albedo.min(axis=2)
+    saturation = (top - bottom) / np.maximum(top, 1e-6)
+    return (top > SCLERA_MIN_ALBEDO) & (saturation < SCLERA_MAX_SATURATION)
+
+
 class Stage:
     """The pipeline's own stages for one rig: config -> rig -> deform -> Renderer, built once."""
 
@@ -242,9 +282,9 @@ class Stage:
         self.renderer = render.Renderer(self.rig, self.camera, cfg.render, self.variant)
 
     def images(self, factors: np.ndarray, aus: list[dict[str, float]], yaws
-               ) -> list[list[np.ndarray]]:
-        """sRGB uint8 renders ``[pose][yaw]`` of ``(T, K)`` factors with their AU
-        intensities ``aus`` (which drive the wrinkle maps)."""
+               ) -> list[list[Shot]]:
+        """Renders ``[pose][yaw]`` of ``(T, K)`` factors with their AU intensities ``aus``
+        (which drive the wrinkle maps)."""
         posed = runner.pose_frames(self.rig, factors, self.backend)
         out = []
         for t in range(len(factors)):
@@ -253,7 +293,8 @@ class Stage:
             for yaw in yaws:
                 cam = dataclasses.replace(self.camera, yaw=float(yaw))
                 frame = self.renderer.frame(posed.skin[t], cam, parts, aus=aus[t])
-                row.append(outputs.srgb_from_linear(frame.composited(self.cfg.render.background)))
+                rgb = outputs.srgb_from_linear(frame.composited(self.cfg.render.background))
+                row.append(Shot(rgb, sclera_mask(frame)))
             out.append(row)
         return out
 
@@ -468,61 +509,78 @@ def main(argv=None) -> int:
     if args.emotions:
         args.out.mkdir(parents=True, exist_ok=True)
         for (mapping, emotion, *_), row in zip(emotion_rows, emo_images, strict=True):
-            for yaw, image in zip(yaws, row, strict=True):
-                write_jpg(args.out / f"{mapping}_{emotion}_yaw{int(yaw):+03d}.jpg", image)
-        for yaw, image in zip(yaws, au_images[0], strict=True):
-            write_jpg(args.out / f"neutral_yaw{int(yaw):+03d}.jpg", image)
+            for yaw, shot in zip(yaws, row, strict=True):
+                write_jpg(args.out / f"{mapping}_{emotion}_yaw{int(yaw):+03d}.jpg", shot.rgb)
+        for yaw, shot in zip(yaws, au_images[0], strict=True):
+            write_jpg(args.out / f"neutral_yaw{int(yaw):+03d}.jpg", shot.rgb)
         print(f"wrote {len(emotion_rows) * len(yaws) + len(yaws)} JPGs to {args.out} "
               f"({n_renders} renders in {t_render:.1f} s, {stage.variant})")
         return 0
 
     t0 = time.perf_counter()
     det = Detector()
-    boxes, neutral_pts, found_neutral = {}, {}, {}
+    boxes, neutral_pts, found_neutral, eye_boxes = {}, {}, {}, {}
     for j, yaw in enumerate(yaws):
-        box = det.box(au_images[0][j])
+        box = det.box(au_images[0][j].rgb)
         found_neutral[yaw] = box is not None
         if box is not None:
             boxes[yaw] = box
-            neutral_pts[yaw] = det.landmarks(au_images[0][j], box)
+            neutral_pts[yaw] = det.landmarks(au_images[0][j].rgb, box)
+            eye_boxes[yaw] = {side: eye_box(neutral_pts[yaw], side) for side in LID_PAIRS}
             if args.overlays:
                 overlay_png(args.out / "landmarks" / f"neutral_yaw{int(yaw):+03d}.png",
-                            au_images[0][j], neutral_pts[yaw])
+                            au_images[0][j].rgb, neutral_pts[yaw])
 
     def fit(image, yaw):
         if yaw not in boxes:
             return None, False
         return det.landmarks(image, boxes[yaw]), det.box(image) is not None
 
+    def sclera_change(shot, neutral, yaw, sides="RL"):
+        """% change of the sclera pixels inside the neutral eye boxes."""
+        def count(s):
+            return sum(int(s.sclera[eye_boxes[yaw][side]].sum()) for side in sides)
+        return 100.0 * (count(shot) - count(neutral)) / max(count(neutral), 1)
+
     au_results = []
     for i, key in enumerate(keys):
         measure = MEASURES[key.number]
         per_yaw = {}
         for j, yaw in enumerate(yaws):
-            p, found = fit(au_images[1 + i][j], yaw)
+            p, found = fit(au_images[1 + i][j].rgb, yaw)
             if p is None:
                 per_yaw[f"{yaw:+g}"] = {"value": None, "face_found": False}
                 continue
             if args.overlays:
                 overlay_png(args.out / "landmarks" / f"{key}_yaw{int(yaw):+03d}.png",
-                            au_images[1 + i][j], p)
+                            au_images[1 + i][j].rgb, p)
             value, parts = measure_pose(key.number, neutral_pts[yaw], p)
             per_yaw[f"{yaw:+g}"] = {"value": round(value, 2), "face_found": found,
                                     **{k: round(v, 2) for k, v in parts.items()}}
+            if measure.unit == "aperture":
+                change = sclera_change(au_images[1 + i][j], au_images[0][j], yaw, measure.sides)
+                per_yaw[f"{yaw:+g}"]["sclera"] = round(measure.sign * change, 2)
         values = [r["value"] for r in per_yaw.values()]
         med = _median(values)
-        verdict = None
+        verdict = sclera_med = sclera_verdict = None
         if measure.target is not None:
             verdict = "PASS" if med is not None and med >= measure.target else "FAIL"
+        if measure.unit == "aperture":
+            sclera_med = _median([r.get("sclera") for r in per_yaw.values()])
+            if measure.target is not None and sclera_med is not None:
+                sclera_verdict = "PASS" if sclera_med >= measure.target else "FAIL"
         au_results.append({
             "au": str(key), "name": key.unit.name, "measure": measure.what, "unit": measure.unit,
             "target": measure.target, "median": None if med is None else round(med, 2),
             "min": None if med is None else round(min(v for v in values if v is not None), 2),
             "verdict": verdict, "yaws": per_yaw,
+            "sclera_median": None if sclera_med is None else round(sclera_med, 2),
+            "sclera_verdict": sclera_verdict,
         })
         if key.number in SURFACE_AUS and 0.0 in neutral_pts:
             j = yaws.index(0.0)
-            crop_png(args.out / f"crop_AU{key.number}.png", au_images[0][j], au_images[1 + i][j],
+            crop_png(args.out / f"crop_AU{key.number}.png", au_images[0][j].rgb,
+                     au_images[1 + i][j].rgb,
                      neutral_pts[0.0], CROP_REGION[key.number], f"{key} at E")
 
     emotion_results = []
@@ -530,16 +588,17 @@ def main(argv=None) -> int:
         own_neutral = getattr(owner, "neutral", None)
         per_yaw = {}
         for j, yaw in enumerate(yaws):
-            p, found = fit(row[j], yaw)
-            ref = neutral_pts.get(yaw)
+            p, found = fit(row[j].rgb, yaw)
+            ref, ref_shot = neutral_pts.get(yaw), au_images[0][j]
             if own_neutral is not None and yaw in boxes:
-                ref = det.landmarks(own_neutral[j], boxes[yaw])
+                ref, ref_shot = det.landmarks(own_neutral[j].rgb, boxes[yaw]), own_neutral[j]
             if args.overlays and p is not None:
                 overlay_png(args.out / "landmarks" / f"{mapping}_{emotion}_yaw{int(yaw):+03d}.png",
-                            row[j], p)
+                            row[j].rgb, p)
             per_yaw[f"{yaw:+g}"] = (
-                {"face_found": found, **describe(ref, p)} if p is not None
-                else {"face_found": False}
+                {"face_found": found, **describe(ref, p),
+                 "sclera_%": round(sclera_change(row[j], ref_shot, yaw), 2)}
+                if p is not None else {"face_found": False}
             )
         emotion_results.append({"mapping": mapping, "emotion": emotion, "yaws": per_yaw})
     t_detect = time.perf_counter() - t0
@@ -573,24 +632,27 @@ def main(argv=None) -> int:
 
 
 def print_tables(au_results: list[dict], emotion_results: list[dict], yaws) -> None:
-    """The per-AU table (value per yaw, median, min, verdict) and the apex table at yaw 0."""
+    """The per-AU table (value per yaw, median, min, verdict; for the lids also the sclera
+    measure's median and verdict) and the apex table at yaw 0."""
     def cell(v):
         return f"{v:7.1f}" if v is not None else "      -"
 
     if au_results:
         head = "".join(f"{f'{y:+g}':>7}" for y in yaws)
         print(f"{'AU':<5} {'name':<20} {'unit':<4}{head} {'median':>7} {'min':>7} "
-              f"{'target':>6}  verdict  measure")
+              f"{'target':>6}  verdict  {'sclera':>7} verdict  measure")
         for r in au_results:
             unit = "%IOD" if r["unit"] == "iod" else "%ap"
             vals = "".join(cell(v["value"]) for v in r["yaws"].values())
             target = f"{r['target']:6.0f}" if r["target"] is not None else "     -"
+            sclera = cell(r.get("sclera_median"))
             print(f"{r['au']:<5} {r['name'][:20]:<20} {unit:<4}{vals} {cell(r['median'])} "
-                  f"{cell(r['min'])} {target}  {r['verdict'] or '  -  ':<7}  {r['measure']}")
+                  f"{cell(r['min'])} {target}  {r['verdict'] or '  -  ':<7}  {sclera} "
+                  f"{r.get('sclera_verdict') or '  -  ':<7}  {r['measure']}")
     if emotion_results:
         y0 = "+0" if 0.0 in yaws else f"{yaws[0]:+g}"
-        cols = list(EMOTION_MEASURES)
-        print(f"\napexes at yaw {y0} (% IOD; aperture_% of neutral):")
+        cols = [*EMOTION_MEASURES, "sclera_%"]
+        print(f"\napexes at yaw {y0} (% IOD; aperture_% and sclera_% of neutral):")
         print(f"{'mapping':<7} {'emotion':<10}" + "".join(f"{c[:12]:>13}" for c in cols))
         for r in emotion_results:
             v = r["yaws"][y0]

@@ -9,7 +9,7 @@ values, ``n = 2 v - 1``; Mitsuba's ``normalmap`` normalises, so offsets add line
 
 ``left_k`` is each texel's share of the subject's left side, so ``L12`` creases only the left
 half of the face and a bilateral AU both. The layer weights come from :data:`LAYER_AUS`:
-``w = clip(sum coeff * smoothstep(lo, hi, intensity))`` per side, where a side's intensity
+``w = clip(sum coeff * ramp(lo, hi, intensity))`` per side, where a side's intensity
 of an AU is its bilateral value plus its ``L``/``R`` value. All weights 0 gives the base map
 bit for bit.
 
@@ -30,8 +30,8 @@ import numpy as np
 from pipeline.errors import AssetError
 
 Term = tuple[int, float, float, float]
-"""``(AU number, coefficient, lo, hi)``: adds ``coefficient * smoothstep(lo, hi, intensity)``
-(a straight line for ``lo, hi = 0, 1``)."""
+"""``(AU number, coefficient, lo, hi)``: adds ``coefficient`` times the intensity ramped
+linearly from 0 at ``lo`` to 1 at ``hi`` (so ``0, 1`` is the intensity itself)."""
 
 LAYER_AUS: dict[str, tuple[Term, ...]] = {
     "forehead_medial": ((1, 1.0, 0.0, 1.0),),
@@ -58,11 +58,8 @@ MODES = ("textured", "clay")
 """Render modes that show wrinkles (clay gets a flat normal map carrying only them)."""
 
 
-def _smoothstep(lo: float, hi: float, x: float) -> float:
-    if hi <= lo:
-        return float(x >= lo)
-    t = min(max((x - lo) / (hi - lo), 0.0), 1.0)
-    return t * t * (3.0 - 2.0 * t)
+def _ramp(lo: float, hi: float, x: float) -> float:
+    return min(max((x - lo) / (hi - lo), 0.0), 1.0)
 
 
 def layer_weights(aus: Mapping[str, float]) -> np.ndarray:
@@ -90,7 +87,7 @@ def layer_weights(aus: Mapping[str, float]) -> np.ndarray:
         values = per_side[side]
         for k, name in enumerate(LAYERS):
             total = sum(
-                coeff * _smoothstep(lo, hi, min(values.get(au, 0.0), 1.0))
+                coeff * _ramp(lo, hi, min(values.get(au, 0.0), 1.0))
                 for au, coeff, lo, hi in LAYER_AUS[name]
             )
             out[row, k] = min(max(total, 0.0), 1.0)
@@ -127,7 +124,7 @@ def load_maps(path: str | Path) -> WrinkleMaps:
     except (OSError, ValueError) as exc:
         raise AssetError(f"{path}: cannot read wrinkle maps: {exc}") from None
     with data:
-        size = int(data["size"])
+        size = int(data["size"].reshape(-1)[0])
         names = sorted({name.split(".")[0] for name in data.files if "." in name})
         unknown = sorted(set(names) - set(LAYERS))
         if unknown:

@@ -264,7 +264,7 @@ def nose(p: Array, q: Array, a: Anchors) -> Array:
     return h * smoothstep(a.eye_inner[0] - 0.001, a.eye_inner[0] - 0.004, x)
 
 
-def _bezier(p0: Array, p1: Array, p2: Array, n: int = 400) -> Array:
+def _bezier(p0: Array, p1: Array, p2: Array, n: int = 64) -> Array:
     t = np.linspace(0.0, 1.0, n)[:, None]
     return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t**2 * p2
 
@@ -433,7 +433,7 @@ def bake_layers(
     n_all /= np.maximum(np.linalg.norm(n_all, axis=1, keepdims=True), 1e-12)
     dpdu = bake.triangle_dpdu(positions, faces, uvs)[ts.tri]
     a = anchors(positions, landmarks)
-    out: dict[str, Array] = {"size": np.array(size, np.int64)}
+    out: dict[str, Array] = {"size": np.array([size], np.int64)}
     front = _front(n_all, p_all)
     for name, (xr, yr) in layer_boxes(a).items():
         ax = np.abs(p_all[:, 0])

@@ -281,9 +281,9 @@ _LEFT_MUSCLES: dict[str, dict] = {
     "zygomatic_major": _linear(
         _ref("ibug:45", (0.012, -0.014, 0.0), depth=0.012),
         "ibug:54",
-        angle=32,
+        angle=22,
         start=0.95,
-        end=1.37,
+        end=1.25,
         pull=0.017,
         exclude=["nose"],
     ),
@@ -347,12 +347,12 @@ _LEFT_MUSCLES: dict[str, dict] = {
         exclude=["lip_lower", "chin"],
     ),
     "lateral_corrugator": _linear(
-        _ref("ibug:22", (-0.004, -0.006, 0.0), depth=0.006),
+        _ref("ibug:22", (-0.004, -0.014, 0.0), depth=0.006),
         "ibug:24",
         angle=16,
         start=0.95,
         end=1.48,
-        pull=0.004,
+        pull=0.008,
     ),
     "levator_labii": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.012), depth=0.006),
@@ -400,12 +400,12 @@ _LEFT_MUSCLES: dict[str, dict] = {
         exclude=["lip_upper", "lip_lower"],
     ),
     "corrugator": _linear(
-        _ref(["ibug:21", "ibug:22"], (0.0, -0.003, 0.0), depth=0.008),
+        _ref(["ibug:21", "ibug:22"], (0.0, -0.010, 0.0), depth=0.008),
         _ref("ibug:23", (0.0, 0.003, 0.0)),
         angle=20,
         start=0.95,
         end=1.48,
-        pull=0.006,
+        pull=0.007,
         bulge=0.0015,
     ),
     "depressor_supercilii": _linear(
@@ -414,7 +414,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=20,
         start=0.95,
         end=1.44,
-        pull=0.009,
+        pull=0.011,
     ),
     "orbicularis_oculi_orbital": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, 0.0, 0.0), depth=0.006),

@@ -52,7 +52,7 @@ AU side name                 region channels (weight)
  9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 1, levator_labii_* 0.35, depressor_supercilii_* 0.4
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
 11 L/R  Nasolabial Deepener  mouth  labii_nasi_* 0.5, zygomatic_major_* 0.25
-12 L/R  Lip Corner Puller    mouth  zygomatic_major_* 1, mouth_corner_* 0.15
+12 L/R  Lip Corner Puller    mouth  zygomatic_major_* 1, orbicularis_oris_marginal 0.25, mouth_corner_* 0.15
 13 L/R  Sharp Lip Puller     mouth  zygomatic_major_* 0.5, levator_labii_* 0.4
 14 L/R  Dimpler              mouth  buccinator_* 1
 15 L/R  Lip Corner Depressor mouth  angular_depressor_* 1
@@ -289,7 +289,7 @@ _CATALOGUE = (
         {"labii_nasi": 0.5, "zygomatic_major": 0.25},
         "zygomaticus minor"),
     _au(12, "Lip Corner Puller", "mouth", True,
-        {"zygomatic_major": 1.0, "mouth_corner": 0.15},
+        {"zygomatic_major": 1.0, "orbicularis_oris_marginal": 0.25, "mouth_corner": 0.15},
         "zygomaticus major"),
     _au(13, "Sharp Lip Puller", "mouth", True,
         {"zygomatic_major": 0.5, "levator_labii": 0.4},

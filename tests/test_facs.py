@@ -148,7 +148,7 @@ def test_left_plus_right_is_bilateral(number):
 def test_left_side_is_positive_x_channels():
     factors = facs.channel_factors({AUKey(12, "L"): 1.0}, RIG_CHANNELS)
     on = {name for name, f in zip(RIG_CHANNELS, factors, strict=True) if f > 0}
-    assert on == {"zygomatic_major_left"}
+    assert on == {"zygomatic_major_left", "orbicularis_oris_marginal"}
 
 
 def test_zones_stand_in_only_for_missing_muscles():

@@ -30,6 +30,7 @@ import difflib
 import hashlib
 import json
 import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -242,6 +243,8 @@ def _line_col(text: str, index: int) -> tuple[int, int]:
 def _read_config(path: Path, where: str) -> str:
     """The text of one config file, refused with a position if it is not small UTF-8 text."""
     try:
+        if not stat.S_ISREG(path.stat().st_mode):  # a FIFO or a device would block or never end
+            raise OSError(0, "not a regular file")
         with path.open("rb") as stream:
             raw = stream.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
@@ -1483,6 +1486,7 @@ SCHEMA_FILE = Path(__file__).resolve().parents[1] / "configs" / "mimika.schema.j
 """The schema as committed for editors (``run-pipeline --print-schema`` writes it)."""
 SCHEMA_HEADER = "# yaml-language-server: $schema="
 """First line of every shipped config, followed by the schema file's relative path."""
+
 
 def json_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of a config file, made from ``CONFIG``.

@@ -41,6 +41,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import stat
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,6 +200,8 @@ def resample(track: AUTrack, frame_times: np.ndarray) -> np.ndarray:
 def _read_text(path: Path, limit: int) -> str:
     """The file as text: at most ``limit`` bytes of UTF-8 without NUL bytes."""
     try:
+        if not stat.S_ISREG(path.stat().st_mode):  # a FIFO or a device would block or never end
+            raise OSError(0, "not a regular file")
         with path.open("rb") as stream:
             raw = stream.read(limit + 1)
     except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
@@ -491,6 +494,8 @@ def _upper_envelope(
         out_times.append(t1)
         out_rows.append(raw[i + 1])
     rows = np.array(out_rows)
+    if not groups:  # nothing the rig models: a neutral track
+        return np.array(out_times), np.zeros((len(out_times), 0))
     values = np.stack([rows[:, list(m)].max(axis=1) for m in groups], axis=1)
     return np.array(out_times), values.reshape(len(out_times), len(groups))
 

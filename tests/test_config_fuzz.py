@@ -1,0 +1,368 @@
+"""Fuzzing: mutants of the shipped configs and of the importer test files.
+
+Every mutant either validates or fails with one ``file:line:col: ...`` line per
+problem (exit 2 through the CLI): never another exception, never a hang (a per-case
+alarm), never an echo of a huge value. Configs go through ``config.load``, the whole
+validation a ``--dry-run`` does before the rig is built; a few go through the real CLI.
+Where the validator accepts a mutant, the JSON Schema must accept it too, and a
+mutation the schema can express (an unknown key, a number out of its declared range,
+a wrong type for a number) must be refused by both.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import pytest
+import yaml
+from helpers import HEAD_ASSET, REPO
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pipeline import config, importers
+from pipeline.errors import ConfigError
+
+SHIPPED = sorted((REPO / "configs").glob("*.yaml")) + sorted(
+    (REPO / "configs" / "examples").glob("*.yaml")
+)
+PROBLEM = re.compile(r"^[^\n]+?:\d+:\d+: [^\n]+$")
+CASE_SECONDS = 10
+"""A case that runs this long has hung (one takes about 20 ms)."""
+SCHEMA = jsonschema.Draft202012Validator(config.json_schema())
+FUZZ = settings(
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+
+
+def _seed(path: Path, out: Path) -> dict[str, Any]:
+    """A shipped config merged through its ``extends``, with paths made absolute."""
+    data, _ = config._load_file(path)
+    data["head"] = {"asset": str(HEAD_ASSET)}
+    data["outputs"] = {**(data.get("outputs") or {}), "root": str(out)}
+    return data
+
+
+SEEDS = {p.name: _seed(p, Path("/nonexistent-fuzz-out")) for p in SHIPPED}
+
+
+def _paths(value: Any, prefix: tuple = ()) -> Iterator[tuple]:
+    yield prefix
+    if isinstance(value, dict):
+        for key, child in value.items():
+            yield from _paths(child, prefix + (key,))
+    elif isinstance(value, list):
+        for i, child in enumerate(value):
+            yield from _paths(child, prefix + (i,))
+
+
+def _get(data: Any, path: tuple) -> Any:
+    for part in path:
+        data = data[part]
+    return data
+
+
+def _spec_at(path: tuple) -> config.Spec | None:
+    """The declared spec of a config path (through sections, entries and lists)."""
+    spec: config.Spec | None = config.CONFIG
+    for part in path:
+        if spec is None:
+            return None
+        if spec.kind == "any_of":
+            spec = next((o for o in spec.options if o.kind in ("section", "list")), None)
+            if spec is None:
+                return None
+        if spec.kind == "section":
+            spec = (spec.fields or {}).get(str(part))
+        elif spec.kind in ("entries", "list"):
+            spec = spec.item
+        else:
+            return None
+    return spec
+
+
+class Hang(Exception):
+    pass
+
+
+def _alarm(signum, frame):
+    raise Hang(f"a case ran over {CASE_SECONDS} s")
+
+
+def _check(path: Path) -> config.JobConfig | None:
+    """``config.load(path)`` under an alarm; the problems must be one short line each."""
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(CASE_SECONDS)
+    try:
+        return config.load(path)
+    except ConfigError as exc:
+        assert exc.problems
+        for problem in exc.problems:
+            assert PROBLEM.match(problem), problem[:300]
+            assert len(problem) < 600 and "Traceback" not in problem, problem[:300]
+        return None
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+HOSTILE_NUMBERS = st.sampled_from(
+    [0, -1, 1, 2, 10**400, -(10**400), 2**63, 0.5, -0.0, 1e308, -1e308, math.nan, math.inf]
+)
+HOSTILE_TEXT = st.sampled_from(
+    [
+        "",
+        "x" * 100_000,
+        "../../../../etc/passwd",
+        "/dev/zero",
+        "a\0b",
+        "ibug:99",
+        "landmark:nope",
+        "group:nope",
+        "naïve",
+        ".hidden",
+        "neutral",
+        "A",
+        "F",
+        "L12",
+        "R99",
+        "AU46",
+        "1-3",
+    ]
+)
+HOSTILE = st.one_of(
+    HOSTILE_NUMBERS,
+    HOSTILE_TEXT,
+    st.none(),
+    st.booleans(),
+    st.just([]),
+    st.just({}),
+    st.just([[[[[[]]]]]]),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+    st.dictionaries(st.sampled_from(["time", "pose", "x", "at", "zz"]), HOSTILE_NUMBERS),
+)
+KINDS = ("delete", "replace", "swap", "unknown key", "out of range", "misspell", "wrap")
+
+
+def _mutate(data: dict, draw) -> tuple[dict, str | None]:
+    """One to three mutations; returns the mutant and, if the schema can express the
+    last one's rule, why it must be refused."""
+    data = copy.deepcopy(data)
+    must_fail = None
+    for _ in range(draw(st.integers(1, 3))):
+        # A section first, then a place in it: the zones alone hold half of all places.
+        top = draw(st.sampled_from(sorted(data) or ["job"]))
+        paths = [p for p in _paths(data) if p and p[0] == top] or [("job",)]
+        path = draw(st.sampled_from(paths))
+        parent, key = _get(data, path[:-1]), path[-1]
+        value = parent[key]
+        kind = draw(st.sampled_from(KINDS))
+        must_fail = None
+        if kind == "delete":
+            del parent[key]
+        elif kind == "replace":
+            parent[key] = copy.deepcopy(draw(HOSTILE))  # st.just values are shared
+        elif kind == "swap":
+            if isinstance(value, dict):
+                parent[key] = list(value.values())
+            elif isinstance(value, list):
+                parent[key] = {str(i): v for i, v in enumerate(value)}
+            else:
+                parent[key] = {"value": value}
+        elif kind == "wrap":
+            parent[key] = [value]
+        elif kind == "unknown key" and isinstance(value, dict):
+            value["zz_unknown"] = 1
+            spec = _spec_at(path)
+            if spec is not None and spec.kind == "section":
+                must_fail = f"unknown key at {path}"
+        elif kind == "out of range" and isinstance(value, int | float):
+            spec = _spec_at(path)
+            if spec is not None and spec.kind in ("number", "integer") and spec.hi is not None:
+                parent[key] = spec.hi + draw(st.sampled_from([1, 1e6, 10**30]))
+                must_fail = f"{path} above {spec.hi}"
+            else:
+                parent[key] = value * -1e6 - 1
+        elif kind == "misspell" and isinstance(value, str) and value:
+            i = draw(st.integers(0, len(value) - 1))
+            parent[key] = value[:i] + draw(st.sampled_from(["", "x", "."])) + value[i + 1 :]
+    return data, must_fail
+
+
+def _write(tmp_path: Path, data: Any) -> Path:
+    path = tmp_path / "mutant.yaml"
+    path.write_text(yaml.safe_dump(data, allow_unicode=True, width=1_000_000))
+    return path
+
+
+@settings(FUZZ, max_examples=1000)
+@given(st.data())
+def test_fuzz_mutated_configs_validate_or_fail_in_one_line(tmp_path_factory, data):
+    tmp_path = tmp_path_factory.mktemp("fuzz")
+    seed = SEEDS[data.draw(st.sampled_from(sorted(SEEDS)))]
+    mutant, must_fail = _mutate(seed, data.draw)
+    path = _write(tmp_path, mutant)
+    cfg = _check(path)
+    if cfg is not None:
+        parsed, _ = config._load_file(path)
+        errors = [e.message[:200] for e in SCHEMA.iter_errors(parsed)]
+        assert not errors, f"the validator accepts what the schema refuses: {errors}"
+        assert must_fail is None, f"accepted although {must_fail}"
+    elif must_fail is not None:
+        parsed, _ = config._load_file(path)
+        assert not SCHEMA.is_valid(parsed), f"the schema accepts {must_fail}"
+
+
+@settings(FUZZ, max_examples=150)
+@given(st.data())
+def test_fuzz_truncated_and_corrupted_files(tmp_path_factory, data):
+    tmp_path = tmp_path_factory.mktemp("fuzz")
+    source = data.draw(st.sampled_from(SHIPPED))
+    raw = source.read_bytes().replace(b"../assets/head", str(HEAD_ASSET).encode())
+    raw = raw.replace(b"extends: ../base.yaml", f"extends: {REPO}/configs/base.yaml".encode())
+    raw = raw.replace(b"extends: base.yaml", f"extends: {REPO}/configs/base.yaml".encode())
+    cut = data.draw(st.integers(0, len(raw)))
+    raw = raw[:cut]
+    for _ in range(data.draw(st.integers(0, 3))):
+        at = data.draw(st.integers(0, len(raw)))
+        junk = data.draw(st.sampled_from([b"\t", b"\0", b"\xff", b":", b"[", b"{", b"&a", b"*a"]))
+        raw = raw[:at] + junk + raw[at:]
+    path = tmp_path / "mutant.yaml"
+    path.write_bytes(raw)
+    _check(path)
+
+
+@settings(FUZZ, max_examples=60)
+@given(
+    st.sampled_from(["extends", "head.asset", "outputs.root", "expression.from"]),
+    st.sampled_from(
+        [
+            "../../../../../../etc/passwd",
+            "/dev/zero",
+            "/dev/stdin",
+            "loop/x.yaml",
+            "a" * 300,
+            "a\0b",
+            "",
+            ".",
+            "/",
+            "b.yaml",
+            "a.yaml",
+            "fifo.facs",
+            "x.facs",
+        ]
+    ),
+)
+def test_fuzz_paths_cycles_and_traversal(tmp_path_factory, key, target):
+    tmp_path = tmp_path_factory.mktemp("fuzz")
+    (tmp_path / "loop").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop")
+    __import__("os").mkfifo(tmp_path / "fifo.facs")
+    (tmp_path / "x.facs").write_text('{"12": 0.5}')
+    seed = copy.deepcopy(SEEDS["happiness.yaml"])
+    (tmp_path / "b.yaml").write_text("extends: a.yaml\n")  # a -> b -> a
+    section, _, leaf = key.partition(".")
+    if leaf:
+        seed.setdefault(section, {})[leaf] = target
+    else:
+        seed["extends"] = target
+    _write(tmp_path, seed).rename(tmp_path / "a.yaml")
+    _check(tmp_path / "a.yaml")
+
+
+# --------------------------------------------------------------------------- imports
+
+DATA = Path(__file__).resolve().parent / "data"
+IMPORT_SEEDS = sorted(p for p in DATA.iterdir() if p.suffix in importers.IMPORTERS)
+
+
+def _load_import(path: Path) -> None:
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(CASE_SECONDS)
+    try:
+        options = {"clip_seconds": 2.0} if path.suffix == ".fani" else {}
+        importers.load_track(path, **options)
+    except importers.TrackFileError as exc:
+        message = str(exc)
+        assert message.startswith(f"{path}:") and "\n" not in message, message[:300]
+        assert len(message) < 600, message[:300]
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _mutate_json(value: Any, draw) -> Any:
+    if isinstance(value, dict) and value and draw(st.booleans()):
+        key = draw(st.sampled_from(sorted(value)))
+        return {**value, key: _mutate_json(value[key], draw)}
+    return copy.deepcopy(draw(HOSTILE))
+
+
+@settings(FUZZ, max_examples=300)
+@given(st.data())
+def test_fuzz_imported_files(tmp_path_factory, data):
+    tmp_path = tmp_path_factory.mktemp("fuzz")
+    source = data.draw(st.sampled_from(IMPORT_SEEDS))
+    raw = source.read_bytes()
+    path = tmp_path / f"mutant{source.suffix}"
+    if source.suffix in (".facs", ".fani") and data.draw(st.booleans()):
+        tree = json.loads(raw)
+        for _ in range(data.draw(st.integers(1, 3))):
+            tree = _mutate_json(tree, data.draw)
+        raw = json.dumps(tree).encode()
+    else:
+        raw = raw[: data.draw(st.integers(0, len(raw)))]
+        for _ in range(data.draw(st.integers(0, 4))):
+            at = data.draw(st.integers(0, len(raw)))
+            junk = data.draw(
+                st.sampled_from([b"\0", b"\xff", b",", b"\n", b"nan", b"-1e999", b"9" * 400, b"{"])
+            )
+            raw = raw[:at] + junk + raw[at:]
+    path.write_bytes(raw)
+    _load_import(path)
+
+
+# --------------------------------------------------------------------------- the real CLI
+
+JOB = "extends: {base}\njob: x\nexpression: {{keyframes: [{{time: 0, pose: neutral}}]}}\n"
+CLI_CASES = {
+    "alias bomb": 'a: &a ["x", "x", "x", "x", "x", "x", "x", "x", "x"]\n'
+    + "".join(
+        f"{c}: &{c} [{', '.join([f'*{p}'] * 9)}]\n"
+        for p, c in zip("abcdefgh", "bcdefghi", strict=True)
+    ),
+    "deep": "job: " + "[" * 1000 + "]" * 1000 + "\n",
+    "custom tag": "extends: {base}\njob: !custom 5\n",
+    "huge frames": JOB + "timeline: {{frames: 1000000}}\n",
+    "unknown group": JOB + "mechanisms: {{muscles: {{mentalis: {{exclude: [nope]}}}}}}\n",
+    "hinge landmark": JOB + "mechanisms: {{jaw: {{hinge: 'landmark:nope'}}}}\n",
+}
+
+
+@pytest.mark.parametrize("name", list(CLI_CASES))
+def test_cli_refuses_hostile_configs_with_exit_2(tmp_path, name):
+    path = tmp_path / "job.yaml"
+    path.write_text(CLI_CASES[name].format(base=REPO / "configs" / "base.yaml"))
+    done = subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", str(path), "--dry-run", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert lines and all(PROBLEM.match(line.removeprefix("run-pipeline: ")) for line in lines)
+    assert "unexpected" not in done.stderr and "Traceback" not in done.stderr

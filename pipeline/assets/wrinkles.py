@@ -143,7 +143,7 @@ def forehead(p: Array, q: Array, a: Anchors) -> Array:
     ):
         seed = SEED + 10 * i
         arch = 0.0022 * np.exp(-(((x - a.brow_mid[0]) / 0.017) ** 2)) - 0.005 * (x / 0.055) ** 2
-        wander = 0.0011 * _noise1(p[:, 0], 0.011, seed) + 0.0004 * _noise1(p[:, 0], 0.004, seed + 1)
+        wander = 0.0011 * _noise1(p[:, 0], 0.011, seed) + 0.0002 * _noise1(p[:, 0], 0.005, seed + 1)
         centre = base + rise + arch + wander
         along = np.clip(0.62 + 0.55 * _noise1(p[:, 0], 0.009, seed + 2), 0.15, 1.0)
         # Each line's ends sit at a slightly different place on either side.
@@ -303,10 +303,10 @@ def nasolabial(p: Array, q: Array, a: Anchors) -> Array:
     p2 = np.array([a.mouth_corner[0] + 0.0085, a.mouth_corner[1] - 0.013])
     d, s = _curve_distance(q[:, :2], _bezier(p0, p1, p2))
     d = d + 0.0003 * value_noise(p, 0.005, SEED + 500)
-    along = taper(s, 0.06, 0.55, 0.12) * (0.85 + 0.15 * _noise1(s, 0.2, SEED + 501))
-    valley = crease(d, 0.0014)
-    cheek = 0.55 * np.exp(-(((d - 0.0038) / 0.0026) ** 2))
-    return 0.0009 * along * (valley + cheek)
+    along = taper(s, 0.05, 0.62, 0.15) * (0.85 + 0.15 * _noise1(s, 0.2, SEED + 501))
+    valley = crease(d, 0.0015)
+    cheek = 0.6 * np.exp(-(((d - 0.0042) / 0.0028) ** 2))
+    return 0.0013 * along * (valley + cheek)
 
 
 def chin(p: Array, q: Array, a: Anchors) -> Array:
@@ -367,11 +367,11 @@ def lips(p: Array, q: Array, a: Anchors) -> Array:
             return _hash(idx, zero + j, zero, SEED + 700).astype(np.float64)
 
         d = (x0 - (idx + 0.7 * (rand(0) - 0.5)) * spacing) * lean
-        red = taper(v, 0.12 + 0.2 * rand(1), 0.75 + 0.2 * rand(2), 0.12)
-        red = red * (0.55 + 0.45 * rand(3))
+        red = taper(v, 0.1 + 0.35 * rand(1), 0.5 + 0.45 * rand(2), 0.12)
+        red = red * (0.25 + 0.75 * rand(3)) ** 2
         # Every few lines carries on above the upper lip's border into the skin.
-        skin = (rand(4) > 0.6) * upper * taper(v, 1.1, 1.4 + 0.7 * rand(5), 0.15)
-        h += (0.00022 * red + 0.00026 * skin) * crease(d, 0.00042)
+        skin = (rand(4) > 0.7) * upper * taper(v, 1.1, 1.25 + 0.35 * rand(5), 0.12)
+        h += (0.00028 * red + 0.00016 * skin) * crease(d, 0.00042)
     reach = smoothstep(a.mouth_corner[0] * 0.92, a.mouth_corner[0] * 0.7, ax)
     return h * reach
 

@@ -75,7 +75,8 @@ def test01_bake_and_blend_list_the_same_layers(maps):
         assert len(maps.index[name]) > 1000, name
         assert np.all(np.diff(maps.index[name]) > 0)  # sorted, one entry per texel
         assert maps.delta[name].shape == (len(maps.index[name]), 2)
-        assert 0.02 < np.abs(maps.delta[name]).max() < 1.0, name
+        # A crease tilts the normal by at most ~55 deg (offset 0.7): no spikes from kinks.
+        assert 0.02 < np.abs(maps.delta[name]).max() < 0.7, name
 
 
 def test02_asset_lists_the_wrinkle_file():

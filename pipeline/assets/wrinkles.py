@@ -303,7 +303,8 @@ def nasolabial(p: Array, q: Array, a: Anchors) -> Array:
     p2 = np.array([a.mouth_corner[0] + 0.0085, a.mouth_corner[1] - 0.013])
     d, s = _curve_distance(q[:, :2], _bezier(p0, p1, p2))
     d = d + 0.0003 * value_noise(p, 0.005, SEED + 500)
-    along = taper(s, 0.05, 0.62, 0.15) * (0.85 + 0.15 * _noise1(s, 0.2, SEED + 501))
+    # Zero before the curve's ends, where the nearest point jumps and the side flips.
+    along = taper(s, 0.12, 0.62, 0.1) * (0.85 + 0.15 * _noise1(s, 0.2, SEED + 501))
     valley = crease(d, 0.0015)
     cheek = 0.6 * np.exp(-(((d - 0.0042) / 0.0028) ** 2))
     return 0.0013 * along * (valley + cheek)

@@ -126,6 +126,7 @@ def load_maps(path: str | Path) -> WrinkleMaps:
     with data:
         size = int(data["size"].reshape(-1)[0])
         names = sorted({name.split(".")[0] for name in data.files if "." in name})
+        # (``source``, the digest of the files the bake read, is for the asset's tests.)
         unknown = sorted(set(names) - set(LAYERS))
         if unknown:
             raise AssetError(f"{path}: unknown wrinkle layer(s) {', '.join(unknown)}")

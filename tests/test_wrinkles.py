@@ -79,9 +79,13 @@ def test01_bake_and_blend_list_the_same_layers(maps):
         assert 0.02 < np.abs(maps.delta[name]).max() < 0.7, name
 
 
-def test02_asset_lists_the_wrinkle_file():
+def test02_asset_lists_the_wrinkle_file_baked_from_its_skin():
     meta = json.loads((HEAD_ASSET / "asset.json").read_text())
     assert meta["textures"]["skin_wrinkles"] == bake_wrinkles.FILE
+    with np.load(HEAD_ASSET / bake_wrinkles.FILE) as data:
+        source = data["source"].tobytes().decode()
+    # A skin or landmarks rebuilt without `python -m pipeline.assets wrinkles` fails here.
+    assert source == bake_wrinkles.source_digest(HEAD_ASSET)
 
 
 def test03_weights_zero_at_neutral_and_grow_with_intensity():

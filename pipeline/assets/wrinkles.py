@@ -16,11 +16,13 @@ on the tangent plane and expressed in Mitsuba's normal-map frame (as in
 File layout (``np.load``): ``size`` the normal map's side ``S``; per layer ``<name>.index``
 ``(N,) uint32`` flat texel index ``row * S + col`` (PNG rows, row 0 on top),
 ``<name>.delta`` ``(N, 2) float16`` offset to the red and green texture values at full
-strength, ``<name>.left`` ``(N,) float16`` the texel's share of the subject's left side.
+strength, ``<name>.left`` ``(N,) float16`` the texel's share of the subject's left side;
+``source`` the SHA-256 (hex, as bytes) of the files it was baked from (:data:`SOURCES`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -486,5 +488,20 @@ def bake_asset(folder: str | Path) -> Path:
     with Image.open(folder / "skin_normal.png") as image:
         size = image.size[0]
     path = folder / FILE
-    save_npz(path, bake_layers(positions, faces, uvs, landmarks, size))
+    arrays = bake_layers(positions, faces, uvs, landmarks, size)
+    arrays["source"] = np.frombuffer(source_digest(folder).encode(), np.uint8)
+    save_npz(path, arrays)
     return path
+
+
+SOURCES = ("skin.obj", "landmarks.json")
+"""The files a bake depends on (plus the normal map's size, which is in ``size``)."""
+
+
+def source_digest(folder: str | Path) -> str:
+    """SHA-256 of :data:`SOURCES`; ``wrinkles.npz`` keeps it as ``source`` so a skin
+    re-built without re-baking is caught."""
+    digest = hashlib.sha256()
+    for name in SOURCES:
+        digest.update((Path(folder) / name).read_bytes())
+    return digest.hexdigest()

@@ -199,9 +199,10 @@ MAX_CONFIG_BYTES = 2 << 20
 """A config file is at most 2 MiB; the shipped ones are a few kB."""
 MAX_DEPTH = 64
 """Deepest nesting of mappings and lists, counted after aliases are followed."""
-MAX_VALUES = 100_000
-"""Most values one file may hold once its aliases are expanded: a YAML alias bomb
-(a kB of nested ``&a``/``*a``) expands to billions and is refused at this count."""
+MAX_VALUES = 20_000
+"""Most values one file may hold, also once its aliases are expanded: a YAML alias
+bomb (a kB of nested ``&a``/``*a``) expands to billions and is refused at this count.
+The shipped configs hold a few hundred; 20000 parse in about 0.2 s."""
 MAX_PROBLEM_CHARS = 400
 
 _PLAIN_TAGS = {"tag:yaml.org,2002:" + name for name in ("str", "int", "float", "bool", "null")}
@@ -212,24 +213,47 @@ _CONTAINER_TAGS = {
 }
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader whose composer refuses nesting deeper than ``MAX_DEPTH``: PyYAML
-    composes recursively, so deep input would otherwise end in a RecursionError."""
+if yaml.__with_libyaml__:  # libyaml's parser makes the events about 7 times faster
+    from yaml._yaml import CParser
+
+    _PARSER: tuple[type, ...] = (CParser,)
+else:
+    _PARSER = (yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser)
+
+
+class _Refused(yaml.composer.ComposerError):
+    """Well-formed YAML that exceeds a limit."""
+
+
+class _Loader(yaml.composer.Composer, *_PARSER, yaml.resolver.Resolver):  # type: ignore[misc]
+    """Safe YAML to nodes, with PyYAML's composer (Python, so that it can be limited):
+    it refuses nesting deeper than ``MAX_DEPTH`` (it recurses, so deep input would end
+    in a RecursionError) and more than ``MAX_VALUES`` nodes (a long flat list would
+    take seconds)."""
 
     def __init__(self, stream: str):
-        super().__init__(stream)
+        if _PARSER[0] is yaml.reader.Reader:
+            yaml.reader.Reader.__init__(self, stream)
+            yaml.scanner.Scanner.__init__(self)
+            yaml.parser.Parser.__init__(self)
+        else:
+            _PARSER[0].__init__(self, stream)
+        yaml.composer.Composer.__init__(self)
+        yaml.resolver.Resolver.__init__(self)
         self._depth = 0
+        self._nodes = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         self._depth += 1
+        self._nodes += 1
         try:
-            if self._depth > MAX_DEPTH:
-                raise yaml.composer.ComposerError(
-                    None,
-                    None,
-                    f"nested deeper than {MAX_DEPTH} levels",
-                    self.peek_event().start_mark,
+            if self._depth > MAX_DEPTH or self._nodes > MAX_VALUES:
+                problem = (
+                    f"nested deeper than {MAX_DEPTH} levels"
+                    if self._depth > MAX_DEPTH
+                    else f"more than {MAX_VALUES} values"
                 )
+                raise _Refused(None, None, problem, self.peek_event().start_mark)
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
@@ -272,19 +296,23 @@ def _read_config(path: Path, where: str) -> str:
 
 
 def _yaml_problem(exc: yaml.YAMLError, text: str, source: str) -> str:
+    """One ``file:line:col: ...`` line for a parser error (PyYAML's or libyaml's)."""
+    if isinstance(exc, yaml.reader.ReaderError):  # a control character: an index, no mark
+        line, col = _line_col(text, exc.position)
+        char = exc.character if isinstance(exc.character, str) else chr(exc.character)
+        return f"{source}:{line}:{col}: malformed YAML: {exc.reason} ({char!r})"
     mark = getattr(exc, "problem_mark", None)
+    line, col = (mark.line + 1, mark.column + 1) if mark is not None else (1, 1)
     problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    if isinstance(exc, _Refused):
+        return f"{source}:{line}:{col}: {problem}"
     context = getattr(exc, "context", None)
     if context and "document" in context:
         problem = f"{context}, {problem}"
-    if "'\\t'" in problem:
+    lines = text.splitlines()
+    if line <= len(lines) and lines[line - 1][col - 1 : col] == "\t":
         problem += " (indent with spaces, not tabs)"
-    if isinstance(exc, yaml.reader.ReaderError):  # a control character: no mark, an index
-        line, col = _line_col(text, exc.position)
-        return f"{source}:{line}:{col}: malformed YAML: {exc.reason} {exc.character!r}"
-    if mark is not None:
-        return f"{source}:{mark.line + 1}:{mark.column + 1}: malformed YAML: {problem}"
-    return f"{source}:1:1: malformed YAML: {problem}"
+    return f"{source}:{line}:{col}: malformed YAML: {problem}"
 
 
 def _load_with_marks(text: str, source: str) -> tuple[Any, dict[Path_, Mark]]:

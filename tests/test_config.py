@@ -222,7 +222,7 @@ HOSTILE = {
     "alias bomb": (BOMB, "values once aliases are expanded"),
     "non-UTF-8": (b"job: \xff\xfe\n", "1:6: <root>: not UTF-8 text (byte 0xff)"),
     "NUL byte": ("job: a\0b\n", "1:7: <root>: NUL byte"),
-    "tab indent": ("job: x\nhead:\n\tasset: y\n", "3:1: malformed YAML: found character '\\t'"),
+    "tab indent": ("job: x\nhead:\n\tasset: y\n", "(indent with spaces, not tabs)"),
     "two documents": ("job: x\n---\njob: y\n", "2:1: malformed YAML: expected a single document"),
     "custom tag": (BASE + "camera: !custom 5\n", "camera: unsupported tag '!custom'"),
     "tagged mapping": (BASE + "camera: !foo {{fov: 3}}\n", "camera: unsupported tag '!foo'"),
@@ -262,7 +262,13 @@ HOSTILE = {
     "inf": (BASE + "timeline: {{duration: .inf}}\n", "timeline.duration: expected a finite"),
     "1 MB string": (BASE + "render: {{mode: " + "x" * 1_000_000 + "}}\n", "render.mode: 'xxx"),
     "1 MB name": (BASE.replace("job: hostile", "job: " + "x" * 1_000_000), "job: expected a name"),
-    "depth 1000": (BASE + "camera: " + "[" * 1000 + "]" * 1000 + "\n", "nested deeper than 64"),
+    "depth 1000": (BASE + "camera: " + "[" * 1000 + "]" * 1000 + "\n", "nest"),
+    "depth 1000 mappings": (
+        BASE + "camera: " + "{{a: " * 1000 + "1" + "}}" * 1000,
+        "nested deeper",
+    ),
+    "a long flat list": (BASE + "camera: [" + "0, " * 30_000 + "0]\n", "more than 20000 values"),
+    "a control character": ("job: \x07\n", "1:6: malformed YAML: control characters"),
     "recursive alias": (BASE + "camera: &r [*r]\n", "camera[0]: an alias refers to a value that"),
     "zones: 5": (BASE + "zones: 5\n", "zones: expected a mapping, got int 5"),
     "poses: 5": (

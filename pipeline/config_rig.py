@@ -298,7 +298,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
     "frontalis_inner": _linear(
         _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012),
         _ref("ibug:22", (0.0, 0.004, 0.0)),
-        angle=14,
+        angle=24,
         start=0.95,
         end=1.4,
         pull=0.010,
@@ -322,7 +322,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
     "secondary_frontalis": _linear(
         _ref(["ibug:23", "ibug:24"], (0.0, 0.06, 0.0), depth=0.012),
         _ref(["ibug:23", "ibug:24"], (0.0, 0.004, 0.0)),
-        angle=12,
+        angle=20,
         start=0.95,
         end=1.4,
         pull=0.005,
@@ -349,10 +349,10 @@ _LEFT_MUSCLES: dict[str, dict] = {
     "lateral_corrugator": _linear(
         _ref("ibug:22", (-0.004, -0.014, 0.0), depth=0.006),
         "ibug:24",
-        angle=16,
+        angle=24,
         start=0.95,
         end=1.48,
-        pull=0.008,
+        pull=0.007,
     ),
     "levator_labii": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.012), depth=0.006),
@@ -386,7 +386,8 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=28,
         start=0.95,
         end=1.3,
-        pull=0.007,
+        pull=0.010,
+        bulge=-0.0015,
     ),
     "nasalis": _linear(
         _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.006), depth=0.004),
@@ -402,7 +403,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
     "corrugator": _linear(
         _ref(["ibug:21", "ibug:22"], (0.0, -0.010, 0.0), depth=0.008),
         _ref("ibug:23", (0.0, 0.003, 0.0)),
-        angle=20,
+        angle=30,
         start=0.95,
         end=1.48,
         pull=0.007,
@@ -411,10 +412,10 @@ _LEFT_MUSCLES: dict[str, dict] = {
     "depressor_supercilii": _linear(
         _ref(["ibug:27", "ibug:42"], (0.0, -0.002, 0.0), depth=0.006),
         _ref("ibug:22", (0.0, 0.004, 0.0)),
-        angle=20,
+        angle=35,
         start=0.95,
         end=1.44,
-        pull=0.011,
+        pull=0.009,
     ),
     "orbicularis_oculi_orbital": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, 0.0, 0.0), depth=0.006),

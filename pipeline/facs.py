@@ -617,7 +617,7 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # Inner brow corners up, corners down, lips tight.
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8, "23": 0.35},
         # Inner brows down, squint, nose wrinkle, upper lip up to one side, chin up.
-        "disgust": {"4": 0.6, "44": 0.6, "9": 1.0, "R10": 1.0, "L10": 0.55, "17": 0.5},
+        "disgust": {"4": 0.7, "44": 0.7, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.6},
     },
     "emfacs": {
         "happiness": {"6": 1.0, "12": 1.0},
@@ -628,7 +628,7 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
         # EMFACS: R12A + R14A; raised so that it shows (see the module docstring).
-        "contempt": {"R12": 0.6, "R14": 1.0},
+        "contempt": {"R12": 0.5, "R14": 1.0},
     },
 }
 """Emotion presets as written: mapping -> emotion -> AU key -> intensity (number or letter)."""

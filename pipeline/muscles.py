@@ -261,6 +261,27 @@ def smooth_fields(
     return out
 
 
+SLIDE_FACING = 0.3
+"""Least forward (+z) component of a rest normal that ``slide_normals`` keeps as is."""
+
+
+def slide_normals(positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(V, 3)`` normals the skin slides along: a vertex facing the front keeps its own,
+    one facing away (the inner walls of the lips, the nostrils) takes its nearest
+    front-facing vertex's, so the inside of a lip slides with the lip's outside instead of
+    shearing against it."""
+    from scipy.spatial import cKDTree
+
+    n = np.asarray(normals, np.float64)
+    front = n[:, 2] >= SLIDE_FACING
+    if front.all() or not front.any():
+        return n
+    _, nearest = cKDTree(positions[front]).query(positions[~front])
+    out = n.copy()
+    out[~front] = n[front][nearest]
+    return out
+
+
 def slide(basis: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """``basis (V, 3)`` without its component along the unit rest ``normals (V, 3)``."""
     b = np.asarray(basis, np.float64)

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import attach
 from pipeline import muscles as muscle_math
 from pipeline.assets.mesh import vertex_normals
 from pipeline.config import JobConfig, ZoneConfig
@@ -215,6 +216,8 @@ class Rig:
     muscles : MuscleArrays or None
     jaw : JawArrays or None
     eyelids : EyelidArrays or None
+    bindings : tuple of attach.SkinBinding
+        Parts posed on the skin's triangles (lashes; asset ``bindings.npz``).
     """
 
     skin: MeshPart
@@ -230,6 +233,7 @@ class Rig:
     muscles: MuscleArrays | None = None
     jaw: JawArrays | None = None
     eyelids: EyelidArrays | None = None
+    bindings: tuple[attach.SkinBinding, ...] = ()
 
     @property
     def n_vertices(self) -> int:
@@ -447,6 +451,7 @@ def build_muscles(
     """
     positions = points.positions
     normals = None if points.faces is None else vertex_normals(positions, points.faces)
+    along = None if normals is None else muscle_math.slide_normals(positions, normals)
     bases, keeps, centres, insertions = [], [], [], []
     for muscle in muscles:
         if muscle.type == "linear":
@@ -465,7 +470,7 @@ def build_muscles(
                 raise AssetError(f"{muscle.where}: muscle '{muscle.name}': {exc}") from None
             if normals is not None:
                 if muscle.slide:
-                    basis = muscle_math.slide(basis, normals)
+                    basis = muscle_math.slide(basis, along)
                 if muscle.bulge:
                     falloff = muscle_math.linear_falloff(positions, a, i, *shape, muscle.smooth)
                     at_insertion = muscle_math.linear_falloff(i[None], a, i, *shape, muscle.smooth)
@@ -874,6 +879,7 @@ def build(config: JobConfig) -> Rig:
         muscles=muscle_arrays,
         jaw=jaw_arrays,
         eyelids=eyelid_arrays,
+        bindings=attach.load(config.asset, {p.name: len(p.positions) for p in parts}, n_vertices),
     )
 
 

@@ -858,10 +858,24 @@ def load_track(path: str | Path, **options: Any) -> AUTrack:
     Returns
     -------
     AUTrack
+        The same (immutable) object again while the file's size and modification time
+        stay the same: the config check and the run each read the source, and an
+        OpenFace CSV of an hour's video takes a minute to parse.
     """
     path = Path(path)
     importer = IMPORTERS.get(path.suffix.lower())
     if importer is None:
         known = ", ".join(sorted(IMPORTERS))
         raise TrackFileError(f"{path}:1: unknown expression source format (known: {known})")
-    return importer(path, **options)
+    try:
+        stat_ = path.stat()
+        key = (str(path.resolve()), stat_.st_size, stat_.st_mtime_ns, repr(sorted(options.items())))
+    except (OSError, ValueError, RuntimeError):
+        return importer(path, **options)  # the importer reports why it cannot read it
+    if key not in _TRACKS:
+        _TRACKS.clear()  # one source a job: keep only the latest
+        _TRACKS[key] = importer(path, **options)
+    return _TRACKS[key]
+
+
+_TRACKS: dict[tuple, AUTrack] = {}

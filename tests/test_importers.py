@@ -474,3 +474,11 @@ def test_fani_with_many_overlapping_events_matches_a_scalar_merge(tmp_path):
 
     for t in np.linspace(0.0, 1.999, 97):
         assert at(track, "12", t) == pytest.approx(rule(t), abs=1e-5)
+
+
+def test_load_track_reads_a_file_once_until_it_changes(tmp_path):
+    path = write(tmp_path, "x.facs", '{"12": 0.5}')
+    first = importers.load_track(path)
+    assert importers.load_track(path) is first  # the config check and the run share it
+    path.write_text('{"12": 0.25, "6": 1}')
+    assert values_by_key(importers.load_track(path)) == {"6": 1.0, "12": 0.25}

@@ -468,9 +468,10 @@ def _merge(base: dict[str, Any], child: dict[str, Any]) -> dict[str, Any]:
 
 # --------------------------------------------------------------------------- declaration
 
-MAX_FRAMES = 100_000
-"""Most frames one job may have (69 minutes at 24 fps); split longer jobs. It bounds
-what a dry run plans (per-frame factors and hashes) to seconds and megabytes."""
+MAX_FRAMES = 50_000
+"""Most frames one job may have (35 minutes at 24 fps); split longer jobs. A dry run
+plans every frame (factors, input hash, state file) at about 0.2 ms each: this bounds
+it to about 10 s and 250 MB (a million frames took 46 s and 1.45 GB)."""
 MAX_SECONDS = 86_400.0
 """Latest time any key, envelope or clip may name (a day)."""
 MAX_COORD = 10.0

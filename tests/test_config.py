@@ -286,10 +286,10 @@ HOSTILE = {
     ),
     "duration 1e308": (BASE + "timeline: {{duration: 1.0e+308}}\n", "timeline.duration: expected"),
     "duration 1e10": (BASE + "timeline: {{duration: 10000000000}}\n", "timeline.duration: 1000"),
-    "a million frames": (BASE + "timeline: {{frames: 1000000}}\n", "out of range [1, 100000]"),
+    "a million frames": (BASE + "timeline: {{frames: 1000000}}\n", "out of range [1, 50000]"),
     "a day at 1000 fps": (
         BASE + "timeline: {{fps: 1000, duration: 86400}}\n",
-        "timeline: 86400 s at 1000 fps is more than 100000 frames",
+        "timeline: 86400 s at 1000 fps is more than 50000 frames",
     ),
     "NUL in outputs.root": (BASE + 'outputs: {{root: "a\\0b"}}\n', "outputs.root: cannot use"),
     "NUL in head.asset": (

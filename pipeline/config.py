@@ -412,8 +412,8 @@ def _where(source: str, marks: dict[Path_, Mark], path: Path_) -> str:
 
 MAX_EXTENDS = 8
 MAX_MAGNITUDE = 10**15
-"""Largest integer a number field takes before its range is checked: a float keeps it
-exactly, so a 400-digit integer never reaches ``float()``."""
+"""Largest magnitude any number field takes, checked before its range: a float keeps
+such an integer exactly, and a 400-digit integer never reaches ``float()``."""
 MAX_NAME_CHARS = 64
 """Names become file names (at most 255 bytes) together with frame numbers."""
 _NAME_PATTERN = f"^[A-Za-z0-9_-][A-Za-z0-9_.-]{{0,{MAX_NAME_CHARS - 1}}}$"
@@ -583,16 +583,20 @@ _POINT = _any_of(
 )
 _MUSCLE = _section(
     "a linear (Waters) or sphincter muscle",
-    type=_choice(config_rig.MUSCLE_TYPES),
-    **{k: _ANY for k in config_rig.LINEAR_KEYS + config_rig.SPHINCTER_KEYS if k != "type"},
+    **{k: _ANY for k in config_rig.LINEAR_KEYS + config_rig.SPHINCTER_KEYS},
 )
+_MUSCLE.fields.update(  # type: ignore[union-attr]
+    type=_choice(config_rig.MUSCLE_TYPES), attachment=_POINT, insertion=_POINT, centre=_POINT
+)
+_JAW = _section(**_fields_of(config_rig.JawConfig))
+_JAW.fields["hinge"] = _POINT  # type: ignore[index]
 MECHANISMS = _section(
     "muscles, jaw and eyelids (pipeline.config_rig)",
     defaults=_flag(doc="the default set of muscles, jaw and eyelids"),
     preset=_choice(config_rig.PRESETS),
     smooth=_flag(),
     muscles=_entries(_any_of(Spec("const", default=False), _MUSCLE), pattern=_NAME_PATTERN),
-    jaw=_any_of(Spec("const", default=False), _section(**_fields_of(config_rig.JawConfig))),
+    jaw=_any_of(Spec("const", default=False), _JAW),
     eyelids=_any_of(Spec("const", default=False), _section(**_fields_of(config_rig.EyelidsConfig))),
 )
 KEYFRAME = _section(
@@ -682,7 +686,8 @@ CONFIG = _section(
 )
 """The whole config. ``validate`` checks values through these specs (``_Checker.get``)
 and ``json_schema`` turns them into the schema editors use: one declaration."""
-REQUIRED = ("job", "head", "expression")
+REQUIRED = ("job", "expression")
+"""Keys a merged config must have (without ``head.asset`` the packaged head is used)."""
 
 
 def keys_of(spec: Spec) -> tuple[str, ...]:
@@ -874,7 +879,7 @@ def validate(
             ck.fail((), "the config is empty")
         raise ConfigError(ck.problems)
 
-    for required in ("job", "expression"):  # no head.asset: default_head()
+    for required in REQUIRED:
         if required not in top:
             ck.fail((), f"missing required key '{required}'")
 

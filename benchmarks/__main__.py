@@ -1,0 +1,134 @@
+"""Every performance figure of issue 12 in one run: ``python -m benchmarks``.
+
+Prints ratios measured in this run (and in the child processes it starts) and writes
+``benchmarks/results/<date>.json`` with the keys
+
+- ``overhead``: pipeline wall time / summed ``mi.render`` seconds of the demo job
+  (``configs/happiness.yaml``, 24 frames, 512^2, JPG + EXR with every layer + labels),
+  by spp (``bench_overhead.py``, which also gives the frame loop against a bare
+  render loop);
+- ``kernels_after_first_frame``: Dr.Jit kernels compiled in frames 2.. of that run;
+- ``deform_vs_numpy``: numpy deformation time / Dr.Jit deformation time
+  (``bench_deform.py``; > 1: Dr.Jit is faster);
+- ``cycles_undenoised`` / ``cycles_denoised``: Cycles CPU time / Mimika CPU time at
+  equal RMSE, whole frame vs whole frame on the full scene (``bench_cycles.py``; null
+  when bpy is missing, with the install hint printed);
+- ``scaling``: seconds per frame by resolution, threads and mesh size
+  (``bench_scaling.py``, which also draws ``docs/scaling.png``).
+
+Options: ``--quick`` (fewer frames, spp and a 256-spp Cycles reference: minutes, not an
+hour), ``--skip cycles scaling ...`` to leave parts out, ``--out`` for the JSON path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+import bench_cycles  # noqa: E402
+import bench_overhead  # noqa: E402
+import bench_scaling  # noqa: E402
+
+PARTS = ("overhead", "deform", "cycles", "scaling")
+
+
+def machine() -> dict:
+    """What the numbers were measured on."""
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "gpu": "none used (LLVM variant)",
+            "python": platform.python_version(), "load_at_start": os.getloadavg()}  # fmt: skip
+
+
+def deform_vs_numpy(frames: int) -> dict:
+    """``bench_deform.py --json --no-render`` in a child: numpy / Dr.Jit time."""
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_deform.py"), "--json", "--no-render",
+         "--frames", str(frames)],
+        check=True, capture_output=True, text=True, cwd=REPO,
+    )  # fmt: skip
+    row = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"ratio": 1.0 / row["deform drjit/numpy"], "detail": row}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--skip", nargs="*", default=[], choices=PARTS)
+    parser.add_argument("--config", default=str(REPO / "configs" / "happiness.yaml"))
+    parser.add_argument(
+        "--out", default=None, help="JSON path (default benchmarks/results/<date>.json)"
+    )
+    args = parser.parse_args()
+    started = datetime.datetime.now(datetime.UTC)
+    result: dict = {"date": started.isoformat(timespec="seconds"), "machine": machine(),
+                    "quick": args.quick}  # fmt: skip
+    print(f"machine: {result['machine']['cpu']}, {result['machine']['cores']} cores, no GPU")
+
+    if "overhead" not in args.skip:
+        rows = [bench_overhead.measure(args.config, spp, 512) for spp in (16, 64)]
+        for row in rows:
+            print(bench_overhead.report(row))
+        result["overhead"] = {str(r["spp"]): r["overhead"] for r in rows}
+        result["overhead_frame_loop"] = {str(r["spp"]): r["loop_overhead"] for r in rows}
+        result["overhead_vs_bare_render_loop"] = {str(r["spp"]): r["vs_render_only"] for r in rows}
+        result["kernels_after_first_frame"] = max(r["kernels_after_first_frame"] for r in rows)
+        result["overhead_detail"] = rows
+
+    if "deform" not in args.skip:
+        deform = deform_vs_numpy(20 if args.quick else 100)
+        result["deform_vs_numpy"] = deform["ratio"]
+        result["deform_detail"] = deform["detail"]
+        print(f"deform numpy/Dr.Jit: {deform['ratio']:.1f}x")
+
+    result["cycles_undenoised"] = result["cycles_denoised"] = None
+    if "cycles" not in args.skip:
+        if not bench_cycles.have_bpy():
+            print(f"cycles: skipped, bpy (Blender) is not installed: {bench_cycles.INSTALL_HINT}")
+        else:
+            race = bench_cycles.race(
+                args.config, 512, 256 if args.quick else 1024, args.quick, False,
+                log=lambda message: print(f"  {message}"),
+            )  # fmt: skip
+            race["avx2"] = bench_cycles.avx2_slowdown(args.config, 512, 1 if args.quick else 2)
+            print("\n".join(bench_cycles.summary_lines(race)))
+            result["cycles_undenoised"] = race["cycles_undenoised"]
+            result["cycles_denoised"] = race["cycles_denoised"]
+            result["cycles_detail"] = race
+
+    if "scaling" not in args.skip:
+        rows = bench_scaling.measure(args.config, 16, 1 if args.quick else 3)
+        try:
+            bench_scaling.plot(rows, REPO / "docs" / "scaling.png")
+        except ImportError:
+            print("scaling: no plot, matplotlib is missing: pip install -e '.[plot]'")
+        result["scaling"] = rows
+
+    out = Path(args.out) if args.out else (
+        REPO / "benchmarks" / "results" / f"{started.date().isoformat()}.json"
+    )  # fmt: skip
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2, default=str) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

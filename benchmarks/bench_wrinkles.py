@@ -33,14 +33,15 @@ from pipeline import config, facs, jit, outputs, render, rig, runner, wrinkles  
 jit.prepare_llvm()
 
 REGIONS = {
-    # name: (AUs at E, iBUG landmarks the crop is centred on, crop half-size in metres)
-    "forehead": ({"AU1": 1.0, "AU2": 1.0}, [19, 24, 27], 0.034),
-    "glabella": ({"AU4": 1.0}, [21, 22, 27], 0.020),
-    "eye_corners": ({"AU6": 1.0, "AU12": 1.0}, [45, 46], 0.020),
-    "nose": ({"AU9": 1.0}, [27, 28, 29], 0.020),
-    "nasolabial": ({"AU10": 1.0, "AU12": 1.0}, [31, 35, 48, 54], 0.030),
-    "chin": ({"AU17": 1.0}, [57, 8], 0.022),
-    "lips": ({"AU23": 1.0, "AU24": 1.0}, [48, 54, 51, 57], 0.022),
+    # name: (AUs at E, iBUG landmarks the crop is centred on, crop half-size and how far
+    # above the landmarks its centre lies, metres)
+    "forehead": ({"AU1": 1.0, "AU2": 1.0}, [19, 24], 0.036, 0.022),
+    "glabella": ({"AU4": 1.0}, [21, 22, 27], 0.020, 0.0),
+    "eye_corners": ({"AU6": 1.0, "AU12": 1.0}, [45, 46], 0.020, 0.0),
+    "nose": ({"AU9": 1.0}, [27, 28, 29], 0.020, 0.0),
+    "nasolabial": ({"AU10": 1.0, "AU12": 1.0}, [31, 35, 48, 54], 0.032, 0.004),
+    "chin": ({"AU17": 1.0}, [57, 8], 0.022, 0.0),
+    "lips": ({"AU23": 1.0, "AU24": 1.0}, [48, 54, 51, 57], 0.022, 0.0),
 }
 
 
@@ -58,9 +59,9 @@ def image(renderer, cfg, built, aus: dict[str, float], creased: bool) -> np.ndar
     return outputs.srgb_from_linear(frame.composited(cfg.render.background))
 
 
-def crop_box(built, cam, landmarks: list[int], half: float) -> tuple[int, int, int]:
+def crop_box(built, cam, landmarks: list[int], half: float, lift: float) -> tuple[int, int, int]:
     points = built.skin.positions[np.asarray(built.landmarks["ibug68"])[landmarks]]
-    centre = points.mean(axis=0)
+    centre = points.mean(axis=0) + np.array([0.0, lift, 0.0])
     pixels, _ = cam.project(np.stack([centre, centre + np.array([half, 0.0, 0.0])]))
     (px, py), (ex, _) = pixels
     size = int(abs(ex - px))
@@ -74,8 +75,8 @@ def write_crops(renderer, cfg, built, folder: Path) -> list[Path]:
     cam = pipeline_camera.build(cfg.camera, cfg.render.resolution)
     neutral = image(renderer, cfg, built, {}, False)
     written = []
-    for name, (aus, marks, half) in REGIONS.items():
-        x, y, s = crop_box(built, cam, marks, half)
+    for name, (aus, marks, half, lift) in REGIONS.items():
+        x, y, s = crop_box(built, cam, marks, half, lift)
         panels = [neutral]
         panels += [image(renderer, cfg, built, aus, creased) for creased in (False, True)]
         tiles = [p[max(y - s, 0) : y + s, max(x - s, 0) : x + s] for p in panels]

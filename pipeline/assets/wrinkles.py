@@ -307,9 +307,9 @@ def nasolabial(p: Array, q: Array, a: Anchors) -> Array:
     d = d + 0.0003 * value_noise(p, 0.005, SEED + 500)
     # Zero before the curve's ends, where the nearest point jumps and the side flips.
     along = taper(s, 0.12, 0.62, 0.1) * (0.85 + 0.15 * _noise1(s, 0.2, SEED + 501))
-    valley = crease(d, 0.0015)
+    valley = crease(d, 0.0019)
     cheek = 0.6 * np.exp(-(((d - 0.0042) / 0.0028) ** 2))
-    return 0.0013 * along * (valley + cheek)
+    return 0.0016 * along * (valley + cheek)
 
 
 def chin(p: Array, q: Array, a: Anchors) -> Array:
@@ -318,12 +318,12 @@ def chin(p: Array, q: Array, a: Anchors) -> Array:
     x, y = q[:, 0], q[:, 1]
     boss_y = 0.5 * (a.chin[1] + a.lip_bottom[1]) - 0.008
     region = np.exp(-((x / 0.0125) ** 2 + ((y - boss_y) / 0.0095) ** 4))
-    pits = _dimples(p[:, :2], 0.0028, SEED + 600)
-    h = -0.0003 * region * pits
+    pits = _dimples(p[:, :2], 0.0034, SEED + 600)
+    h = -0.00045 * region * pits
     h += 0.0007 * np.exp(-((x / 0.012) ** 2 + ((y - boss_y) / 0.009) ** 2))
     sulcus = a.lip_bottom[1] - 0.0075 + 0.010 * (x / 0.02) ** 2
     sulcus = sulcus + 0.0004 * _noise1(p[:, 0], 0.006, SEED + 610)
-    h += 0.00045 * taper(x, -1.0, 0.012, 0.006) * crease(y - sulcus, 0.0012)
+    h += 0.0008 * taper(x, -1.0, 0.013, 0.006) * crease(y - sulcus, 0.0017)
     return h
 
 

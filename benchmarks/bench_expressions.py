@@ -22,13 +22,18 @@ render's albedo pass (bright, grey albedo; no highlights), with its own verdict.
 
 dlib's predictor refines a face box; every pose of one yaw uses the box dlib's HOG
 detector found on that yaw's neutral render, so box jitter between renders does not
-count as motion (the camera and head do not move). Whether HOG also finds a face in
-each render is recorded.
+count as motion (the camera and head do not move), and the points are the mean over 27
+slightly shifted and scaled copies of that box. Renders are denoised by default. The
+noise floor (neutral rendered with another sampler seed, measured like a pose) is
+reported: about 1 % IOD and 2 % aperture this way, against up to 6 % IOD and 18 %
+aperture from one prediction on a 16-spp render. Whether HOG also finds a face in each
+render is recorded.
 
 Usage::
 
     nice .venv/bin/python benchmarks/bench_expressions.py [--aus 4,7] [--yaws 0]
-        [--resolution 256] [--spp 16] [--mapping thesis|emfacs|both] [--out DIR]
+        [--resolution 256] [--spp 16] [--no-denoise] [--mapping thesis|emfacs|both]
+        [--out DIR] [--overlays]
     nice .venv/bin/python benchmarks/bench_expressions.py --emotions --out DIR
 
 Writes ``benchmarks/results/bench_expressions.json`` (``--json`` elsewhere) and, for
@@ -310,6 +315,11 @@ def load_config(path: Path, overrides: dict, mapping: str | None = None) -> conf
         return config.load(child, overrides)
 
 
+def with_denoise(cfg: config.JobConfig, denoise: bool) -> config.JobConfig:
+    """The job with its renders denoised or not."""
+    return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, denoise=denoise))
+
+
 def apex_pose(cfg: config.JobConfig, the_rig: rig.Rig) -> tuple[np.ndarray, dict[str, float]]:
     """``(K,)`` factors and the AU intensities of the config's frame at ``APEX_TIME``."""
     expr = runner.job_expression(cfg, the_rig)
@@ -324,6 +334,11 @@ def same_rig(a: config.JobConfig, b: config.JobConfig) -> bool:
 
 
 # --------------------------------------------------------------------------- landmarks
+
+
+BOX_JITTER = {"shift": (-0.03, 0.0, 0.03), "scale": (0.97, 1.0, 1.03)}
+"""Box perturbations whose predictions ``Detector.landmarks`` averages (fractions of the
+box's half size)."""
 
 
 class Detector:
@@ -342,21 +357,36 @@ class Detector:
         if spec is None or not spec.submodule_search_locations:
             sys.exit("needs the bench extra: .venv/bin/pip install -e '.[bench]' (dlib-bin)")
         model = Path(spec.submodule_search_locations[0]) / "models" / PREDICTOR
+        self._dlib = dlib
         self.detect = dlib.get_frontal_face_detector()
         self.predict = dlib.shape_predictor(str(model))
 
-    def box(self, image: np.ndarray):
-        """The largest face HOG finds (upsampling once, then twice), or None."""
-        for upsample in (1, 2):
+    def box(self, image: np.ndarray, upsamples=(0, 1, 2)):
+        """The largest face HOG finds (at the image's size, then upsampled), or None."""
+        for upsample in upsamples:
             found = list(self.detect(image, upsample))
             if found:
                 return max(found, key=lambda r: r.area())
         return None
 
     def landmarks(self, image: np.ndarray, box) -> np.ndarray:
-        """``(68, 2)`` pixel positions inside ``box``."""
-        shape = self.predict(image, box)
-        return np.array([[shape.part(i).x, shape.part(i).y] for i in range(68)], np.float64)
+        """``(68, 2)`` pixel positions: the mean of the predictions from ``box`` shifted
+        and scaled by ``BOX_JITTER`` (a single prediction jumps by pixels between two
+        renders that differ only in sampler noise; the mean of 27 settles)."""
+        cx, cy = box.center().x, box.center().y
+        half_w, half_h = 0.5 * box.width(), 0.5 * box.height()
+        image = np.ascontiguousarray(image)
+        points = []
+        for scale in BOX_JITTER["scale"]:
+            for dx in BOX_JITTER["shift"]:
+                for dy in BOX_JITTER["shift"]:
+                    x, y = cx + dx * half_w, cy + dy * half_h
+                    jittered = self._dlib.rectangle(
+                        round(x - scale * half_w), round(y - scale * half_h),
+                        round(x + scale * half_w), round(y + scale * half_h))
+                    shape = self.predict(image, jittered)
+                    points.append([[shape.part(i).x, shape.part(i).y] for i in range(68)])
+        return np.mean(np.array(points, np.float64), axis=0)
 
 
 def measure_pose(au: int, p0: np.ndarray, p: np.ndarray) -> tuple[float, dict]:
@@ -448,9 +478,13 @@ def _median(values):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--aus", default=None, help="comma-separated AU keys (default: all facial)")
-    ap.add_argument("--yaws", default=",".join(f"{y:g}" for y in YAWS))
+    ap.add_argument("--yaws", default=",".join(f"{y:g}" for y in YAWS),
+                    help="comma-separated degrees; write --yaws=-15,15 when the first is negative")
     ap.add_argument("--resolution", type=int, default=256)
     ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=True,
+                    help="denoise the renders (OIDN, as render.denoise); the default, since "
+                    "sampler noise moves dlib's points by several %% IOD at 16 spp")
     ap.add_argument("--mapping", choices=("thesis", "emfacs", "both"), default="both")
     ap.add_argument("--emotions", action="store_true",
                     help="only render the emotion apexes and save them as JPGs in --out")
@@ -473,7 +507,7 @@ def main(argv=None) -> int:
         keys = face_aus()
     keys = [k for k in keys if k.number in MEASURES]
     t_start = time.perf_counter()
-    base_cfg = config.load(RIG_CONFIG, overrides)
+    base_cfg = with_denoise(config.load(RIG_CONFIG, overrides), args.denoise)
     stages = [Stage(base_cfg)]
     stage = stages[0]
     names = stage.rig.channel_names
@@ -483,8 +517,9 @@ def main(argv=None) -> int:
     if not args.no_emotions:
         for mapping in mappings:
             for emotion in facs.EMOTIONS:
-                cfg = load_config(ROOT / "configs" / f"{emotion}.yaml", overrides,
-                                  None if mapping == "thesis" else mapping)
+                cfg = with_denoise(load_config(ROOT / "configs" / f"{emotion}.yaml", overrides,
+                                               mapping),
+                                   args.denoise)
                 if cfg.mapping != mapping:
                     raise SystemExit(f"configs/{emotion}.yaml: mapping {cfg.mapping}, "
                                      f"not {mapping}")
@@ -503,8 +538,12 @@ def main(argv=None) -> int:
     for owner in stages[1:]:  # its own neutral, for its own emotions
         owner.neutral = owner.images(np.zeros((1, len(owner.rig.channel_names)), np.float32),
                                      [{}], yaws)[0]
+    # The instrument's noise: neutral again with another sampler seed, measured like a pose.
+    stage.renderer.seed += 1
+    reseeded = stage.images(factors[:1], [{}], yaws)[0]
+    stage.renderer.seed -= 1
     t_render = time.perf_counter() - t0
-    n_renders = (len(factors) + len(emotion_rows) + len(stages) - 1) * len(yaws)
+    n_renders = (len(factors) + len(emotion_rows) + len(stages)) * len(yaws)
 
     if args.emotions:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -534,7 +573,7 @@ def main(argv=None) -> int:
     def fit(image, yaw):
         if yaw not in boxes:
             return None, False
-        return det.landmarks(image, boxes[yaw]), det.box(image) is not None
+        return det.landmarks(image, boxes[yaw]), det.box(image, (0, 1)) is not None
 
     def sclera_change(shot, neutral, yaw, sides="RL"):
         """% change of the sclera pixels inside the neutral eye boxes."""
@@ -583,6 +622,20 @@ def main(argv=None) -> int:
                      au_images[1 + i][j].rgb,
                      neutral_pts[0.0], CROP_REGION[key.number], f"{key} at E")
 
+    noise = {}  # the largest |value| any measure gives the reseeded neutral, per yaw
+    for j, yaw in enumerate(yaws):
+        p, _ = fit(reseeded[j].rgb, yaw)
+        if p is None:
+            continue
+        values = {"iod": [], "aperture": []}
+        for number, m in MEASURES.items():
+            values[m.unit].append(abs(measure_pose(number, neutral_pts[yaw], p)[0]))
+        noise[f"{yaw:+g}"] = {
+            "iod_percent": round(max(values["iod"]), 2),
+            "aperture_percent": round(max(values["aperture"]), 2),
+            "sclera_percent": round(abs(sclera_change(reseeded[j], au_images[0][j], yaw)), 2),
+        }
+
     emotion_results = []
     for (mapping, emotion, owner, *_), row in zip(emotion_rows, emo_images, strict=True):
         own_neutral = getattr(owner, "neutral", None)
@@ -604,6 +657,9 @@ def main(argv=None) -> int:
     t_detect = time.perf_counter() - t0
 
     print_tables(au_results, emotion_results, yaws)
+    print("\nnoise floor (neutral with another sampler seed, largest |measure|): " + "; ".join(
+        f"{y}: {v['iod_percent']:.1f} %IOD, {v['aperture_percent']:.1f} %ap, "
+        f"{v['sclera_percent']:.1f} %sclera" for y, v in noise.items()))
     failed = [r["au"] for r in au_results if r["verdict"] == "FAIL"]
     summary = {
         "resolution": args.resolution, "spp": args.spp, "variant": stage.variant,
@@ -615,7 +671,7 @@ def main(argv=None) -> int:
         "seconds": {"rig_and_scene": round(t_rig, 2), "render": round(t_render, 2),
                     "renders": n_renders, "detect_and_measure": round(t_detect, 2)},
         "targets": {"iod_percent": IOD_TARGET, "aperture_percent": APERTURE_TARGET},
-        "aus": au_results, "emotions": emotion_results,
+        "noise_floor": noise, "aus": au_results, "emotions": emotion_results,
         "failed": failed,
     }
     outputs.write_json(args.json, summary)

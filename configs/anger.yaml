@@ -1,10 +1,14 @@
 # yaml-language-server: $schema=mimika.schema.json
-# Anger (seed table 1.2: AU 2, 4, 7, 9, 10, 20, 26): brows down and in, lids tight, lip raised.
+# Anger: brows down and drawn together, a glare, lips pressed (the seed's section 1.2.1).
+# The seed's own set (table 1.2: AU 2, 4, 7, 9, 10, 20, 26, mapping `thesis`) cannot press
+# the lips: its raised upper lip (10, 9) and stretched, dropped mouth (20, 26) make a
+# snarl, and its outer brow raiser (2) works against the lowered brows. So this config
+# takes EMFACS's anger (4 + 5 + 7 + 23), which shows the seed's description.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml
 job: anger
 expression:
-  mapping: thesis
+  mapping: emfacs
   poses:
     apex: {emotion: anger}
   keyframes:

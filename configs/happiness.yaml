@@ -1,15 +1,13 @@
 # yaml-language-server: $schema=mimika.schema.json
 # Happiness (seed table 1.2: AU 1, 6, 12, 14), neutral -> apex -> neutral.
-# The seed's zones (base.yaml) get their own contraction factors here on top of the
-# FACS preset, which drives the default muscles.
+# The FACS preset drives the default muscles; the seed's own zone model is shown on its
+# own in examples/seed_zones.yaml.
 extends: base.yaml
 job: happiness
 expression:
   mapping: thesis
   poses:
-    smile:
-      emotion: happiness
-      channels: {mouth_corner_left: 0.1, mouth_corner_right: 0.1, brow_inner: 0.05}
+    smile: {emotion: happiness}
   keyframes:
     - {time: 0.0, pose: neutral, curve: quadratic}   # seed eq. 1.3: slow start
     - {time: 1.0, pose: smile, curve: linear}        # hold the apex

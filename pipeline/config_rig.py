@@ -356,11 +356,13 @@ _LEFT_MUSCLES: dict[str, dict] = {
     ),
     "levator_labii": _linear(
         _ref(["ibug:46", "ibug:47"], (0.0, -0.012, 0.012), depth=0.006),
-        "ibug:51",
-        angle=24,
-        start=0.95,
-        end=1.21,
-        pull=0.005,
+        # Mid-height of the upper lip's red, so its border and its edge rise together.
+        _ref(["ibug:52", "ibug:63"]),
+        angle=26,
+        start=1.15,
+        end=1.6,
+        pull=0.0045,
+        slide=False,
         exclude=["lip_lower", "chin"],
     ),
     "depressor_labii": _linear(

@@ -2,9 +2,13 @@
 
 Takes a rig, the camera/render config and per-frame poses ``(V, 3)``; gives a
 ``Frame`` of numpy arrays. The scene is loaded once; each frame only writes the
-skin's vertex buffer and calls ``params.update()`` (Mitsuba recomputes vertex
-normals and rebuilds its BVH there). Sampler seed and the box filter are fixed,
-so a config renders the same pixels on every run on one machine.
+mesh buffers that changed and calls ``params.update()``: Mitsuba 3.9 then recomputes
+the skin's vertex normals (one Dr.Jit kernel) and rebuilds Embree's BVH of the whole
+scene (no refit; one dirty part costs as much as the skin), which is most of that
+call. ``render_passes`` does the work that needs the scene (update, shading, AOV and
+mask passes); ``Passes.finish`` the numpy rest, so that it can run on another thread
+while the next frame renders. Sampler seed and the box filter are fixed, so a config
+renders the same pixels on every run on one machine.
 """
 
 from __future__ import annotations

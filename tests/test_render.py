@@ -165,3 +165,18 @@ def test_scalar_variant_renders_the_same_scene(toy):
     assert scalar.rgba[..., :3].mean() == pytest.approx(jit.rgba[..., :3].mean(), rel=0.1)
     assert set(scalar.masks) == set(jit.masks)
     np.testing.assert_allclose(scalar.masks["brow"].mean(), jit.masks["brow"].mean(), rtol=0.1)
+
+
+def test_per_frame_parameter_updates_and_unchanged_parts(toy):
+    """``updates`` reach the scene before the render; a pose that did not change is not
+    uploaded again (and renders the same pixels)."""
+    cfg, built = toy
+    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("auto"))
+    key = "key.emitter.radiance.value"
+    assert key in renderer.params.keys()
+    before = renderer.frame(built.skin.positions)
+    uploaded = renderer._uploaded[render.scene.SKIN_POSITIONS]
+    brighter = renderer.frame(built.skin.positions, updates={key: renderer.params[key] * 2.0})
+    assert renderer._uploaded[render.scene.SKIN_POSITIONS] is uploaded
+    assert brighter.rgba[..., :3].mean() > 1.2 * before.rgba[..., :3].mean()
+    np.testing.assert_array_equal(brighter.rgba[..., 3], before.rgba[..., 3])

@@ -237,13 +237,15 @@ class BackgroundWriter:
         self.on_done(result)
 
     def close(self) -> None:
-        """Wait for every queued job (raising the first failure), then stop the thread."""
+        """Wait for every queued job (raising the first failure), then stop the thread.
+        If a job fails or the wait is interrupted (a second Ctrl-C), jobs not yet started
+        are dropped: their frames have no state record, so a re-run renders them."""
         try:
             while self._pending:
                 self._collect()
         finally:
             self._pending.clear()
-            self._pool.shutdown(wait=True)
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
     def __enter__(self) -> BackgroundWriter:
         return self

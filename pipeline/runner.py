@@ -22,7 +22,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline import __version__, camera, deform, expression, headpose, jit, labels, outputs, rig
+from pipeline import (
+    __version__,
+    attach,
+    camera,
+    deform,
+    expression,
+    headpose,
+    jit,
+    labels,
+    outputs,
+    rig,
+)
 from pipeline.config import CameraConfig, JobConfig
 
 if TYPE_CHECKING:
@@ -82,7 +93,8 @@ def job_expression(
 
 def pose_frames(the_rig: rig.Rig, factors: np.ndarray, backend=None) -> deform.Poses:
     """Deformation then head pose and gaze: the posed skin and parts of ``(T, K)`` factors."""
-    return headpose.apply(the_rig, deform.apply(the_rig, factors, backend=backend), factors)
+    posed = headpose.apply(the_rig, deform.apply(the_rig, factors, backend=backend), factors)
+    return attach.apply(the_rig.bindings, posed)  # lashes follow the posed skin
 
 
 def frame_input_hash(

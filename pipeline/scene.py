@@ -172,7 +172,8 @@ def rendered_parts(rig: Rig, render: RenderConfig) -> tuple[MeshPart, ...]:
 
 
 def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any]:
-    """Material of a static part by its role (eye, teeth, mouth, cornea)."""
+    """Material of a part by its role (eye, cornea, teeth, mouth, lashes); teeth and
+    mouth use the asset's ``teeth_albedo``/``mouth_albedo`` textures where it has them."""
     if mode != "textured" and part.role != "cornea":
         return CLAY
     if part.role == "eye" and "eye_albedo" in rig.textures:
@@ -189,13 +190,37 @@ def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any
     if part.role == "teeth":
         return {
             "type": "principled",
-            "base_color": {"type": "rgb", "value": [0.80, 0.76, 0.66]},
-            "roughness": 0.3,
+            "base_color": _part_albedo(rig, part, "teeth_albedo", [0.80, 0.76, 0.66]),
+            "roughness": 0.22,
             "specular": 0.5,
         }
     if part.role == "mouth":
-        return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.20, 0.05, 0.05]}}
+        # Wet tongue and cavity walls; dark red, not black (little light gets in).
+        return {
+            "type": "principled",
+            "base_color": _part_albedo(rig, part, "mouth_albedo", [0.30, 0.08, 0.08]),
+            "roughness": 0.35,
+            "specular": 0.4,
+        }
+    if part.role == "lashes":
+        # Thin hair strands, seen from both sides.
+        return {
+            "type": "twosided",
+            "bsdf": {
+                "type": "principled",
+                "base_color": {"type": "rgb", "value": [0.018, 0.012, 0.009]},
+                "roughness": 0.45,
+                "specular": 0.4,
+            },
+        }
     return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}
+
+
+def _part_albedo(rig: Rig, part: MeshPart, texture: str, rgb: list[float]) -> dict[str, Any]:
+    """The part's albedo bitmap when the asset has one and the part has UVs, else ``rgb``."""
+    if texture in rig.textures and part.uvs is not None:
+        return {"type": "bitmap", "filename": str(rig.textures[texture])}
+    return {"type": "rgb", "value": rgb}
 
 
 def wireframe_texture(
@@ -297,12 +322,14 @@ def mesh(mi: Any, part: MeshPart, bsdf: dict[str, Any]) -> Any:
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
     has_uv = part.uvs is not None
+    # Vertex normals, which Mitsuba recomputes from the positions on every update: the
+    # skin's normal map is baked against these smooth normals (flat faces show facets).
     shape = mi.Mesh(
         part.name,
         len(part.positions),
         len(part.faces),
         props,
-        has_vertex_normals=False,
+        has_vertex_normals=True,
         has_vertex_texcoords=has_uv,
     )
     params = mi.traverse(shape)

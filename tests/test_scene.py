@@ -74,3 +74,27 @@ def test_cornea_only_rendered_when_paths_are_long_enough(tmp_path):
     long = scene.rendered_parts(with_cornea, replace(cfg.render, max_depth=scene.CORNEA_MIN_DEPTH))
     assert "cornea_left" not in {p.name for p in short}
     assert "cornea_left" in {p.name for p in long}
+
+
+def test_part_materials_by_role(tmp_path):
+    from dataclasses import replace
+
+    from helpers import make_toy_asset, write_config
+
+    from pipeline import config, rig
+
+    cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root="o"))
+    built = rig.build(cfg)
+    part = built.parts[0]
+    lashes = scene.part_bsdf(replace(part, name="lashes_left", role="lashes"), built)
+    assert lashes["type"] == "twosided"  # thin strands are seen from both sides
+    teeth = replace(part, name="teeth_upper", role="teeth")
+    assert scene.part_bsdf(teeth, built)["base_color"]["type"] == "rgb"
+    textured = replace(built, textures={**built.textures, "teeth_albedo": tmp_path / "t.png"})
+    assert scene.part_bsdf(teeth, textured)["base_color"]["filename"] == str(tmp_path / "t.png")
+    # Without UVs a part cannot use its texture.
+    bare = replace(teeth, uvs=None)
+    assert scene.part_bsdf(bare, textured)["base_color"]["type"] == "rgb"
+    mouth = scene.part_bsdf(replace(part, name="mouth_cavity", role="mouth"), built)
+    assert min(mouth["base_color"]["value"]) >= 0.05  # dark red, not black
+    assert scene.part_bsdf(teeth, built, mode="clay") is scene.CLAY

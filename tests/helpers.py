@@ -129,6 +129,12 @@ def start_long_job(
             "--resolution", size, "--spp", str(spp)]  # fmt: skip
     process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE, text=text)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list((job / "state").glob("*.json"))) < wait_for:
+    while time.monotonic() < deadline and len(done_states(job)) < wait_for:
         time.sleep(0.05)
     return args, process, job
+
+
+def done_states(job: Path) -> list[Path]:
+    """The job's state files under their final names, sorted (pathlib's glob also
+    matches the ``.NNNN.*.json`` temporary of a write in flight or cut short)."""
+    return sorted(p for p in (job / "state").glob("*.json") if not p.name.startswith("."))

@@ -13,6 +13,7 @@ from helpers import (
     LONG_JOB_FRAMES,
     REPO,
     TOY_CONFIG,
+    done_states,
     make_toy_asset,
     start_long_job,
     write_config,
@@ -219,7 +220,7 @@ def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):
     args, process, job = start_long_job(tmp_path, toy, wait_for=3)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
-    done = sorted((job / "state").glob("*.json"))
+    done = done_states(job)
     assert 3 <= len(done) < LONG_JOB_FRAMES, "the job finished before it could be killed"
     for jpg in (job / "frames").glob("toy.*.jpg"):
         with Image.open(jpg) as image:
@@ -243,7 +244,7 @@ def test_cli_ctrl_c_exits_130_and_keeps_frames(tmp_path, toy, signum):
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
     assert err.strip().splitlines()[-1].startswith("run-pipeline: interrupted")
-    states = list((job / "state").glob("*.json"))
+    states = done_states(job)
     assert 2 <= len(states) < LONG_JOB_FRAMES
     # Every frame that claims to be done is complete (none is a cut-short render).
     for state in states:

@@ -11,7 +11,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from helpers import REPO, make_toy_asset, start_long_job
+from helpers import REPO, done_states, make_toy_asset, start_long_job
 from PIL import Image
 
 from pipeline import outputs
@@ -72,12 +72,12 @@ def test_random_sigkills_never_leave_a_truncated_file_and_resume_exactly(tmp_pat
     )
     kills, mid_frame, checked, at = 0, 0, 0, []
     while kills < KILLS:
-        done_before = len(list((job / "state").glob("*.json")))
+        done_before = len(done_states(job))
         if kills % 2:
             # Right after a frame's state appears the next frame is being rendered or
             # written: kill within a frame's time of it.
             t0 = time.monotonic()
-            while len(list((job / "state").glob("*.json"))) == done_before:
+            while len(done_states(job)) == done_before:
                 if process.poll() is not None or time.monotonic() - t0 > 60:
                     break
                 time.sleep(0.005)
@@ -90,7 +90,7 @@ def test_random_sigkills_never_leave_a_truncated_file_and_resume_exactly(tmp_pat
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=30)
         kills += 1
-        at.append(len(list((job / "state").glob("*.json"))) - done_before)
+        at.append(len(done_states(job)) - done_before)
         checked += assert_complete(job)
         process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.DEVNULL)
     assert process.wait(timeout=300) == 0

@@ -1,4 +1,5 @@
-"""Pick a working Dr.Jit backend before the first kernel runs.
+"""Load the native modules cleanly and pick a working Dr.Jit backend before the first
+kernel runs; route Mitsuba's log into the pipeline's.
 
 Dr.Jit's LLVM backend loads a system libLLVM at import time. On Debian 12 the
 image may ship libLLVM 14 (rejected by Dr.Jit) and 15 (crashes inside LLVM's
@@ -10,7 +11,8 @@ The wheels also need shared libraries that slim Debian/Ubuntu images lack (Dr.Ji
 links ``libatomic.so.1``). ``import_native`` turns a failed import of such a module
 into one ``RenderError`` line naming the missing library, its Debian package and the
 command that installs it, instead of the loader's message or Dr.Jit's follow-on
-``NameError``.
+``NameError``. ``route_mitsuba_log`` sends Mitsuba's log lines to the ``pipeline.mitsuba``
+logger, so the CLI prints them as its own lines, not into its progress bar.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import atexit
 import ctypes
 import glob
 import importlib
+import importlib.metadata
 import importlib.util
 import logging
 import os
@@ -206,8 +209,8 @@ def main() -> int:
     loaded = []
     try:
         for name in (*NATIVE_MODULES, "pyoidn"):
-            module = import_native(name)
-            loaded.append(f"{name} {getattr(module, '__version__', '?')}")
+            import_native(name)
+            loaded.append(f"{name} {importlib.metadata.version(name)}")
     except RenderError as exc:
         print(f"mimika: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -309,7 +309,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=14,
         start=0.95,
         end=1.4,
-        pull=0.009,
+        pull=0.011,
     ),
     "frontalis_outer": _linear(
         _ref("ibug:26", (-0.008, 0.055, 0.0), depth=0.012),
@@ -317,7 +317,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=14,
         start=0.95,
         end=1.4,
-        pull=0.009,
+        pull=0.011,
     ),
     "secondary_frontalis": _linear(
         _ref(["ibug:23", "ibug:24"], (0.0, 0.06, 0.0), depth=0.012),
@@ -366,12 +366,13 @@ _LEFT_MUSCLES: dict[str, dict] = {
         exclude=["lip_lower", "chin"],
     ),
     "depressor_labii": _linear(
-        _ref("ibug:56", (0.006, -0.03, 0.0), depth=0.008),
+        _ref("ibug:56", (0.006, -0.03, 0.012), depth=0.008),
         "ibug:56",
         angle=26,
         start=0.95,
         end=1.3,
-        pull=0.007,
+        pull=0.009,
+        slide=False,
         exclude=["lip_upper"],
     ),
     "risorius": _linear(
@@ -380,7 +381,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=18,
         start=0.95,
         end=1.3,
-        pull=0.008,
+        pull=0.011,
     ),
     "buccinator": _linear(
         _ref("ibug:54", (0.02, 0.0, -0.02), depth=0.008),
@@ -444,11 +445,12 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         # The insertion sits on the chin's front surface (ibug 8 is its underside), so
         # the chin skin lies inside the cone rather than on its edge.
         _ref("ibug:8", (0.0, 0.014, 0.012)),
-        angle=40,
-        start=0.95,
-        end=1.35,
-        pull=0.006,
-        bulge=0.003,
+        angle=45,
+        start=1.0,
+        end=1.6,
+        pull=0.007,
+        slide=False,
+        bulge=0.002,
         exclude=["lip_upper"],
     ),
     "orbicularis_oris": {

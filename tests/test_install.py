@@ -68,6 +68,10 @@ def test_wheel_carries_the_head_and_runs_outside_the_checkout(installed, tmp_pat
     assert Path(head).is_relative_to(installed) and Path(head, "asset.json").is_file()
     shipped = {p.name for p in (REPO / "assets" / "head").iterdir() if p.is_file()}
     assert shipped <= {p.name for p in Path(head).iterdir()}
+    # every module of the checkout is in the wheel (pyproject.toml lists the packages)
+    package = Path(module).parent
+    source = {p.relative_to(REPO / "pipeline") for p in (REPO / "pipeline").rglob("*.py")}
+    assert source <= {p.relative_to(package) for p in package.rglob("*.py")}
     run([str(python), "-m", "pipeline.jit"], cwd=tmp_path)
 
     config = tmp_path / "scratch.yaml"

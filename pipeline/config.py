@@ -5,6 +5,16 @@ Every value keeps the place it came from, so that any later stage can report
 errors with a close-match hint. Nothing here imports Dr.Jit or Mitsuba: a config
 is checked completely before any work starts.
 
+Hostile input is refused before it costs anything: files over 2 MiB, non-UTF-8 or
+NUL bytes, tags other than the safe loader's plain ones, nesting over 64 levels,
+more than 20000 values (also once aliases are expanded, so a YAML bomb stops early),
+numbers beyond 1e15, paths with NUL bytes, symlink loops or over-long names. Error
+lines quote at most 60 characters of a value.
+
+``CONFIG`` declares every key once (``Spec``): the validator checks values through
+it and ``json_schema`` (``run-pipeline --print-schema``) turns it into the JSON
+Schema that editors read (``configs/mimika.schema.json``).
+
 Minimal config::
 
     job: happiness
@@ -1215,7 +1225,8 @@ def _source(ck: _Checker, value: Any, base_dir: Path) -> ExpressionSource | None
         )
         return None
     if not _is_file(resolved):
-        ck.fail(path, f"no such file: {excerpt(str(resolved))}")
+        missing = "not a regular file" if _exists(resolved) else "no such file"
+        ck.fail(path, f"{missing}: {excerpt(str(resolved))}")
         return None
     opath: Path_ = ("expression", "options")
     options = dict(ck.mapping(expr.get("options"), opath, SOURCE_OPTIONS[suffix]))
@@ -1233,6 +1244,13 @@ def _source(ck: _Checker, value: Any, base_dir: Path) -> ExpressionSource | None
         except (importers.TrackFileError, ValueError) as exc:
             ck.fail(path, str(exc))
     return ExpressionSource(str(resolved), options, where=ck.where(path))
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
 
 
 def _is_file(path: Path) -> bool:

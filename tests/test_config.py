@@ -280,6 +280,10 @@ HOSTILE = {
         "expression.keyframes[0].aus: expected a mapping, got float 1.5",
     ),
     "muscles: 5": (BASE + "mechanisms: {{muscles: 5}}\n", "mechanisms.muscles: expected a mapping"),
+    "list as a pose's key": (
+        BASE.replace("expression: {{", "expression: {{poses: {{[a]: {{emotion: fear}}}}, "),
+        "expression.poses: a key must be plain text",
+    ),
     "list as pose name": (
         BASE.replace("pose: neutral", "pose: [a]"),
         "expression.keyframes[0].pose: expected a pose name, got a list",

@@ -22,9 +22,11 @@ apt_install() {
 # among the libraries they need; the others it reports are optional plugins loaded only
 # when present (libcuda, HIP, Level Zero/UMF GPU devices of OIDN, hwloc for TBB pinning).
 SYSTEM_LIBS="libatomic.so.1:libatomic1"
-LDCONFIG=$(command -v ldconfig || echo /sbin/ldconfig)
+# (The cache listing is read whole first: `grep -q` in a pipe could stop ldconfig with
+# SIGPIPE, which pipefail would count as "missing".)
+cache=$("$(command -v ldconfig || echo /sbin/ldconfig)" -p)
 for entry in $SYSTEM_LIBS; do
-    if ! "$LDCONFIG" -p | grep -q "${entry%%:*}"; then
+    if ! grep -qF "${entry%%:*}" <<<"$cache"; then
         echo "setup: installing ${entry#*:} (${entry%%:*}, needed by the Dr.Jit/Mitsuba wheels)" >&2
         apt_install "${entry#*:}"
     fi

@@ -1449,14 +1449,13 @@ def _render(ck: _Checker, value: Any, overrides: dict[str, Any]) -> RenderConfig
 def _outputs(ck: _Checker, value: Any, base_dir: Path, overrides: dict[str, Any]) -> OutputConfig:
     path: Path_ = ("outputs",)
     spec = ck.mapping(value, path, keys_of(OUTPUTS))
-    root_value = overrides.get("output") or spec.get("root")
-    if root_value is None:
-        root = str((Path.cwd() / "outputs").resolve())
-    elif "output" in overrides:
-        root = str(_path(ck, root_value, path + ("root",), Path.cwd(), folder=True) or "")
-    else:
+    if overrides.get("output"):
+        root = str(_path(ck, overrides["output"], path + ("root",), Path.cwd(), folder=True) or "")
+    elif "root" in spec:
         folder = ck.folder(path + ("root",), base_dir)
-        root = str(_path(ck, root_value, path + ("root",), folder, folder=True) or "")
+        root = str(_path(ck, spec["root"], path + ("root",), folder, folder=True) or "")
+    else:
+        root = str((Path.cwd() / "outputs").resolve())
     kinds = spec.get("kinds", list(OUTPUT_KINDS))
     if not isinstance(kinds, list) or not kinds:
         ck.fail(path + ("kinds",), f"expected a list of writers from {', '.join(OUTPUT_KINDS)}")

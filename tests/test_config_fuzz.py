@@ -241,7 +241,9 @@ def test_fuzz_truncated_and_corrupted_files(tmp_path_factory, data):
         raw = raw[:at] + junk + raw[at:]
     path = tmp_path / "mutant.yaml"
     path.write_bytes(raw)
-    _check(path)
+    if _check(path) is not None:
+        parsed, _ = config._load_file(path)
+        assert SCHEMA.is_valid(parsed), "the validator accepts what the schema refuses"
 
 
 @settings(FUZZ, max_examples=60)

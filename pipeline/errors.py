@@ -30,11 +30,18 @@ class ConfigError(MimikaError):
     """
 
     exit_code = 2
+    shown = 50
+    """Problems kept; the rest become one line at the first one left out."""
 
     def __init__(self, problems: list[str]):
-        self.problems = list(problems)
+        self.problems = list(problems[: self.shown])
+        if len(problems) > self.shown:
+            position = re.match(r"^(.*?:\d+:\d+): ", problems[self.shown])
+            where = position[1] if position else "config"
+            more = len(problems) - self.shown
+            self.problems.append(f"{where}: {more} more problem(s) not shown")
         first = self.problems[0] if self.problems else "invalid config"
-        more = len(self.problems) - 1
+        more = len(problems) - 1
         super().__init__(first + (f" (and {more} more problem(s))" if more > 0 else ""))
 
 

@@ -373,3 +373,11 @@ def test_config_rig_time_mistake_exits_as_a_config_error(tmp_path, toy, capsys):
     text = text.replace("  brow: {shape: rectangle,", "  brow: {group: nowhere, shape: rectangle,")
     assert cli.main([str(write_config(tmp_path, text)), "--dry-run", "--quiet"]) == 2
     assert "zones.brow: unknown vertex group 'nowhere'" in capsys.readouterr().err
+
+
+def test_config_thousands_of_problems_print_as_fifty_lines_and_a_count(tmp_path):
+    body = BASE.format(asset=helpers.HEAD_ASSET) + "camera:\n"
+    body += "".join(f"  key{i}: 1\n" for i in range(5000))
+    found = problems_of(tmp_path, body)
+    assert len(found) == 51 and found[-1].endswith(": 4950 more problem(s) not shown")
+    assert re.match(rf"^{re.escape(str(tmp_path))}/job.yaml:\d+:\d+: 4950 more", found[-1])

@@ -39,7 +39,8 @@ Usage::
 Writes ``benchmarks/results/bench_expressions.json`` (``--json`` elsewhere) and, for
 the surface AUs (6, 9, 11, 14, 18, 22, 23, 24, 28), ``<out>/crop_AU<n>.png``: the
 region at neutral, at E, and their difference x4, at yaw 0. ``--emotions`` renders
-only the apexes and writes ``<out>/<mapping>_<emotion>_yaw<+yy>.jpg`` (for a judge).
+only the apexes and writes ``<out>/<mapping>_<emotion>_yaw<+yy>.jpg`` (for a judge;
+the issue's protocol is ``--emotions --spp 36 --no-denoise --seed 0`` and seeds 1, 2).
 Needs the ``bench`` extra (``pip install -e '.[bench]'``). Exit status 1 if an AU
 misses its target.
 """
@@ -315,9 +316,12 @@ def load_config(path: Path, overrides: dict, mapping: str | None = None) -> conf
         return config.load(child, overrides)
 
 
-def with_denoise(cfg: config.JobConfig, denoise: bool) -> config.JobConfig:
-    """The job with its renders denoised or not."""
-    return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, denoise=denoise))
+def with_render(cfg: config.JobConfig, denoise: bool, seed: int | None) -> config.JobConfig:
+    """The job with its renders denoised or not, and with sampler ``seed`` (None: its own)."""
+    seed = cfg.render.seed if seed is None else seed
+    return dataclasses.replace(
+        cfg, render=dataclasses.replace(cfg.render, denoise=denoise, seed=seed)
+    )
 
 
 def apex_pose(cfg: config.JobConfig, the_rig: rig.Rig) -> tuple[np.ndarray, dict[str, float]]:
@@ -485,6 +489,7 @@ def main(argv=None) -> int:
     ap.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=True,
                     help="denoise the renders (OIDN, as render.denoise); the default, since "
                     "sampler noise moves dlib's points by several %% IOD at 16 spp")
+    ap.add_argument("--seed", type=int, default=None, help="sampler seed (default: the config's)")
     ap.add_argument("--mapping", choices=("thesis", "emfacs", "both"), default="both")
     ap.add_argument("--emotions", action="store_true",
                     help="only render the emotion apexes and save them as JPGs in --out")
@@ -507,7 +512,7 @@ def main(argv=None) -> int:
         keys = face_aus()
     keys = [k for k in keys if k.number in MEASURES]
     t_start = time.perf_counter()
-    base_cfg = with_denoise(config.load(RIG_CONFIG, overrides), args.denoise)
+    base_cfg = with_render(config.load(RIG_CONFIG, overrides), args.denoise, args.seed)
     stages = [Stage(base_cfg)]
     stage = stages[0]
     names = stage.rig.channel_names
@@ -517,9 +522,10 @@ def main(argv=None) -> int:
     if not args.no_emotions:
         for mapping in mappings:
             for emotion in facs.EMOTIONS:
-                cfg = with_denoise(load_config(ROOT / "configs" / f"{emotion}.yaml", overrides,
-                                               mapping),
-                                   args.denoise)
+                cfg = with_render(
+                    load_config(ROOT / "configs" / f"{emotion}.yaml", overrides, mapping),
+                    args.denoise, args.seed,
+                )
                 if cfg.mapping != mapping:
                     raise SystemExit(f"configs/{emotion}.yaml: mapping {cfg.mapping}, "
                                      f"not {mapping}")
@@ -538,12 +544,13 @@ def main(argv=None) -> int:
     for owner in stages[1:]:  # its own neutral, for its own emotions
         owner.neutral = owner.images(np.zeros((1, len(owner.rig.channel_names)), np.float32),
                                      [{}], yaws)[0]
-    # The instrument's noise: neutral again with another sampler seed, measured like a pose.
-    stage.renderer.seed += 1
-    reseeded = stage.images(factors[:1], [{}], yaws)[0]
-    stage.renderer.seed -= 1
+    reseeded = None
+    if not args.emotions:  # the instrument's noise: neutral with another sampler seed
+        stage.renderer.seed += 1
+        reseeded = stage.images(factors[:1], [{}], yaws)[0]
+        stage.renderer.seed -= 1
     t_render = time.perf_counter() - t0
-    n_renders = (len(factors) + len(emotion_rows) + len(stages)) * len(yaws)
+    n_renders = (len(factors) + len(emotion_rows) + len(stages) - args.emotions) * len(yaws)
 
     if args.emotions:
         args.out.mkdir(parents=True, exist_ok=True)

@@ -381,7 +381,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=18,
         start=0.95,
         end=1.3,
-        pull=0.011,
+        pull=0.013,
     ),
     "buccinator": _linear(
         _ref("ibug:54", (0.02, 0.0, -0.02), depth=0.008),
@@ -426,7 +426,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=40,
         start=0.95,
         end=1.58,
-        pull=0.006,
+        pull=0.008,
         bulge=0.0035,
     ),
     "orbicularis_oculi_palpebral": {
@@ -448,7 +448,7 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         angle=45,
         start=1.0,
         end=1.6,
-        pull=0.007,
+        pull=0.009,
         slide=False,
         bulge=0.002,
         exclude=["lip_upper"],

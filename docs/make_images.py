@@ -1,13 +1,14 @@
 """Regenerate the sheets in docs/: render modes, lighting presets, emotions x yaws, AU atlas.
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
-        [--panel 256] [--spp 64] [--only modes,lighting,emotions,atlas] [--out docs]
+        [--panel 256] [--spp 64] [--only modes,lighting,emotions,atlas] [--out docs] [--mode clay]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
 (three-point, studio, environment), each panel the config's apex at ``size`` x ``size``;
 ``docs/emotions.jpg``, the seven emotion configs' apexes (rows) at camera yaw -30, -15,
 0, 15 and 30 deg (columns); and ``docs/au_atlas.jpg``, ``configs/examples/au_atlas.yaml``
-(neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel.
+(neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel
+(``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show).
 """
 
 from __future__ import annotations
@@ -70,6 +71,9 @@ def main() -> None:
     p.add_argument("--spp", type=int, default=64)
     p.add_argument("--only", default=",".join(SHEETS), help=f"comma-separated of {SHEETS}")
     p.add_argument("--out", type=Path, default=ROOT / "docs", help="folder for the sheets")
+    p.add_argument("--mode", default="textured", choices=config.MODES,
+                   help="render mode of the emotions and atlas sheets; another than textured "
+                   "writes emotions_<mode>.jpg and au_atlas_<mode>.jpg (clay shows folds)")
     args = p.parse_args()
     wanted = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = sorted(set(wanted) - set(SHEETS))
@@ -99,34 +103,40 @@ def main() -> None:
             print(f"wrote {args.out / sheet}.jpg")
 
     overrides = {"resolution": (args.panel, args.panel), "spp": args.spp}
+    suffix = "" if args.mode == "textured" else f"_{args.mode}"
+
+    def in_mode(cfg):
+        return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, mode=args.mode))
+
     if "emotions" in wanted:
         images, captions, built, first = [], [], None, None
         for emotion in facs.EMOTIONS:
-            cfg = config.load(ROOT / "configs" / f"{emotion}.yaml", overrides)
+            cfg = in_mode(config.load(ROOT / "configs" / f"{emotion}.yaml", overrides))
             if built is None or (cfg.asset, cfg.zones, cfg.mechanisms) != first:
                 built, first = rig.build(cfg), (cfg.asset, cfg.zones, cfg.mechanisms)
             apex = runner.job_expression(cfg, built).apex_frame
             images += render_frames(cfg, built, cfg.render, variant, [apex], YAWS)
             captions += [f"{emotion} ({cfg.mapping}), yaw {yaw:+d}" for yaw in YAWS]
         media.write_contact_sheet(
-            args.out / "emotions.jpg", images, captions, columns=len(YAWS),
+            args.out / f"emotions{suffix}.jpg", images, captions, columns=len(YAWS),
             max_width=full_width(len(YAWS), args.panel),
-            title=f"emotion apexes x camera yaw, {args.panel}x{args.panel}, {args.spp} spp",
+            title=f"emotion apexes x camera yaw, {args.mode}, {args.panel}x{args.panel}, "
+            f"{args.spp} spp",
         )
-        print(f"wrote {args.out / 'emotions.jpg'}")
+        print(f"wrote {args.out / f'emotions{suffix}.jpg'}")
     if "atlas" in wanted:
-        cfg = config.load(ATLAS_CONFIG, overrides)
+        cfg = in_mode(config.load(ATLAS_CONFIG, overrides))
         built = rig.build(cfg)
         expr = runner.job_expression(cfg, built)
         images = render_frames(cfg, built, cfg.render, variant, range(cfg.n_frames))
         columns = 8
         media.write_contact_sheet(
-            args.out / "au_atlas.jpg", images, list(expr.emotions), columns=columns,
+            args.out / f"au_atlas{suffix}.jpg", images, list(expr.emotions), columns=columns,
             max_width=full_width(columns, args.panel),
-            title=f"AU atlas: neutral, then each AU at E, {args.panel}x{args.panel}, "
+            title=f"AU atlas: neutral, then each AU at E, {args.mode}, {args.panel}x{args.panel}, "
             f"{args.spp} spp",
         )
-        print(f"wrote {args.out / 'au_atlas.jpg'}")
+        print(f"wrote {args.out / f'au_atlas{suffix}.jpg'}")
 
 
 if __name__ == "__main__":

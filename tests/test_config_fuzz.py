@@ -203,7 +203,8 @@ def _mutate(data: dict, draw) -> tuple[dict, str | None]:
 
 def _write(tmp_path: Path, data: Any) -> Path:
     path = tmp_path / "mutant.yaml"
-    path.write_text(yaml.safe_dump(data, allow_unicode=True, width=1_000_000))
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: 5x faster
+    path.write_text(yaml.dump(data, Dumper=dumper, allow_unicode=True, width=1_000_000))
     return path
 
 
@@ -350,6 +351,7 @@ CLI_CASES = {
     "huge frames": JOB + "timeline: {{frames: 1000000}}\n",
     "unknown group": JOB + "mechanisms: {{muscles: {{mentalis: {{exclude: [nope]}}}}}}\n",
     "hinge landmark": JOB + "mechanisms: {{jaw: {{hinge: 'landmark:nope'}}}}\n",
+    "deep import": "extends: {base}\njob: x\nexpression: {{from: deep.facs}}\ntimeline: {{frames: 2}}\n",
 }
 
 
@@ -357,6 +359,7 @@ CLI_CASES = {
 def test_cli_refuses_hostile_configs_with_exit_2(tmp_path, name):
     path = tmp_path / "job.yaml"
     path.write_text(CLI_CASES[name].format(base=REPO / "configs" / "base.yaml"))
+    (tmp_path / "deep.facs").write_text("[" * 100_000 + "]" * 100_000)
     done = subprocess.run(
         [sys.executable, "-m", "pipeline.cli", str(path), "--dry-run", "--quiet"],
         capture_output=True,

@@ -351,7 +351,8 @@ CLI_CASES = {
     "huge frames": JOB + "timeline: {{frames: 1000000}}\n",
     "unknown group": JOB + "mechanisms: {{muscles: {{mentalis: {{exclude: [nope]}}}}}}\n",
     "hinge landmark": JOB + "mechanisms: {{jaw: {{hinge: 'landmark:nope'}}}}\n",
-    "deep import": "extends: {base}\njob: x\nexpression: {{from: deep.facs}}\ntimeline: {{frames: 2}}\n",
+    "deep import": "extends: {base}\njob: x\nexpression: {{from: deep.facs}}\n"
+    "timeline: {{frames: 2}}\n",
 }
 
 

@@ -25,7 +25,9 @@ def test_schema_is_a_valid_draft_2020_12_schema():
 def test_committed_schema_is_the_emitted_one():
     """configs/mimika.schema.json is what editors read: regenerate it with
     ``run-pipeline --print-schema > configs/mimika.schema.json``."""
-    assert json.loads(config.SCHEMA_FILE.read_text()) == config.json_schema()
+    assert json.loads(config.SCHEMA_FILE.read_text()) == config.json_schema(), (
+        "stale: run-pipeline --print-schema > configs/mimika.schema.json"
+    )
 
 
 def test_print_schema_flag_prints_it():

@@ -743,8 +743,8 @@ class _Checker:
             return value
         for key in value:
             if key not in allowed:
-                hint = _hint(key, allowed)
-                extra = hint or f" (allowed: {', '.join(allowed)})"
+                listed = ", ".join(allowed[:12]) + (", ..." if len(allowed) > 12 else "")
+                extra = _hint(key, allowed) or f" (allowed: {listed})"
                 self.fail(path + (key,), f"unknown key {excerpt(key)}{extra}")
         return value
 

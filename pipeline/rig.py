@@ -507,30 +507,6 @@ def build_muscles(
 
 MOUTH_FLOOR_BAND = 0.01
 """Metres over which the mouth cavity's weight goes from 0 (roof) to 1 (floor)."""
-COMMISSURE_RADIUS = 0.012
-"""Metres around each mouth corner over which the jaw weights blend into a vertical ramp."""
-COMMISSURE_BAND = 0.012
-"""Metres of height over which that ramp goes from 0 (above the corner) to 1 (below)."""
-
-
-def commissure_blend(
-    positions: np.ndarray, weights: np.ndarray, corners: np.ndarray
-) -> np.ndarray:
-    """Jaw weights ``(V,)`` eased around the mouth corners ``(2, 3)``.
-
-    Along the lip line the weights jump from 0 (upper lip, skull) to 1 (lower lip,
-    mandible); at a corner that jump would tear the skin as the jaw opens. Within
-    ``COMMISSURE_RADIUS`` of a corner the weight blends (smoothstep in the distance)
-    into a ramp over ``COMMISSURE_BAND`` of height, so the corner stretches instead.
-    """
-    p = np.asarray(positions, np.float64)
-    out = np.asarray(weights, np.float64).copy()
-    for corner in np.asarray(corners, np.float64):
-        distance = np.linalg.norm(p - corner, axis=1)
-        blend = muscle_math.smoothstep(1.0 - distance / COMMISSURE_RADIUS)
-        ramp = muscle_math.smoothstep((corner[UP_AXIS] - p[:, UP_AXIS]) / COMMISSURE_BAND + 0.5)
-        out += blend * (ramp - out)
-    return out.astype(np.float32)
 
 
 def _jaw_hinge(metadata: dict) -> tuple[np.ndarray, np.ndarray] | None:
@@ -574,10 +550,6 @@ def build_jaw(
         # The upper lip hangs from the maxilla: where the asset's jaw weights reach into
         # it along the closed-mouth line, the open jaw would drag it down past the lower lip.
         weights = weights * (1.0 - points.groups["lip_upper"].astype(np.float32))
-    ibug = points.landmarks.get("ibug68")
-    if ibug and len(ibug) >= 68:
-        corners = points.positions[[int(ibug[48]), int(ibug[54])]]
-        weights = commissure_blend(points.positions, weights, corners)
     moving = []
     stomion = _stomion_y(points)
     for part in parts:

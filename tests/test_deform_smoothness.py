@@ -196,6 +196,18 @@ def case_factors(the_rig: rig.Rig, work: Path) -> dict[str, np.ndarray]:
     return out
 
 
+def nearest_landmark(the_rig: rig.Rig, point_mm) -> str:
+    """``name (d mm)`` of the asset's named landmark nearest a head-space point in mm."""
+    named = the_rig.landmarks.get("named", {})
+    if not named:
+        return "-"
+    names = list(named)
+    positions = 1000.0 * the_rig.skin.positions[[named[n] for n in names]]
+    distance = np.linalg.norm(positions - np.asarray(point_mm, np.float64), axis=1)
+    k = int(distance.argmin())
+    return f"{names[k]} ({distance[k]:.0f} mm)"
+
+
 def measure_all(the_rig: rig.Rig | None = None) -> dict[str, Smoothness]:
     """Pose every case in one deformation launch and measure each."""
     the_rig = the_rig or rig.build(config.load(RIG_CONFIG))
@@ -279,12 +291,13 @@ def test_measure_is_zero_at_rest_and_separates_smooth_from_folds(head):
         for c in CASES
     ],
 )
-def test_pose_deforms_smoothly(results, case):
+def test_pose_deforms_smoothly(head, results, case):
     r = results[case]
     assert r.flipped == 0 and r.max_dihedral_change_deg <= MAX_DIHEDRAL_CHANGE_DEG, (
         f"{case}: {r.flipped} flipped triangle(s); largest dihedral change "
         f"{r.max_dihedral_change_deg:.1f} deg (limit {MAX_DIHEDRAL_CHANGE_DEG:g}) at "
-        f"{r.worst_edge_mm} mm, {r.edges_over_limit} edge(s) over the limit"
+        f"{r.worst_edge_mm} mm, near {nearest_landmark(head, r.worst_edge_mm)}; "
+        f"{r.edges_over_limit} edge(s) over the limit"
     )
 
 
@@ -293,7 +306,8 @@ def main() -> None:
     ``--known-failures`` the ``KNOWN_FAILURES`` dict of the rig as it is."""
     import sys
 
-    found = measure_all()
+    the_rig = rig.build(config.load(RIG_CONFIG))
+    found = measure_all(the_rig)
     if "--known-failures" in sys.argv[1:]:
         print("KNOWN_FAILURES: dict[str, str] = {")
         for case, r in found.items():
@@ -301,11 +315,13 @@ def main() -> None:
                 print(f'    "{case}": "{r.flipped} flipped, {r.max_dihedral_change_deg:.1f} deg",')
         print("}")
         return
-    print(f"{'case':<20} {'flipped':>7} {'max ddihedral':>13} {'edges>lim':>9}  worst edge (mm)")
+    print(f"{'case':<20} {'flipped':>7} {'max ddihedral':>13} {'edges>lim':>9}  "
+          f"{'worst edge mm':<15} verdict  nearest named landmark")
     for case, r in found.items():
         ok = r.flipped == 0 and r.max_dihedral_change_deg <= MAX_DIHEDRAL_CHANGE_DEG
         print(f"{case:<20} {r.flipped:>7} {r.max_dihedral_change_deg:>12.1f}  "
-              f"{r.edges_over_limit:>9}  {r.worst_edge_mm}  {'ok' if ok else 'FAIL'}")
+              f"{r.edges_over_limit:>9}  {str(r.worst_edge_mm):<15} {'ok' if ok else 'FAIL':<4}  "
+              f"near {nearest_landmark(the_rig, r.worst_edge_mm)}")
 
 
 if __name__ == "__main__":

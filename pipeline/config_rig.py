@@ -426,7 +426,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=40,
         start=0.95,
         end=1.58,
-        pull=0.008,
+        pull=0.010,
         bulge=0.0035,
     ),
     "orbicularis_oculi_palpebral": {
@@ -448,7 +448,7 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         angle=45,
         start=1.0,
         end=1.6,
-        pull=0.009,
+        pull=0.010,
         slide=False,
         bulge=0.002,
         exclude=["lip_upper"],

@@ -70,10 +70,12 @@ def load_case(case: Case):
     return cfg, rig.build(cfg)
 
 
-def case_frame(cfg, built, case: Case) -> tuple[int, np.ndarray]:
+def case_frame(cfg, built, case: Case) -> tuple[np.ndarray, dict[str, float]]:
+    """The case frame's factors ``(K,)`` and AU intensities (for the wrinkle maps)."""
     expr = runner.job_expression(cfg, built)
     index = case.frame - 1 if case.frame is not None else expr.apex_frame
-    return index, expr.factors[index]
+    aus = dict(zip(expr.au_keys, map(float, expr.au_values[index]), strict=True))
+    return expr.factors[index], aus
 
 
 def pose_of(built, factors: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -86,7 +88,7 @@ def render_case(case: Case, perturbation: Perturbation | None = None) -> np.ndar
     """The case's frame as ``(H, W, 3) uint8`` sRGB, as the JPG writer would encode it."""
     cfg, built = load_case(case)
     perturbation = perturbation or Perturbation()
-    _, factors = case_frame(cfg, built, case)
+    factors, aus = case_frame(cfg, built, case)
     factors = factors.copy()
     for name, scale in perturbation.factor_scale.items():
         factors[built.channel_names.index(name)] *= scale
@@ -96,7 +98,7 @@ def render_case(case: Case, perturbation: Perturbation | None = None) -> np.ndar
         renderer.params[key] = renderer.params[key] * scale
         renderer.params.update()
     skin, parts = pose_of(built, factors)
-    frame = renderer.frame(skin, parts=parts)
+    frame = renderer.frame(skin, parts=parts, aus=aus)
     return outputs.srgb_from_linear(frame.composited(cfg.render.background))
 
 

@@ -68,7 +68,7 @@ def test_golden_geometry(update):
     for emotion in gs.EMOTIONS:
         case = gs.Case(emotion, f"configs/{emotion}.yaml")
         cfg, built = gs.load_case(case)
-        _, factors = gs.case_frame(cfg, built, case)
+        factors, _ = gs.case_frame(cfg, built, case)
         poses[emotion] = (gs.pose_of(built, factors)[0] - built.skin.positions).astype(np.float32)
     if update:
         np.savez_compressed(path, **poses)

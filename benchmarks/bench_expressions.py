@@ -6,6 +6,8 @@ A plain script (not part of the test run). In one process it builds the rig of
 each emotion's apex (frame 11, t = 1.0 s, of ``configs/<emotion>.yaml``), renders
 them at camera yaws 0, +-15, +-30 deg, and finds dlib's 68 iBUG landmarks on the
 rendered pixels (``face_recognition_models``' predictor; never the rig's own labels).
+Each emotion config is rendered under each ``--mapping`` (default both): a child config
+that ``extends`` it sets ``expression.mapping``, so its poses and channels are its own.
 
 Per AU it reports the landmark displacement from neutral in the AU's FACS direction
 as a percentage of the neutral inter-ocular distance (outer eye corners 36-45), and
@@ -42,7 +44,7 @@ region at neutral, at E, and their difference x4, at yaw 0. ``--emotions`` rende
 only the apexes and writes ``<out>/<mapping>_<emotion>_yaw<+yy>.jpg`` (for a judge;
 the issue's protocol is ``--emotions --spp 36 --no-denoise --seed 0`` and seeds 1, 2).
 Needs the ``bench`` extra (``pip install -e '.[bench]'``). Exit status 1 if an AU
-misses its target.
+misses its target by the dlib measure.
 """
 
 from __future__ import annotations

@@ -293,7 +293,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=30,
         start=0.95,
         end=1.37,
-        pull=0.009,
+        pull=0.012,
     ),
     "frontalis_inner": _linear(
         _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012),
@@ -381,7 +381,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=18,
         start=0.95,
         end=1.3,
-        pull=0.013,
+        pull=0.016,
     ),
     "buccinator": _linear(
         _ref("ibug:54", (0.02, 0.0, -0.02), depth=0.008),
@@ -448,7 +448,7 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         angle=45,
         start=1.0,
         end=1.6,
-        pull=0.010,
+        pull=0.012,
         slide=False,
         bulge=0.002,
         exclude=["lip_upper"],

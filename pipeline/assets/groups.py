@@ -192,14 +192,18 @@ def groups_from_weights(weights: dict[str, Array]) -> dict[str, Array]:
 # --------------------------------------------------------------------------- landmarks
 
 
-def _snap_front(p: Array, n: Array, xy: Array, zmin: float = 0.04, nz: float = 0.15) -> Array:
-    """Index of the front-facing vertex nearest to each ``(x, y)`` target (frontal view)."""
+def _snap_front(
+    p: Array, n: Array, xy: Array, zmin: float = 0.04, nz: float = 0.15, tie: float = 0.0
+) -> Array:
+    """Index of the front-facing vertex nearest to each ``(x, y)`` target (frontal view);
+    of the vertices within ``tie`` metres of the nearest distance, the most forward."""
     ok = np.flatnonzero((n[:, 2] > nz) & (p[:, 2] > zmin))
     out = []
     for tx, ty in np.asarray(xy):
         d2 = (p[ok, 0] - tx) ** 2 + (p[ok, 1] - ty) ** 2
         # Among near ties keep the most forward vertex: the visible surface.
-        near = np.flatnonzero(d2 <= d2.min() + 1e-8)
+        reach = (np.sqrt(d2.min()) + tie) ** 2 if tie else d2.min() + 1e-8
+        near = np.flatnonzero(d2 <= reach)
         out.append(int(ok[near[np.argmax(p[ok[near], 2])]]))
     return np.array(out, np.int64)
 
@@ -298,7 +302,9 @@ def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:
     outer_up[[0, -1], 1] = sculpt.mouth_line_y(hp, np.float32(mw))
     lx = np.array([0.0150, 0.0075, 0.0, -0.0075, -0.0150])
     outer_lo = np.stack([lx, lower_lip_border(hp, lx) + 0.0005], 1)
-    outer = _snap_front(p, n, np.concatenate([outer_up, outer_lo]), zmin=0.07)
+    # The outer lip points lie on the visible lip, never on the inner wall behind a
+    # mouth corner, which a frontal view sees at almost the same (x, y).
+    outer = _snap_front(p, n, np.concatenate([outer_up, outer_lo]), zmin=0.07, tie=0.0005)
     ix = np.array([-(mw - 0.0025), -0.010, 0.0, 0.010, mw - 0.0025])
     ml = sculpt.mouth_line_y(hp, ix)
     inner_up = np.stack([ix, ml + hp.slit_half + 0.0003], 1)

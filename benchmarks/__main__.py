@@ -83,7 +83,26 @@ def main() -> None:
                     "quick": args.quick}  # fmt: skip
     print(f"machine: {result['machine']['cpu']}, {result['machine']['cores']} cores, no GPU")
 
-    if "overhead" not in args.skip:
+    out = Path(args.out) if args.out else (
+        REPO / "benchmarks" / "results" / f"{started.date().isoformat()}.json"
+    )  # fmt: skip
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    def save() -> None:
+        # After every part, so that a failure later keeps what was measured.
+        out.write_text(json.dumps(result, indent=2, default=str) + "\n")
+
+    def part(name: str, measure) -> None:
+        if name in args.skip:
+            return
+        try:
+            measure()
+        except Exception as exc:  # one broken part must not lose the others' figures
+            result.setdefault("errors", {})[name] = f"{type(exc).__name__}: {exc}"
+            print(f"{name}: FAILED: {exc}")
+        save()
+
+    def overhead() -> None:
         rows = [bench_overhead.measure(args.config, spp, 512) for spp in (16, 64)]
         for row in rows:
             print(bench_overhead.report(row))
@@ -93,40 +112,38 @@ def main() -> None:
         result["kernels_after_first_frame"] = max(r["kernels_after_first_frame"] for r in rows)
         result["overhead_detail"] = rows
 
-    if "deform" not in args.skip:
-        deform = deform_vs_numpy(20 if args.quick else 100)
-        result["deform_vs_numpy"] = deform["ratio"]
-        result["deform_detail"] = deform["detail"]
-        print(f"deform numpy/Dr.Jit: {deform['ratio']:.1f}x")
+    def deform() -> None:
+        row = deform_vs_numpy(20 if args.quick else 100)
+        result["deform_vs_numpy"] = row["ratio"]
+        result["deform_detail"] = row["detail"]
+        print(f"deform numpy/Dr.Jit: {row['ratio']:.1f}x")
 
-    result["cycles_undenoised"] = result["cycles_denoised"] = None
-    if "cycles" not in args.skip:
+    def cycles() -> None:
         if not bench_cycles.have_bpy():
             print(f"cycles: skipped, bpy (Blender) is not installed: {bench_cycles.INSTALL_HINT}")
-        else:
-            race = bench_cycles.race(
-                args.config, 512, 256 if args.quick else 1024, args.quick, False,
-                log=lambda message: print(f"  {message}"),
-            )  # fmt: skip
-            race["avx2"] = bench_cycles.avx2_slowdown(args.config, 512, 1 if args.quick else 2)
-            print("\n".join(bench_cycles.summary_lines(race)))
-            result["cycles_undenoised"] = race["cycles_undenoised"]
-            result["cycles_denoised"] = race["cycles_denoised"]
-            result["cycles_detail"] = race
+            return
+        race = bench_cycles.race(
+            args.config, 512, 256 if args.quick else 1024, args.quick, False,
+            log=lambda message: print(f"  {message}"),
+        )  # fmt: skip
+        race["avx2"] = bench_cycles.avx2_slowdown(args.config, 512, 1 if args.quick else 2)
+        print("\n".join(bench_cycles.summary_lines(race)))
+        result["cycles_undenoised"] = race["cycles_undenoised"]
+        result["cycles_denoised"] = race["cycles_denoised"]
+        result["cycles_detail"] = race
 
-    if "scaling" not in args.skip:
+    def scaling() -> None:
         rows = bench_scaling.measure(args.config, 16, 1 if args.quick else 3)
+        result["scaling"] = rows
         try:
             bench_scaling.plot(rows, REPO / "docs" / "scaling.png")
         except ImportError:
             print("scaling: no plot, matplotlib is missing: pip install -e '.[plot]'")
-        result["scaling"] = rows
 
-    out = Path(args.out) if args.out else (
-        REPO / "benchmarks" / "results" / f"{started.date().isoformat()}.json"
-    )  # fmt: skip
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2, default=str) + "\n")
+    result["cycles_undenoised"] = result["cycles_denoised"] = None
+    for name, measure in (("deform", deform), ("cycles", cycles), ("overhead", overhead),
+                          ("scaling", scaling)):  # fmt: skip
+        part(name, measure)
     print(f"wrote {out}")
 
 

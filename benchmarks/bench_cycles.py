@@ -24,7 +24,8 @@ coat gloss 0.97 becomes coat roughness 0.03. Each renderer is therefore compared
 a high-spp reference of its own, never with the other's image.
 
 Error = RMSE of linear RGB over head pixels (reference alpha > 0.99), corrected for
-the reference's own noise, and mean FLIP (LDR, sRGB over black) over the same pixels.
+the reference's own noise (estimated from the undenoised sweep, removed from every
+error, denoised ones included), and mean FLIP (LDR, sRGB over black) over the same pixels.
 Times are CPU seconds of the process (both threads), which a busy machine disturbs
 far less than wall time; wall seconds are reported beside them. The three error
 levels are Cycles's own error at 16, 64 and 256 spp; Mimika's time to reach each is
@@ -165,13 +166,18 @@ def mean_flip(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> flo
     )
 
 
-def corrected(errors: dict[int, float], reference_spp: int) -> dict[int, float]:
-    """RMSE with the reference's own noise removed. Between the highest sweep point n and
-    the reference, noise variance is taken to fall as 1/spp: e_n^2 = v_n + v_ref with
-    v_ref = v_n n / n_ref, so v_ref follows from e_n, and each e becomes sqrt(e^2 - v_ref)."""
+def reference_noise(errors: dict[int, float], reference_spp: int) -> float:
+    """Variance of the reference's own noise, from an undenoised sweep: between its
+    highest point n and the reference, noise variance is taken to fall as 1/spp, so
+    e_n^2 = v_n + v_ref with v_ref = v_n n / n_ref."""
     n = max(k for k in errors if k < reference_spp)
     ratio = n / reference_spp
-    v_ref = errors[n] ** 2 * ratio / (1.0 + ratio)
+    return errors[n] ** 2 * ratio / (1.0 + ratio)
+
+
+def corrected(errors: dict[int, float], v_ref: float) -> dict[int, float]:
+    """RMSE with the reference's noise removed: sqrt(e^2 - v_ref). Valid for denoised
+    images too, since the reference's noise is independent of the image's own error."""
     return {k: math.sqrt(max(e**2 - v_ref, 1e-12)) for k, e in errors.items()}
 
 
@@ -562,7 +568,7 @@ def race(config_path: str, resolution: int, reference_spp: int, quick: bool, avx
     write_spec(inputs, spec)
     cycles_spp = CYCLES_SPP[:3] if quick else CYCLES_SPP
     levels = CYCLES_LEVELS[:2] if quick else CYCLES_LEVELS
-    mimika_spp = MIMIKA_SPP[:5] if quick else MIMIKA_SPP
+    mimika_spp = MIMIKA_SPP[:6] if quick else MIMIKA_SPP
     result: dict = {"resolution": resolution, "reference_spp": reference_spp,
                     "llvm_target": target, "scenes": {}}  # fmt: skip
     for scene_name, full in (("full", True), ("lambert", False)):
@@ -574,7 +580,7 @@ def race(config_path: str, resolution: int, reference_spp: int, quick: bool, avx
                 {"spp": middle, "denoise": d, "full": full, "whole": True} for d in (False, True)
             ]
             runs += [{"spp": middle, "denoise": False, "full": full, "move": 1e-4 * k}
-                     for k in (1, 2, 3)]  # fmt: skip
+                     for k in (1, 2)]  # fmt: skip
         log(f"cycles {scene_name}: {len(runs)} renders (reference {reference_spp} spp) ...")
         cyc = run_cycles(spec, runs, work, timeout=3600)
         mim = Mimika(inputs, full)
@@ -601,9 +607,12 @@ def race(config_path: str, resolution: int, reference_spp: int, quick: bool, avx
                 cpu, wall, rgba = mim.frame(s, denoise)
                 m_rows[s] = (cpu, wall, rmse(rgba, m_ref, m_mask), mean_flip(rgba, m_ref, m_mask))
             m_err = {s: v[2] for s, v in m_rows.items()}
-            if not denoise:  # the reference noise correction assumes unbiased 1/n noise
-                c_err = corrected(c_err, reference_spp)
-                m_err = corrected(m_err, reference_spp)
+            if not denoise:  # estimated where noise falls as 1/spp, then used for both
+                v_ref = {"c": reference_noise(c_err, reference_spp),
+                         "m": reference_noise(m_err, reference_spp)}  # fmt: skip
+                scene_result["reference_rmse"] = {
+                    "cycles": math.sqrt(v_ref["c"]), "mimika": math.sqrt(v_ref["m"])}  # fmt: skip
+            c_err, m_err = corrected(c_err, v_ref["c"]), corrected(m_err, v_ref["m"])
             c_flip = {r["spp"]: mean_flip(r["rgba"], c_ref, c_mask) for r in c_rows}
             rows = []
             for level in levels:
@@ -650,7 +659,7 @@ def race(config_path: str, resolution: int, reference_spp: int, quick: bool, avx
                     "ratio_at_equal_rmse": whole_ratio}  # fmt: skip
             moves = [r for r in cyc if r.get("move")]
             m_moves = []
-            for k in (1, 2, 3):
+            for k in (1, 2):
                 mim.skin = inputs["skin"] + np.float32(1e-4 * k)
                 cpu, _, _ = mim.frame(middle, False, moved=True)
                 m_moves.append(cpu)

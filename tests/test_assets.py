@@ -243,3 +243,86 @@ def test14_determinism_small_pieces(tmp_path):
     assert (tmp_path / "1.npz").read_bytes() == (tmp_path / "2.npz").read_bytes()
     with np.load(tmp_path / "1.npz") as z:
         np.testing.assert_array_equal(z["a"], arrays["a"])
+
+
+def test15_relaxed_lids_cover_the_iris_top_and_meet_its_bottom(skin, meta):
+    v = skin[0]
+    for side in ("left", "right"):
+        eye = meta["eyes"][side]
+        c, iris = np.array(eye["centre"]), eye["iris_radius"]
+        q = v - c
+        # The skin nearest the pupil's vertical line, in front of the eye: the margins.
+        line = (np.abs(q[:, 0]) < 0.0006) & (q[:, 2] > 0.006) & (np.linalg.norm(q, axis=1) < 0.02)
+        up = q[line & (q[:, 1] > 0), 1].min()
+        low = q[line & (q[:, 1] < 0), 1].max()
+        # The upper lid hides 1-2 mm of the iris (a calm gaze, not a stare) ...
+        assert iris - 0.0022 < up < iris - 0.0008, (side, up)
+        # ... and the lower one sits at the iris' lower edge.
+        assert -iris - 0.0008 < low < -iris + 0.0012, (side, low)
+
+
+def test16_visible_skin_owns_its_texels(skin):
+    """No front-facing skin shows texels painted for another surface (UV overlap)."""
+    from pipeline.assets import bake
+
+    v, f, t = skin
+    size = 512
+    prio = np.linalg.norm(v[f].mean(axis=1) - np.array(uv.PROJECTION_CENTRE), axis=1)
+    ts = bake.rasterize(t.astype(np.float32), f.astype(np.uint32), size, prio)
+    owned = np.bincount(ts.tri, minlength=len(f))
+    px = np.stack([t[:, 0] * size, (1.0 - t[:, 1]) * size], axis=1)[f]
+    e1, e2 = px[:, 1] - px[:, 0], px[:, 2] - px[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    n = mesh.face_normals(v, f)
+    c = v[f].mean(axis=1)
+    # The face's front, outside the eye sockets and the mouth, which only show skin
+    # whose own texels it gets.
+    front = (n[:, 2] > 0.3) & (c[:, 2] > 0.075) & (area > 2.0)
+    lost = front & (owned < 0.3 * area)
+    # The spherical projection of the sculpt itself lost 2.2 % of these (nose sides).
+    assert lost.sum() < 0.004 * front.sum(), (lost.sum(), front.sum())
+
+
+def test17_teeth_and_mouth_are_textured(meta):
+    from PIL import Image
+
+    parts = {p["name"]: p for p in meta["parts"]}
+    for name in ("teeth_upper", "teeth_lower", "mouth_cavity"):
+        assert "albedo" in parts[name]["textures"]
+        pv, _, puv = read_obj(ASSET / f"{name}.obj")
+        assert puv is not None and len(puv) == len(pv)
+    teeth = np.asarray(Image.open(ASSET / "teeth_albedo.png").convert("RGB"), np.float32)
+    mouth = np.asarray(Image.open(ASSET / "mouth_albedo.png").convert("RGB"), np.float32)
+    flat = teeth.reshape(-1, 3)
+    enamel = (flat.min(axis=1) > 190).mean()
+    gum = ((flat[:, 0] > 150) & (flat[:, 1] < 140) & (flat[:, 0] - flat[:, 1] > 60)).mean()
+    assert enamel > 0.05 and gum > 0.05, (enamel, gum)
+    # Dark red inside the mouth, not black (texels the cavity covers: not the grey fill).
+    m = mouth.reshape(-1, 3)
+    m = m[m[:, 0] != m[:, 2]]
+    assert len(m) > 0.5 * mouth.shape[0] * mouth.shape[1]
+    assert m[:, 0].mean() > 80 and (m[:, 0] > m[:, 1] + 30).mean() > 0.95
+
+
+def test18_lashes_rest_on_the_lid_margins(skin, meta):
+    from pipeline import attach
+
+    v = skin[0]
+    parts = {p["name"]: p for p in meta["parts"]}
+    sizes = {}
+    for side in ("left", "right"):
+        name = f"lashes_{side}"
+        assert parts[name]["role"] == "lashes"
+        lv, _, _ = read_obj(ASSET / f"{name}.obj")
+        sizes[name] = len(lv)
+        eye = meta["eyes"][side]
+        c, r = np.array(eye["centre"]), eye["radius"]
+        assert np.linalg.norm(lv - c, axis=1).min() > r + 0.001  # clear of the eyeball
+    for b in attach.load(ASSET, sizes, len(v)):
+        lv = read_obj(ASSET / f"{b.name}.obj")[0]
+        # Bound at rest: the binding gives back the stored vertices.
+        np.testing.assert_allclose(attach.pose(b, v[None])[0], lv, atol=3e-6)
+        # Every strand's root lies on its skin triangle, near the lid's margin.
+        roots = np.einsum("vk,vkj->vj", b.bary, v[b.skin_vertices])
+        d, _ = cKDTree(v).query(roots)
+        assert d.max() < 0.002

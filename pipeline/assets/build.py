@@ -12,12 +12,13 @@ import io
 import json
 import time
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
-from . import bake, groups, mesh, sculpt, textures, uv, wrinkles
+from . import bake, groups, lashes, mesh, sculpt, textures, uv, wrinkles
 from .params import FORMAT_VERSION, BuildParams, HeadParams
 
 Array = np.ndarray
@@ -34,12 +35,17 @@ FILES = (
     "teeth_upper.obj",
     "teeth_lower.obj",
     "mouth_cavity.obj",
+    "lashes_left.obj",
+    "lashes_right.obj",
     "skin_albedo.png",
     "skin_normal.png",
     "skin_roughness.png",
     "eye_albedo.png",
+    "teeth_albedo.png",
+    "mouth_albedo.png",
     "groups.npz",
     "part_weights.npz",
+    "bindings.npz",
     "landmarks.json",
     "asset.json",
     "wrinkles.npz",
@@ -170,9 +176,9 @@ def build_parts(bp: BuildParams) -> dict[str, tuple[Array, Array, Array | None]]
             return sculpt.teeth_sdf(p, hp, upper)
 
         v, f = _part_mesh(
-            teeth, (-0.035, my - 0.016, mz - 0.045), (0.035, my + 0.016, mz), 0.0003, 5000
+            teeth, (-0.035, my - 0.016, mz - 0.045), (0.035, my + 0.016, mz), 0.00025, 9000
         )
-        parts[f"teeth_{tag}"] = (v, f, None)
+        parts[f"teeth_{tag}"] = _with_uv(v, f, teeth_uv_frame(hp))
 
     def cavity(p):
         return sculpt.mouth_cavity_sdf(p, hp)
@@ -180,8 +186,44 @@ def build_parts(bp: BuildParams) -> dict[str, tuple[Array, Array, Array | None]]
     v, f = _part_mesh(
         cavity, (-0.036, my - 0.03, mz - 0.075), (0.036, my + 0.026, mz), 0.0005, 5000
     )
-    parts["mouth_cavity"] = (v, f, None)
+    parts["mouth_cavity"] = _with_uv(v, f, cavity_uv_frame(hp))
     return parts
+
+
+def teeth_uv_frame(hp: HeadParams) -> tuple[float, float, float]:
+    """``uv.cylinder_uv`` axis depth, base height and height span of both tooth rows."""
+    return float(sculpt.teeth_front_z(hp, np.float32(0.0))) - 0.025, hp.mouth_y - 0.016, 0.032
+
+
+def cavity_uv_frame(hp: HeadParams) -> tuple[float, float, float]:
+    """``uv.cylinder_uv`` frame of the mouth cavity."""
+    return hp.mouth_z - 0.037, hp.mouth_y - 0.030, 0.056
+
+
+def _with_uv(v: Array, f: Array, frame: tuple[float, float, float]):
+    uvs = uv.cylinder_uv(v, *frame)
+    v, f, uvs, _ = uv.split_seam(v, f, uvs)
+    return v, f, uvs
+
+
+def bake_part_albedo(
+    meshes: list[tuple[Array, Array, Array]],
+    frame: tuple[float, float, float],
+    size: int,
+    paint: Callable[[Array], Array],
+) -> Array:
+    """One sRGB albedo image for parts sharing a UV frame; where their charts overlap,
+    the surface farthest from the frame's axis (the outward face) wins."""
+    v = np.concatenate([m[0] for m in meshes])
+    uvs = np.concatenate([m[2] for m in meshes])
+    offsets = np.cumsum([0] + [len(m[0]) for m in meshes[:-1]])
+    f = np.concatenate([m[1].astype(np.int64) + o for m, o in zip(meshes, offsets, strict=True)])
+    c = v[f].mean(axis=1)
+    prio = np.hypot(c[:, 0], c[:, 2] - frame[0])
+    ts = bake.rasterize(uvs, f.astype(np.uint32), size, prio)
+    p = ts.interpolate(f, v).astype(np.float32)
+    img = ts.to_image(paint(p), fill=np.float32(0.1), dilate=16)
+    return textures.linear_to_srgb8(img)
 
 
 def bake_skin_textures(
@@ -302,15 +344,34 @@ def build_asset(out_dir: str | Path = "assets/head", bp: BuildParams | None = No
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     v, f, stats = build_skin(bp, t0, verbose)
-    uvs = uv.skin_uv(v)
+    uvs = uv.skin_uv(uv.unfolded(v, f))
     v, f, uvs, _ = uv.split_seam(v, f, uvs)
     nrm = mesh.vertex_normals(v, f)
     _log(f"uv + seam split: {len(v)} vertices", t0, verbose)
     tex = bake_skin_textures(v, f, uvs, nrm, bp)
     _log("skin textures baked", t0, verbose)
     parts = build_parts(bp)
+    bindings = {}
+    for side, tag in ((1, "left"), (-1, "right")):
+        lv, lf, tri, bary, offset = lashes.build_lashes(v, f, nrm, hp, side, bp.seed)
+        parts[f"lashes_{tag}"] = (lv, lf, None)
+        bindings[f"lashes_{tag}.skin_vertices"] = tri
+        bindings[f"lashes_{tag}.bary"] = bary
+        bindings[f"lashes_{tag}.offset"] = offset
     _log("parts meshed", t0, verbose)
     eye_tex = textures.linear_to_srgb8(textures.eye_albedo(bp.eye_texture_size, hp, bp.seed))
+    teeth_tex = bake_part_albedo(
+        [parts["teeth_upper"], parts["teeth_lower"]],
+        teeth_uv_frame(hp),
+        bp.teeth_texture_size,
+        lambda p: textures.teeth_albedo(p, hp, bp.seed),
+    )
+    mouth_tex = bake_part_albedo(
+        [parts["mouth_cavity"]],
+        cavity_uv_frame(hp),
+        bp.mouth_texture_size,
+        lambda p: textures.mouth_albedo(p, hp, bp.seed),
+    )
 
     weights = groups.vertex_weights(v, nrm, hp)
     lms = groups.landmarks(v, nrm, hp)
@@ -322,6 +383,8 @@ def build_asset(out_dir: str | Path = "assets/head", bp: BuildParams | None = No
     _png(out / "skin_normal.png", tex["skin_normal"])
     _png(out / "skin_roughness.png", tex["skin_roughness"])
     _png(out / "eye_albedo.png", eye_tex)
+    _png(out / "teeth_albedo.png", teeth_tex)
+    _png(out / "mouth_albedo.png", mouth_tex)
     save_npz(out / "groups.npz", groups.groups_from_weights(weights))
     cav_v = parts["mouth_cavity"][0]
     save_npz(
@@ -332,6 +395,7 @@ def build_asset(out_dir: str | Path = "assets/head", bp: BuildParams | None = No
             "teeth_upper.jaw": np.zeros(len(parts["teeth_upper"][0]), np.float32),
         },
     )
+    save_npz(out / "bindings.npz", bindings)
     (out / "landmarks.json").write_text(json.dumps(lms, indent=1) + "\n")
     meta = _metadata(bp, v, f, parts, lms, stats)
     (out / "asset.json").write_text(json.dumps(meta, indent=2) + "\n")
@@ -351,7 +415,7 @@ def _cavity_jaw(v: Array, hp: HeadParams) -> Array:
 def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
     hp = bp.head
     named = lms["named"]
-    roles = {"eye": "eye", "cornea": "cornea", "teeth": "teeth", "mouth": "mouth"}
+    roles = {r: r for r in ("eye", "cornea", "teeth", "mouth", "lashes")}
     plist = [
         {
             "name": "skin",
@@ -375,8 +439,8 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             "vertices": int(len(pv)),
             "faces": int(len(pf)),
         }
-        if role == "eye":
-            entry["textures"] = {"albedo": "eye_albedo.png"}
+        if role in ("eye", "teeth", "mouth"):
+            entry["textures"] = {"albedo": f"{role}_albedo.png"}
         plist.append(entry)
     return {
         "format_version": FORMAT_VERSION,
@@ -394,6 +458,8 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             "skin_normal": "skin_normal.png",
             "skin_roughness": "skin_roughness.png",
             "eye_albedo": "eye_albedo.png",
+            "teeth_albedo": "teeth_albedo.png",
+            "mouth_albedo": "mouth_albedo.png",
             "skin_wrinkles": wrinkles.FILE,
         },
         "texture_encoding": {
@@ -411,6 +477,11 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
                 "sRGB lat-long: rows = polar angle from the eye's +Z gaze axis (top row = "
                 "pupil), columns = azimuth atan2(y, x)"
             ),
+            "teeth_albedo.png": (
+                "sRGB, enamel and gums of both tooth rows; the parts' UVs are a cylinder "
+                "projection about a vertical axis behind the incisors (u = azimuth, v = height)"
+            ),
+            "mouth_albedo.png": "sRGB, tongue and cavity walls; UVs as for the teeth",
         },
         "eyes": {
             tag: {
@@ -458,6 +529,12 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             "names": sorted(groups.REQUIRED),
         },
         "part_weights": "part_weights.npz: <part>.jaw -> float32 per part vertex",
+        "bindings": (
+            "bindings.npz: parts posed on the skin (lashes, pipeline.attach): "
+            "<part>.skin_vertices (Vp, 3) uint32 skin triangle, <part>.bary (Vp, 3) float32 "
+            "root barycentrics, <part>.offset (Vp, 3) float32 offset in the triangle frame "
+            "(e1 along the first edge, e2 = n x e1, n the face normal)"
+        ),
         "landmarks": "landmarks.json: ibug68 (iBUG 300-W order, 'right' = subject's right) + named",
         "build": {**_plain(bp.as_dict()), **stats},
     }

@@ -31,8 +31,12 @@ class HeadParams:
     fissure_medial: float = 0.0130
     """Palpebral fissure half-extents in the eye's frontal plane (medial / lateral)."""
     fissure_lateral: float = 0.0125
-    fissure_up: float = 0.0047
-    fissure_down: float = 0.0045
+    fissure_up: float = 0.0039
+    """Upper margin's rise above the canthal line: the relaxed lid covers ~1.5 mm of iris."""
+    fissure_down: float = 0.0052
+    """Lower margin's drop below it: the lid meets the iris' lower edge."""
+    crease_height: float = 0.0056
+    """Upper-lid crease (supratarsal fold) above the lid margin at mid-lid."""
     canthus_medial_y: float = -0.0006
     canthus_lateral_y: float = 0.0011
 
@@ -79,6 +83,8 @@ class BuildParams:
     normal_size: int = 1024
     roughness_size: int = 512
     eye_texture_size: int = 512
+    teeth_texture_size: int = 512
+    mouth_texture_size: int = 256
     part_grid_step: float = 0.0004
     seed: int = 20090601
     head: HeadParams = field(default_factory=HeadParams)

@@ -147,17 +147,19 @@ def materials(mi, asset_dir: Path, meta: dict, mode: str = "textured") -> dict:
         ),
         "cornea": mi.load_dict({"type": "dielectric", "int_ior": 1.376, "ext_ior": 1.0}),
         "teeth": mi.load_dict(
-            {
-                "type": "principled",
-                "base_color": {"type": "rgb", "value": [0.78, 0.74, 0.64]},
-                "roughness": 0.3,
-            }
+            {"type": "principled", "base_color": bitmap("teeth_albedo"), "roughness": 0.22}
         ),
         "mouth": mi.load_dict(
             {
                 "type": "principled",
-                "base_color": {"type": "rgb", "value": [0.20, 0.035, 0.04]},
-                "roughness": 0.45,
+                "base_color": bitmap("mouth_albedo"),
+                "roughness": 0.35,
+            }
+        ),
+        "lashes": mi.load_dict(
+            {
+                "type": "twosided",
+                "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.02}},
             }
         ),
     }

@@ -22,10 +22,10 @@ from .sdf import (
     ellipsoid,
     length,
     rotation,
-    round_box,
     round_cone,
     smax,
     smin,
+    smoothstep,
     sphere,
     subtract,
     torus,
@@ -168,8 +168,42 @@ def _eye_region(p: Array, hp: HeadParams, d: Array) -> Array:
         near = length(q) - F32(hp.eye_radius + 0.0065)
         tunnel = np.maximum(np.maximum(fiss, front), near)
         d = smax(d, -tunnel, 0.0009)
+        d = d + lid_crease(p, hp, side, shape)
+        d = smin(d, caruncle_sdf(p, hp, side), 0.0008)
         d = subtract(d, shape - F32(hp.socket_gap), 0.0004)
     return d
+
+
+def lid_crease(p: Array, hp: HeadParams, side: int, shape: Array | None = None) -> Array:
+    """Depth (metres, >= 0, added to the SDF) of the upper-lid crease groove.
+
+    The groove follows the margin's curve ``crease_height`` above it, fades toward the
+    canthi and acts only on the lid's outer surface (not the socket side of the lid).
+    """
+    c = np.array(hp.eye_centre(side), dtype=F32)
+    q = p - c
+    dx = q[:, 0] * side
+    wm, wl = hp.fissure_medial, hp.fissure_lateral
+    s = np.clip((dx - 0.5 * (wl - wm)) / (0.5 * (wl + wm) + 0.003), -1.0, 1.0)
+    a = np.maximum(1.0 - s * s, 0.0)
+    yc = lid_margin(hp, np.clip(dx, -wm, wl), upper=True) + hp.crease_height * a**0.35
+    if shape is None:
+        shape = eye_shape(p, hp, side)
+    outer = smoothstep(hp.socket_gap + 0.0008, hp.socket_gap + 0.0016, shape)
+    front = smoothstep(-0.002, 0.003, q[:, 2])
+    groove = np.exp(-(((q[:, 1] - yc) / 0.0008) ** 2))
+    return (0.00040 * a**0.7 * groove * outer * front).astype(F32)
+
+
+def caruncle_sdf(p: Array, hp: HeadParams, side: int) -> Array:
+    """The caruncle: a small mound in the medial canthus, on the socket wall."""
+    c = np.array(hp.eye_centre(side), dtype=F32)
+    dx = -(hp.fissure_medial - 0.0016)
+    r = hp.eye_radius + hp.socket_gap
+    centre = c + np.array(
+        [side * dx, hp.canthus_medial_y - 0.0002, np.sqrt(r * r - dx * dx)], dtype=F32
+    )
+    return ellipsoid(p, centre, (0.0015, 0.0011, 0.0011), rotation(ry=side * -40.0))
 
 
 def _nose(p: Array, hp: HeadParams) -> Array:
@@ -189,9 +223,26 @@ def _nose(p: Array, hp: HeadParams) -> Array:
     tipball = ellipsoid(p, tip + np.array([0, -0.0005, -0.0088], F32), (0.0098, 0.0090, 0.0088))
     ala = ellipsoid(q, (0.0112, -0.0340, 0.0985), (0.0060, 0.0060, 0.0088), rotation(ry=30.0))
     columella = capsule(p, (0, -0.0350, 0.1075), (0, -0.0405, 0.0990), 0.0030)
+    # Fill between the bridge and the face: without it the nose is hollow underneath
+    # (a void behind the dorsum, open to the nostrils).
+    body = ellipsoid(p, (0.0, -0.0205, 0.0925), (0.0105, 0.0145, 0.0115))
+    body = smin(body, ellipsoid(q, (0.0145, -0.0325, 0.0915), (0.0055, 0.0050, 0.0068)), 0.003)
     nose = smin(smin(bridge, tipball, 0.008), ala, 0.0085)
-    nose = smin(nose, columella, 0.004)
+    nose = smin(smin(nose, columella, 0.004), body, 0.006)
     return nose
+
+
+def nasolabial_groove(q: Array, hp: HeadParams) -> Array:
+    """Depth (metres, added to the SDF) of the fold from beside the ala past the mouth
+    corner; ``q`` is mirrored. It fades out at both ends: a groove that stops at full
+    depth leaves a pit where it meets the ala's crease."""
+    a = np.array([0.0215, -0.0390, 0.0915], F32)
+    b = np.array([0.0290, hp.mouth_y + 0.0020, 0.0860], F32)
+    ba = b - a
+    h = np.clip((q - a) @ ba / np.dot(ba, ba), 0.0, 1.0)
+    dist = length(q - a - h[:, None] * ba)
+    taper = smoothstep(0.0, 0.35, h) * smoothstep(1.0, 0.75, h)
+    return (0.0011 * taper * np.exp(-((dist / 0.0030) ** 2))).astype(F32)
 
 
 def _nostrils(p: Array) -> Array:
@@ -292,10 +343,9 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
 
     # Nasolabial fold: a shallow groove from the ala past the mouth corner, with the cheek
     # fat pad bulging lateral to it.
-    fold = capsule(q, (0.0205, -0.0375, 0.0920), (0.0290, my + 0.0020, 0.0860), 0.0006)
     pad = ellipsoid(q, (0.0340, -0.0430, 0.0720), (0.0140, 0.0160, 0.0080), rotation(ry=30.0))
     d = smin(d, pad, 0.018)
-    d = smax(d, -fold, 0.0060)
+    d = d + nasolabial_groove(q, hp)
 
     # Philtrum: two columns from the lip's bow peaks to the columella.
     pcol = capsule(q, (0.0048, my + 0.0060, 0.1025), (0.0032, -0.0415, 0.0990), 0.0011)
@@ -377,39 +427,142 @@ def mouth_cavity_sdf(p: Array, hp: HeadParams) -> Array:
     cup = np.maximum(outer, -inner)
     front = p[:, 2] - (teeth_front_z(hp, np.clip(x, -0.03, 0.03)) + F32(0.0008 - 0.0015))
     cup = np.maximum(cup, front)
-    tongue = ellipsoid(p, c + np.array([0.0, -0.0100, 0.0030], F32), (0.0205, 0.0085, 0.0250))
-    tongue = np.maximum(tongue, front + F32(0.006))
-    return smin(cup, tongue, 0.004).astype(F32)
+    return smin(cup, tongue_sdf(p, hp), 0.004).astype(F32)
 
 
-TOOTH_WIDTHS = (0.0086, 0.0068, 0.0078, 0.0070, 0.0068)
+def tongue_sdf(p: Array, hp: HeadParams) -> Array:
+    """The tongue on the cavity floor: its tip just behind the lower gums, its top below
+    the lower incisal edge, with a shallow median groove."""
+    tip = float(teeth_front_z(hp, np.float32(0.0), upper=False)) - 0.0075
+    top = hp.mouth_y - 0.0040
+    centre = np.array([0.0, top - 0.0075, tip - 0.0215], F32)
+    body = ellipsoid(p, centre, (0.0190, 0.0075, 0.0215))
+    groove = capsule(p, (0.0, top + 0.0006, tip - 0.005), (0.0, top + 0.0010, tip - 0.030), 0.0011)
+    return smax(body, -groove, 0.0025)
+
+
+TOOTH_WIDTHS = (0.0086, 0.0068, 0.0078, 0.0070, 0.0068, 0.0100)
 """Mesio-distal widths, central incisor to first molar (upper jaw), metres."""
+TOOTH_HEIGHTS = (0.0105, 0.0090, 0.0100, 0.0082, 0.0076, 0.0070)
+"""Crown heights (incisal edge to gum line), upper jaw."""
+TOOTH_THICKNESS = (
+    (0.0007, 0.0030),
+    (0.0007, 0.0028),
+    (0.0012, 0.0034),
+    (0.0030, 0.0040),
+    (0.0030, 0.0040),
+    (0.0042, 0.0050),
+)
+"""Half labio-lingual thickness at the incisal edge and at the neck, per tooth."""
+LOWER_SCALE = 0.80
+"""Lower teeth are this much narrower and (x 1.1) shorter than the upper ones."""
+
+
+def _tooth_layout(hp: HeadParams, upper: bool) -> list[tuple[int, float, float, float, float]]:
+    """``(kind, x_centre, half_width, crown_height, incisal_y)`` per tooth of one row."""
+    scale = 1.0 if upper else LOWER_SCALE
+    y_edge = hp.mouth_y + (-0.0010 if upper else 0.0004)
+    # Teeth follow each other along the arch: x of the tooth's middle from arc length.
+    xg = np.linspace(0.0, 0.04, 4001)
+    arc = np.r_[0.0, np.cumsum(np.hypot(np.diff(xg), np.diff(hp.teeth_arch_k * xg * xg)))]
+    out, s0 = [], 0.0
+    for i, w in enumerate(TOOTH_WIDTHS):
+        w = w * scale
+        h = TOOTH_HEIGHTS[i] * (1.0 if upper else 0.88)
+        y = y_edge + (0.0 if i < 3 else (0.0008 if upper else -0.0008) * (i - 2))
+        xc = float(np.interp(s0 + 0.5 * w, arc, xg))
+        for side in (1, -1):
+            out.append((i, side * xc, 0.5 * w, h, y))
+        s0 += w
+    return out
+
+
+def _tooth(
+    p: Array, hp: HeadParams, upper: bool, kind: int, xc: float, hw: float, h: float, y0: float
+) -> Array:
+    """One crown plus root: tapered to the neck, curved labial face, shaped incisal edge."""
+    zf = float(teeth_front_z(hp, np.float32(xc), upper))
+    ang = np.arctan(2 * hp.teeth_arch_k * xc)
+    t0, t1 = TOOTH_THICKNESS[kind]
+    if not upper:
+        t0, t1 = t0 * LOWER_SCALE, t1 * LOWER_SCALE
+    # Local frame: x along the arch, y from the incisal edge toward the root, z labial.
+    ca, sa = np.cos(ang), np.sin(ang)
+    q = p - np.array([xc, y0, zf - t1], F32)
+    lx = q[:, 0] * ca - q[:, 2] * sa
+    lz = q[:, 0] * sa + q[:, 2] * ca
+    ly = q[:, 1] if upper else -q[:, 1]
+    t = np.clip(ly / h, 0.0, 1.0)
+    # Incisal outline: incisors nearly straight with rounded corners, the canine a cusp,
+    # premolars and molars two low cusps.
+    u = np.clip(np.abs(lx) / hw, 0.0, 1.0)
+    if kind < 2:
+        edge = 0.0009 * u**4
+    elif kind == 2:
+        edge = 0.0024 * u**1.4
+    else:
+        edge = 0.0008 * np.cos(np.pi * u) ** 2 + 0.0012 * u**4
+    half_x = hw * (0.985 - 0.16 * t**2) - 0.0001
+    half_z = t0 + (t1 - t0) * np.sqrt(t)
+    # The labial face stays on the arch (the lingual side tapers) and curves back sideways.
+    zc = (t1 - half_z) - 14.0 * lx * lx
+    ox = np.abs(lx) - half_x
+    oz = np.abs(lz - zc) - half_z
+    oy = np.maximum(edge - ly, ly - (h + 0.006))
+    r = 0.0006
+    o = np.stack([ox + r, oy + r, oz + r], axis=1)
+    return (length(np.maximum(o, 0.0)) + np.minimum(o.max(axis=1), 0.0) - r).astype(F32)
+
+
+def teeth_only_sdf(p: Array, hp: HeadParams, upper: bool) -> Array:
+    """The crowns (and roots) of one row, without gums."""
+    d = np.full(len(p), np.inf, dtype=F32)
+    for kind, xc, hw, h, y0 in _tooth_layout(hp, upper):
+        d = np.minimum(d, _tooth(p, hp, upper, kind, xc, hw, h, y0))
+    return d
+
+
+def gum_line(x: Array, hp: HeadParams, upper: bool) -> Array:
+    """Height of the gum margin above (upper) or below (lower) the row's incisal edge at
+    lateral offset ``x``: a tooth's crown height at its middle, less at its sides (the
+    papillae between two teeth)."""
+    ax = np.abs(x)
+    layout = [t for t in _tooth_layout(hp, upper) if t[1] > 0]
+    sign = 1.0 if upper else -1.0
+    y_edge = layout[0][4]
+    line = np.full(len(x), np.inf, np.float32)
+    k = hp.teeth_arch_k
+    for _, xc, hw, h, y0 in layout:
+        # Distance along the arch from the tooth's middle, roughly: x over the slope.
+        along = (ax - xc) * np.hypot(1.0, 2 * k * 0.5 * (ax + xc))
+        u = np.clip(along / hw, -1.2, 1.2)
+        reach = sign * (y0 - y_edge) + h * (1.0 - 0.22 * u * u)
+        line = np.minimum(line, np.where(np.abs(along) <= 1.2 * hw, reach, np.inf))
+    return np.where(np.isfinite(line), line, layout[-1][3])
+
+
+def gum_sdf(p: Array, hp: HeadParams, upper: bool) -> Array:
+    """Gingiva: a band along the dental arch over the teeth's necks, scalloped between
+    them (the papillae reach down past the neck between two teeth)."""
+    x = p[:, 0]
+    ax = np.abs(x)
+    layout = [t for t in _tooth_layout(hp, upper) if t[1] > 0]
+    sign = 1.0 if upper else -1.0
+    y_edge = layout[0][4]
+    line = gum_line(x, hp, upper)
+    k = hp.teeth_arch_k
+    ly = sign * (p[:, 1] - y_edge)
+    zf = teeth_front_z(hp, np.clip(x, -0.04, 0.04), upper)
+    # Depth across the arch, along its normal in the horizontal plane.
+    normal = (p[:, 2] - zf) / np.hypot(1.0, 2 * k * np.clip(ax, 0.0, 0.04))
+    back = 0.0110 if upper else 0.0095
+    depth = np.maximum(normal - 0.0010, -back - normal)
+    oy = np.maximum(line - 0.0003 - ly, ly - (line + 0.0075))
+    last = layout[-1]
+    width = ax - (last[1] + last[2] / np.hypot(1.0, 2 * k * last[1]) + 0.001)
+    return np.maximum(np.maximum(depth, oy), width).astype(F32)
 
 
 def teeth_sdf(p: Array, hp: HeadParams, upper: bool) -> Array:
-    """A row of rounded tooth blocks along the dental arch, just behind the lips."""
-    scale = 1.0 if upper else 0.80
-    y_edge = hp.mouth_y + (-0.0010 if upper else 0.0004)
-    d = np.full(len(p), np.inf, dtype=F32)
-    xs = 0.0
-    for i, w in enumerate(TOOTH_WIDTHS):
-        w = w * scale
-        for side in (1, -1):
-            xc = side * (xs + 0.5 * w)
-            zf = float(teeth_front_z(hp, np.float32(xc), upper))
-            ang = np.degrees(np.arctan(2 * hp.teeth_arch_k * xc))
-            h = (0.0105 if i < 3 else 0.0080) * (1.0 if upper else 0.88)
-            depth = 0.0060 + 0.0010 * i
-            yc = y_edge + (0.5 * h if upper else -0.5 * h)
-            if i >= 3:
-                yc += 0.0010 if upper else -0.0010
-            tooth = round_box(
-                p,
-                (xc, yc, zf - 0.5 * depth),
-                (0.47 * w, 0.5 * h, 0.5 * depth),
-                0.0016,
-                rotation(ry=ang),
-            )
-            d = smin(d, tooth, 0.0004)
-        xs += w
-    return d
+    """Teeth of one row joined with their gums (one mesh; textures tell them apart)."""
+    return smin(teeth_only_sdf(p, hp, upper), gum_sdf(p, hp, upper), 0.0008)

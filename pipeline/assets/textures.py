@@ -40,6 +40,12 @@ BROW_HAIR = srgb_to_linear((52, 38, 30))
 SCALP_HAIR = srgb_to_linear((46, 34, 27))
 CARUNCLE = srgb_to_linear((190, 110, 104))
 NOSTRIL = srgb_to_linear((70, 36, 32))
+ENAMEL = srgb_to_linear((238, 232, 214))
+ENAMEL_NECK = srgb_to_linear((224, 206, 168))
+ENAMEL_EDGE = srgb_to_linear((204, 208, 206))
+GUM = srgb_to_linear((206, 112, 118))
+TONGUE = srgb_to_linear((212, 122, 122))
+MOUTH_WALL = srgb_to_linear((205, 96, 98))
 
 
 def _gauss(p: Array, centre, radii) -> Array:
@@ -61,7 +67,7 @@ def skin_fields(p: Array, hp: HeadParams) -> dict[str, Array]:
     fields : dict of (T,) float32
         ``lip_upper``, ``lip_lower``, ``ears``, ``nose``, ``brow`` (component SDFs), and
         ``opening`` (mouth slit/pocket), ``nostril``, ``socket`` (distance to the eye
-        socket wall), ``crease`` (upper-lid fold).
+        socket wall), ``caruncle`` (its SDF), ``crease`` (upper-lid fold, 0..1).
     """
     parts: dict[str, Array] = {}
     sculpt.head_sdf(p, hp, parts)
@@ -69,6 +75,8 @@ def skin_fields(p: Array, hp: HeadParams) -> dict[str, Array]:
     parts["nostril"] = sculpt._nostrils(p)
     sock = np.minimum(sculpt.eye_shape(p, hp, 1), sculpt.eye_shape(p, hp, -1))
     parts["socket"] = (sock - hp.socket_gap).astype(np.float32)
+    parts["caruncle"] = np.minimum(sculpt.caruncle_sdf(p, hp, 1), sculpt.caruncle_sdf(p, hp, -1))
+    parts["crease"] = (sculpt.lid_crease(p, hp, 1) + sculpt.lid_crease(p, hp, -1)) / 0.0004
     return parts
 
 
@@ -176,11 +184,11 @@ def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bm
     col = col * (1.0 - 0.45 * warm[:, None]) + BLUSH * (0.45 * warm[:, None])
     # Slight darkening of the eyelid crease and below the eyes, lighter T-zone.
     dx, dy, dz = _eye_local(p, hp)
-    crease = np.exp(-(((dy - 0.0088) / 0.0018) ** 2)) * np.exp(-(((dx - 0.001) / 0.011) ** 2))
-    crease *= dz > 0
+    crease = 0.5 * np.exp(-(((dy - 0.0088) / 0.0030) ** 2)) * np.exp(-(((dx - 0.001) / 0.011) ** 2))
+    crease = np.maximum(crease * (dz > 0), f["crease"])
     under = np.exp(-(((dy + 0.0085) / 0.0035) ** 2)) * np.exp(-(((dx + 0.002) / 0.011) ** 2))
     under *= dz > 0
-    col *= (1.0 - 0.08 * crease - 0.05 * under)[:, None]
+    col *= (1.0 - 0.16 * crease - 0.05 * under)[:, None]
     col *= (1.0 + 0.03 * _gauss(p, (0.0, 0.05, 0.09), (0.02, 0.03, 0.03)))[:, None]
     # Lips: vermilion where the surface belongs to a lip tube, darker toward the inside.
     d_lip = np.minimum(f["lip_upper"], f["lip_lower"])
@@ -193,6 +201,7 @@ def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bm
     col = col * (1.0 - inner[:, None]) + innercol * inner[:, None]
     # Sockets (visible in the corners of the eyes): conjunctiva / caruncle pink.
     sock = smoothstep(0.0009, 0.0002, np.abs(f["socket"]))
+    sock = np.maximum(sock, smoothstep(0.0004, 0.0, f["caruncle"]))
     col = col * (1.0 - sock[:, None]) + CARUNCLE * sock[:, None]
     nost = smoothstep(0.0006, -0.0004, f["nostril"])
     col = col * (1.0 - 0.85 * nost[:, None]) + NOSTRIL * (0.85 * nost[:, None])
@@ -229,6 +238,11 @@ def skin_roughness(p: Array, f: dict, hp: HeadParams, seed: int) -> Array:
     r = r * (1.0 - inner) + 0.22 * inner
     hair = hairline_mask(p, seed) * smoothstep(0.0, 0.003, f["ears"])
     r = r * (1.0 - hair) + 0.75 * hair
+    # Tear film: the caruncle and the lid margins' inner edge (waterline) are wet.
+    wet = np.maximum(
+        smoothstep(0.0012, 0.0003, np.abs(f["socket"])), smoothstep(0.0005, 0.0, f["caruncle"])
+    )
+    r = r * (1.0 - wet) + 0.10 * wet
     r += 0.04 * fbm(p, 0.006, 2, seed + 5)
     return np.clip(r, 0.05, 0.95).astype(np.float32)
 
@@ -286,7 +300,7 @@ def eye_albedo(size: int, hp: HeadParams, seed: int) -> Array:
     t_iris = np.arcsin(hp.iris_radius / hp.eye_radius)
     t_pupil = np.arcsin(hp.pupil_radius / hp.eye_radius)
     rng = np.random.default_rng(seed)
-    sclera = np.array(srgb_to_linear((232, 226, 218)))
+    sclera = np.array(srgb_to_linear((226, 219, 208)))
     pink = np.array(srgb_to_linear((226, 196, 188)))
     img = (
         sclera * (1 - smoothstep(0.9, 1.9, th))[..., None]
@@ -330,6 +344,40 @@ def eye_albedo(size: int, hp: HeadParams, seed: int) -> Array:
     m_pupil = smoothstep(t_pupil * 1.06, t_pupil * 0.94, th)
     img = img * (1 - m_pupil[..., None]) + 0.008 * m_pupil[..., None]
     return np.clip(img, 0, 1).astype(np.float32)
+
+
+def teeth_albedo(p: Array, hp: HeadParams, seed: int) -> Array:
+    """Linear albedo ``(T, 3)`` of both tooth rows at points ``p``: enamel (yellower at the
+    neck, greyer and translucent-looking at the incisal edge) or gum, whichever of the
+    two surfaces ``p`` lies on."""
+    teeth = np.minimum(sculpt.teeth_only_sdf(p, hp, True), sculpt.teeth_only_sdf(p, hp, False))
+    gums = np.minimum(sculpt.gum_sdf(p, hp, True), sculpt.gum_sdf(p, hp, False))
+    gum = smoothstep(0.00015, -0.00015, gums - teeth)
+    upper = p[:, 1] > hp.mouth_y - 0.0003
+    y_edge = np.where(upper, hp.mouth_y - 0.0010, hp.mouth_y + 0.0004)
+    from_edge = np.abs(p[:, 1] - y_edge)
+    # Past the gum margin it is gum, also where a root shows through it.
+    line = np.where(upper, sculpt.gum_line(p[:, 0], hp, True), sculpt.gum_line(p[:, 0], hp, False))
+    gum = np.maximum(gum, smoothstep(line + 0.0002, line + 0.0008, from_edge))
+    neck = smoothstep(0.004, 0.009, from_edge)[:, None]
+    edge = smoothstep(0.0014, 0.0003, from_edge)[:, None]
+    col = ENAMEL * (1.0 - neck) + ENAMEL_NECK * neck
+    col = col * (1.0 - 0.6 * edge) + ENAMEL_EDGE * (0.6 * edge)
+    col *= (1.0 + 0.04 * fbm(p, 0.002, 2, seed + 50))[:, None]
+    gcol = GUM * (1.0 + 0.06 * fbm(p, 0.0015, 2, seed + 51))[:, None]
+    out = col * (1.0 - gum[:, None]) + gcol * gum[:, None]
+    return np.clip(out, 0.0, 1.0).astype(np.float32)
+
+
+def mouth_albedo(p: Array, hp: HeadParams, seed: int) -> Array:
+    """Linear albedo ``(T, 3)`` of the mouth cavity: tongue, and the walls darker red
+    toward the throat (dark, not black: the cavity gets little light anyway)."""
+    tongue = smoothstep(0.0006, -0.0002, sculpt.tongue_sdf(p, hp))[:, None]
+    papillae = 1.0 + 0.08 * value_noise(p, 0.0007, seed + 60)
+    tcol = TONGUE * papillae[:, None]
+    back = smoothstep(hp.mouth_z - 0.035, hp.mouth_z - 0.065, p[:, 2])[:, None]
+    wall = MOUTH_WALL * (1.0 - 0.30 * back)
+    return np.clip(wall * (1.0 - tongue) + tcol * tongue, 0.0, 1.0).astype(np.float32)
 
 
 def encode_normals(n: Array) -> Array:

@@ -14,6 +14,8 @@ Array = np.ndarray
 
 PROJECTION_CENTRE = (0.0, -0.005, -0.005)
 """Centre of the skin's spherical projection (head space, metres)."""
+UNFOLD_SMOOTHING = 300.0
+"""Implicit Laplacian smoothing time of the surface the UVs are projected from."""
 AZIMUTH_WARP = 1.4
 """Exponential warp of azimuth: the front of the face gets ~1.9x the texels of the back."""
 
@@ -42,6 +44,56 @@ def skin_uv(positions: Array) -> Array:
     u = 0.5 + 0.5 * np.sign(az) * _warp(np.abs(az) / np.pi)
     el = np.arctan2(q[:, 1], np.hypot(q[:, 0], q[:, 2]))
     v = 0.5 + el / np.pi
+    return np.stack([u, v], axis=1).astype(np.float32)
+
+
+def unfolded(positions: Array, faces: Array, tau: float = UNFOLD_SMOOTHING) -> Array:
+    """The surface smoothed by one implicit step ``(I + tau L) p' = p`` (uniform ``L``).
+
+    Projected from :data:`PROJECTION_CENTRE`, the sculpt's overhangs (nose dorsum and
+    alae over the cheeks, nostrils, lids) fold onto the skin behind them, which then
+    shows the texels painted for the overhang; the smoothed surface is nearly
+    star-shaped about the centre, so :func:`skin_uv` of it keeps those regions apart.
+
+    Parameters
+    ----------
+    positions : (V, 3) float32
+    faces : (F, 3) uint32
+        A mesh without seam copies (one vertex per surface point).
+
+    Returns
+    -------
+    (V, 3) float64
+    """
+    from scipy.sparse import coo_matrix, diags, identity
+    from scipy.sparse.linalg import factorized
+
+    n = len(positions)
+    e = faces.astype(np.int64)
+    e = np.concatenate([e[:, [0, 1]], e[:, [1, 2]], e[:, [2, 0]]])
+    rows, cols = np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]]
+    adj = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)).tocsr()
+    adj.data[:] = 1.0  # an edge shared by two faces counts once
+    lap = identity(n) - diags(1.0 / np.asarray(adj.sum(axis=1)).ravel()) @ adj
+    solve = factorized((identity(n) + tau * lap).tocsc())
+    p = positions.astype(np.float64)
+    return np.stack([solve(np.ascontiguousarray(p[:, k])) for k in range(3)], axis=1)
+
+
+def cylinder_uv(positions: Array, axis_z: float, y0: float, height: float) -> Array:
+    """UV of a part around a vertical axis at depth ``axis_z`` (teeth, mouth cavity).
+
+    ``u`` is the azimuth seen from the axis (0.5 straight ahead, +X to larger ``u``),
+    ``v = (y - y0) / height``. Inner and outer walls share texels; their painters give
+    colours that depend on height and azimuth only where the two differ.
+
+    Returns
+    -------
+    (V, 2) float32
+    """
+    q = positions.astype(np.float64)
+    u = 0.5 + np.arctan2(q[:, 0], q[:, 2] - axis_z) / (2 * np.pi)
+    v = (q[:, 1] - y0) / height
     return np.stack([u, v], axis=1).astype(np.float32)
 
 

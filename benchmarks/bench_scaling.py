@@ -132,33 +132,36 @@ def frame_seconds(cfg, the_rig, spp: int, resolution: int, frames: int, out: Pat
 
 
 def plot(rows: list[dict], path: Path) -> None:
-    """Seconds per frame against pixels, one line per mesh size and thread count."""
+    """Seconds per frame against pixels, one line per mesh size and thread count: wall
+    time (left) and CPU time (right; what a busy machine disturbs least)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
-    for size, colour in zip(SIZES, ("tab:blue", "tab:orange", "tab:red"), strict=True):
-        for threads, style in zip(THREADS, ("--", "-"), strict=True):
-            cells = [r for r in rows if r["size"] == size and r["threads"] == threads]
-            if cells:
-                ax.plot(
-                    [r["resolution"] ** 2 for r in cells],
-                    [r["wall_s"] for r in cells],
-                    style,
-                    color=colour,
-                    marker="o",
-                    label=f"{size} vertices, {threads} thread{'s' if threads > 1 else ''}",
-                )
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xticks([r**2 for r in RESOLUTIONS], [f"{r}²" for r in RESOLUTIONS])
-    ax.set_xlabel("pixels")
-    ax.set_ylabel("seconds per frame (whole frame, wall)")
-    ax.set_title(f"Mimika frame cost, {rows[0]['spp']} spp, LLVM, 2-core VM")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=110, sharey=True)
+    for ax, key, label in zip(axes, ("wall_s", "cpu_s"), ("wall", "CPU"), strict=True):
+        for size, colour in zip(SIZES, ("tab:blue", "tab:orange", "tab:red"), strict=True):
+            for threads, style in zip(THREADS, ("--", "-"), strict=True):
+                cells = [r for r in rows if r["size"] == size and r["threads"] == threads]
+                if cells:
+                    ax.plot(
+                        [r["resolution"] ** 2 for r in cells],
+                        [r[key] for r in cells],
+                        style,
+                        color=colour,
+                        marker="o",
+                        label=f"{size} vertices, {threads} thread{'s' if threads > 1 else ''}",
+                    )
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xticks([r**2 for r in RESOLUTIONS], [f"{r}²" for r in RESOLUTIONS])
+        ax.set_xlabel("pixels")
+        ax.set_title(f"{label} seconds per whole frame, {rows[0]['spp']} spp")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("seconds")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Mimika on a shared 2-core VM (LLVM, no GPU)", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)

@@ -62,6 +62,8 @@ CYCLES_LEVELS = (16, 64, 256)
 """Cycles spp whose errors define the three equal-error levels."""
 CYCLES_SPP = (4, 16, 64, 256)
 MIMIKA_SPP = (1, 4, 16, 36, 64, 144, 256, 576)
+EXTRAPOLATE = 1.5
+"""How far below a sweep's lowest error a target may lie and still be extrapolated."""
 MITSUBA_DEPTH = 3
 """Mitsuba ``max_depth`` (camera ray + 2 segments) = Cycles ``max_bounces`` 1."""
 
@@ -183,7 +185,8 @@ def corrected(errors: dict[int, float], v_ref: float) -> dict[int, float]:
 
 def time_to_error(sweep: list[tuple[float, float]], target: float) -> tuple[float, bool]:
     """Seconds to reach ``target`` error on a (seconds, error) sweep, log-log interpolated;
-    the flag says the target lay outside the sweep (then the end segment is extended)."""
+    the flag says the target lay outside the sweep (then the end segment is extended,
+    down to ``EXTRAPOLATE`` times below the sweep's lowest error; below that: inf)."""
     points = sorted(sweep)
     logs = [(math.log(t), math.log(max(e, 1e-9))) for t, e in points]
     for (t0, e0), (t1, e1) in zip(logs, logs[1:], strict=False):
@@ -191,6 +194,8 @@ def time_to_error(sweep: list[tuple[float, float]], target: float) -> tuple[floa
             f = (math.log(target) - e0) / (e1 - e0)
             return math.exp(t0 + f * (t1 - t0)), False
     (t0, e0), (t1, e1) = logs[:2] if math.log(target) > logs[0][1] else logs[-2:]
+    if math.log(target) < min(e for _, e in logs) - math.log(EXTRAPOLATE):
+        return math.inf, True  # far below anything the sweep reached: not reached
     slope = (t1 - t0) / (e1 - e0) if e1 != e0 else 0.0
     return math.exp(t0 + slope * (math.log(target) - e0)), True
 

@@ -68,7 +68,7 @@ def main() -> None:
     apex = next(c for c in gs.CASES if c.name == "happiness_apex")
     reference = gs.render_case(apex)
     for label, perturbation in {
-        "factor +10%": gs.Perturbation(factor_scale={"mouth_corner_left": 1.1}),
+        "factor +10%": gs.Perturbation(factor_scale={"zygomatic_major_left": 1.1}),
         "key light +10%": gs.Perturbation(light_scale={"key": 1.1}),
     }.items():
         rows.append(

@@ -45,7 +45,7 @@ def test_unperturbed_apex_passes(golden):
 
 
 def test_contraction_factor_plus_ten_percent_is_caught(golden):
-    image = gs.render_case(APEX, gs.Perturbation(factor_scale={"mouth_corner_left": 1.1}))
+    image = gs.render_case(APEX, gs.Perturbation(factor_scale={"zygomatic_major_left": 1.1}))
     is_caught, found = caught(image, golden)
     assert is_caught, f"a 10 % factor change passed the golden comparison: {found}"
 

@@ -236,7 +236,8 @@ def test11_wrinkles_change_the_rendered_region(mode):
     cfg, built, renderer = _scene(mode)
     pose = built.skin.positions  # same geometry: only the normal map differs
     neutral = renderer.frame(pose).rgba[..., :3]
-    np.testing.assert_array_equal(renderer.frame(pose, aus={}).rgba[..., :3], neutral)
+    # Up to float rounding: a re-uploaded mesh gets a multi-threaded BVH rebuild.
+    np.testing.assert_allclose(renderer.frame(pose, aus={}).rgba[..., :3], neutral, atol=1e-5)
     creased = renderer.frame(pose, aus={"AU1": 1.0, "AU2": 1.0}).rgba[..., :3]
     diff = np.abs(creased - neutral).max(axis=2)
     forehead = _pixel_box(cfg, built, [19, 24], 0.03)

@@ -211,7 +211,7 @@ class Renderer:
             self.wrinkles.set(wrinkles.layer_weights(aus or {}))
         for key, value in (updates or {}).items():
             self.params[key] = value
-        self.params.update()
+        _update_on_one_thread(self.params)
         updated = time.perf_counter()
         rgba = np.array(
             mi.render(self.scene, self.params, spp=self.spp, seed=self.seed), np.float32
@@ -317,6 +317,23 @@ class Passes:
         return Frame(
             rgba=rgba, albedo=albedo, normal=normal, depth=depth, masks=masks, timings=timings
         )
+
+
+def _update_on_one_thread(params: Any) -> None:
+    """``params.update()`` with Dr.Jit's pool at one thread for its duration.
+
+    Embree's BVH build on several threads is not repeatable: hit points moved in their last
+    bits, and an EXR's bytes changed, between two identical runs on 2 cores. On one thread
+    frames are byte-identical across runs, shards and executors (the render itself is
+    repeatable at any thread count); the build took no longer on one thread here."""
+    import drjit as dr
+
+    threads = dr.thread_count()
+    dr.set_thread_count(1)
+    try:
+        params.update()
+    finally:
+        dr.set_thread_count(threads)
 
 
 def _barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:

@@ -50,7 +50,8 @@ def parser() -> argparse.ArgumentParser:
         description="Render a facial-expression job: deform the head with Dr.Jit, render each "
         "frame with Mitsuba 3, write JPG + EXR frames and a manifest under OUTPUT/<job>/.",
         epilog="Re-running a job skips frames whose inputs did not change. "
-        "Example: run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256",
+        "Example: run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256. "
+        "Live authoring in the browser: run-pipeline serve CONFIG (see --help there).",
     )
     p.add_argument("config", nargs="?", help="job config (YAML), e.g. configs/happiness.yaml")
     p.add_argument(
@@ -232,6 +233,11 @@ def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["serve"]:  # `run-pipeline serve CONFIG`: live authoring (pipeline/serve.py)
+        from pipeline import serve
+
+        return serve.main(argv[1:])
     cli = parser()
     args = cli.parse_args(argv)
     if args.list_aus:

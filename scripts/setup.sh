@@ -43,6 +43,14 @@ if ! has_llvm; then
     apt_install libllvm19
 fi
 
+# tests/test_serve_browser.py drives Debian's chromium through Playwright (which never
+# downloads a browser of its own); only the test script asks for it. Without it (a
+# distribution whose chromium is a snap stub, say) that test skips and says so.
+if [ -n "${MIMIKA_TEST_BROWSER:-}" ] && ! command -v chromium >/dev/null 2>&1; then
+    echo "setup: installing chromium for the browser test" >&2
+    apt_install chromium || echo "setup: chromium could not be installed; the browser test will skip" >&2
+fi
+
 if [ ! -x .venv/bin/python ]; then
     if ! "$PYTHON" -m venv .venv 2>/dev/null; then
         echo "setup: installing python3-venv" >&2

@@ -143,7 +143,7 @@ def parse_message(text: str | bytes) -> dict[str, Any]:
         if key not in MESSAGE_KEYS:
             close = difflib.get_close_matches(key, MESSAGE_KEYS, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
-            problems.append(f"{MESSAGE}: {key[:60]}: unknown key {excerpt(key)}{hint}")
+            problems.append(f"{MESSAGE}: {str(key)[:60]}: unknown key {excerpt(key)}{hint}")
     ident = data.get("id")
     if ident is not None and not (
         (isinstance(ident, int) and not isinstance(ident, bool) and abs(ident) < 2**53)
@@ -160,7 +160,8 @@ def parse_message(text: str | bytes) -> dict[str, Any]:
             problems.append(f"{MESSAGE}: camera: expected a mapping, got {_kind(camera)}")
         else:
             problems += [
-                f"{MESSAGE}: camera.{excerpt(k)}: unknown key (allowed: {', '.join(CAMERA_KEYS)})"
+                f"{MESSAGE}: camera.{str(k)[:60]}: unknown key {excerpt(k)} "
+                f"(allowed: {', '.join(CAMERA_KEYS)})"
                 for k in camera
                 if k not in CAMERA_KEYS
             ]

@@ -33,11 +33,13 @@ from pipeline import (
     labels,
     outputs,
     rig,
+    shards,
 )
 from pipeline.config import CameraConfig, JobConfig
+from pipeline.errors import OutputError
 
 if TYPE_CHECKING:
-    from pipeline import render
+    from pipeline import executors, render
 
 DEFORM_CHUNK = 64
 """Frames posed per Dr.Jit launch: bounds memory at T x V x 3 floats per launch."""
@@ -141,16 +143,61 @@ def _is_done(job_dir: Path, index: int, input_hash: str, files: dict[str, str]) 
 
 
 def _split_done(
-    config: JobConfig, job_dir: Path, hashes: dict[int, str]
+    config: JobConfig, job_dir: Path, hashes: dict[int, str], indices: tuple[int, ...]
 ) -> tuple[list[int], list[int]]:
-    """The selected frames as (to render, already done with matching inputs)."""
+    """``indices`` as (to render, already done with matching inputs)."""
     todo, done = [], []
-    for i in config.frame_indices:
+    for i in indices:
         (done if _is_done(job_dir, i, hashes[i], frame_files(config, i)) else todo).append(i)
     return todo, done
 
 
 Progress = Callable[[int, int], None]
+
+
+@dataclass
+class Plan:
+    """A job made ready to render: the config (camera fitted), rig, per-frame expression,
+    output folder and each selected frame's input hash."""
+
+    config: JobConfig
+    rig: rig.Rig
+    expr: expression.Expression
+    job_dir: Path
+    versions: dict[str, str]
+    hashes: dict[int, str]
+
+
+def plan(config: JobConfig, log: Callable[[str], None] = lambda message: None) -> Plan:
+    """Build the rig, fit the camera, evaluate the expression and hash every selected frame."""
+    the_rig = rig.build(config)
+    if config.camera.fit_face is not None:
+        face = the_rig.skin.positions[labels.landmark_sets(the_rig.landmarks).get("ibug68", [])]
+        fitted = camera.fit_face(config.camera, face, config.render.resolution)
+        config = dataclasses.replace(config, camera=fitted)
+    expr = job_expression(config, the_rig, log)
+    versions = package_versions()
+    hashes = {
+        i: frame_input_hash(config, i, the_rig.asset_hash, expr, versions)
+        for i in config.frame_indices
+    }
+    job_dir = outputs.inside(Path(config.output.root), config.job)
+    return Plan(config, the_rig, expr, job_dir, versions, hashes)
+
+
+def frame_passes(
+    prepared: Plan,
+    renderer: render.Renderer,
+    posed: deform.Poses,
+    k: int,
+    index: int,
+) -> tuple[CameraConfig, render.Passes]:
+    """Render frame ``index``, the ``k``-th of the chunk ``posed``: its camera and passes."""
+    config, expr = prepared.config, prepared.expr
+    parts = {name: part[k] for name, part in posed.parts.items()}
+    frame_camera = camera.at_frame(config.camera, index, config.n_frames)
+    aus = dict(zip(expr.au_keys, map(float, expr.au_values[index]), strict=True))
+    return frame_camera, renderer.render_passes(posed.skin[k], frame_camera, parts, aus=aus)
 
 
 def run(
@@ -159,6 +206,8 @@ def run(
     progress: Callable[[int], Progress] | None = None,
     log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
     stop_requested: Callable[[], bool] = lambda: False,
+    shard: shards.Shard | None = None,
+    executor: executors.RayExecutor | None = None,
 ) -> RunSummary:
     """Render the job's selected frames.
 
@@ -178,33 +227,31 @@ def run(
         raises ``KeyboardInterrupt`` without writing that frame. Mitsuba's own Ctrl-C
         handler may cut a render short, so a frame rendered while a stop was asked
         for is never trusted.
+    shard
+        Render only this shard's block of the selected frames (``pipeline.shards``),
+        write its shard manifest, and finalize the job when it completes it.
+    executor
+        Render on Ray workers (``pipeline.executors``) instead of in this process.
     """
     from pipeline import render
 
     seconds: dict[str, float] = {}
     started = time.perf_counter()
     variant = render.select_variant(config.render.variant)
-    the_rig = rig.build(config)
-    if config.camera.fit_face is not None:
-        face = the_rig.skin.positions[labels.landmark_sets(the_rig.landmarks).get("ibug68", [])]
-        fitted = camera.fit_face(config.camera, face, config.render.resolution)
-        config = dataclasses.replace(config, camera=fitted)
+    prepared = plan(config, log)
+    config, the_rig, expr = prepared.config, prepared.rig, prepared.expr
+    job_dir, versions, hashes = prepared.job_dir, prepared.versions, prepared.hashes
     seconds["rig"] = time.perf_counter() - started
-
-    expr = job_expression(config, the_rig, log)
     all_factors = expr.factors
-    job_dir = outputs.inside(Path(config.output.root), config.job)
-    versions = package_versions()
-    hashes = {
-        i: frame_input_hash(config, i, the_rig.asset_hash, expr, versions)
-        for i in config.frame_indices
-    }
+    selected = shards.select(config.frame_indices, shard)
     summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds)
 
     if dry_run:
-        todo, summary.skipped = _split_done(config, job_dir, hashes)
+        todo, summary.skipped = _split_done(config, job_dir, hashes, selected)
+        in_shard = f" (shard {shard}: {len(selected)})" if shard else ""
         log(
-            f"{config.job}: {len(config.frame_indices)} frame(s) selected, {len(todo)} to render, "
+            f"{config.job}: {len(config.frame_indices)} frame(s) selected{in_shard}, "
+            f"{len(todo)} to render, "
             f"{config.render.resolution[0]}x{config.render.resolution[1]} "
             f"at {config.render.spp} spp, variant {variant}, {the_rig.n_vertices} skin "
             f"vertices, {len(the_rig.channel_names)} channels ({the_rig.n_zones} zones); "
@@ -212,11 +259,12 @@ def run(
         )
         return summary
 
-    with outputs.job_lock(job_dir):
-        stale = outputs.remove_stale_temporaries(job_dir)
+    with shards.lock(job_dir, shard) if shard else outputs.job_lock(job_dir):
+        # Other shards may be writing temporaries now; finalize removes a dead one's.
+        stale = [] if shard else outputs.remove_stale_temporaries(job_dir)
         if stale:
             log(f"{config.job}: removed {len(stale)} partial file(s) of an interrupted run")
-        todo, summary.skipped = _split_done(config, job_dir, hashes)
+        todo, summary.skipped = _split_done(config, job_dir, hashes, selected)
         if summary.skipped:
             log(f"{config.job}: {len(summary.skipped)} frame(s) already done, skipping them")
         tick = progress(len(todo)) if progress else None
@@ -227,6 +275,10 @@ def run(
             for key, value in timings.items():
                 seconds[key] = seconds.get(key, 0.0) + value
 
+        if executor is not None:
+            summary.rendered = executor.render(prepared, todo, tick, stop_requested, add_seconds)
+            todo = []  # the loop below renders in this process; the executor did it all
+
         # Files of frame n are written while frame n + 1 renders; the queue holds one
         # frame in flight plus one waiting, so memory stays at two frames' buffers.
         with outputs.BackgroundWriter(WRITE_QUEUE, on_done=add_seconds) as writer:
@@ -234,7 +286,6 @@ def run(
                 chunk = todo[start : start + DEFORM_CHUNK]
                 t0 = time.perf_counter()
                 posed = pose_frames(the_rig, all_factors[chunk], backend)
-                poses = posed.skin
                 deform_each = (time.perf_counter() - t0) / len(chunk)
                 if renderer is None:
                     t0 = time.perf_counter()
@@ -246,13 +297,10 @@ def run(
                         with_masks="exr" in config.output.kinds,
                     )
                     seconds["scene"] = time.perf_counter() - t0
-                for k, (pose, index) in enumerate(zip(poses, chunk, strict=True)):
-                    parts = {name: part[k] for name, part in posed.parts.items()}
+                for k, index in enumerate(chunk):
                     if stop_requested():
                         raise KeyboardInterrupt
-                    frame_camera = camera.at_frame(config.camera, index, config.n_frames)
-                    aus = dict(zip(expr.au_keys, map(float, expr.au_values[index]), strict=True))
-                    passes = renderer.render_passes(pose, frame_camera, parts, aus=aus)
+                    frame_camera, passes = frame_passes(prepared, renderer, posed, k, index)
                     if stop_requested():
                         raise KeyboardInterrupt
                     writer.submit(
@@ -273,9 +321,94 @@ def run(
                     if tick:
                         tick(len(summary.rendered), index)
         seconds["total"] = time.perf_counter() - started
-        _write_manifest(config, job_dir, the_rig, variant, versions, seconds)
-        _write_previews(config, job_dir, log)
+        if shard is None:
+            _write_manifest(config, job_dir, the_rig, variant, versions, seconds)
+            _write_previews(config, job_dir, log)
+        else:
+            _write_shard_manifest(prepared, shard, summary, executor)
+    if shard is not None and not _missing(prepared):
+        # This shard completed the job; when another shard still holds the job lock, that
+        # one finds the job complete when it ends and finalizes instead.
+        try:
+            finalize(config, log, prepared)
+        except OutputError:
+            log(f"{config.job}: all frames done; another shard is still running and finalizes")
     return summary
+
+
+def _missing(prepared: Plan) -> list[int]:
+    """Selected frames without a finished state record matching their inputs."""
+    config = prepared.config
+    return [
+        i
+        for i in config.frame_indices
+        if not _is_done(prepared.job_dir, i, prepared.hashes[i], frame_files(config, i))
+    ]
+
+
+def _write_shard_manifest(
+    prepared: Plan,
+    shard: shards.Shard,
+    summary: RunSummary,
+    executor: executors.RayExecutor | None,
+) -> None:
+    config = prepared.config
+    outputs.write_json(
+        shards.manifest_path(prepared.job_dir, shard),
+        {
+            "job": config.job,
+            "shard": str(shard),
+            "config_hash": config.config_hash,
+            "frames": [i + 1 for i in shards.select(config.frame_indices, shard)],
+            "rendered": [i + 1 for i in summary.rendered],
+            "skipped": [i + 1 for i in summary.skipped],
+            "variant": summary.variant,
+            "executor": "local" if executor is None else executor.describe(),
+            "host": platform.node(),
+            "versions": prepared.versions,
+            "seconds": summary.seconds,
+        },
+    )
+
+
+def finalize(
+    config: JobConfig,
+    log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
+    prepared: Plan | None = None,
+) -> Path:
+    """Write the job-wide files (manifest, labels, contact sheet, preview) of a job whose
+    frames are all rendered, by shards or otherwise; returns the job folder.
+
+    Raises ``OutputError`` when a frame is missing or a run still holds the job.
+    """
+    prepared = prepared or plan(config, log)
+    config, job_dir = prepared.config, prepared.job_dir
+    with outputs.job_lock(job_dir):
+        missing = _missing(prepared)
+        if missing:
+            raise OutputError(
+                f"{job_dir}: {len(missing)} of {len(config.frame_indices)} frame(s) not "
+                f"rendered yet (first: frame {missing[0] + 1}); run the missing shards first"
+            )
+        outputs.remove_stale_temporaries(job_dir)
+        seconds: dict[str, float] = {}
+        variants = set()
+        for path in sorted((job_dir / shards.SHARD_FOLDER).glob("*.json")):
+            record = outputs.read_state(path) or {}
+            if record.get("config_hash") != config.config_hash:
+                continue  # a shard manifest left by an earlier version of the job
+            variants.add(record.get("variant", ""))
+            for key, value in record.get("seconds", {}).items():
+                seconds[key] = seconds.get(key, 0.0) + value
+        if not variants:
+            from pipeline import render
+
+            variants.add(render.select_variant(config.render.variant))
+        variant = ", ".join(sorted(variants))
+        _write_manifest(config, job_dir, prepared.rig, variant, prepared.versions, seconds)
+        _write_previews(config, job_dir, log)
+    log(f"{config.job}: finalized {len(config.frame_indices)} frame(s) in {job_dir}")
+    return job_dir
 
 
 SHEET_MAX_FRAMES = 24

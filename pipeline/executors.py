@@ -1,0 +1,250 @@
+"""Ray executor: a job's frames rendered by Ray actors, results in the usual layout.
+
+Each actor (``RenderWorker``) builds the rig and the Mitsuba scene once, then renders the
+chunks of frames the driver hands it. It writes a frame's files into a scratch folder of
+its own and returns their bytes; the driver (``runner.run``, holding the job or shard lock)
+writes them under the job folder, the state record last. So workers need no shared file
+system, a frame is on disk only once it is whole, and output from Ray is byte-identical
+to the plain executor's. A worker that dies is restarted by Ray (which rebuilds its scene)
+and its unfinished chunk retried (``max_restarts`` / ``max_task_retries``); a worker that
+cannot be restarted has its chunk handed to the others.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pipeline import outputs
+from pipeline.errors import RenderError
+
+if TYPE_CHECKING:
+    from pipeline.config import JobConfig
+    from pipeline.runner import Plan
+
+RESTARTS = 3
+"""Times Ray restarts a dead worker and retries its chunk before the driver gives the
+chunk to the remaining workers."""
+IN_FLIGHT = 2
+"""Chunks queued per worker, so that a worker never waits for the driver between chunks."""
+MAX_CHUNK = 8
+"""Frames per task at most: a dead worker costs at most this many re-rendered frames."""
+INSTALL_HINT = "the Ray executor needs the distributed extra: pip install 'mimika[distributed]'"
+
+FrameResult = tuple[int, list[tuple[str, bytes]], dict[str, float]]
+"""A rendered frame: index, its files as (path in the job folder, bytes), state record
+last, and its timings."""
+
+
+def import_ray() -> Any:
+    """The ``ray`` module; raises ``RenderError`` with the install command if it is absent."""
+    try:
+        import ray
+    except ImportError:
+        raise RenderError(INSTALL_HINT) from None
+    return ray
+
+
+class RenderWorker:
+    """One Ray actor's state: the job's rig, expression and scene, built once."""
+
+    def __init__(self, config: JobConfig, threads: int):
+        from pipeline import jit
+
+        jit.prepare_llvm()
+        import drjit as dr
+
+        from pipeline import render, runner
+
+        dr.set_thread_count(threads)
+        self.variant = render.select_variant(config.render.variant)
+        self.prepared = runner.plan(config)
+        self.renderer = render.Renderer(
+            self.prepared.rig,
+            self.prepared.config.camera,
+            config.render,
+            self.variant,
+            with_masks="exr" in config.output.kinds,
+        )
+        self.backend = jit.backend(prefer_cuda=self.variant.startswith("cuda"))
+        self.scratch = Path(tempfile.mkdtemp(prefix="mimika-ray-"))
+
+    def pid(self) -> int:
+        """This worker's process id."""
+        return os.getpid()
+
+    def render(self, chunk: list[int], hashes: dict[int, str]) -> list[FrameResult]:
+        """Pose ``chunk`` in one Dr.Jit launch, render and encode each frame; ``hashes``
+        (the driver's, so that they never depend on this node's versions) go into the
+        state records."""
+        from pipeline import runner
+
+        prepared = self.prepared
+        config, the_rig, expr = prepared.config, prepared.rig, prepared.expr
+        t0 = time.perf_counter()
+        posed = runner.pose_frames(the_rig, expr.factors[chunk], self.backend)
+        deform_each = (time.perf_counter() - t0) / len(chunk)
+        results = []
+        for k, index in enumerate(chunk):
+            frame_camera, passes = runner.frame_passes(prepared, self.renderer, posed, k, index)
+            timings = runner._write_frame(
+                config,
+                the_rig,
+                self.scratch,
+                index,
+                frame_camera,
+                passes,
+                expr,
+                hashes[index],
+                deform_each,
+            )
+            names = [*runner.frame_files(config, index).values(), f"state/{index + 1:04d}.json"]
+            blobs = []
+            for name in names:
+                path = self.scratch / name
+                blobs.append((name, path.read_bytes()))
+                path.unlink()
+            results.append((index, blobs, timings))
+        return results
+
+    def __del__(self) -> None:
+        shutil.rmtree(getattr(self, "scratch", ""), ignore_errors=True)
+
+
+@dataclass
+class RayExecutor:
+    """Render on ``workers`` Ray actors of ``worker_cpus`` CPUs (and render threads) each.
+
+    address
+        An existing cluster (``ray://host:10001`` or ``host:6379``); None starts a local
+        Ray instance for the run (or uses the one this process already started).
+    workers
+        Actors to start; None: the cluster's CPUs divided by ``worker_cpus`` (at least 1).
+    """
+
+    address: str | None = None
+    workers: int | None = None
+    worker_cpus: int = 2
+
+    def describe(self) -> str:
+        """One line for manifests: ``ray (2 workers x 1 CPU, local)``."""
+        where = self.address or "local"
+        count = self.workers if self.workers is not None else "auto"
+        return f"ray ({count} workers x {self.worker_cpus} CPU, {where})"
+
+    def _connect(self, ray: Any) -> bool:
+        """Start or join Ray; True when this call started it (and so must stop it)."""
+        if ray.is_initialized():
+            return False
+        if self.address is not None:
+            try:
+                ray.init(address=self.address, log_to_driver=False)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise RenderError(f"cannot join the Ray cluster {self.address}: {exc}") from None
+            return True
+        wanted = (self.workers or 1) * self.worker_cpus
+        ray.init(
+            num_cpus=max(os.cpu_count() or 1, wanted),
+            include_dashboard=False,
+            log_to_driver=False,
+            object_store_memory=512 * 1024**2,
+        )
+        return True
+
+    def render(
+        self,
+        prepared: Plan,
+        todo: list[int],
+        tick: Callable[[int, int], None] | None,
+        stop_requested: Callable[[], bool],
+        add_seconds: Callable[[dict[str, float]], None],
+    ) -> list[int]:
+        """Render ``todo`` on the workers and write each frame into the job folder as it
+        arrives; returns the indices in the order they were written."""
+        if not todo:
+            return []
+        ray = import_ray()
+        started_here = self._connect(ray)
+        actors: list[Any] = []
+        try:
+            count = self.workers or max(
+                1, int(ray.cluster_resources().get("CPU", 1)) // self.worker_cpus
+            )
+            actor_class = ray.remote(RenderWorker).options(
+                num_cpus=self.worker_cpus,
+                max_restarts=RESTARTS,
+                max_task_retries=RESTARTS,
+            )
+            actors = [
+                actor_class.remote(prepared.config, self.worker_cpus)
+                for _ in range(min(count, len(todo)))
+            ]
+            return self._drive(ray, actors, prepared, todo, tick, stop_requested, add_seconds)
+        finally:
+            for actor in actors:
+                ray.kill(actor)
+            if started_here:
+                ray.shutdown()
+
+    def _drive(self, ray, actors, prepared, todo, tick, stop_requested, add_seconds) -> list[int]:
+        size = max(1, min(MAX_CHUNK, -(-len(todo) // (2 * IN_FLIGHT * len(actors)))))
+        queue = collections.deque(todo[i : i + size] for i in range(0, len(todo), size))
+        pending: dict[Any, tuple[Any, list[int]]] = {}
+        alive = list(actors)
+        written: list[int] = []
+
+        def submit(actor) -> None:
+            chunk = queue.popleft()
+            hashes = {i: prepared.hashes[i] for i in chunk}
+            pending[actor.render.remote(chunk, hashes)] = (actor, chunk)
+
+        for _ in range(IN_FLIGHT):
+            for actor in alive:
+                if queue:
+                    submit(actor)
+        while pending:
+            if stop_requested():
+                raise KeyboardInterrupt
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+            for ref in ready:
+                actor, chunk = pending.pop(ref)
+                try:
+                    results = ray.get(ref)
+                except ray.exceptions.RayActorError as exc:
+                    # Ray's restarts are used up, or the actor could not be built: the chunk
+                    # goes to the other workers; with none left the job fails.
+                    if actor in alive:
+                        alive.remove(actor)
+                    if not alive:
+                        raise RenderError(f"every Ray worker failed: {_reason(exc)}") from None
+                    queue.appendleft(chunk)
+                    submit(alive[len(written) % len(alive)])
+                    continue
+                except ray.exceptions.RayTaskError as exc:
+                    raise RenderError(
+                        f"a Ray worker failed on frames {chunk[0] + 1}-{chunk[-1] + 1}: "
+                        f"{_reason(exc)}"
+                    ) from None
+                for index, blobs, timings in results:
+                    for name, data in blobs:  # the state record is last
+                        outputs.write_bytes(outputs.inside(prepared.job_dir, name), data)
+                    add_seconds(timings)
+                    written.append(index)
+                    if tick:
+                        tick(len(written), index)
+                if queue:
+                    submit(actor)
+        return written
+
+
+def _reason(exc: BaseException) -> str:
+    """The worker-side error of a Ray exception, as one line."""
+    cause = getattr(exc, "cause", None) or exc
+    return (str(cause).strip().splitlines() or [type(cause).__name__])[-1]

@@ -1,0 +1,107 @@
+"""Shards: a deterministic split of a job's selected frames over independent processes.
+
+``--shard i/n`` (1-based) renders the i-th of n contiguous, near-equal blocks of the
+selected frames (a data set's samples are its frames). Shards of one job may run at the
+same time, on one machine or on several sharing the output folder: each holds the job
+folder's lock *shared* and its own shard lock exclusively, so two processes of the same
+shard are refused and an unsharded run or ``finalize`` (which hold the job lock
+exclusively) waits for none of them but is refused while any runs. Each shard writes its
+frames and ``shards/<i>-of-<n>.json``; the job-wide files (manifest, labels, contact
+sheet, preview) come from ``finalize``, which the shard that completes the job runs itself.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import re
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from pipeline.errors import OutputError
+
+SHARD_FOLDER = "shards"
+"""Shard locks and manifests, under the job folder (no leading dot: a run's clean-up of
+temporary files removes dot files)."""
+
+
+@dataclass(frozen=True)
+class Shard:
+    """Shard ``index`` of ``count``, both 1-based."""
+
+    index: int
+    count: int
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.index <= self.count:
+            raise ValueError(f"shard {self.index}/{self.count}: expected 1 <= i <= n")
+
+    @property
+    def name(self) -> str:
+        """``<i>-of-<n>``, the stem of the shard's lock and manifest."""
+        return f"{self.index}-of-{self.count}"
+
+    def __str__(self) -> str:
+        return f"{self.index}/{self.count}"
+
+
+def parse(text: str) -> Shard:
+    """``"i/n"`` -> ``Shard``; raises ``ValueError`` with a one-line reason."""
+    match = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text)
+    if match is None:
+        raise ValueError(f"expected i/n such as 1/4, got {text!r}")
+    return Shard(int(match[1]), int(match[2]))
+
+
+def select(indices: Sequence[int], shard: Shard | None) -> tuple[int, ...]:
+    """The shard's block of ``indices``: the i-th of n contiguous blocks whose sizes differ
+    by at most one; every index is in exactly one shard, in the original order."""
+    if shard is None:
+        return tuple(indices)
+    n = len(indices)
+    start = (shard.index - 1) * n // shard.count
+    stop = shard.index * n // shard.count
+    return tuple(indices[start:stop])
+
+
+def manifest_path(job_dir: Path, shard: Shard) -> Path:
+    """Where shard ``shard`` of the job in ``job_dir`` writes its manifest."""
+    return job_dir / SHARD_FOLDER / f"{shard.name}.json"
+
+
+def _flock(path: Path, mode: int, busy: str):
+    handle = open(path, "w")
+    try:
+        fcntl.flock(handle, mode | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise OutputError(busy) from None
+    return handle
+
+
+@contextlib.contextmanager
+def lock(job_dir: Path, shard: Shard) -> Iterator[None]:
+    """Hold the job lock shared and the shard's own lock exclusively.
+
+    Raises ``OutputError`` when the same shard is running elsewhere, or when an unsharded
+    run or ``finalize`` holds the job (``outputs.job_lock``).
+    """
+    (job_dir / SHARD_FOLDER).mkdir(parents=True, exist_ok=True)
+    job = _flock(
+        job_dir / ".lock",
+        fcntl.LOCK_SH,
+        f"{job_dir}: an unsharded run or finalize is writing this job",
+    )
+    try:
+        own = _flock(
+            job_dir / SHARD_FOLDER / f"{shard.name}.lock",
+            fcntl.LOCK_EX,
+            f"{job_dir}: shard {shard} is already running",
+        )
+        try:
+            yield
+        finally:
+            own.close()
+    finally:
+        job.close()

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline import arkit
 from pipeline.errors import MimikaError, excerpt
 
 AU_NUMBERS = range(1, 65)
@@ -233,7 +234,15 @@ def _line_of(text: str, *names: str) -> int:
 
 
 def _read_json_object(path: Path, warnings: list[str]) -> tuple[str, dict[str, Any]]:
-    text = _read_text(path, MAX_JSON_BYTES)
+    text, data = _read_json(path, warnings, MAX_JSON_BYTES)
+    if not isinstance(data, dict):
+        raise TrackFileError(f"{path}:1: expected a JSON object, found {type(data).__name__}")
+    return text, data
+
+
+def _read_json(path: Path, warnings: list[str], limit: int) -> tuple[str, Any]:
+    """The file's text and its JSON value; a key listed twice in an object is warned."""
+    text = _read_text(path, limit)
 
     def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
         seen: dict[str, Any] = {}
@@ -251,8 +260,6 @@ def _read_json_object(path: Path, warnings: list[str]) -> tuple[str, dict[str, A
         raise TrackFileError(f"{path}:1: invalid JSON: nested too deeply") from None
     except ValueError:  # Python's limit on integer digits
         raise TrackFileError(f"{path}:1: invalid JSON: an integer of over 4300 digits") from None
-    if not isinstance(data, dict):
-        raise TrackFileError(f"{path}:1: expected a JSON object, found {type(data).__name__}")
     return text, data
 
 
@@ -607,45 +614,56 @@ _HEAD_POSE = (
 )
 
 
-def _openface_rows(path: Path, text: str) -> tuple[list[str], np.ndarray, list[int], bool]:
-    """Header names, the ``(N, C) float64`` cells, each row's line number, padded dialect."""
+def _csv_table(path: Path, text: str) -> tuple[int, str, list[str], list[tuple[int, list[str]]]]:
+    """Header line number, header line, stripped column names, and each non-blank row as
+    (line number, stripped cells); a row with the wrong number of cells is an error."""
     lines = text.splitlines()
     header_index = next((i for i, line in enumerate(lines) if line.strip()), None)
     if header_index is None:
         raise TrackFileError(f"{path}:1: empty file")
     header_line = lines[header_index]
-    # 2.0/2.1 pad with ", " (and pad cells with spaces); 2.2 does not. Stripping every
-    # cell reads both, and FACSvatar's re-saved CSVs too.
-    padded = ", " in header_line
     names = [cell.strip() for cell in header_line.split(",")]
     if len(set(names)) != len(names):
         duplicate = next(n for n in names if names.count(n) > 1)
         raise TrackFileError(
             f"{path}:{header_index + 1}: column {excerpt(duplicate)} appears twice"
         )
-    if "timestamp" not in names:
-        raise TrackFileError(
-            f"{path}:{header_index + 1}: no 'timestamp' column; is this an OpenFace"
-            " FeatureExtraction CSV?"
-        )
-    cells: list[list[float]] = []
-    line_numbers: list[int] = []
+    rows = []
     for i in range(header_index + 1, len(lines)):
         if not lines[i].strip():
             continue
         row = [cell.strip() for cell in lines[i].split(",")]
         if len(row) != len(names):
             raise TrackFileError(f"{path}:{i + 1}: expected {len(names)} cells, found {len(row)}")
-        try:
-            cells.append([float(cell) for cell in row])
-        except ValueError:
-            bad = next(c for c, cell in enumerate(row) if not _is_float(cell))
-            raise TrackFileError(
-                f"{path}:{i + 1}: column {excerpt(names[bad])}: not a number: {excerpt(row[bad])}"
-            ) from None
-        line_numbers.append(i + 1)
-    if not cells:
+        rows.append((i + 1, row))
+    if not rows:
         raise TrackFileError(f"{path}:{header_index + 1}: header but no data rows")
+    return header_index + 1, header_line, names, rows
+
+
+def _float_cells(path: Path, names: list[str], line: int, row: list[str]) -> list[float]:
+    try:
+        return [float(cell) for cell in row]
+    except ValueError:
+        bad = next(c for c, cell in enumerate(row) if not _is_float(cell))
+        raise TrackFileError(
+            f"{path}:{line}: column {excerpt(names[bad])}: not a number: {excerpt(row[bad])}"
+        ) from None
+
+
+def _openface_rows(path: Path, text: str) -> tuple[list[str], np.ndarray, list[int], bool]:
+    """Header names, the ``(N, C) float64`` cells, each row's line number, padded dialect."""
+    header_line_number, header_line, names, rows = _csv_table(path, text)
+    # 2.0/2.1 pad with ", " (and pad cells with spaces); 2.2 does not. Stripping every
+    # cell reads both, and FACSvatar's re-saved CSVs too.
+    padded = ", " in header_line
+    if "timestamp" not in names:
+        raise TrackFileError(
+            f"{path}:{header_line_number}: no 'timestamp' column; is this an OpenFace"
+            " FeatureExtraction CSV?"
+        )
+    cells = [_float_cells(path, names, line, row) for line, row in rows]
+    line_numbers = [line for line, _ in rows]
     return names, np.array(cells, dtype=np.float64), line_numbers, padded
 
 
@@ -837,10 +855,420 @@ def load_openface_csv(
     )
 
 
+# --------------------------------------------------------------------------- ARKit blendshapes
+
+MAX_MEDIAPIPE_JSON_BYTES = 256 << 20
+"""A MediaPipe JSON is at most 256 MiB (its landmarks make it about 60 kB a frame)."""
+LIVE_LINK_FPS = 60.0
+"""Frame rate of Live Link Face's timecode frames unless ``source_fps`` says otherwise
+(the app records at 60 fps; 30 is a setting)."""
+_TIMECODE = re.compile(r"^(\d{1,2}):(\d{1,2}):(\d{1,2})[:;](\d{1,3}(?:\.\d*)?)$")
+_ARKIT_BY_LOWER = {name.lower(): name for name in arkit.ARKIT_NAMES}
+_HEAD_BY_LOWER = {name.lower(): name for name in arkit.HEAD_COLUMNS}
+_MEDIAPIPE_TIME = {"timestamp_ms": 1e-3, "time": 1.0, "timestamp": 1.0, "frame": None}
+"""MediaPipe time columns and keys: seconds per unit (``frame``: 1 / ``source_fps``)."""
+_SHOWN_NAMES = 10
+
+
+def _listed(names: Sequence[str]) -> str:
+    shown = ", ".join(_short(n) for n in names[:_SHOWN_NAMES])
+    more = len(names) - _SHOWN_NAMES
+    return shown + (f" (and {more} more)" if more > 0 else "")
+
+
+def _arkit_track(
+    path: Path,
+    times: np.ndarray,
+    weights: dict[str, np.ndarray],
+    lines: Sequence[int],
+    accepted: Collection[int],
+    warnings: list[str],
+    source: str,
+    head: dict[str, np.ndarray] | None = None,
+    full_angle_deg: float | None = None,
+) -> AUTrack:
+    """Blendshape weights (and head angles, radians) at ``times`` -> an AU track
+    (``pipeline.arkit``'s table); ``lines`` give each row's line for errors."""
+    for name, column in weights.items():
+        bad = np.flatnonzero(~np.isfinite(column))
+        if len(bad):
+            raise TrackFileError(f"{path}:{lines[bad[0]]}: {name}: weight is not finite")
+        outside = (column < 0.0) | (column > 1.0)
+        if outside.any():
+            first = int(np.flatnonzero(outside)[0])
+            warnings.append(
+                f"{name}: {int(outside.sum())} weight(s) outside [0, 1] clipped"
+                f" (first at line {lines[first]}: {column[first]:g})"
+            )
+    idle = [n for n in weights if n in arkit.UNMAPPED and np.any(weights[n] > 0)]
+    for name in idle:
+        warnings.append(f"{name}: {arkit.UNMAPPED[name]}, ignored")
+    columns = arkit.to_aus(weights)
+    if head is not None:
+        from pipeline import headpose
+
+        limits = dict(zip(("HeadYaw", "HeadPitch", "HeadRoll"), (headpose.HEAD_TURN,
+                      headpose.HEAD_NOD, headpose.HEAD_TILT), strict=True))  # fmt: skip
+        for name, plus, minus in arkit.HEAD_AUS:
+            if name not in head:
+                warnings.append(f"{name}: no such column, AUs {plus}/{minus} left out")
+                continue
+            bad = np.flatnonzero(~np.isfinite(head[name]))
+            if len(bad):
+                raise TrackFileError(f"{path}:{lines[bad[0]]}: {name}: angle is not finite")
+            full = limits[name] if full_angle_deg is None else math.radians(full_angle_deg)
+            columns[str(plus)] = head[name] / full
+            columns[str(minus)] = -head[name] / full
+    keys = []
+    for key in sorted(columns, key=_key_order):
+        number = parse_key(key)[0]
+        if number not in accepted:
+            warnings.append(f"AU {number} (from the blendshapes): not modelled, ignored")
+            continue
+        keys.append(key)
+    if not keys:
+        raise TrackFileError(f"{path}:1: no blendshape column that maps to an AU")
+    values = np.stack([np.clip(columns[k], 0.0, 1.0) for k in keys], axis=1)
+    return AUTrack(
+        times=times,
+        keys=tuple(keys),
+        values=values.astype(np.float32),
+        warnings=tuple(dict.fromkeys(warnings)),
+        source=source,
+    )
+
+
+def _timecode_seconds(path: Path, line: int, cell: str, fps: float) -> float:
+    """``HH:MM:SS:FF[.fff]`` (``;`` for drop-frame also read) -> seconds of the day."""
+    match = _TIMECODE.match(cell)
+    if match is None:
+        raise TrackFileError(f"{path}:{line}: Timecode {excerpt(cell)} is not HH:MM:SS:FF.fff")
+    hours, minutes, seconds = int(match[1]), int(match[2]), int(match[3])
+    frame = float(match[4])
+    if minutes > 59 or seconds > 59 or frame >= fps + 1e-9:
+        limit = "frame" if frame >= fps else "minutes or seconds"
+        hint = f" (source_fps is {fps:g})" if limit == "frame" else ""
+        raise TrackFileError(f"{path}:{line}: Timecode {excerpt(cell)}: {limit} out of range{hint}")
+    return hours * 3600.0 + minutes * 60.0 + seconds + frame / fps
+
+
+def _increasing(path: Path, times: np.ndarray, lines: Sequence[int]) -> np.ndarray:
+    """Times from the first row; a row not after the one before it is an error."""
+    backwards = np.flatnonzero(np.diff(times) <= 0)
+    if len(backwards):
+        k = int(backwards[0]) + 1
+        raise TrackFileError(
+            f"{path}:{lines[k]}: time {times[k]:g} s is not after the previous row's"
+            f" {times[k - 1]:g} s"
+        )
+    return times - times[0]
+
+
+def _no_options(kind: str, options: dict[str, Any]) -> None:
+    """Options given for another format are a mistake the user should hear about."""
+    given = [name for name, value in options.items() if value is not None]
+    if given:
+        raise ValueError(f"options {', '.join(given)} do not apply to a {kind}")
+
+
+def load_live_link_csv(
+    path: str | Path,
+    *,
+    modelled: Collection[int] | None = None,
+    head_pose: bool = False,
+    full_angle_deg: float | None = None,
+    source_fps: float | None = None,
+) -> AUTrack:
+    """A Live Link Face recording (Epic's iPhone app, ARKit's blendshapes) as an AU track.
+
+    Layout (``arkit.LIVE_LINK_COLUMNS``): ``Timecode`` (``HH:MM:SS:FF.fff``, FF frames at
+    ``source_fps``), ``BlendShapeCount``, the 52 blendshapes (capitalised ARKit names,
+    matched without regard to case, in any order), then HeadYaw/HeadPitch/HeadRoll and
+    the eyes' yaw/pitch/roll (radians). Blendshapes map to AUs by ``pipeline.arkit``'s
+    table; the eye rotation columns repeat the eyeLook* shapes and are not used.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    modelled : collection of int, optional
+        AU numbers the rig models; None accepts every AU number 1-64.
+    head_pose : bool
+        Map HeadYaw/HeadPitch/HeadRoll to AUs 51-56.
+    full_angle_deg : float, optional
+        Head angle, degrees, that gives intensity 1.0; None: the angles
+        ``pipeline.headpose`` renders at 1.0 (turn 30, nod 25, tilt 20), so the
+        rendered head turns as far as the recorded one.
+    source_fps : float, optional
+        Frame rate of the timecode's frame field (default ``LIVE_LINK_FPS``).
+
+    Returns
+    -------
+    AUTrack
+        ``times (N,)`` seconds from the first row (a timecode passing midnight is
+        continued), ``values (N, A)``.
+    """
+    path = Path(path)
+    fps = LIVE_LINK_FPS if source_fps is None else float(source_fps)
+    if not fps > 0:
+        raise ValueError("source_fps must be > 0")
+    if full_angle_deg is not None and not full_angle_deg > 0:
+        raise ValueError("full_angle_deg must be > 0")
+    warnings: list[str] = []
+    _, _, names, rows = _csv_table(path, _read_text(path, MAX_CSV_BYTES))
+    lower = [n.lower() for n in names]
+    if "timecode" not in lower:
+        raise TrackFileError(f"{path}:1: no 'Timecode' column; is this a Live Link Face CSV?")
+    time_col = lower.index("timecode")
+    lines = [line for line, _ in rows]
+    stamps = np.array([_timecode_seconds(path, line, row[time_col], fps) for line, row in rows])
+    # The timecode is the time of day: a take over midnight starts again at 00:00.
+    stamps += 86400.0 * np.cumsum(np.concatenate([[0.0], np.diff(stamps) < -43200.0]))
+    times = _increasing(path, stamps, lines)
+    weights: dict[str, np.ndarray] = {}
+    head: dict[str, np.ndarray] = {}
+    unknown = []
+    for c, name in enumerate(names):
+        if c == time_col or lower[c] in ("blendshapecount",):
+            continue
+        target = _ARKIT_BY_LOWER.get(lower[c]) or _HEAD_BY_LOWER.get(lower[c])
+        if target is None:
+            unknown.append(name)
+            continue
+        column = np.array(
+            [_float_cells(path, [name], line, [row[c]])[0] for line, row in rows], np.float64
+        )
+        (weights if target in _ARKIT_BY_LOWER.values() else head)[target] = column
+    if unknown:
+        warnings.append(f"unknown columns ignored: {_listed(unknown)}")
+    return _arkit_track(
+        path,
+        times,
+        weights,
+        lines,
+        _accepted(modelled),
+        warnings,
+        f"Live Link Face CSV {path}",
+        head=head if head_pose else None,
+        full_angle_deg=full_angle_deg,
+    )
+
+
+def _mediapipe_seconds(path: Path, key: str, fps: float | None) -> float:
+    scale = _MEDIAPIPE_TIME[key]
+    if scale is not None:
+        return scale
+    if fps is None or not fps > 0:
+        raise TrackFileError(f"{path}:1: a 'frame' time needs options.source_fps (frames a second)")
+    return 1.0 / fps
+
+
+def load_mediapipe_csv(
+    path: str | Path,
+    *,
+    modelled: Collection[int] | None = None,
+    source_fps: float | None = None,
+) -> AUTrack:
+    """A CSV of MediaPipe FaceLandmarker blendshape scores, one row a frame.
+
+    Columns: one time column (``timestamp_ms`` as MediaPipe's video mode takes it,
+    ``time`` or ``timestamp`` in seconds, or ``frame`` with ``source_fps``) and the
+    blendshape category names (``arkit.MEDIAPIPE_NAMES``, ``_neutral`` ignored), any
+    order. Unknown columns are warned about once, by name.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    modelled : collection of int, optional
+        AU numbers the rig models; None accepts every AU number 1-64.
+    source_fps : float, optional
+        Frames a second of a ``frame`` column.
+    """
+    path = Path(path)
+    warnings: list[str] = []
+    header_line, _, names, rows = _csv_table(path, _read_text(path, MAX_CSV_BYTES))
+    time_name = next((n for n in _MEDIAPIPE_TIME if n in names), None)
+    if time_name is None:
+        raise TrackFileError(f"{path}:{header_line}: no time column ({', '.join(_MEDIAPIPE_TIME)})")
+    unit = _mediapipe_seconds(path, time_name, source_fps)
+    lines = [line for line, _ in rows]
+    cells = np.array([_float_cells(path, names, line, row) for line, row in rows], np.float64)
+    col = {name: c for c, name in enumerate(names)}
+    stamps = cells[:, col[time_name]] * unit
+    if not np.all(np.isfinite(stamps)):
+        bad = int(np.flatnonzero(~np.isfinite(stamps))[0])
+        raise TrackFileError(f"{path}:{lines[bad]}: {time_name} is not finite")
+    times = _increasing(path, stamps, lines)
+    weights = {}
+    unknown = []
+    for name, c in col.items():
+        if name == time_name or name == "_neutral" or name in _MEDIAPIPE_TIME:
+            continue
+        target = _ARKIT_BY_LOWER.get(name.lower())
+        if target is None:
+            unknown.append(name)
+        else:
+            weights[target] = cells[:, c]
+    if unknown:
+        warnings.append(f"unknown columns ignored: {_listed(unknown)}")
+    return _arkit_track(
+        path, times, weights, lines, _accepted(modelled), warnings, f"MediaPipe CSV {path}"
+    )
+
+
+def _nth_line(text: str, needle: str, n: int) -> int:
+    """1-based line of the ``n``-th (0-based) occurrence of ``needle``, or 1."""
+    position = -1
+    for _ in range(n + 1):
+        position = text.find(needle, position + 1)
+        if position < 0:
+            return 1
+    return text.count("\n", 0, position) + 1
+
+
+def _categories(value: Any) -> dict[str, Any] | None:
+    """``{name: score}`` from a list of MediaPipe ``Category`` objects or a plain mapping."""
+    if isinstance(value, dict):
+        return value
+    if isinstance(value, list) and all(isinstance(c, dict) for c in value):
+        return {c.get("category_name"): c.get("score") for c in value}
+    return None
+
+
+def load_mediapipe_json(
+    path: str | Path,
+    *,
+    modelled: Collection[int] | None = None,
+    source_fps: float | None = None,
+) -> AUTrack:
+    """A JSON of MediaPipe FaceLandmarker results, one entry a frame.
+
+    Either a list of frames or ``{"fps": 30, "frames": [...]}``. A frame has a time
+    (``timestamp_ms``, ``time`` / ``timestamp`` in seconds, or ``frame`` with an fps)
+    and its scores as ``face_blendshapes`` (the ``FaceLandmarkerResult`` field: a list
+    per face of ``{"category_name", "score"}`` objects; face 0 is used) or as
+    ``blendshapes`` (one such list, or ``{name: score}``). A frame whose face list is
+    empty (no face found) is interpolated from the frames around it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+    modelled : collection of int, optional
+        AU numbers the rig models; None accepts every AU number 1-64.
+    source_fps : float, optional
+        Frames a second of ``frame`` times (overrides the file's ``fps``).
+    """
+    path = Path(path)
+    warnings: list[str] = []
+    text, data = _read_json(path, warnings, MAX_MEDIAPIPE_JSON_BYTES)
+    fps = source_fps
+    if isinstance(data, dict):
+        if fps is None and "fps" in data:
+            fps = _number(data["fps"])
+            if fps is None or fps <= 0:
+                raise TrackFileError(f"{path}:{_line_of(text, 'fps')}: fps must be a number > 0")
+        data = data.get("frames")
+    if not isinstance(data, list) or not data:
+        raise TrackFileError(f"{path}:1: expected a list of frames (or {{'frames': [...]}})")
+    stamps, rows, lines, faces_seen = [], [], [], 0
+    for i, frame in enumerate(data):
+        if not isinstance(frame, dict):
+            raise TrackFileError(f"{path}:1: frames[{i}]: expected an object")
+        key = next((k for k in _MEDIAPIPE_TIME if k in frame), None)
+        line = _nth_line(text, json.dumps(key), i) if key else 1
+        if key is None:
+            raise TrackFileError(
+                f"{path}:{line}: frames[{i}]: no time ({', '.join(_MEDIAPIPE_TIME)})"
+            )
+        stamp = _number(frame[key])
+        if stamp is None:
+            raise TrackFileError(f"{path}:{line}: frames[{i}]: {key} must be a number")
+        if "face_blendshapes" in frame:
+            faces = frame["face_blendshapes"]
+            if not isinstance(faces, list):
+                raise TrackFileError(f"{path}:{line}: frames[{i}]: face_blendshapes must be a list")
+            faces_seen = max(faces_seen, len(faces))
+            scores = _categories(faces[0]) if faces else {}
+        else:
+            scores = _categories(frame.get("blendshapes"))
+        if scores is None:
+            raise TrackFileError(
+                f"{path}:{line}: frames[{i}]: expected 'face_blendshapes' or 'blendshapes'"
+                " (a list of {category_name, score} or {name: score})"
+            )
+        row = {}
+        for name, score in scores.items():
+            value = _number(score)
+            if not isinstance(name, str) or value is None:
+                raise TrackFileError(
+                    f"{path}:{line}: frames[{i}]: {excerpt(name)}: score must be a number,"
+                    f" got {excerpt(score)}"
+                )
+            row[name] = value
+        stamps.append(stamp * _mediapipe_seconds(path, key, fps))
+        rows.append(row)
+        lines.append(line)
+    if faces_seen > 1:
+        warnings.append(f"up to {faces_seen} faces in a frame: using the first")
+    names = list(dict.fromkeys(n for row in rows for n in row))
+    unknown = [n for n in names if n != "_neutral" and n.lower() not in _ARKIT_BY_LOWER]
+    if unknown:
+        warnings.append(f"unknown blendshape names ignored: {_listed(unknown)}")
+    seen = np.array([bool(row) for row in rows])
+    if not seen.any():
+        raise TrackFileError(f"{path}:1: no frame has blendshape scores")
+    if not seen.all():
+        warnings.append(
+            f"{int((~seen).sum())} of {len(rows)} frames without a face: values interpolated"
+        )
+    times = _increasing(path, np.array(stamps, np.float64), lines)
+    weights = {}
+    for name in names:
+        target = _ARKIT_BY_LOWER.get(name.lower())
+        if target is not None:
+            column = np.array([row.get(name, np.nan) for row in rows], np.float64)
+            column[~seen] = np.interp(times[~seen], times[seen], column[seen])
+            weights[target] = np.nan_to_num(column, nan=0.0)  # a name some frames omit: 0
+    return _arkit_track(
+        path, times, weights, lines, _accepted(modelled), warnings, f"MediaPipe JSON {path}"
+    )
+
+
+def load_csv(path: str | Path, **options: Any) -> AUTrack:
+    """A ``.csv`` by its header: Live Link Face (``Timecode`` and ``BlendShapeCount``),
+    MediaPipe (ARKit blendshape names) or OpenFace (``load_openface_csv``).
+
+    Options of another format's importer raise ``ValueError`` (e.g. ``scale`` given
+    for a Live Link Face file)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as stream:
+            head = stream.read(1 << 16).decode("utf-8-sig", errors="replace")
+    except (OSError, ValueError):
+        return load_openface_csv(path, **options)  # it reports why the file cannot be read
+    header = next((line for line in head.splitlines() if line.strip()), "")
+    columns = {cell.strip().lower() for cell in header.split(",")}
+    modelled = options.pop("modelled", None)
+    if "timecode" in columns and "blendshapecount" in columns:
+        keep = ("head_pose", "full_angle_deg", "source_fps")
+        _no_options("Live Link Face CSV", {k: v for k, v in options.items() if k not in keep})
+        return load_live_link_csv(
+            path, modelled=modelled, **{k: v for k, v in options.items() if k in keep}
+        )
+    if columns & set(_ARKIT_BY_LOWER):
+        _no_options("MediaPipe CSV", {k: v for k, v in options.items() if k != "source_fps"})
+        return load_mediapipe_csv(path, modelled=modelled, source_fps=options.get("source_fps"))
+    _no_options("OpenFace CSV", {k: v for k, v in options.items() if k == "source_fps"})
+    return load_openface_csv(path, modelled=modelled, **options)
+
+
 IMPORTERS: dict[str, Callable[..., AUTrack]] = {
     ".facs": load_facs,
     ".fani": load_fani,
-    ".csv": load_openface_csv,
+    ".csv": load_csv,
+    ".json": load_mediapipe_json,
 }
 """Importer by file suffix; adding a format means adding one entry."""
 

@@ -44,6 +44,15 @@ def _positive(text: str) -> int:
     return value
 
 
+def _shard(text: str):
+    from pipeline import shards
+
+    try:
+        return shards.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="run-pipeline",
@@ -51,7 +60,9 @@ def parser() -> argparse.ArgumentParser:
         "frame with Mitsuba 3, write JPG + EXR frames and a manifest under OUTPUT/<job>/.",
         epilog="Re-running a job skips frames whose inputs did not change. "
         "Example: run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256. "
-        "Live authoring in the browser: run-pipeline serve CONFIG (see --help there).",
+        "Live authoring in the browser: run-pipeline serve CONFIG (see --help there). "
+        "run-pipeline finalize CONFIG [options] writes the manifest, labels and previews of "
+        "a job whose shards (--shard) are all rendered; pass the shards' options.",
     )
     p.add_argument("config", nargs="?", help="job config (YAML), e.g. configs/happiness.yaml")
     p.add_argument(
@@ -117,6 +128,37 @@ def parser() -> argparse.ArgumentParser:
         "--dry-run",
         action="store_true",
         help="validate the config, build the rig, print the plan; render nothing",
+    )
+    p.add_argument(
+        "--shard",
+        metavar="I/N",
+        type=_shard,
+        help="render only shard I of N (1-based): the I-th of N contiguous blocks of the "
+        "selected frames or samples; the shard that completes the job finalizes it",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        help="render in this process (local, default) or on Ray workers that each build "
+        "the scene once (needs the distributed extra)",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="join this Ray cluster (ray://HEAD:10001 or HEAD:6379) instead of starting a "
+        "local one; implies --executor ray",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive,
+        metavar="N",
+        help="Ray workers (default: the cluster's CPUs divided by --worker-cpus)",
+    )
+    p.add_argument(
+        "--worker-cpus",
+        type=_positive,
+        metavar="N",
+        help="CPUs, and render threads, per Ray worker (default: 2)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
@@ -232,14 +274,34 @@ def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
             signal.signal(s, old)
 
 
+def _executor(cli: argparse.ArgumentParser, args: argparse.Namespace):
+    """The Ray executor the flags ask for, or None for the in-process loop."""
+    if args.ray_address is not None and args.executor == "local":
+        cli.error("--ray-address needs --executor ray (or no --executor)")
+    if args.executor != "ray" and args.ray_address is None:
+        for flag, value in (("--workers", args.workers), ("--worker-cpus", args.worker_cpus)):
+            if value is not None:
+                cli.error(f"{flag} needs --executor ray")
+        return None
+    from pipeline import executors
+
+    return executors.RayExecutor(
+        address=args.ray_address, workers=args.workers, worker_cpus=args.worker_cpus or 2
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["serve"]:  # `run-pipeline serve CONFIG`: live authoring (pipeline/serve.py)
         from pipeline import serve
 
         return serve.main(argv[1:])
+    finalizing = argv[:1] == ["finalize"]  # `run-pipeline finalize CONFIG [options]`
     cli = parser()
+    if finalizing:
+        argv, cli.prog = argv[1:], "run-pipeline finalize"
     args = cli.parse_args(argv)
+    executor = _executor(cli, args)
     if args.list_aus:
         from pipeline import facs
 
@@ -272,6 +334,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         jit.route_mitsuba_log(debug=args.debug)
         from pipeline import runner
 
+        if finalizing:
+            runner.finalize(cfg, log=LOG.info)
+            return 0
         with _stop_on_interrupt() as stop_requested:
             summary = runner.run(
                 cfg,
@@ -279,6 +344,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 progress=_progress_factory(args.quiet),
                 log=LOG.info,
                 stop_requested=stop_requested,
+                shard=args.shard,
+                executor=executor,
             )
     except KeyboardInterrupt:
         print(

@@ -64,7 +64,8 @@ stamp=.venv/.mimika-installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
     echo "setup: installing Python packages into .venv" >&2
     .venv/bin/python -m pip install -q --upgrade pip
-    .venv/bin/python -m pip install -q -e '.[dev]'
+    # distributed too (Ray: a 70 MB wheel, 250 MB installed): CI runs the Ray executor's tests.
+    .venv/bin/python -m pip install -q -e '.[dev,distributed]'
     touch "$stamp"
 fi
 

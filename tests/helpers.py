@@ -138,3 +138,20 @@ def done_states(job: Path) -> list[Path]:
     """The job's state files under their final names, sorted (pathlib's glob also
     matches the ``.NNNN.*.json`` temporary of a write in flight or cut short)."""
     return sorted(p for p in (job / "state").glob("*.json") if not p.name.startswith("."))
+
+
+def job_files(job: Path) -> dict[str, bytes]:
+    """Every file a finished job leaves, by path in the job folder, minus what records
+    timings or locks: ``state/`` and ``shards/`` records, the lock, and the manifest's
+    seconds (dropped from its JSON)."""
+    found = {}
+    for path in sorted(job.rglob("*")):
+        rel = path.relative_to(job).as_posix()
+        if path.is_file() and not rel.startswith(("state/", "shards/")) and rel != ".lock":
+            found[rel] = path.read_bytes()
+    manifest = json.loads(found.pop("manifest.json"))
+    manifest.pop("last_run_seconds")
+    for frame in manifest["frames"]:
+        frame.pop("seconds")
+    found["manifest.json"] = json.dumps(manifest, sort_keys=True).encode()
+    return found

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers import TOY_CONFIG, make_toy_asset, write_config
+from helpers import TOY_CONFIG, job_files, make_toy_asset, write_config
 
 from pipeline import cli, outputs, shards
 from pipeline.errors import OutputError
@@ -63,21 +63,6 @@ def test_shard_locks(tmp_path):
         pass
 
 
-def _files(job: Path) -> dict[str, bytes]:
-    """Every file a job leaves, minus the records of how long things took."""
-    found = {}
-    for path in sorted(job.rglob("*")):
-        rel = path.relative_to(job).as_posix()
-        if path.is_file() and not rel.startswith(("state/", "shards/")) and rel != ".lock":
-            found[rel] = path.read_bytes()
-    manifest = json.loads(found.pop("manifest.json"))
-    manifest.pop("last_run_seconds")
-    for frame in manifest["frames"]:
-        frame.pop("seconds")
-    found["manifest.json"] = json.dumps(manifest, sort_keys=True).encode()
-    return found
-
-
 def test_union_of_shards_equals_the_unsharded_run_byte_for_byte(toy, tmp_path):
     config = write_config(tmp_path, TOY_CONFIG.format(**toy).replace("frames: 5", "frames: 7"))
     common = [str(config), "--quiet", "--resolution", "40x32"]
@@ -90,11 +75,11 @@ def test_union_of_shards_equals_the_unsharded_run_byte_for_byte(toy, tmp_path):
         record = json.loads((sharded / "shards" / f"{i}-of-3.json").read_text())
         assert record["frames"] == {1: [1, 2], 3: [5, 6, 7]}[i] == record["rendered"]
     assert cli.main([*common, "--output", str(sharded.parent), "--shard", "2/3"]) == 0
-    plain = _files(tmp_path / "plain" / "toy")
+    plain = job_files(tmp_path / "plain" / "toy")
     assert {"labels.jsonl", "contact_sheet.jpg", "frames/toy.0007.jpg", "exr/toy.0007.exr"} <= set(
         plain
     )
-    assert _files(sharded) == plain
+    assert job_files(sharded) == plain
     manifest = json.loads((sharded / "manifest.json").read_text())
     assert [f["frame"] for f in manifest["frames"]] == list(range(1, 8))
 
@@ -113,7 +98,7 @@ def test_finalize_refuses_an_incomplete_job_then_completes_it(toy, tmp_path, cap
     assert cli.main([str(config), "--quiet", "--shard", "1/2"]) == 0
     assert json.loads((job / "shards" / "1-of-2.json").read_text())["rendered"] == []
     assert cli.main([str(config), "--quiet", "--frames", "3-5"]) == 0
-    before = _files(job)
+    before = job_files(job)
     assert cli.main(["finalize", str(config)]) == 0
-    after = _files(job)
+    after = job_files(job)
     assert after == before and len(after["labels.jsonl"].splitlines()) == 5

@@ -1,0 +1,80 @@
+"""The Ray executor on a local two-worker cluster: same files as the plain executor, and a
+job whose worker is killed mid-run still completes."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import pytest
+from helpers import TOY_CONFIG, job_files, make_toy_asset, write_config
+
+from pipeline import cli, config, executors, runner
+
+ray = pytest.importorskip(
+    "ray", reason="ray is not installed (pip install -e '.[distributed]' runs these tests)"
+)
+psutil = pytest.importorskip("psutil", reason="psutil (a ray dependency) is not installed")
+
+FRAMES = 8
+ARGS = ["--quiet", "--resolution", "64x64", "--spp", "4"]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One local Ray instance of two CPUs for the module (starting Ray takes seconds)."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=2**28)
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory) -> tuple[Path, Path]:
+    """The toy job of ``FRAMES`` frames and its plain-executor output."""
+    folder = tmp_path_factory.mktemp("ray")
+    fields = {"asset": str(make_toy_asset(folder / "asset")), "root": str(folder / "plain")}
+    text = TOY_CONFIG.format(**fields).replace("frames: 5", f"frames: {FRAMES}")
+    path = write_config(folder, text)
+    assert cli.main([str(path), *ARGS]) == 0
+    return path, folder / "plain" / "toy"
+
+
+def test_ray_two_workers_render_what_the_plain_executor_renders(cluster, job, tmp_path):
+    path, plain = job
+    out = tmp_path / "ray"
+    argv = [str(path), *ARGS, "--output", str(out), "--executor", "ray", "--workers", "2"]
+    assert cli.main([*argv, "--worker-cpus", "1"]) == 0
+    assert job_files(out / "toy") == job_files(plain)
+    assert len(job_files(plain)) > 2 * FRAMES
+
+
+def _worker_pids() -> list[int]:
+    return [
+        p.pid
+        for p in psutil.process_iter(["cmdline"])
+        if any("RenderWorker" in part for part in p.info["cmdline"] or ())
+    ]
+
+
+def test_a_killed_worker_has_its_frames_retried_and_the_job_completes(cluster, job, tmp_path):
+    path, plain = job
+    cfg = config.load(str(path), {"output": str(tmp_path), "resolution": (64, 64), "spp": 4})
+    killed, seen = [], set()
+
+    def progress(total):
+        def tick(done, index):
+            pids = _worker_pids()
+            seen.update(pids)
+            if not killed:  # the first frame is in: both workers hold more chunks
+                assert len(pids) == 2, pids
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        return tick
+
+    executor = executors.RayExecutor(workers=2, worker_cpus=1)
+    summary = runner.run(cfg, progress=progress, log=lambda m: None, executor=executor)
+    assert killed and len(seen) == 3  # Ray restarted the killed worker, which went on
+    assert sorted(summary.rendered) == list(range(FRAMES))
+    assert job_files(tmp_path / "toy") == job_files(plain)

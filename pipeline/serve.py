@@ -802,6 +802,14 @@ async def serve(studio: Studio, host: str, port: int, ready: Callable[[str], Non
         await runner.cleanup()
 
 
+def warm_up(studio: Studio) -> None:
+    """Render a moved and the neutral face at every stage, so that the kernels (wrinkle
+    maps included) are compiled before the first visitor waits on them."""
+    for message in ({"aus": {"12": 0.5}}, {}):
+        for stage in STAGES:
+            studio.render(studio.request(message), stage)
+
+
 def parser() -> argparse.ArgumentParser:
     from pipeline.cli import _resolution
 
@@ -854,9 +862,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         started = time.perf_counter()
         studio = Studio(args.config, args.resolution, args.output, args.variant)
         jit.route_mitsuba_log(debug=args.debug)
-        warm = studio.request({})
-        for stage in STAGES:  # compile the kernels before the first visitor waits on them
-            studio.render(warm, stage)
+        warm_up(studio)
         LOG.info(
             f"serve: {studio.base.job} ready in {time.perf_counter() - started:.1f} s "
             f"({studio.variant}); files go to {studio.live_dir()}"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import contextlib
+import importlib.util
 import io
 import json
 import subprocess
@@ -283,3 +284,22 @@ def test_cli_serve_reports_a_bad_config_in_one_line(tmp_path):
     )  # fmt: skip
     assert result.returncode == 2
     assert f"{bad}:2:42: expression.keyframes[0].pose: unknown pose 'nope'" in result.stderr
+
+
+def test_the_example_client_gets_the_jpeg_and_the_label(studio, tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("ws_client", REPO / "scripts" / "ws_client.py")
+    client_module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(client_module)
+
+    async def check():
+        async with live(studio) as (client, _):
+            url = f"ws://127.0.0.1:{client.port}/ws"
+            message = {"id": 1, "aus": {"12": 0.8, "L4": "C"}, "channels": {"brow": 0.4}}
+            assert await client_module.talk(url, message, tmp_path) == 0
+            assert await client_module.talk(url, {"id": 2, "aus": {"12": 3}}, tmp_path) == 2
+
+    asyncio.run(check())
+    label = json.loads((tmp_path / "live.json").read_text())
+    assert label["aus"] == {"L4": 0.5, "AU12": 0.8}
+    assert decode_bytes((tmp_path / "live.jpg").read_bytes()).shape == (*SIZE, 3)
+    assert "aus.12: 3 is out of range" in capsys.readouterr().err

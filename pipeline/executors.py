@@ -13,6 +13,7 @@ cannot be restarted has its chunk handed to the others.
 from __future__ import annotations
 
 import collections
+import functools
 import os
 import shutil
 import tempfile
@@ -91,9 +92,9 @@ class RenderWorker:
         t0 = time.perf_counter()
         posed = runner.pose_frames(the_rig, expr.factors[chunk], self.backend)
         deform_each = (time.perf_counter() - t0) / len(chunk)
-        results = []
-        for k, index in enumerate(chunk):
-            frame_camera, passes = runner.frame_passes(prepared, self.renderer, posed, k, index)
+        results: list[FrameResult] = []
+
+        def encode(index: int, frame_camera, passes) -> FrameResult:
             timings = runner._write_frame(
                 config,
                 the_rig,
@@ -111,7 +112,13 @@ class RenderWorker:
                 path = self.scratch / name
                 blobs.append((name, path.read_bytes()))
                 path.unlink()
-            results.append((index, blobs, timings))
+            return index, blobs, timings
+
+        # As in the plain executor, frame n is finished and encoded while n + 1 renders.
+        with outputs.BackgroundWriter(runner.WRITE_QUEUE, on_done=results.append) as writer:
+            for k, index in enumerate(chunk):
+                frame_camera, passes = runner.frame_passes(prepared, self.renderer, posed, k, index)
+                writer.submit(functools.partial(encode, index, frame_camera, passes))
         return results
 
     def __del__(self) -> None:
@@ -233,9 +240,10 @@ class RayExecutor:
                         f"{_reason(exc)}"
                     ) from None
                 for index, blobs, timings in results:
+                    t0 = time.perf_counter()
                     for name, data in blobs:  # the state record is last
                         outputs.write_bytes(outputs.inside(prepared.job_dir, name), data)
-                    add_seconds(timings)
+                    add_seconds({**timings, "ray_write": time.perf_counter() - t0})
                     written.append(index)
                     if tick:
                         tick(len(written), index)

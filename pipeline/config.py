@@ -168,6 +168,63 @@ class OutputConfig:
     export_meshes: bool = False
 
 
+DATASET_HEAD_LIMITS = {"yaw": 30.0, "pitch": 25.0, "roll": 20.0}
+"""Degrees a sampled head pose may reach: the head channels' angles at factor 1
+(``pipeline.headpose``: AU 51/52 turn, 53/54 nod, 55/56 tilt)."""
+DATASET_GAZE_LIMITS = {"yaw": 25.0, "pitch": 20.0}
+"""Degrees a sampled gaze may reach (``pipeline.headpose``: AU 61/62, 63/64)."""
+DATASET_NEUTRAL = "neutral"
+"""The emotion label of a sample with no expression AUs."""
+DATASET_EMOTIONS = (DATASET_NEUTRAL, *facs.EMOTIONS)
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """``dataset:``: how ``pipeline.dataset`` samples N labelled faces from a seed.
+
+    Ranges are ``(lo, hi)`` and every sample lies inside them (lo == hi fixes a value);
+    angles are degrees. ``emotions`` are sampling weights (neutral included).
+    """
+
+    samples: int
+    seed: int = 0
+    identities: int = 16
+    """Distinct identities (identity seeds 0 .. identities-1); 0 renders the base head."""
+    mapping: str = facs.DEFAULT_MAPPING
+    emotions: tuple[tuple[str, float], ...] = tuple((e, 1.0) for e in DATASET_EMOTIONS)
+    intensity: tuple[float, float] = (0.3, 1.0)
+    au_jitter: float = 0.15
+    """Each preset AU is scaled by a uniform factor in [1 - au_jitter, 1 + au_jitter]."""
+    au_dropout: float = 0.1
+    """Chance that one AU of the preset is left out (a partial expression)."""
+    head_yaw: tuple[float, float] = (-20.0, 20.0)
+    head_pitch: tuple[float, float] = (-10.0, 10.0)
+    head_roll: tuple[float, float] = (-8.0, 8.0)
+    gaze_yaw: tuple[float, float] = (-15.0, 15.0)
+    gaze_pitch: tuple[float, float] = (-10.0, 10.0)
+    camera_distance: tuple[float, float] = (0.55, 0.8)
+    camera_yaw: tuple[float, float] = (-25.0, 25.0)
+    camera_pitch: tuple[float, float] = (-10.0, 10.0)
+    lighting: tuple[str, ...] = LIGHTING
+    light_rotation: tuple[float, float] = (-60.0, 60.0)
+    """Degrees the lighting preset turns about the vertical axis."""
+    modes: tuple[str, ...] = ("textured",)
+    val_fraction: float = 0.1
+    """Share of identities (of samples when identities < 2) in the validation split."""
+    segmentation: bool = True
+
+
+@dataclass(frozen=True)
+class LifeConfig:
+    """``expression.life``: which parts of ``pipeline.life`` run, and its seed."""
+
+    blink: bool = True
+    gaze: bool = True
+    sway: bool = True
+    breathing: bool = True
+    seed: int = 0
+
+
 @dataclass(frozen=True)
 class JobConfig:
     """A validated job. ``source`` is the YAML path; ``config_hash`` is over its
@@ -191,6 +248,7 @@ class JobConfig:
     output: OutputConfig
     config_hash: str
     is_atlas: bool = False
+    dataset: DatasetConfig | None = None
     marks: dict[Path_, Mark] = field(default_factory=dict, repr=False, compare=False)
 
     def where(self, *path: str | int) -> str:
@@ -681,6 +739,48 @@ OUTPUTS = _section(
     exr_half=_flag(OutputConfig.exr_half, message="expected true (half float) or false (float)"),
     export_meshes=_flag(OutputConfig.export_meshes),
 )
+MAX_SAMPLES = 1_000_000
+"""Most samples one data set may have; shard larger ones into several jobs."""
+_RANGE_DOC = "[lo, hi]: every sample lies in it"
+
+
+def _range(lo: float, hi: float, default: tuple[float, float], doc: str = _RANGE_DOC) -> Spec:
+    return Spec("list", doc, default=list(default), item=_num(lo, hi), length=2)
+
+
+_D = DatasetConfig(samples=1)
+DATASET = _section(
+    "sample N labelled faces from a seed (pipeline/dataset.py)",
+    samples=_int(1, MAX_SAMPLES, doc="images in the data set"),
+    seed=_int(0, 2**31 - 1, _D.seed),
+    identities=_int(0, 1_000_000, _D.identities, "distinct identities; 0: the base head only"),
+    mapping=_choice(facs.MAPPINGS, _D.mapping),
+    emotions=_entries(_num(0.0, 1e6), "sampling weight per emotion (neutral included)"),
+    intensity=_range(0.0, 1.0, _D.intensity),
+    au_jitter=_num(0.0, 1.0, _D.au_jitter, "AU scale spread around the preset"),
+    au_dropout=_num(0.0, 1.0, _D.au_dropout, "chance an AU of the preset is left out"),
+    head=_section(
+        "head pose ranges, degrees",
+        **{k: _range(-v, v, getattr(_D, f"head_{k}")) for k, v in DATASET_HEAD_LIMITS.items()},
+    ),
+    gaze=_section(
+        "gaze ranges, degrees",
+        **{k: _range(-v, v, getattr(_D, f"gaze_{k}")) for k, v in DATASET_GAZE_LIMITS.items()},
+    ),
+    camera=_section(
+        "camera ranges (fov and target come from camera:)",
+        distance=_range(0.05, 100.0, _D.camera_distance),
+        yaw=_range(-180.0, 180.0, _D.camera_yaw),
+        pitch=_range(-89.0, 89.0, _D.camera_pitch),
+    ),
+    lighting=_section(
+        presets=_list(_choice(LIGHTING), lo=1, doc="presets drawn uniformly"),
+        rotation=_range(-180.0, 180.0, _D.light_rotation),
+    ),
+    modes=_list(_choice(MODES), lo=1, doc="render modes drawn uniformly"),
+    val_fraction=_num(0.0, 1.0, _D.val_fraction),
+    segmentation=_flag(_D.segmentation),
+)
 CONFIG = _section(
     "a Mimika job (pipeline/config.py)",
     extends=_PATH,
@@ -693,6 +793,7 @@ CONFIG = _section(
     camera=CAMERA,
     render=RENDER,
     outputs=OUTPUTS,
+    dataset=DATASET,
 )
 """The whole config. ``validate`` checks values through these specs (``_Checker.get``)
 and ``json_schema`` turns them into the schema editors use: one declaration."""
@@ -890,7 +991,8 @@ def validate(
         raise ConfigError(ck.problems)
 
     for required in REQUIRED:
-        if required not in top:
+        # A data set samples its own expressions (pipeline.dataset).
+        if required not in top and not (required == "expression" and "dataset" in top):
             ck.fail((), f"missing required key '{required}'")
 
     job = ck.name(top.get("job", "job"), ("job",)) or "job"
@@ -910,13 +1012,20 @@ def validate(
     zones = _zones(ck, top.get("zones"))
     mechanisms = config_rig.parse(ck, top.get("mechanisms"), ("mechanisms",))
     channels = tuple(z.name for z in zones) + config_rig.channel_names(mechanisms)
-    mapping, poses, keyframes = _expression(ck, top.get("expression"), channels)
+    dataset = _dataset(ck, top["dataset"]) if "dataset" in top else None
+    if dataset is not None and "expression" not in top:
+        mapping, poses = dataset.mapping, {NEUTRAL_POSE: Pose()}
+        keyframes: tuple[Keyframe, ...] = (Keyframe(0.0, Pose(), NEUTRAL_POSE, "linear"),)
+    else:
+        mapping, poses, keyframes = _expression(ck, top.get("expression"), channels)
     envelopes = _envelopes(ck, top.get("expression"))
     expression_source = _source(ck, top.get("expression"), base_dir)
     fps, n_frames = _timeline(ck, top.get("timeline"), keyframes, expression_source)
     is_atlas = isinstance(top.get("expression"), dict) and "atlas" in top["expression"]
     if is_atlas:  # one frame per key, keys one second apart
         fps, n_frames = 1.0, len(keyframes)
+    if dataset is not None:  # one "frame" per sample
+        fps, n_frames = 1.0, dataset.samples
     camera = _camera(ck, top.get("camera"))
     render = _render(ck, top.get("render"), overrides)
     output = _outputs(ck, top.get("outputs"), base_dir, overrides)
@@ -946,6 +1055,7 @@ def validate(
         output=output,
         config_hash=config_hash,
         is_atlas=is_atlas,
+        dataset=dataset,
         marks=marks,
     )
 
@@ -1474,6 +1584,97 @@ def _outputs(ck: _Checker, value: Any, base_dir: Path, overrides: dict[str, Any]
         jpg_quality=int(field("jpg_quality")),
         exr_half=bool(field("exr_half")),
         export_meshes=bool(field("export_meshes")),
+    )
+
+
+def _dataset(ck: _Checker, value: Any) -> DatasetConfig | None:
+    path: Path_ = ("dataset",)
+    spec = ck.mapping(value, path, keys_of(DATASET))
+    if "samples" not in spec:
+        ck.fail(path, "a data set needs 'samples': how many images")
+    fields = DATASET.fields or {}
+
+    def ranged(section: dict[str, Any], sub: Spec, key: str, where: Path_) -> tuple[float, float]:
+        item = (sub.fields or {})[key]
+        raw = section.get(key, item.default)
+        if not isinstance(raw, list) or len(raw) != 2:
+            ck.fail(where + (key,), f"expected [lo, hi], got {_kind(raw)}")
+            return (0.0, 0.0)
+        lo, hi = (ck.check(item.item, v, where + (key, i)) for i, v in enumerate(raw))  # type: ignore[arg-type]
+        if lo is None or hi is None:
+            return (0.0, 0.0)
+        if lo > hi:
+            ck.fail(where + (key,), f"lo {lo} must not exceed hi {hi}")
+        return (float(lo), float(hi))
+
+    def sub(key: str) -> tuple[dict[str, Any], Spec, Path_]:
+        return (
+            ck.mapping(spec.get(key), path + (key,), keys_of(fields[key])),
+            fields[key],
+            path + (key,),
+        )
+
+    top_ranges = _section(intensity=fields["intensity"])
+    head, head_spec, head_path = sub("head")
+    gaze, gaze_spec, gaze_path = sub("gaze")
+    cam, cam_spec, cam_path = sub("camera")
+    light, light_spec, light_path = sub("lighting")
+
+    emotions = _D.emotions
+    if "emotions" in spec:
+        raw = ck.mapping(spec["emotions"], path + ("emotions",))
+        picked = []
+        for name, weight in raw.items():
+            epath = path + ("emotions", name)
+            if ck.choice(name, epath, DATASET_EMOTIONS) is not None:
+                w = ck.check(fields["emotions"].item, weight, epath)  # type: ignore[arg-type]
+                if w is not None:
+                    picked.append((name, float(w)))
+        if raw and not any(w > 0 for _, w in picked) and len(picked) == len(raw):
+            ck.fail(path + ("emotions",), "at least one emotion needs a weight above 0")
+        emotions = tuple(picked) or emotions
+
+    def choices(raw: Any, item: Spec, where: Path_, default: tuple[str, ...]) -> tuple[str, ...]:
+        if raw is None:
+            return default
+        if not isinstance(raw, list) or not raw:
+            ck.fail(where, f"expected a non-empty list of {', '.join(item.options)}")
+            return default
+        got = [ck.check(item, v, where + (i,)) for i, v in enumerate(raw)]
+        return tuple(dict.fromkeys(g for g in got if g is not None)) or default
+
+    def value(key: str) -> Any:
+        found = ck.get(DATASET, spec, key, path)
+        return getattr(_D, key) if found is None else found
+
+    samples = ck.get(DATASET, spec, "samples", path) if "samples" in spec else None
+    return DatasetConfig(
+        samples=int(samples or 1),
+        seed=int(value("seed")),
+        identities=int(value("identities")),
+        mapping=value("mapping"),
+        emotions=emotions,
+        intensity=ranged(spec, top_ranges, "intensity", path),
+        au_jitter=float(value("au_jitter")),
+        au_dropout=float(value("au_dropout")),
+        head_yaw=ranged(head, head_spec, "yaw", head_path),
+        head_pitch=ranged(head, head_spec, "pitch", head_path),
+        head_roll=ranged(head, head_spec, "roll", head_path),
+        gaze_yaw=ranged(gaze, gaze_spec, "yaw", gaze_path),
+        gaze_pitch=ranged(gaze, gaze_spec, "pitch", gaze_path),
+        camera_distance=ranged(cam, cam_spec, "distance", cam_path),
+        camera_yaw=ranged(cam, cam_spec, "yaw", cam_path),
+        camera_pitch=ranged(cam, cam_spec, "pitch", cam_path),
+        lighting=choices(
+            light.get("presets"),
+            (light_spec.fields or {})["presets"].item,  # type: ignore[arg-type]
+            light_path + ("presets",),
+            _D.lighting,
+        ),
+        light_rotation=ranged(light, light_spec, "rotation", light_path),
+        modes=choices(spec.get("modes"), fields["modes"].item, path + ("modes",), _D.modes),  # type: ignore[arg-type]
+        val_fraction=float(value("val_fraction")),
+        segmentation=bool(value("segmentation")),
     )
 
 

@@ -236,6 +236,56 @@ class Renderer:
             timings["masks"] = time.perf_counter() - finished
         return Passes(self, pose, rgba, aov, mask_aov, self.camera, timings)
 
+    def hit_samples(self, count: int) -> np.ndarray:
+        """``(count, H, W, 5) float32``: ``count`` one-sample passes of the scene as last
+        updated (seeds ``seed + 1 ...``), each: triangle index, hit point (3), hit
+        distance (0: nothing hit). For ``pipeline.segmentation``; one sample per pass, so
+        the values are one hit's, never an average."""
+        passes = [
+            np.array(
+                self._mi.render(
+                    self.scene, integrator=self.mask_integrator, spp=1, seed=self.seed + 1 + k
+                ),
+                np.float32,
+            )
+            for k in range(count)
+        ]
+        return np.stack(passes)
+
+    def set_light_rotation(self, lighting: str, degrees: float) -> None:
+        """Turn the lights of this scene's preset ``lighting`` (or its environment map)
+        about head-space +Y through the head centre by ``degrees`` from where
+        ``scene.py`` puts them; the next frame's update applies it."""
+        mi = self._mi
+        turn = mi.ScalarTransform4f().rotate([0, 1, 0], degrees)
+        if lighting == "environment":
+            placed = {"environment": turn}
+        else:
+            placed = {
+                light.name: turn @ scene.light_dict(mi, light)["to_world"]
+                for light in scene.LIGHTING[lighting]
+            }
+        for name, to_world in placed.items():
+            self.params[f"{name}.to_world"] = mi.Transform4f(to_world.matrix)
+
+    def set_identity(self, rig: Rig) -> None:
+        """Give the scene ``rig``'s in-memory albedo images (``Rig.images``: an identity's)
+        and lash colour, in place of those of the rig it was built with (same topology and
+        texture sizes). A texture the scene read from a file (8-bit) is left as it is."""
+        roles = {"skin": "skin_albedo"}
+        roles.update({p.name: f"{p.role}_albedo" for p in rig.parts if p.role == "eye"})
+        images = getattr(rig, "images", {})
+        lashes = getattr(rig, "colours", {}).get("lashes")
+        for key in list(self.params.keys()):
+            shape = key.partition(".")[0]
+            current = self.params[key]
+            if key.endswith("base_color.data") and roles.get(shape) in images:
+                if "u8" not in type(current).__name__.lower():
+                    image = np.ascontiguousarray(images[roles[shape]], np.float32)
+                    self.params[key] = type(current)(image)
+            elif key.endswith("base_color.value") and shape.startswith("lashes") and lashes:
+                self.params[key] = type(current)(*map(float, lashes))
+
     def _masks(self, pose: np.ndarray, aov: np.ndarray) -> dict[str, np.ndarray]:
         """Channel influence per pixel from the 1-spp mask pass: the hit triangle and
         point, and barycentric interpolation of the per-vertex influence (averaging

@@ -233,6 +233,10 @@ def run(
     executor
         Render on Ray workers (``pipeline.executors``) instead of in this process.
     """
+    if config.dataset is not None:  # a data set samples its own faces (pipeline.dataset)
+        from pipeline import dataset
+
+        return dataset.run(config, dry_run, progress, log, stop_requested)
     from pipeline import render
 
     seconds: dict[str, float] = {}

@@ -1,0 +1,187 @@
+"""Dataset mode: reproducible sampling within every bound, config errors, a small run."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import textwrap
+
+import numpy as np
+import pytest
+from helpers import REPO
+
+from pipeline import config, dataset, facs, headpose, outputs, segmentation
+from pipeline.errors import ConfigError
+
+BOUNDED = """
+    dataset:
+      samples: 300
+      seed: 11
+      identities: 10
+      mapping: emfacs
+      emotions: {neutral: 1, happiness: 2, fear: 1, anger: 0}
+      intensity: [0.5, 0.8]
+      au_jitter: 0.1
+      au_dropout: 0.2
+      head: {yaw: [-5, 12], pitch: [2, 3], roll: [0, 0]}
+      gaze: {yaw: [-1, 1], pitch: [-20, -10]}
+      camera: {distance: [0.6, 0.7], yaw: [10, 30], pitch: [-5, 0]}
+      lighting: {presets: [studio, environment], rotation: [-30, 10]}
+      modes: [clay, textured]
+      val_fraction: 0.3
+"""
+
+
+def load(tmp_path, body: str, overrides=None) -> config.JobConfig:
+    path = tmp_path / "ds.yaml"
+    text = f"extends: {REPO / 'configs' / 'base.yaml'}\njob: ds\n" + textwrap.dedent(body)
+    path.write_text(text)
+    return config.load(path, {"output": str(tmp_path / "out"), **(overrides or {})})
+
+
+def test_limits_are_the_head_pose_and_gaze_angles():
+    assert config.DATASET_HEAD_LIMITS == pytest.approx(
+        {
+            k: math.degrees(v)
+            for k, v in {
+                "yaw": headpose.HEAD_TURN,
+                "pitch": headpose.HEAD_NOD,
+                "roll": headpose.HEAD_TILT,
+            }.items()
+        }
+    )
+    assert config.DATASET_GAZE_LIMITS == pytest.approx(
+        {"yaw": math.degrees(headpose.GAZE_SIDE), "pitch": math.degrees(headpose.GAZE_VERTICAL)}
+    )
+
+
+def test_plan_is_reproducible_and_any_subset_draws_the_same_samples(tmp_path):
+    cfg = load(tmp_path, BOUNDED)
+    first, again = dataset.plan(cfg), dataset.plan(cfg)
+    assert first == again and len(first) == 300
+    assert dataset.samples_at(cfg, [7, 250, 3]) == [first[7], first[250], first[3]]
+    other = dataset.plan(
+        dataclasses.replace(cfg, dataset=dataclasses.replace(cfg.dataset, seed=12))
+    )
+    assert other != first
+
+
+def test_samples_respect_every_bound(tmp_path):
+    cfg = load(tmp_path, BOUNDED)
+    ds = cfg.dataset
+    samples = dataset.plan(cfg)
+
+    def inside(value, bounds):
+        return bounds[0] <= value <= bounds[1]
+
+    for s in samples:
+        assert s.emotion in {"neutral", "happiness", "fear"}  # anger has weight 0
+        assert 0 <= s.identity < 10
+        assert s.lighting in ("studio", "environment") and s.mode in ("clay", "textured")
+        assert inside(s.light_rotation, ds.light_rotation)
+        for value, bounds in zip(s.head, (ds.head_yaw, ds.head_pitch, ds.head_roll), strict=True):
+            assert inside(value, bounds)
+        assert inside(s.gaze[0], ds.gaze_yaw) and inside(s.gaze[1], ds.gaze_pitch)
+        for value, bounds in zip(
+            s.camera, (ds.camera_distance, ds.camera_yaw, ds.camera_pitch), strict=True
+        ):
+            assert inside(value, bounds)
+        if s.emotion == "neutral":
+            assert s.aus == () and s.intensity == 0.0
+            continue
+        assert inside(s.intensity, ds.intensity)
+        preset = facs.emotion_aus(s.emotion, "emfacs", s.intensity)
+        for key, value in s.aus:
+            expected = preset[facs.parse_au(key)]
+            assert 0.0 <= value <= 1.0
+            assert expected * 0.9 - 1e-9 <= value <= min(expected * 1.1, 1.0) + 1e-9
+        assert s.aus  # an emotion label always has AUs
+        for value in s.all_aus().values():
+            assert 0.0 <= value <= 1.0
+    emotions = {s.emotion for s in samples}
+    assert emotions == {"neutral", "happiness", "fear"}
+    # Dropout leaves some AUs of a preset out, and the ranges are used, not just their ends.
+    assert any(len(s.aus) < len(facs.emotion_aus(s.emotion, "emfacs")) for s in samples if s.aus)
+    assert np.ptp([s.head[0] for s in samples]) > 10
+
+
+def test_split_is_by_identity(tmp_path):
+    cfg = load(tmp_path, BOUNDED)
+    samples = dataset.plan(cfg)
+    val = dataset.val_identities(cfg.dataset)
+    assert len(val) == 3
+    train_ids = {s.identity for s in samples if s.split == "train"}
+    val_ids = {s.identity for s in samples if s.split == "val"}
+    assert val_ids == set(val) and not train_ids & val_ids
+
+
+def test_fixed_ranges_give_fixed_values(tmp_path):
+    cfg = load(tmp_path, BOUNDED.replace("yaw: [-5, 12]", "yaw: [4, 4]"))
+    assert {s.head[0] for s in dataset.plan(cfg)} == {4.0}
+
+
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ("head: {yaw: [-40, 12]}", "dataset.head.yaw[0]: -40 is out of range [-30.0, 30.0]"),
+        ("intensity: [0.9, 0.2]", "dataset.intensity: lo 0.9 must not exceed hi 0.2"),
+        ("emotions: {joy: 1}", "dataset.emotions.joy: 'joy' is not one of neutral"),
+        ("modes: [claay]", "(did you mean 'clay'?)"),
+        ("identitys: 3", "dataset.identitys: unknown key 'identitys' (did you mean 'identities'?)"),
+        ("emotions: {happiness: 0}", "dataset.emotions: at least one emotion needs a weight"),
+    ],
+)
+def test_bad_dataset_sections_are_one_line_errors_with_a_position(tmp_path, line, message):
+    with pytest.raises(ConfigError) as error:
+        load(tmp_path, f"dataset:\n  samples: 4\n  {line}\n")
+    text = str(error.value)
+    assert message in text
+    assert "ds.yaml:" in text.splitlines()[0] and len(text.splitlines()) == 1
+
+
+def test_a_dataset_needs_samples_but_no_expression(tmp_path):
+    with pytest.raises(ConfigError, match="a data set needs 'samples'"):
+        load(tmp_path, "dataset: {seed: 3}\n")
+    cfg = load(tmp_path, "dataset: {samples: 5}\n", {"frames": "2-3"})
+    assert cfg.n_frames == 5 and cfg.frame_indices == (1, 2)
+
+
+def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tmp_path):
+    body = textwrap.dedent(BOUNDED).replace("samples: 300", "samples: 3")
+    body = body.replace("identities: 10", "identities: 2")
+    body += "render: {resolution: [48, 48], spp: 4}\noutputs: {kinds: [jpg, exr, sheet]}\n"
+    cfg = load(tmp_path, body)
+    summary = dataset.run(cfg, log=lambda message: None)
+    assert summary.rendered == [0, 1, 2]
+    job = summary.job_dir
+    lines = (job / "labels.jsonl").read_text().splitlines()
+    records = [json.loads(line) for line in lines]
+    assert [r["sample"] for r in records] == [1, 2, 3]
+    planned = dataset.plan(cfg)
+    for r, s in zip(records, planned, strict=True):
+        assert r["emotion"] == s.emotion and r["split"] == s.split
+        assert r["head_pose"]["yaw"] == pytest.approx(s.head[0], abs=1e-6)
+        assert len(r["landmarks"]["ibug68"]["points2d"]) == 68
+        ids = segmentation.read_png(job / r["files"]["segmentation"])
+        exr = outputs.read_exr(job / r["files"]["exr"])
+        alpha = np.asarray(exr["A"], np.float32)
+        assert ids.shape == alpha.shape == (48, 48)
+        assert (ids[alpha > 0] != 0).all() and (ids[alpha == 0] == 0).all()
+        np.testing.assert_array_equal(np.asarray(exr["seg.id"]), ids)
+        assert "seg.skin" in exr
+    sheet = json.loads((job / "dataset.json").read_text())
+    assert sheet["on_disk"] == 3 and sum(sheet["counts"]["emotion"].values()) == 3
+    assert sum(sheet["histograms"]["camera.yaw"]["counts"]) == 3
+    assert sheet["histograms"]["camera.yaw"]["edges"][0] == 10.0
+    splits = {s: (job / f"{s}.txt").read_text().split() for s in ("train", "val")}
+    assert sorted(splits["train"] + splits["val"]) == sorted(r["files"]["jpg"] for r in records)
+    assert (job / "contact_sheet.jpg").is_file() and (job / "manifest.json").is_file()
+    again = dataset.run(cfg, log=lambda message: None)
+    assert again.rendered == [] and again.skipped == [0, 1, 2]
+    assert (job / "labels.jsonl").read_text().splitlines() == lines
+    # A fresh output folder renders the same labels again (same seed, same data set).
+    (tmp_path / "b").mkdir()
+    fresh = load(tmp_path / "b", body)
+    redo = dataset.run(fresh, log=lambda message: None)
+    assert (redo.job_dir / "labels.jsonl").read_text().splitlines() == lines

@@ -14,7 +14,10 @@ Prints ratios measured in this run (and in the child processes it starts) and wr
   equal RMSE, whole frame vs whole frame on the full scene (``bench_cycles.py``; null
   when bpy is missing, with the install hint printed);
 - ``scaling``: seconds per frame by resolution, threads and mesh size
-  (``bench_scaling.py``, which also draws ``docs/scaling.png``).
+  (``bench_scaling.py``, which also draws ``docs/scaling.png``);
+- ``ray``: images/s of the plain executor and of Ray with 1 and 2 local workers on the
+  demo job at 256^2, Ray's overhead, and a projection for N machines (``bench_ray.py``,
+  issue 14; null when ray is missing, with the install hint printed).
 
 Options: ``--quick`` (fewer frames, spp and a 256-spp Cycles reference: minutes, not an
 hour), ``--skip cycles scaling ...`` to leave parts out, ``--out`` for the JSON path.
@@ -37,9 +40,10 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 import bench_cycles  # noqa: E402
 import bench_overhead  # noqa: E402
+import bench_ray  # noqa: E402
 import bench_scaling  # noqa: E402
 
-PARTS = ("overhead", "deform", "cycles", "scaling")
+PARTS = ("overhead", "deform", "cycles", "scaling", "ray")
 
 
 def machine() -> dict:
@@ -140,9 +144,19 @@ def main() -> None:
         except ImportError:
             print("scaling: no plot, matplotlib is missing: pip install -e '.[plot]'")
 
-    result["cycles_undenoised"] = result["cycles_denoised"] = None
+    def ray() -> None:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print("ray: skipped, ray is not installed: pip install -e '.[distributed]'")
+            return
+        row = bench_ray.measure(args.config, 256, 16, 12 if args.quick else 48)
+        print(bench_ray.report(row))
+        result["ray"] = row
+
+    result["cycles_undenoised"] = result["cycles_denoised"] = result["ray"] = None
     for name, measure in (("deform", deform), ("cycles", cycles), ("overhead", overhead),
-                          ("scaling", scaling)):  # fmt: skip
+                          ("scaling", scaling), ("ray", ray)):  # fmt: skip
         part(name, measure)
     print(f"wrote {out}")
 

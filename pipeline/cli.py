@@ -125,6 +125,12 @@ def parser() -> argparse.ArgumentParser:
         help="also write each posed skin mesh as meshes/<job>.NNNN.ply",
     )
     p.add_argument(
+        "--export-arkit",
+        action="store_true",
+        help="also write the job's per-frame ARKit blendshape weights as a Live Link Face-style "
+        "CSV, OUTPUT/<job>/<job>.arkit.csv (with --dry-run: only that file)",
+    )
+    p.add_argument(
         "--dry-run",
         action="store_true",
         help="validate the config, build the rig, print the plan; render nothing",
@@ -274,6 +280,20 @@ def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
             signal.signal(s, old)
 
 
+def _export_arkit(cfg, summary) -> None:
+    """``--export-arkit``: the run's AUs as blendshape weights, ``<job>.arkit.csv``."""
+    from pipeline import arkit, outputs, timeline
+
+    expr = summary.expression
+    if expr is None:  # a data set samples a face per image: no timeline to export
+        LOG.warning(f"{cfg.job}: --export-arkit: a dataset job has no timeline, nothing written")
+        return
+    path = outputs.inside(summary.job_dir, f"{cfg.job}.arkit.csv")
+    times = timeline.frame_times(len(expr.au_values), cfg.fps)
+    arkit.write_live_link_csv(path, times, expr.au_keys, expr.au_values)
+    LOG.info(f"{cfg.job}: ARKit blendshapes of {len(times)} frame(s) -> {path}")
+
+
 def _executor(cli: argparse.ArgumentParser, args: argparse.Namespace):
     """The Ray executor the flags ask for, or None for the in-process loop."""
     if args.ray_address is not None and args.executor == "local":
@@ -347,6 +367,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 shard=args.shard,
                 executor=executor,
             )
+        if args.export_arkit:
+            _export_arkit(cfg, summary)
     except KeyboardInterrupt:
         print(
             "run-pipeline: interrupted; finished frames are kept, run again to resume",

@@ -249,6 +249,7 @@ class JobConfig:
     config_hash: str
     is_atlas: bool = False
     dataset: DatasetConfig | None = None
+    life: LifeConfig | None = None
     marks: dict[Path_, Mark] = field(default_factory=dict, repr=False, compare=False)
 
     def where(self, *path: str | int) -> str:
@@ -691,7 +692,18 @@ SOURCE_FIELDS = {
     "head_pose": _flag(False),
     "full_angle_deg": _num(1.0, 90.0, 30.0),
     "full_gaze_deg": _num(1.0, 90.0, 25.0),
+    "source_fps": _num(
+        1.0, 1000.0, doc="frame rate of the file's frame numbers (Live Link Face timecode: 60)"
+    ),
 }
+LIFE = _section(
+    "natural motion on top of the expression (pipeline/life.py); each part can be switched off",
+    blink=_flag(True, doc="spontaneous blinks, ~17 a minute, 100-400 ms each"),
+    gaze=_flag(True, doc="gaze shifts and micro-saccades"),
+    sway=_flag(True, doc="small head sway"),
+    breathing=_flag(True, doc="a breathing rhythm (~15 a minute) in the jaw"),
+    seed=_int(0, 2**31 - 1, 0),
+)
 EXPRESSION = _section(
     "what the face does over time",
     mapping=_choice(facs.MAPPINGS, facs.DEFAULT_MAPPING),
@@ -705,6 +717,7 @@ EXPRESSION = _section(
         _section(aus=_list(_AU_KEY, lo=1), intensity=_num(0.0, 1.0, 1.0)),
         doc="one frame per Action Unit",
     ),
+    life=_any_of(Spec("const", default=True), LIFE, doc="true, or which parts of life"),
 )
 TIMELINE = _section(
     fps=_num(0.1, 1000.0, 24),
@@ -1020,6 +1033,7 @@ def validate(
         mapping, poses, keyframes = _expression(ck, top.get("expression"), channels)
     envelopes = _envelopes(ck, top.get("expression"))
     expression_source = _source(ck, top.get("expression"), base_dir)
+    life = _life(ck, top.get("expression"))
     fps, n_frames = _timeline(ck, top.get("timeline"), keyframes, expression_source)
     is_atlas = isinstance(top.get("expression"), dict) and "atlas" in top["expression"]
     if is_atlas:  # one frame per key, keys one second apart
@@ -1054,6 +1068,7 @@ def validate(
         render=render,
         output=output,
         config_hash=config_hash,
+        life=life,
         is_atlas=is_atlas,
         dataset=dataset,
         marks=marks,
@@ -1159,7 +1174,7 @@ def _expression(
         return mapping, poses, _atlas(ck, expr["atlas"], ("expression", "atlas"))
     if "from" in expr and raw_keys is None:
         return mapping, poses, ()
-    if "envelopes" in expr and raw_keys is None:  # envelopes over a neutral face
+    if ("envelopes" in expr or "life" in expr) and raw_keys is None:  # over a neutral face
         return mapping, poses, (Keyframe(0.0, Pose(), NEUTRAL_POSE, "linear"),)
     if "from" in expr:
         ck.fail(kpath, "give 'keyframes' or 'from', not both")
@@ -1299,10 +1314,31 @@ def _atlas(ck: _Checker, value: Any, path: Path_) -> tuple[Keyframe, ...]:
     return tuple(keys)
 
 
-SOURCE_OPTIONS = {
-    ".facs": (),
+def _life(ck: _Checker, value: Any) -> LifeConfig | None:
+    """``expression.life``: ``true`` (every part) or a mapping of parts and a seed."""
+    expr = value if isinstance(value, dict) else {}
+    if "life" not in expr:
+        return None
+    path: Path_ = ("expression", "life")
+    if "atlas" in expr:
+        ck.fail(path, "'life' does not go with 'atlas' (one still frame per AU)")
+        return None
+    raw = expr["life"]
+    if raw is True:
+        return LifeConfig()
+    spec = ck.mapping(raw, path, keys_of(LIFE))
+    parts = {key: ck.get(LIFE, spec, key, path) for key in keys_of(LIFE)}
+    if any(v is None for v in parts.values()):
+        return None
+    return LifeConfig(**parts)
+
+
+SOURCE_OPTIONS = {    ".facs": (),
     ".fani": ("clip_seconds",),
-    ".csv": ("scale", "min_confidence", "head_pose", "full_angle_deg", "full_gaze_deg"),
+    ".csv": (
+        "scale", "min_confidence", "head_pose", "full_angle_deg", "full_gaze_deg", "source_fps"
+    ),  # OpenFace's, Live Link Face's or MediaPipe's (importers.load_csv picks by header)
+    ".json": ("source_fps",),  # MediaPipe FaceLandmarker results
 }
 
 

@@ -886,10 +886,14 @@ def _arkit_track(
     source: str,
     head: dict[str, np.ndarray] | None = None,
     full_angle_deg: float | None = None,
+    spelled: dict[str, str] | None = None,
 ) -> AUTrack:
     """Blendshape weights (and head angles, radians) at ``times`` -> an AU track
-    (``pipeline.arkit``'s table); ``lines`` give each row's line for errors."""
-    for name, column in weights.items():
+    (``pipeline.arkit``'s table); ``lines`` give each row's line for errors, ``spelled``
+    the file's spelling of an ARKit name for messages."""
+    spelled = spelled or {}
+    for key, column in weights.items():
+        name = spelled.get(key, key)
         bad = np.flatnonzero(~np.isfinite(column))
         if len(bad):
             raise TrackFileError(f"{path}:{lines[bad[0]]}: {name}: weight is not finite")
@@ -902,7 +906,7 @@ def _arkit_track(
             )
     idle = [n for n in weights if n in arkit.UNMAPPED and np.any(weights[n] > 0)]
     for name in idle:
-        warnings.append(f"{name}: {arkit.UNMAPPED[name]}, ignored")
+        warnings.append(f"{spelled.get(name, name)}: {arkit.UNMAPPED[name]}, ignored")
     columns = arkit.to_aus(weights)
     if head is not None:
         from pipeline import headpose
@@ -945,7 +949,7 @@ def _timecode_seconds(path: Path, line: int, cell: str, fps: float) -> float:
         raise TrackFileError(f"{path}:{line}: Timecode {excerpt(cell)} is not HH:MM:SS:FF.fff")
     hours, minutes, seconds = int(match[1]), int(match[2]), int(match[3])
     frame = float(match[4])
-    if minutes > 59 or seconds > 59 or frame >= fps + 1e-9:
+    if minutes > 59 or seconds > 59 or frame >= fps:
         limit = "frame" if frame >= fps else "minutes or seconds"
         hint = f" (source_fps is {fps:g})" if limit == "frame" else ""
         raise TrackFileError(f"{path}:{line}: Timecode {excerpt(cell)}: {limit} out of range{hint}")
@@ -1027,6 +1031,7 @@ def load_live_link_csv(
     times = _increasing(path, stamps, lines)
     weights: dict[str, np.ndarray] = {}
     head: dict[str, np.ndarray] = {}
+    spelled: dict[str, str] = {}
     unknown = []
     for c, name in enumerate(names):
         if c == time_col or lower[c] in ("blendshapecount",):
@@ -1039,6 +1044,7 @@ def load_live_link_csv(
             [_float_cells(path, [name], line, [row[c]])[0] for line, row in rows], np.float64
         )
         (weights if target in _ARKIT_BY_LOWER.values() else head)[target] = column
+        spelled[target] = name
     if unknown:
         warnings.append(f"unknown columns ignored: {_listed(unknown)}")
     return _arkit_track(
@@ -1051,6 +1057,7 @@ def load_live_link_csv(
         f"Live Link Face CSV {path}",
         head=head if head_pose else None,
         full_angle_deg=full_angle_deg,
+        spelled=spelled,
     )
 
 
@@ -1100,7 +1107,7 @@ def load_mediapipe_csv(
         bad = int(np.flatnonzero(~np.isfinite(stamps))[0])
         raise TrackFileError(f"{path}:{lines[bad]}: {time_name} is not finite")
     times = _increasing(path, stamps, lines)
-    weights = {}
+    weights, spelled = {}, {}
     unknown = []
     for name, c in col.items():
         if name == time_name or name == "_neutral" or name in _MEDIAPIPE_TIME:
@@ -1109,11 +1116,18 @@ def load_mediapipe_csv(
         if target is None:
             unknown.append(name)
         else:
-            weights[target] = cells[:, c]
+            weights[target], spelled[target] = cells[:, c], name
     if unknown:
         warnings.append(f"unknown columns ignored: {_listed(unknown)}")
     return _arkit_track(
-        path, times, weights, lines, _accepted(modelled), warnings, f"MediaPipe CSV {path}"
+        path,
+        times,
+        weights,
+        lines,
+        _accepted(modelled),
+        warnings,
+        f"MediaPipe CSV {path}",
+        spelled=spelled,
     )
 
 
@@ -1216,6 +1230,7 @@ def load_mediapipe_json(
     unknown = [n for n in names if n != "_neutral" and n.lower() not in _ARKIT_BY_LOWER]
     if unknown:
         warnings.append(f"unknown blendshape names ignored: {_listed(unknown)}")
+    times = _increasing(path, np.array(stamps, np.float64), lines)
     seen = np.array([bool(row) for row in rows])
     if not seen.any():
         raise TrackFileError(f"{path}:1: no frame has blendshape scores")
@@ -1223,16 +1238,23 @@ def load_mediapipe_json(
         warnings.append(
             f"{int((~seen).sum())} of {len(rows)} frames without a face: values interpolated"
         )
-    times = _increasing(path, np.array(stamps, np.float64), lines)
-    weights = {}
+    weights, spelled = {}, {}
     for name in names:
         target = _ARKIT_BY_LOWER.get(name.lower())
         if target is not None:
             column = np.array([row.get(name, np.nan) for row in rows], np.float64)
             column[~seen] = np.interp(times[~seen], times[seen], column[seen])
             weights[target] = np.nan_to_num(column, nan=0.0)  # a name some frames omit: 0
+            spelled[target] = name
     return _arkit_track(
-        path, times, weights, lines, _accepted(modelled), warnings, f"MediaPipe JSON {path}"
+        path,
+        times,
+        weights,
+        lines,
+        _accepted(modelled),
+        warnings,
+        f"MediaPipe JSON {path}",
+        spelled=spelled,
     )
 
 

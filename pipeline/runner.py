@@ -56,6 +56,8 @@ class RunSummary:
     rendered: list[int] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
+    expression: expression.Expression | None = None
+    """The job's per-frame AUs and factors, every frame (not only the selected ones)."""
 
 
 def package_versions() -> dict[str, str]:
@@ -72,11 +74,15 @@ def package_versions() -> dict[str, str]:
 def job_expression(
     config: JobConfig, the_rig: rig.Rig, log: Callable[[str], None] = lambda message: None
 ) -> expression.Expression:
-    """Keyframes (+ envelopes) or an imported track -> per-frame AUs and factors."""
+    """Keyframes (+ envelopes) or an imported track -> per-frame AUs and factors, with
+    ``expression.life``'s motion on top (``pipeline.life``)."""
+    from pipeline import life
+
     if config.expression_source is None:
-        return expression.evaluate(
+        expr = expression.evaluate(
             config.keyframes, the_rig.channel_names, config.n_frames, config.fps, config.envelopes
         )
+        return life.apply(expr, config.life, the_rig.channel_names, config.fps)
     from pipeline import facs, importers
 
     track = importers.load_track(
@@ -84,13 +90,14 @@ def job_expression(
     )
     for warning in track.warnings:
         log(f"{config.expression_source.where}: {warning}")
-    return expression.from_track(
+    expr = expression.from_track(
         track,
         the_rig.channel_names,
         config.n_frames,
         config.fps,
         emotion=f"imported:{Path(config.expression_source.path).name}",
     )
+    return life.apply(expr, config.life, the_rig.channel_names, config.fps)
 
 
 def pose_frames(the_rig: rig.Rig, factors: np.ndarray, backend=None) -> deform.Poses:
@@ -248,7 +255,7 @@ def run(
     seconds["rig"] = time.perf_counter() - started
     all_factors = expr.factors
     selected = shards.select(config.frame_indices, shard)
-    summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds)
+    summary = RunSummary(job_dir=job_dir, variant=variant, seconds=seconds, expression=expr)
 
     if dry_run:
         todo, summary.skipped = _split_done(config, job_dir, hashes, selected)

@@ -482,3 +482,188 @@ def test_load_track_reads_a_file_once_until_it_changes(tmp_path):
     assert importers.load_track(path) is first  # the config check and the run share it
     path.write_text('{"12": 0.25, "6": 1}')
     assert values_by_key(importers.load_track(path)) == {"6": 1.0, "12": 0.25}
+
+
+# --------------------------------------------------------------------------- ARKit blendshapes
+# tests/data/live_link_face.csv follows Epic's Live Link Face recording layout (Timecode,
+# BlendShapeCount, the 52 ARKit names capitalised in the app's order, HeadYaw/HeadPitch/
+# HeadRoll, LeftEyeYaw ... RightEyeRoll; header checked in test_arkit.py): a 2 s take at the
+# app's 60 fps timecode from 14:03:52:28.207, smiling (0.8 left, 0.72 right by 0.8 s),
+# blinking fully at 1.3 s, eyes to the subject's left from 1.5 s (eyeLookOutLeft =
+# eyeLookInRight = 0.4), head yaw to 0.12 rad. tests/data/mediapipe_* hold MediaPipe
+# FaceLandmarker's 52 category names (``_neutral`` first, then alphabetical) at 30 fps.
+
+LLF_HEADER = "Timecode,BlendShapeCount,EyeBlinkLeft,EyeBlinkRight,JawOpen,HeadYaw"
+
+
+def live_link(tmp_path: Path, *rows: str, header: str = LLF_HEADER) -> Path:
+    return write(tmp_path, "take.csv", "\n".join((header, *rows)) + "\n")
+
+
+def test_live_link_face_take_reads_timecode_blendshapes_and_head():
+    track = importers.load_track(DATA / "live_link_face.csv", head_pose=True)
+    assert track.source.startswith("Live Link Face CSV")
+    np.testing.assert_allclose(track.times, np.arange(121) / 60.0, atol=1e-9)
+    assert track.warnings == ("CheekPuff: AU 34 (Puff) is not modelled, ignored",)
+    row = int(round(1.3 * 60))  # the blink's apex: EyeBlinkLeft = EyeBlinkRight = 1.0
+    assert at(track, "45", 1.3) == 1.0 and at(track, "L43", 1.3) == 0.0
+    assert values_by_key(track, row)["L12"] == pytest.approx(0.8)  # MouthSmileLeft 0.8000
+    assert values_by_key(track, row)["R12"] == pytest.approx(0.72)  # MouthSmileRight 0.7200
+    assert values_by_key(track, 120)["61"] == pytest.approx(0.4)  # eyes to the left
+    assert values_by_key(track, 120)["51"] == pytest.approx(0.12 / math.radians(30), abs=1e-4)
+    assert values_by_key(track, 0)["53"] == pytest.approx(0.03 / math.radians(25), abs=1e-4)
+    frames = resample(track, frame_times(25, 12.0))  # the job's 12 fps
+    assert frames.shape == (25, len(track.keys))
+    assert frames[int(1.3 * 12) - 1 : int(1.3 * 12) + 2, track.keys.index("45")].max() > 0.4
+
+
+def test_live_link_face_timecode_rules(tmp_path):
+    # Sub-frames are fractions of a frame at source_fps; FF counts frames within the second.
+    track = importers.load_track(
+        live_link(tmp_path, "10:00:00:00.000,61,0,0,0.2,0", "10:00:00:30.000,61,1,1,0.6,0")
+    )
+    assert track.times.tolist() == pytest.approx([0.0, 0.5])
+    assert at(track, "45", 0.25) == pytest.approx(0.5)
+    # Rows map one by one (jawOpen 0.2 and 0.6 -> AU 26 0.4 and 1.0), and the track is
+    # linear between rows: a 60 fps take is dense enough for min(2 w, 1)'s bend.
+    assert at(track, "26", 0.25) == pytest.approx(0.7)
+    at30 = importers.load_track(
+        live_link(tmp_path, "10:00:00:00.000,61,0,0,0,0", "10:00:00:15.500,61,0,0,0,0"),
+        source_fps=30,
+    )
+    assert at30.times.tolist() == pytest.approx([0.0, 15.5 / 30])
+    midnight = importers.load_track(
+        live_link(tmp_path, "23:59:59:59.000,61,0,0,0,0", "00:00:00:01.000,61,0,0,0,0")
+    )
+    assert midnight.times.tolist() == pytest.approx([0.0, 2 / 60])
+
+
+@pytest.mark.parametrize(
+    ("rows", "line", "reason"),
+    [
+        (["10:00:00:00.000,61,0,0,0"], 2, "expected 6 cells, found 5"),
+        (["10:00:00:00.000,61,0,0,x,0"], 2, "column 'JawOpen': not a number: 'x'"),
+        (["10:00:00.000,61,0,0,0,0"], 2, "Timecode '10:00:00.000' is not HH:MM:SS:FF.fff"),
+        (["10:00:00:60.000,61,0,0,0,0"], 2, "frame out of range (source_fps is 60)"),
+        (["10:00:00:10,61,0,0,0,0", "10:00:00:05,61,0,0,0,0"], 3, "is not after the previous"),
+        (["10:00:00:00,61,nan,0,0,0"], 2, "EyeBlinkLeft: weight is not finite"),
+    ],
+)
+def test_live_link_face_malformed_rows_name_file_and_line(tmp_path, rows, line, reason):
+    path = live_link(tmp_path, *rows)
+    with pytest.raises(TrackFileError) as info:
+        importers.load_track(path, head_pose=True)
+    assert str(info.value).startswith(f"{path}:{line}: ") and reason in str(info.value)
+
+
+def test_live_link_face_unknown_columns_are_warned_once_by_name(tmp_path):
+    header = LLF_HEADER + ",MyCustomCurve,Other"
+    track = importers.load_track(
+        live_link(tmp_path, "1:00:00:00,61,0,0,0,0,5,6", "1:00:00:01,61,0,0,0,0,5,6", header=header)
+    )
+    assert [w for w in track.warnings if "unknown" in w] == [
+        "unknown columns ignored: MyCustomCurve, Other"
+    ]
+    clipped = importers.load_track(live_link(tmp_path, "1:00:00:00,61,1.2,0,0,0"))
+    assert clipped.warnings == (
+        "EyeBlinkLeft: 1 weight(s) outside [0, 1] clipped (first at line 2: 1.2)",
+    )
+
+
+def test_live_link_face_head_signs_follow_arkit_axes(tmp_path):
+    """ARKit's face frame is Mimika's head space: +yaw turns to the subject's left (AU 51),
+    +pitch tips the face down (AU 54), +roll moves the crown to the subject's right (AU 56)."""
+    header = "Timecode,BlendShapeCount,JawOpen,HeadYaw,HeadPitch,HeadRoll"
+    track = importers.load_track(
+        live_link(tmp_path, "1:00:00:00,61,0,0.1,0.2,-0.05", header=header), head_pose=True
+    )
+    row = values_by_key(track)
+    assert row["51"] == pytest.approx(0.1 / math.radians(30)) and row["52"] == 0.0
+    assert row["54"] == pytest.approx(0.2 / math.radians(25)) and row["53"] == 0.0
+    assert row["55"] == pytest.approx(0.05 / math.radians(20)) and row["56"] == 0.0
+    scaled = importers.load_track(
+        live_link(tmp_path, "1:00:00:00,61,0,0.1,0,0", header=header),
+        head_pose=True,
+        full_angle_deg=10.0,
+    )
+    assert values_by_key(scaled)["51"] == pytest.approx(math.degrees(0.1) / 10.0)
+    assert (
+        "51"
+        not in importers.load_track(
+            live_link(tmp_path, "1:00:00:00,61,0,0.1,0,0", header=header)
+        ).keys
+    )  # head pose only when asked
+
+
+def test_csv_header_picks_the_importer_and_refuses_foreign_options(tmp_path):
+    assert importers.load_track(DATA / "openface_2.2.csv").source.startswith("OpenFace")
+    assert importers.load_track(DATA / "mediapipe_blendshapes.csv").source.startswith("MediaPipe")
+    path = live_link(tmp_path, "1:00:00:00,61,0,0,0,0")
+    with pytest.raises(ValueError, match="options scale do not apply to a Live Link Face CSV"):
+        importers.load_track(path, scale="0-5")
+    with pytest.raises(ValueError, match="source_fps do not apply to a OpenFace CSV"):
+        importers.load_track(DATA / "openface_2.2.csv", source_fps=30.0)
+
+
+def test_mediapipe_csv_and_json_read_the_same_scores():
+    csv = importers.load_track(DATA / "mediapipe_blendshapes.csv")
+    assert csv.times.tolist() == pytest.approx([0.0, 0.033, 0.067, 0.1])  # timestamp_ms
+    assert csv.warnings == ()
+    row = values_by_key(csv, 2)  # mouthSmileLeft 0.8, eyeBlinkLeft 0.9, eyeBlinkRight 0.8
+    assert (row["L12"], row["R12"], row["L9"]) == pytest.approx((0.8, 0.7, 0.25))
+    assert (row["45"], row["L43"], row["R43"]) == pytest.approx((0.8, 0.1, 0.0))
+    assert row["26"] == pytest.approx(0.4)  # jawOpen 0.2
+    assert values_by_key(csv, 3)["63"] == pytest.approx(0.25)  # eyeLookUp 0.3 and 0.2
+    js = importers.load_track(DATA / "mediapipe_result.json")
+    assert js.source.startswith("MediaPipe JSON") and js.keys == csv.keys
+    assert js.warnings == ("1 of 4 frames without a face: values interpolated",)
+    for r in (0, 1, 3):  # frame 2 has no face: interpolated between 1 and 3
+        np.testing.assert_allclose(js.values[r], csv.values[r], atol=1e-6)
+    smile = csv.column("L12")
+    expected = smile[1] + (smile[3] - smile[1]) * (67 - 33) / (100 - 33)
+    assert js.column("L12")[2] == pytest.approx(expected, abs=1e-6)
+
+
+def test_mediapipe_frame_numbers_need_a_frame_rate(tmp_path):
+    path = write(tmp_path, "mp.csv", "frame,jawOpen,mystery\n0,0.1,1\n3,0.3,1\n")
+    with pytest.raises(TrackFileError, match=r"mp.csv:1: a 'frame' time needs options.source_fps"):
+        importers.load_track(path)
+    track = importers.load_track(path, source_fps=30.0)
+    assert track.times.tolist() == pytest.approx([0.0, 0.1])
+    assert track.warnings == ("unknown columns ignored: mystery",)
+    data = {"fps": 10, "frames": [{"frame": 0, "blendshapes": {"jawOpen": 0.2}},
+                                  {"frame": 5, "blendshapes": {"jawOpen": 0.4}}]}  # fmt: skip
+    js = importers.load_track(write(tmp_path, "mp.json", json.dumps(data)))
+    assert js.times.tolist() == pytest.approx([0.0, 0.5])
+    assert js.column("26").tolist() == pytest.approx([0.4, 0.8])
+
+
+@pytest.mark.parametrize(
+    ("frames", "line", "reason"),
+    [
+        ('[{"timestamp_ms": 0, "blendshapes": {}},\n {"t": 1}]', 1, "frames[1]: no time"),
+        (
+            '[{"timestamp_ms": 0, "blendshapes": {}},\n {"timestamp_ms": "x", "blendshapes": {}}]',
+            2,
+            "frames[1]: timestamp_ms must be a number",
+        ),  # fmt: skip
+        (
+            '[{"timestamp_ms": 0,\n "blendshapes": {"jawOpen": "high"}}]',
+            1,
+            "'jawOpen': score must be a number, got 'high'",
+        ),  # fmt: skip
+        (
+            '[{"timestamp_ms": 0, "face_blendshapes": [[]]},\n {"timestamp_ms": 0,'
+            ' "face_blendshapes": [[]]}]',
+            2,
+            "is not after the previous",
+        ),  # fmt: skip
+        ('{"frames": 3}', 1, "expected a list of frames"),
+        ("[1, 2", 1, "invalid JSON"),
+    ],
+)
+def test_mediapipe_json_errors_name_file_and_line(tmp_path, frames, line, reason):
+    path = write(tmp_path, "mp.json", frames)
+    with pytest.raises(TrackFileError) as info:
+        importers.load_track(path)
+    assert str(info.value).startswith(f"{path}:{line}") and reason in str(info.value)

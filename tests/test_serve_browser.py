@@ -126,8 +126,14 @@ def test_slider_changes_the_face_and_the_saved_yaml_renders_the_same_image(tmp_p
             page.click("#save-yaml")
             page.wait_for_function("document.getElementById('saved').dataset.path")
             saved = Path(page.get_attribute("#saved", "data-path"))
-            if SCREENSHOT:
+            if SCREENSHOT:  # for the docs: this view, then a preset in clay, turned
                 page.screenshot(path=SCREENSHOT)
+                page.select_option("#emotion", "surprise")
+                page.select_option("#mode", "clay")
+                yaw = page.locator("#camera-yaw").bounding_box()
+                page.mouse.click(yaw["x"] + 0.64 * yaw["width"], yaw["y"] + yaw["height"] / 2)
+                moved = wait_for_frame(page, moved)
+                page.screenshot(path=SCREENSHOT.replace(".png", "_clay.png"))
             # Keys Q/A move the first zone; X resets to the config's neutral view.
             page.keyboard.press("q")
             zoned = wait_for_frame(page, moved)

@@ -104,7 +104,12 @@ function build() {
   });
   options($("emotion"), info.emotions, "");
   options($("blend-with"), info.emotions, "");
-  $("emotion").addEventListener("change", (e) => { state.emotion = e.target.value; state.frame = null; changed(); });
+  $("emotion").addEventListener("change", (e) => {  // a preset is a fresh start: no AU overrides
+    state.emotion = e.target.value;
+    state.aus = {};
+    state.frame = null;
+    changed();
+  });
   $("blend-with").addEventListener("change", (e) => { state.blendWith = e.target.value; changed(); });
   for (const [id, key] of [["intensity", "intensity"], ["blend-weight", "blendWeight"]]) {
     $(id).addEventListener("input", (e) => {

@@ -185,3 +185,20 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     fresh = load(tmp_path / "b", body)
     redo = dataset.run(fresh, log=lambda message: None)
     assert (redo.job_dir / "labels.jsonl").read_text().splitlines() == lines
+
+
+def test_a_reused_scene_renders_another_identity_as_a_fresh_scene_does(tmp_path):
+    body = "dataset: {samples: 40, seed: 3, identities: 5, lighting: {presets: [studio]}}\n"
+    cfg = load(tmp_path, body + "render: {resolution: [40, 40], spp: 4}\n")
+    by_identity = {}
+    for s in dataset.plan(cfg):
+        by_identity.setdefault(s.identity, s)
+    a, b = list(by_identity.values())[:2]
+    reused = dataset.SampleRenderer(cfg)
+    first = next(iter(reused.render([a])))
+    swapped = next(iter(reused.render([b])))  # the scene built for a, b's textures put in
+    fresh = next(iter(dataset.SampleRenderer(cfg).render([b])))
+    np.testing.assert_array_equal(swapped.frame.albedo, fresh.frame.albedo)
+    np.testing.assert_allclose(swapped.frame.rgba, fresh.frame.rgba, atol=1e-5)
+    if dataset._identity_module() is not None:  # identities differ in shape and colour
+        assert np.abs(first.frame.albedo - fresh.frame.albedo).max() > 0.01

@@ -173,3 +173,31 @@ def test_written_csv_reads_back_as_the_same_aus(tmp_path):
 def test_head_angles_are_the_rendered_ones():
     angles = arkit.head_angles(["AU51", "AU54", "AU56"], np.array([[1.0, 0.5, 0.25]]))[0]
     assert angles == pytest.approx([math.radians(30), math.radians(12.5), math.radians(5)])
+
+
+def test_cli_export_arkit_with_dry_run_writes_only_the_csv(tmp_path):
+    from pipeline import cli
+
+    job = tmp_path / "job.yaml"
+    job.write_text(
+        "job: take\nexpression:\n  poses: {smile: {aus: {L12: 0.6, 26: 0.4}}}\n"
+        "  keyframes: [{time: 0, pose: neutral}, {time: 1, pose: smile}]\n"
+        "  life: {gaze: false, sway: false, breathing: false, seed: 1}\n"
+        "timeline: {fps: 4, frames: 5}\n"
+    )
+    out = tmp_path / "out"
+    assert cli.main([str(job), "--dry-run", "--export-arkit", "--output", str(out)]) == 0
+    assert sorted(p.name for p in (out / "take").iterdir()) == ["take.arkit.csv"]
+    lines = (out / "take" / "take.arkit.csv").read_text().splitlines()
+    assert lines[0] == RECORDED_HEADER and len(lines) == 6
+    assert [line.split(",")[0] for line in lines[1:3]] == ["00:00:00:00.000", "00:00:00:15.000"]
+    columns = lines[0].split(",")
+    last = dict(zip(columns, lines[-1].split(","), strict=True))
+    assert float(last["MouthSmileLeft"]) == pytest.approx(0.6)
+    assert float(last["MouthSmileRight"]) == 0.0
+    assert float(last["JawOpen"]) == pytest.approx(0.2)  # AU 26 0.4 opens the jaw 0.2
+    blinks = [float(dict(zip(columns, row.split(","), strict=True))["EyeBlinkLeft"])
+              for row in lines[1:]]  # fmt: skip
+    track = importers.load_track(out / "take" / "take.arkit.csv")
+    assert track.column("L12")[-1] == pytest.approx(0.6)
+    assert track.column("45").tolist() == pytest.approx(blinks, abs=1e-6)  # life's blinks

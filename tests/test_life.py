@@ -124,8 +124,8 @@ def test_config_life_key(tmp_path):
     assert cfg.life == LifeConfig(blink=True, gaze=False, sway=True, breathing=True, seed=3)
     assert [k.pose.aus for k in cfg.keyframes] == [{}]  # life alone: over a neutral face
     assert config.load(_job(tmp_path, "{life: true}"), {}).life == LifeConfig()
-    assert config.load(_job(tmp_path, "{envelopes: [{au: 12, onset: 0, apex_start: 0.5, "
-                                      "apex_end: 1, offset: 1.5, peak: C}]}"), {}).life is None
+    envelope = "{envelopes: [{au: 12, onset: 0, apex_start: 0.5, apex_end: 1, offset: 1.5}]}"
+    assert config.load(_job(tmp_path, envelope), {}).life is None
 
 
 @pytest.mark.parametrize(

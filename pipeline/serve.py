@@ -96,6 +96,8 @@ CAMERA_KEYS = ("yaw", "pitch", "distance", "fov", "target")
 MESSAGE_KEYS = ("id", "action", "frame", *POSE_KEYS, "camera", "lighting", "mode")
 SEED_KEYS = ("qa", "ws", "ed", "rf", "tg")
 """Raise/lower key pairs of the seed's viewer, for the config's first five zones."""
+MAX_SCENES = 4
+"""Scenes (one per lighting and mode) kept loaded; the least recently used goes first."""
 WEB = Path(__file__).resolve().parent / "web"
 WEB_FILES = {"index.html": "text/html", "app.js": "text/javascript", "style.css": "text/css"}
 
@@ -373,7 +375,11 @@ class Studio:
         from pipeline import render
 
         key = (job.render.lighting, job.render.mode)
-        if key not in self._renderers:
+        if key in self._renderers:
+            self._renderers[key] = self._renderers.pop(key)  # most recently used last
+        else:
+            while len(self._renderers) >= MAX_SCENES:  # each holds its textures and BVH
+                self._renderers.pop(next(iter(self._renderers)))
             started = time.perf_counter()
             self._renderers[key] = render.Renderer(self.rig, job.camera, job.render, self.variant)
             LOG.info(
@@ -710,7 +716,8 @@ def make_app(studio: Studio, worker: Worker, hosts: Callable[[], Sequence[str]])
         if request.headers.get("Host", "").lower() not in {h.lower() for h in hosts()}:
             return web.Response(status=403, text="unknown Host\n")
         response = await handler(request)
-        response.headers.setdefault("Cache-Control", "no-store")
+        if not response.prepared:  # a websocket's headers are already sent
+            response.headers.setdefault("Cache-Control", "no-store")
         return response
 
     async def page(request: web.Request) -> web.StreamResponse:

@@ -47,7 +47,7 @@ from typing import Any
 
 import yaml
 
-from pipeline import config_rig, facs
+from pipeline import config_rig, facs, identity
 from pipeline.errors import EXCERPT_CHARS, ConfigError, excerpt
 
 Path_ = tuple[str | int, ...]
@@ -247,6 +247,7 @@ class JobConfig:
     render: RenderConfig
     output: OutputConfig
     config_hash: str
+    identity: identity.IdentityParams = identity.BASE
     is_atlas: bool = False
     dataset: DatasetConfig | None = None
     life: LifeConfig | None = None
@@ -794,11 +795,17 @@ DATASET = _section(
     val_fraction=_num(0.0, 1.0, _D.val_fraction),
     segmentation=_flag(_D.segmentation),
 )
+IDENTITY = _section(
+    "a person on the head asset (pipeline/identity.py): a seed samples every field, "
+    "explicit fields override it; without it, the asset's own head",
+    seed=_int(0, 2**31 - 1, doc="samples a person (identity.from_seed)"),
+    **{name: _num(lo, hi, doc=doc) for name, (lo, hi, doc) in identity.ranges().items()},
+)
 CONFIG = _section(
     "a Mimika job (pipeline/config.py)",
     extends=_PATH,
     job=_NAME,
-    head=_section(asset=_PATH),
+    head=_section(asset=_PATH, identity=IDENTITY),
     zones=_entries(ZONE, "named deformation zones", _NAME_PATTERN),
     mechanisms=MECHANISMS,
     expression=EXPRESSION,
@@ -1021,6 +1028,7 @@ def validate(
             asset = str(resolved)
     else:
         asset = str(default_head())
+    person = _identity(ck, head.get("identity"), ("head", "identity"))
 
     zones = _zones(ck, top.get("zones"))
     mechanisms = config_rig.parse(ck, top.get("mechanisms"), ("mechanisms",))
@@ -1068,11 +1076,27 @@ def validate(
         render=render,
         output=output,
         config_hash=config_hash,
+        identity=person,
         life=life,
         is_atlas=is_atlas,
         dataset=dataset,
         marks=marks,
     )
+
+
+def _identity(ck: _Checker, value: Any, path: Path_) -> identity.IdentityParams:
+    """``head.identity``: ``identity.from_seed(seed)`` (or the base head) with the
+    explicit fields replaced."""
+    spec = ck.mapping(value, path, keys_of(IDENTITY))
+    seed = ck.get(IDENTITY, spec, "seed", path) if "seed" in spec else None
+    fields = {}
+    for key in spec:
+        if key != "seed" and key in (IDENTITY.fields or {}):
+            number = ck.get(IDENTITY, spec, key, path)
+            if number is not None:
+                fields[key] = float(number)
+    person = identity.from_seed(seed) if seed is not None else identity.BASE
+    return dataclasses.replace(person, **fields)
 
 
 def _zones(ck: _Checker, value: Any) -> tuple[ZoneConfig, ...]:

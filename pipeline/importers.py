@@ -972,7 +972,7 @@ def _no_options(kind: str, options: dict[str, Any]) -> None:
     """Options given for another format are a mistake the user should hear about."""
     given = [name for name, value in options.items() if value is not None]
     if given:
-        raise ValueError(f"options {', '.join(given)} do not apply to a {kind}")
+        raise ValueError(f"options {', '.join(given)} do not apply to {kind}")
 
 
 def load_live_link_csv(
@@ -1266,6 +1266,8 @@ def load_csv(path: str | Path, **options: Any) -> AUTrack:
     for a Live Link Face file)."""
     path = Path(path)
     try:
+        if not stat.S_ISREG(path.stat().st_mode):  # a FIFO would block the peek below
+            raise OSError(0, "not a regular file")
         with path.open("rb") as stream:
             head = stream.read(1 << 16).decode("utf-8-sig", errors="replace")
     except (OSError, ValueError):
@@ -1275,14 +1277,14 @@ def load_csv(path: str | Path, **options: Any) -> AUTrack:
     modelled = options.pop("modelled", None)
     if "timecode" in columns and "blendshapecount" in columns:
         keep = ("head_pose", "full_angle_deg", "source_fps")
-        _no_options("Live Link Face CSV", {k: v for k, v in options.items() if k not in keep})
+        _no_options("a Live Link Face CSV", {k: v for k, v in options.items() if k not in keep})
         return load_live_link_csv(
             path, modelled=modelled, **{k: v for k, v in options.items() if k in keep}
         )
     if columns & set(_ARKIT_BY_LOWER):
-        _no_options("MediaPipe CSV", {k: v for k, v in options.items() if k != "source_fps"})
+        _no_options("a MediaPipe CSV", {k: v for k, v in options.items() if k != "source_fps"})
         return load_mediapipe_csv(path, modelled=modelled, source_fps=options.get("source_fps"))
-    _no_options("OpenFace CSV", {k: v for k, v in options.items() if k == "source_fps"})
+    _no_options("an OpenFace CSV", {k: v for k, v in options.items() if k == "source_fps"})
     return load_openface_csv(path, modelled=modelled, **options)
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import attach
+from pipeline import attach, identity
 from pipeline import muscles as muscle_math
 from pipeline.assets.mesh import vertex_normals
 from pipeline.config import JobConfig, ZoneConfig
@@ -218,6 +218,11 @@ class Rig:
     eyelids : EyelidArrays or None
     bindings : tuple of attach.SkinBinding
         Parts posed on the skin's triangles (lashes; asset ``bindings.npz``).
+    images : dict of str to (H, W, 3) float32
+        In-memory linear textures (row 0 on top) that replace the file of the same role
+        in ``textures``: an identity's albedos (``pipeline.identity``).
+    colours : dict of str to (3,) float
+        Linear RGB of untextured materials by part role (an identity's ``lashes``).
     """
 
     skin: MeshPart
@@ -234,6 +239,8 @@ class Rig:
     jaw: JawArrays | None = None
     eyelids: EyelidArrays | None = None
     bindings: tuple[attach.SkinBinding, ...] = ()
+    images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    colours: dict[str, tuple[float, float, float]] = field(default_factory=dict)
 
     @property
     def n_vertices(self) -> int:
@@ -800,7 +807,7 @@ def triangle_basis(positions: np.ndarray, mask: np.ndarray, corners: np.ndarray)
 
 
 def build(config: JobConfig) -> Rig:
-    """Load the asset and build every zone once.
+    """Load the asset, build every zone once and apply the config's identity.
 
     Raises ``AssetError`` (with the zone's config position) for a zone naming an
     unknown group or selecting no vertex.
@@ -837,7 +844,7 @@ def build(config: JobConfig) -> Rig:
     muscle_arrays, jaw_arrays, eyelid_arrays = build_mechanisms(
         config.mechanisms, points, parts, metadata, len(config.zones)
     )
-    return Rig(
+    base = Rig(
         skin=skin,
         parts=parts,
         channel_names=tuple(z.name for z in config.zones) + mechanism_channels(config.mechanisms),
@@ -853,6 +860,8 @@ def build(config: JobConfig) -> Rig:
         eyelids=eyelid_arrays,
         bindings=attach.load(config.asset, {p.name: len(p.positions) for p in parts}, n_vertices),
     )
+    # The zones, muscles and bases are built on the base head; a person is offsets on it.
+    return identity.apply(base, config.identity)
 
 
 def _edge_distance(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:

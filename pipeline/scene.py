@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import wrinkles
+from pipeline import identity, wrinkles
 from pipeline.camera import camera_origin
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.rig import MeshPart, Rig
@@ -124,7 +124,7 @@ def skin_bsdf(rig: Rig, mode: str = "textured") -> dict[str, Any]:
     tex = rig.textures
     principled: dict[str, Any] = {
         "type": "principled",
-        "base_color": {"type": "bitmap", "filename": str(tex["skin_albedo"])},
+        "base_color": albedo_texture(rig, "skin_albedo"),
         "roughness": 0.52,
         "specular": 0.45,
         "sheen": 0.2,
@@ -179,7 +179,7 @@ def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any
     if part.role == "eye" and "eye_albedo" in rig.textures:
         return {
             "type": "principled",
-            "base_color": {"type": "bitmap", "filename": str(rig.textures["eye_albedo"])},
+            "base_color": albedo_texture(rig, "eye_albedo"),
             "roughness": 0.25,
             "specular": 0.5,
             "clearcoat": 1.0,
@@ -203,17 +203,29 @@ def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any
             "specular": 0.4,
         }
     if part.role == "lashes":
-        # Thin hair strands, seen from both sides.
+        # Thin hair strands, seen from both sides; an identity gives its hair's colour.
+        lashes = list(rig.colours.get("lashes", identity.LASH_BASE_RGB))
         return {
             "type": "twosided",
             "bsdf": {
                 "type": "principled",
-                "base_color": {"type": "rgb", "value": [0.018, 0.012, 0.009]},
+                "base_color": {"type": "rgb", "value": lashes},
                 "roughness": 0.45,
                 "specular": 0.4,
             },
         }
     return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}
+
+
+def albedo_texture(rig: Rig, role: str) -> dict[str, Any]:
+    """A bitmap of texture ``role``: the rig's in-memory image (an identity's, linear)
+    where it has one, else the asset's file."""
+    if role not in rig.images:
+        return {"type": "bitmap", "filename": str(rig.textures[role])}
+    import mitsuba as mi
+
+    # A copy: Mitsuba takes writable arrays only, and the rig's are read-only.
+    return {"type": "bitmap", "bitmap": mi.Bitmap(np.array(rig.images[role]))}
 
 
 def _part_albedo(rig: Rig, part: MeshPart, texture: str, rgb: list[float]) -> dict[str, Any]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from pathlib import Path
 
@@ -601,7 +602,7 @@ def test_csv_header_picks_the_importer_and_refuses_foreign_options(tmp_path):
     path = live_link(tmp_path, "1:00:00:00,61,0,0,0,0")
     with pytest.raises(ValueError, match="options scale do not apply to a Live Link Face CSV"):
         importers.load_track(path, scale="0-5")
-    with pytest.raises(ValueError, match="source_fps do not apply to a OpenFace CSV"):
+    with pytest.raises(ValueError, match="source_fps do not apply to an OpenFace CSV"):
         importers.load_track(DATA / "openface_2.2.csv", source_fps=30.0)
 
 
@@ -667,3 +668,10 @@ def test_mediapipe_json_errors_name_file_and_line(tmp_path, frames, line, reason
     with pytest.raises(TrackFileError) as info:
         importers.load_track(path)
     assert str(info.value).startswith(f"{path}:{line}") and reason in str(info.value)
+
+
+def test_a_fifo_named_csv_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "take.csv"
+    os.mkfifo(fifo)  # the header peek must not open it: nothing would ever write to it
+    with pytest.raises(TrackFileError, match=r"take.csv:1: cannot read: not a regular file"):
+        importers.load_track(fifo)

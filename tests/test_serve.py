@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers import REPO, make_toy_asset, write_config
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from pipeline import config, serve
@@ -303,3 +305,39 @@ def test_the_example_client_gets_the_jpeg_and_the_label(studio, tmp_path, capsys
     assert label["aus"] == {"L4": 0.5, "AU12": 0.8}
     assert decode_bytes((tmp_path / "live.jpg").read_bytes()).shape == (*SIZE, 3)
     assert "aus.12: 3 is out of range" in capsys.readouterr().err
+
+
+_SCALARS = st.one_of(
+    st.none(), st.booleans(), st.integers(-(2**70), 2**70), st.floats(allow_nan=False),
+    st.text(max_size=8), st.sampled_from(["C", "AU12", "L4", "happiness", "clay", "12"]),
+)  # fmt: skip
+_KEYS = st.one_of(
+    st.sampled_from(serve.MESSAGE_KEYS + serve.CAMERA_KEYS + ("12", "L4", "R46", "brow")),
+    st.text(max_size=6),
+)
+_VALUES = st.recursive(
+    _SCALARS,
+    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(_KEYS, inner, max_size=4)),
+    max_leaves=12,
+)
+
+
+@settings(
+    max_examples=200,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(message=st.dictionaries(_KEYS, _VALUES, max_size=6))
+def test_any_message_is_a_request_or_an_error_reply_never_a_crash(studio, message):
+    try:
+        text = json.dumps(message)
+    except ValueError:  # infinities: the browser's JSON never sends them
+        return
+    try:
+        request = studio.request(serve.parse_message(text))
+    except ConfigError as exc:
+        assert exc.problems and all(p.startswith("message") for p in exc.problems), exc.problems
+    else:
+        assert request.job.n_frames == 1 and request.action in serve.ACTIONS

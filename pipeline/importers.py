@@ -1033,18 +1033,23 @@ def load_live_link_csv(
     head: dict[str, np.ndarray] = {}
     spelled: dict[str, str] = {}
     unknown = []
+    used: list[tuple[int, str]] = []  # (column, ARKit or head name) of the curves read
     for c, name in enumerate(names):
-        if c == time_col or lower[c] in ("blendshapecount",):
+        if c == time_col or lower[c] == "blendshapecount":
             continue
         target = _ARKIT_BY_LOWER.get(lower[c]) or _HEAD_BY_LOWER.get(lower[c])
         if target is None:
             unknown.append(name)
-            continue
-        column = np.array(
-            [_float_cells(path, [name], line, [row[c]])[0] for line, row in rows], np.float64
-        )
-        (weights if target in _ARKIT_BY_LOWER.values() else head)[target] = column
-        spelled[target] = name
+        else:
+            used.append((c, target))
+            spelled[target] = name
+    picked = [names[c] for c, _ in used]
+    cells = np.array(
+        [_float_cells(path, picked, line, [row[c] for c, _ in used]) for line, row in rows],
+        np.float64,
+    ).reshape(len(rows), len(used))
+    for k, (_, target) in enumerate(used):
+        (weights if target in _ARKIT_BY_LOWER.values() else head)[target] = cells[:, k]
     if unknown:
         warnings.append(f"unknown columns ignored: {_listed(unknown)}")
     return _arkit_track(

@@ -19,6 +19,12 @@ Formats (selected by file suffix in ``IMPORTERS``)::
     expression: {from: poses/smile.facs}          # FACSHuman pose, load_facs
     expression: {from: clips/blink.fani, clip_seconds: 2.0}   # load_fani
     expression: {from: video_openface.csv, head_pose: true}   # load_openface_csv
+    expression: {from: take.csv, options: {head_pose: true}}  # Live Link Face, load_live_link_csv
+    expression: {from: scores.csv}                            # MediaPipe, load_mediapipe_csv
+    expression: {from: result.json}                           # MediaPipe, load_mediapipe_json
+
+A ``.csv`` is read by its header (``load_csv``). ARKit / MediaPipe blendshape names map
+to AU keys by ``pipeline.arkit``'s table.
 
 FACSHuman target names (``.facs`` and ``.fani`` keys) map to AU keys like this:
 

@@ -15,13 +15,14 @@ under ``<root>/<job>/``::
     dataset.json                    datasheet: counts and histograms of every sampled quantity
     manifest.json, contact_sheet.jpg
 
-A sample is drawn from its own generator, seeded by ``(dataset.seed, index)``, with a
-fixed order of draws, so sample i is the same in any subset, order or process: shards
-and workers split the indices freely (``plan``, ``render_samples``, ``finalize``).
-For each sample, in order: the split (when splitting by sample), identity, emotion (by
-weight), intensity, per preset AU a scale in [1 - au_jitter, 1 + au_jitter] and whether
-it drops out, head yaw/pitch/roll, gaze yaw/pitch, camera distance/yaw/pitch, lighting
-preset, its rotation about the vertical axis and the render mode. Expression AUs come
+A sample is drawn from its own generators, seeded by ``(dataset.seed, index, 0)`` and
+``(..., 1)`` for its AUs, with a fixed order of draws, so sample i is the same in any
+subset, order or process: shards and workers split the indices freely (``plan``,
+``render_samples``, ``finalize``). For each sample, in order: the split (when splitting
+by sample), identity, emotion (by weight), intensity, head yaw/pitch/roll, gaze
+yaw/pitch, camera distance/yaw/pitch, lighting preset, its rotation about the vertical
+axis and the render mode; and from the AU stream, per preset AU a scale in
+[1 - au_jitter, 1 + au_jitter] and whether it drops out. Expression AUs come
 from the mapping's emotion presets (``facs.PRESETS``), so AUs co-occur as the emotion's
 do; head pose and gaze become AUs 51-56 and 61-64 at the angles ``pipeline.headpose``
 gives a full contraction.
@@ -169,7 +170,10 @@ def val_identities(ds: DatasetConfig) -> frozenset[int]:
 def draw(ds: DatasetConfig, index: int, val: frozenset[int] = frozenset()) -> Sample:
     """Sample ``index`` of the data set (see the module docstring for the draw order);
     ``val`` is ``val_identities(ds)``, passed in so that it is computed once."""
-    rng = np.random.default_rng([ds.seed, index])
+    rng = np.random.default_rng([ds.seed, index, 0])
+    # The AU draws have their own stream: a preset with more or fewer AUs (another
+    # mapping, a retuned table) changes those, not the pose, camera or lighting.
+    au_rng = np.random.default_rng([ds.seed, index, 1])
     by_sample_val = rng.random() < ds.val_fraction
     identity = int(rng.integers(ds.identities)) if ds.identities > 0 else None
     if ds.identities >= 2:
@@ -184,8 +188,8 @@ def draw(ds: DatasetConfig, index: int, val: frozenset[int] = frozenset()) -> Sa
     if emotion != DATASET_NEUTRAL:
         preset = facs.emotion_aus(emotion, ds.mapping, intensity)
         for key, value in preset.items():
-            scale = 1.0 + ds.au_jitter * (2.0 * rng.random() - 1.0)
-            dropped = rng.random() < ds.au_dropout
+            scale = 1.0 + ds.au_jitter * (2.0 * au_rng.random() - 1.0)
+            dropped = au_rng.random() < ds.au_dropout
             if not dropped:
                 aus[str(key)] = float(np.clip(value * scale, 0.0, 1.0))
         if not aus and preset:  # never an emotion label on a neutral face

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import functools
+import json
 import os
 import shutil
 import tempfile
@@ -54,7 +55,8 @@ def import_ray() -> Any:
 
 
 class RenderWorker:
-    """One Ray actor's state: the job's rig, expression and scene, built once."""
+    """One Ray actor's state, built once: the job's rig, expression and scene, or for a
+    data set its ``dataset.SampleRenderer`` (rig, identities, one scene per lighting/mode)."""
 
     def __init__(self, config: JobConfig, threads: int):
         from pipeline import jit
@@ -65,6 +67,14 @@ class RenderWorker:
         from pipeline import render, runner
 
         dr.set_thread_count(threads)
+        self.scratch = Path(tempfile.mkdtemp(prefix="mimika-ray-"))
+        self.config = config
+        self.samples = None
+        if config.dataset is not None:
+            from pipeline import dataset
+
+            self.samples = dataset.SampleRenderer(config)
+            return
         self.variant = render.select_variant(config.render.variant)
         self.prepared = runner.plan(config)
         self.renderer = render.Renderer(
@@ -75,17 +85,28 @@ class RenderWorker:
             with_masks="exr" in config.output.kinds,
         )
         self.backend = jit.backend(prefer_cuda=self.variant.startswith("cuda"))
-        self.scratch = Path(tempfile.mkdtemp(prefix="mimika-ray-"))
 
     def pid(self) -> int:
         """This worker's process id."""
         return os.getpid()
 
+    def _take(self, names: list[str]) -> list[tuple[str, bytes]]:
+        """Read and remove files written into the scratch folder, in ``names`` order."""
+        blobs = []
+        for name in names:
+            path = self.scratch / name
+            blobs.append((name, path.read_bytes()))
+            path.unlink()
+        return blobs
+
     def render(self, chunk: list[int], hashes: dict[int, str]) -> list[FrameResult]:
         """Pose ``chunk`` in one Dr.Jit launch, render and encode each frame; ``hashes``
         (the driver's, so that they never depend on this node's versions) go into the
-        state records."""
+        state records. A data set's samples go through ``dataset.render_samples``."""
         from pipeline import runner
+
+        if self.samples is not None:
+            return self._render_samples(chunk)
 
         prepared = self.prepared
         config, the_rig, expr = prepared.config, prepared.rig, prepared.expr
@@ -107,18 +128,29 @@ class RenderWorker:
                 deform_each,
             )
             names = [*runner.frame_files(config, index).values(), f"state/{index + 1:04d}.json"]
-            blobs = []
-            for name in names:
-                path = self.scratch / name
-                blobs.append((name, path.read_bytes()))
-                path.unlink()
-            return index, blobs, timings
+            return index, self._take(names), timings
 
         # As in the plain executor, frame n is finished and encoded while n + 1 renders.
         with outputs.BackgroundWriter(runner.WRITE_QUEUE, on_done=results.append) as writer:
             for k, index in enumerate(chunk):
                 frame_camera, passes = runner.frame_passes(prepared, self.renderer, posed, k, index)
                 writer.submit(functools.partial(encode, index, frame_camera, passes))
+        return results
+
+    def _render_samples(self, chunk: list[int]) -> list[FrameResult]:
+        from pipeline import dataset
+
+        config = self.config
+        rendered, _ = dataset.render_samples(
+            config, chunk, self.scratch, self.samples, log=lambda message: None
+        )
+        results = []
+        for index in rendered:
+            state = dataset.state_path(self.scratch, index)
+            timings = json.loads(state.read_text())["seconds"]
+            names = [*dataset.sample_files(config, index).values()]
+            names.append(state.relative_to(self.scratch).as_posix())
+            results.append((index, self._take(names), timings))
         return results
 
     def __del__(self) -> None:
@@ -175,6 +207,23 @@ class RayExecutor:
     ) -> list[int]:
         """Render ``todo`` on the workers and write each frame into the job folder as it
         arrives; returns the indices in the order they were written."""
+        return self.render_indices(
+            prepared.config, prepared.job_dir, prepared.hashes, todo, tick, stop_requested,
+            add_seconds,
+        )  # fmt: skip
+
+    def render_indices(
+        self,
+        config: JobConfig,
+        job_dir: Path,
+        hashes: dict[int, str],
+        todo: list[int],
+        tick: Callable[[int, int], None] | None,
+        stop_requested: Callable[[], bool],
+        add_seconds: Callable[[dict[str, float]], None],
+    ) -> list[int]:
+        """``render`` for a job's frames or a data set's samples (``hashes`` may be empty
+        for samples, whose workers hash them); the indices in the order written."""
         if not todo:
             return []
         ray = import_ray()
@@ -190,17 +239,20 @@ class RayExecutor:
                 max_task_retries=RESTARTS,
             )
             actors = [
-                actor_class.remote(prepared.config, self.worker_cpus)
-                for _ in range(min(count, len(todo)))
+                actor_class.remote(config, self.worker_cpus) for _ in range(min(count, len(todo)))
             ]
-            return self._drive(ray, actors, prepared, todo, tick, stop_requested, add_seconds)
+            return self._drive(
+                ray, actors, job_dir, hashes, todo, tick, stop_requested, add_seconds
+            )
         finally:
             for actor in actors:
                 ray.kill(actor)
             if started_here:
                 ray.shutdown()
 
-    def _drive(self, ray, actors, prepared, todo, tick, stop_requested, add_seconds) -> list[int]:
+    def _drive(
+        self, ray, actors, job_dir, hashes, todo, tick, stop_requested, add_seconds
+    ) -> list[int]:
         size = max(1, min(MAX_CHUNK, -(-len(todo) // (2 * IN_FLIGHT * len(actors)))))
         queue = collections.deque(todo[i : i + size] for i in range(0, len(todo), size))
         pending: dict[Any, tuple[Any, list[int]]] = {}
@@ -209,8 +261,8 @@ class RayExecutor:
 
         def submit(actor) -> None:
             chunk = queue.popleft()
-            hashes = {i: prepared.hashes[i] for i in chunk}
-            pending[actor.render.remote(chunk, hashes)] = (actor, chunk)
+            wanted = {i: hashes[i] for i in chunk if i in hashes}
+            pending[actor.render.remote(chunk, wanted)] = (actor, chunk)
 
         for _ in range(IN_FLIGHT):
             for actor in alive:
@@ -242,7 +294,7 @@ class RayExecutor:
                 for index, blobs, timings in results:
                     t0 = time.perf_counter()
                     for name, data in blobs:  # the state record is last
-                        outputs.write_bytes(outputs.inside(prepared.job_dir, name), data)
+                        outputs.write_bytes(outputs.inside(job_dir, name), data)
                     add_seconds({**timings, "ray_write": time.perf_counter() - t0})
                     written.append(index)
                     if tick:

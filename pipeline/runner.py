@@ -243,6 +243,12 @@ def run(
     if config.dataset is not None:  # a data set samples its own faces (pipeline.dataset)
         from pipeline import dataset
 
+        if shard is not None or executor is not None:
+            from pipeline import scale
+
+            return scale.run_dataset(
+                config, dry_run, progress, log, stop_requested, shard, executor
+            )
         return dataset.run(config, dry_run, progress, log, stop_requested)
     from pipeline import render
 
@@ -336,7 +342,8 @@ def run(
             _write_manifest(config, job_dir, the_rig, variant, versions, seconds)
             _write_previews(config, job_dir, log)
         else:
-            _write_shard_manifest(prepared, shard, summary, executor)
+            where = "local" if executor is None else executor.describe()
+            shards.write_manifest(job_dir, shard, config, summary, versions, where)
     if shard is not None and not _missing(prepared):
         # This shard completed the job; when another shard still holds the job lock, that
         # one finds the job complete when it ends and finalizes instead.
@@ -357,31 +364,6 @@ def _missing(prepared: Plan) -> list[int]:
     ]
 
 
-def _write_shard_manifest(
-    prepared: Plan,
-    shard: shards.Shard,
-    summary: RunSummary,
-    executor: executors.RayExecutor | None,
-) -> None:
-    config = prepared.config
-    outputs.write_json(
-        shards.manifest_path(prepared.job_dir, shard),
-        {
-            "job": config.job,
-            "shard": str(shard),
-            "config_hash": config.config_hash,
-            "frames": [i + 1 for i in shards.select(config.frame_indices, shard)],
-            "rendered": [i + 1 for i in summary.rendered],
-            "skipped": [i + 1 for i in summary.skipped],
-            "variant": summary.variant,
-            "executor": "local" if executor is None else executor.describe(),
-            "host": platform.node(),
-            "versions": prepared.versions,
-            "seconds": summary.seconds,
-        },
-    )
-
-
 def finalize(
     config: JobConfig,
     log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
@@ -392,6 +374,10 @@ def finalize(
 
     Raises ``OutputError`` when a frame is missing or a run still holds the job.
     """
+    if config.dataset is not None:
+        from pipeline import scale
+
+        return scale.finalize_dataset(config, log)
     prepared = prepared or plan(config, log)
     config, job_dir = prepared.config, prepared.job_dir
     with outputs.job_lock(job_dir):
@@ -402,20 +388,11 @@ def finalize(
                 f"rendered yet (first: frame {missing[0] + 1}); run the missing shards first"
             )
         outputs.remove_stale_temporaries(job_dir)
-        seconds: dict[str, float] = {}
-        variants = set()
-        for path in sorted((job_dir / shards.SHARD_FOLDER).glob("*.json")):
-            record = outputs.read_state(path) or {}
-            if record.get("config_hash") != config.config_hash:
-                continue  # a shard manifest left by an earlier version of the job
-            variants.add(record.get("variant", ""))
-            for key, value in record.get("seconds", {}).items():
-                seconds[key] = seconds.get(key, 0.0) + value
-        if not variants:
+        variant, seconds = shards.merged_manifests(job_dir, config)
+        if not variant:  # frames rendered without --shard
             from pipeline import render
 
-            variants.add(render.select_variant(config.render.variant))
-        variant = ", ".join(sorted(variants))
+            variant = render.select_variant(config.render.variant)
         _write_manifest(config, job_dir, prepared.rig, variant, prepared.versions, seconds)
         _write_previews(config, job_dir, log)
     log(f"{config.job}: finalized {len(config.frame_indices)} frame(s) in {job_dir}")

@@ -14,12 +14,19 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import platform
 import re
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from pipeline import outputs
 from pipeline.errors import OutputError
+
+if TYPE_CHECKING:
+    from pipeline.config import JobConfig
+    from pipeline.runner import RunSummary
 
 SHARD_FOLDER = "shards"
 """Shard locks and manifests, under the job folder (no leading dot: a run's clean-up of
@@ -105,3 +112,45 @@ def lock(job_dir: Path, shard: Shard) -> Iterator[None]:
             own.close()
     finally:
         job.close()
+
+
+def write_manifest(
+    job_dir: Path,
+    shard: Shard,
+    config: JobConfig,
+    summary: RunSummary,
+    versions: dict[str, str],
+    executor: str,
+) -> None:
+    """``shards/<i>-of-<n>.json``: what this shard rendered, where, with what, how long."""
+    outputs.write_json(
+        manifest_path(job_dir, shard),
+        {
+            "job": config.job,
+            "shard": str(shard),
+            "config_hash": config.config_hash,
+            "frames": [i + 1 for i in select(config.frame_indices, shard)],
+            "rendered": [i + 1 for i in summary.rendered],
+            "skipped": [i + 1 for i in summary.skipped],
+            "variant": summary.variant,
+            "executor": executor,
+            "host": platform.node(),
+            "versions": versions,
+            "seconds": summary.seconds,
+        },
+    )
+
+
+def merged_manifests(job_dir: Path, config: JobConfig) -> tuple[str, dict[str, float]]:
+    """The variants (joined by ``, ``; empty when none) and summed seconds of the job's
+    shard manifests, leaving out those of another version of the config."""
+    seconds: dict[str, float] = {}
+    variants = set()
+    for path in sorted((job_dir / SHARD_FOLDER).glob("*.json")):
+        record = outputs.read_state(path) or {}
+        if record.get("config_hash") != config.config_hash:
+            continue
+        variants.add(record.get("variant", ""))
+        for key, value in record.get("seconds", {}).items():
+            seconds[key] = seconds.get(key, 0.0) + value
+    return ", ".join(sorted(variants)), seconds

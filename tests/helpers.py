@@ -141,9 +141,9 @@ def done_states(job: Path) -> list[Path]:
 
 
 def job_files(job: Path) -> dict[str, bytes]:
-    """Every file a finished job leaves, by path in the job folder, minus what records
-    timings or locks: ``state/`` and ``shards/`` records, the lock, and the manifest's
-    seconds (dropped from its JSON)."""
+    """Every file a finished job or data set leaves, by path in the job folder, minus what
+    records timings or locks: ``state/`` and ``shards/`` records, the lock, and the
+    manifest's seconds (dropped from its JSON)."""
     found = {}
     for path in sorted(job.rglob("*")):
         rel = path.relative_to(job).as_posix()
@@ -151,7 +151,7 @@ def job_files(job: Path) -> dict[str, bytes]:
             found[rel] = path.read_bytes()
     manifest = json.loads(found.pop("manifest.json"))
     manifest.pop("last_run_seconds")
-    for frame in manifest["frames"]:
+    for frame in manifest.get("frames", []) + manifest.get("samples", []):  # job, data set
         frame.pop("seconds")
     found["manifest.json"] = json.dumps(manifest, sort_keys=True).encode()
     return found

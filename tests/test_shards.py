@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers import TOY_CONFIG, job_files, make_toy_asset, write_config
+from helpers import REPO, TOY_CONFIG, job_files, make_toy_asset, write_config
 
 from pipeline import cli, outputs, shards
 from pipeline.errors import OutputError
@@ -102,3 +102,32 @@ def test_finalize_refuses_an_incomplete_job_then_completes_it(toy, tmp_path, cap
     assert cli.main(["finalize", str(config)]) == 0
     after = job_files(job)
     assert after == before and len(after["labels.jsonl"].splitlines()) == 5
+
+
+DATASET = """\
+extends: {repo}/configs/examples/dataset.yaml
+job: faces
+dataset:
+  samples: 5
+  identities: 3
+  lighting: {{presets: [three-point], rotation: [-45, 45]}}
+render: {{resolution: [32, 32], spp: 4}}
+outputs: {{root: {root}}}
+"""
+
+
+def test_data_set_shards_equal_the_unsharded_data_set(tmp_path):
+    config = write_config(tmp_path, DATASET.format(repo=REPO, root=tmp_path / "plain"))
+    assert cli.main([str(config), "--quiet"]) == 0
+    sharded = tmp_path / "sharded" / "faces"
+    for i in (2, 1):  # shard 1/2 completes the data set and finalizes it
+        assert (
+            cli.main([str(config), "--quiet", "--output", str(sharded.parent), "--shard", f"{i}/2"])
+            == 0
+        )
+    assert json.loads((sharded / "shards" / "2-of-2.json").read_text())["rendered"] == [3, 4, 5]
+    plain = job_files(tmp_path / "plain" / "faces")
+    assert {"labels.jsonl", "dataset.json", "train.txt", "segmentation/faces.000005.png"} <= set(
+        plain
+    )
+    assert job_files(sharded) == plain

@@ -102,6 +102,7 @@ def test_slider_changes_the_face_and_the_saved_yaml_renders_the_same_image(tmp_p
             page = browser.new_page(viewport={"width": 1500, "height": 1000})
             errors: list[str] = []
             page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.on("console", lambda m: m.type == "error" and errors.append(m.text))
             page.goto(url)
             first = wait_for_frame(page, 0)
             before, _ = shown_image(page)
@@ -139,9 +140,13 @@ def test_slider_changes_the_face_and_the_saved_yaml_renders_the_same_image(tmp_p
             zoned = wait_for_frame(page, moved)
             assert page.input_value("#zone-brow_left") == "0.1"
             page.keyboard.press("x")
-            wait_for_frame(page, zoned)
+            reset = wait_for_frame(page, zoned)
             assert page.input_value("#au-AU12") == "0"
             assert psnr(shown_image(page)[0], before) > 40
+            # The scrubber: frame 11 of happiness.yaml is its apex (AU 6 and 12 at 1).
+            page.fill("#scrub", "11")
+            wait_for_frame(page, reset)
+            assert page.input_value("#au-AU12") == page.input_value("#au-AU6") == "1"
             assert errors == []
             browser.close()
     finally:

@@ -99,6 +99,20 @@ outputs: {{root: {root}}}
 """
 
 
+DATASET_CONFIG = """\
+extends: {repo}/configs/examples/dataset.yaml
+job: faces
+dataset:
+  samples: 5
+  identities: 3
+  lighting: {{presets: [three-point], rotation: [-45, 45]}}
+render: {{resolution: [32, 32], spp: 4}}
+outputs: {{root: {root}}}
+"""
+"""A small data set of the real head (``{repo}``: the checkout, ``{root}``: output root):
+one lighting preset, so one scene per process."""
+
+
 def write_config(folder: Path, text: str | None = None, **fields: str) -> Path:
     """Write a config file (default: the toy job with ``asset`` and ``root`` filled in)."""
     path = folder / "job.yaml"

@@ -8,7 +8,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from helpers import TOY_CONFIG, job_files, make_toy_asset, write_config
+from helpers import DATASET_CONFIG, REPO, TOY_CONFIG, job_files, make_toy_asset, write_config
 
 from pipeline import cli, config, executors, runner
 
@@ -78,3 +78,14 @@ def test_a_killed_worker_has_its_frames_retried_and_the_job_completes(cluster, j
     assert killed and len(seen) == 3  # Ray restarted the killed worker, which went on
     assert sorted(summary.rendered) == list(range(FRAMES))
     assert job_files(tmp_path / "toy") == job_files(plain)
+
+
+def test_ray_renders_a_data_set_like_the_plain_executor(cluster, tmp_path):
+    path = write_config(tmp_path, DATASET_CONFIG.format(repo=REPO, root=tmp_path / "plain"))
+    assert cli.main([str(path), "--quiet"]) == 0
+    out = tmp_path / "ray"
+    argv = [str(path), "--quiet", "--output", str(out), "--executor", "ray", "--workers", "2"]
+    assert cli.main([*argv, "--worker-cpus", "1"]) == 0
+    plain = job_files(tmp_path / "plain" / "faces")
+    assert "segmentation/faces.000005.png" in plain
+    assert job_files(out / "faces") == plain

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers import REPO, TOY_CONFIG, job_files, make_toy_asset, write_config
+from helpers import DATASET_CONFIG, REPO, TOY_CONFIG, job_files, make_toy_asset, write_config
 
 from pipeline import cli, outputs, shards
 from pipeline.errors import OutputError
@@ -104,20 +104,8 @@ def test_finalize_refuses_an_incomplete_job_then_completes_it(toy, tmp_path, cap
     assert after == before and len(after["labels.jsonl"].splitlines()) == 5
 
 
-DATASET = """\
-extends: {repo}/configs/examples/dataset.yaml
-job: faces
-dataset:
-  samples: 5
-  identities: 3
-  lighting: {{presets: [three-point], rotation: [-45, 45]}}
-render: {{resolution: [32, 32], spp: 4}}
-outputs: {{root: {root}}}
-"""
-
-
 def test_data_set_shards_equal_the_unsharded_data_set(tmp_path):
-    config = write_config(tmp_path, DATASET.format(repo=REPO, root=tmp_path / "plain"))
+    config = write_config(tmp_path, DATASET_CONFIG.format(repo=REPO, root=tmp_path / "plain"))
     assert cli.main([str(config), "--quiet"]) == 0
     sharded = tmp_path / "sharded" / "faces"
     for i in (2, 1):  # shard 1/2 completes the data set and finalizes it

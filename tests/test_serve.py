@@ -206,7 +206,10 @@ def test_a_newer_request_cancels_older_ones(studio):
             ws = await client.ws_connect("/ws")
             for ident in (1, 2, 3):  # queued before the render thread runs
                 await ws.send_str(json.dumps({"id": ident, "channels": {"brow": ident / 10}}))
-            await asyncio.sleep(0.5)
+            for _ in range(2000):  # until the server has taken all three
+                if worker.cancelled == 2:
+                    break
+                await asyncio.sleep(0.01)
             worker.start()
             replies = [await next_reply(ws), await next_reply(ws)]
             assert [r["id"] for r in replies] == [3, 3]

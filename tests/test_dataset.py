@@ -202,3 +202,18 @@ def test_a_reused_scene_renders_another_identity_as_a_fresh_scene_does(tmp_path)
     np.testing.assert_allclose(swapped.frame.rgba, fresh.frame.rgba, atol=1e-5)
     if dataset._identity_module() is not None:  # identities differ in shape and colour
         assert np.abs(first.frame.albedo - fresh.frame.albedo).max() > 0.01
+
+
+@pytest.mark.parametrize("lighting", ["three-point", "environment"])
+def test_light_rotation_turns_the_lights_and_turning_back_restores_the_image(tmp_path, lighting):
+    cfg = load(
+        tmp_path, "dataset: {samples: 1, identities: 0}\nrender: {resolution: [32, 32], spp: 4}\n"
+    )
+    base = dataclasses.replace(dataset.plan(cfg)[0], lighting=lighting, light_rotation=0.0)
+    renderer = dataset.SampleRenderer(cfg)
+    images = [
+        next(iter(renderer.render([dataclasses.replace(base, light_rotation=angle)]))).frame.rgba
+        for angle in (0.0, 90.0, 0.0)
+    ]
+    assert np.abs(images[0] - images[1]).mean() > 0.01
+    np.testing.assert_allclose(images[0], images[2], atol=1e-5)

@@ -649,6 +649,80 @@ def finalize(
     _write_sheet(config, job_dir, records)
 
 
+def check(config: JobConfig, job_dir: Path) -> list[str]:
+    """Problems with the data set on disk (empty: it validates): every sample has a label
+    line whose sampled parameters are those ``plan`` draws from the config (so the same
+    seed gave the same data set), its AUs and angles are inside the config's bounds, its
+    files exist, its segmentation holds only known class ids and covers every pixel the
+    image's alpha covers (when the EXR is there), and the split lists match the labels."""
+    ds = _dataset(config)
+    problems: list[str] = []
+    path = job_dir / "labels.jsonl"
+    try:
+        records = [json.loads(line) for line in path.read_text().splitlines() if line]
+    except (OSError, ValueError) as exc:
+        return [f"{path}: unreadable ({exc})"]
+    by_sample = {r.get("sample"): r for r in records}
+    known = set(segmentation.CLASS_IDS.values())
+    for sample in plan(config):
+        where = f"{path}: sample {sample.index + 1}"
+        record = by_sample.get(sample.index + 1)
+        if record is None:
+            problems.append(f"{where}: no label")
+            continue
+        expected = json.loads(json.dumps(sample.to_json()))
+        drawn = {k: record.get(k) for k in expected}
+        if drawn != expected:
+            bad = sorted(k for k in expected if drawn[k] != expected[k])
+            problems.append(f"{where}: {', '.join(bad)} differ from what seed {ds.seed} draws")
+        aus = record.get("aus", {})
+        sampled = {k: round(float(np.float32(v)), 6) for k, v in sample.all_aus().items()}
+        if dict(aus) != {k: v for k, v in sampled.items() if v > 0}:
+            problems.append(f"{where}: AUs differ from the sampled ones")
+        if any(not 0.0 <= v <= 1.0 for v in aus.values()):
+            problems.append(f"{where}: an AU intensity is outside [0, 1]")
+        for ranges, values in (
+            ((ds.head_yaw, ds.head_pitch, ds.head_roll), sample.head),
+            ((ds.gaze_yaw, ds.gaze_pitch), sample.gaze),
+            ((ds.camera_distance, ds.camera_yaw, ds.camera_pitch), sample.camera),
+            ((ds.intensity,) if sample.aus else (), (sample.intensity,) if sample.aus else ()),
+            ((ds.light_rotation,), (sample.light_rotation,)),
+        ):
+            for (lo, hi), v in zip(ranges, values, strict=True):
+                if not lo <= v <= hi:
+                    problems.append(f"{where}: {v} is outside [{lo}, {hi}]")
+        files = record.get("files", {})
+        for rel in files.values():
+            if not (job_dir / rel).is_file():
+                problems.append(f"{where}: {rel} is missing")
+        if "segmentation" in files and (job_dir / files["segmentation"]).is_file():
+            ids = segmentation.read_png(job_dir / files["segmentation"])
+            if not set(np.unique(ids).tolist()) <= known:
+                problems.append(f"{where}: unknown class ids in {files['segmentation']}")
+            if "exr" in files and (job_dir / files["exr"]).is_file():
+                alpha = np.asarray(outputs.read_exr(job_dir / files["exr"])["A"], np.float32)
+                if ((alpha > 0) != (ids > 0)).any():
+                    problems.append(f"{where}: segmentation and alpha disagree")
+        if len(record.get("landmarks", {}).get("ibug68", {}).get("points2d", [])) != 68:
+            problems.append(f"{where}: not 68 ibug landmarks")
+    for split in ("train", "val"):
+        listed = (
+            (job_dir / f"{split}.txt").read_text().split()
+            if (job_dir / f"{split}.txt").is_file()
+            else []
+        )
+        labelled = [
+            (r["files"].get("jpg") or r["files"].get("exr") or "")
+            for r in records
+            if r.get("split") == split
+        ]
+        if listed != labelled:
+            problems.append(
+                f"{job_dir / (split + '.txt')}: does not list the {split} samples of the labels"
+            )
+    return problems
+
+
 def _write_sheet(config: JobConfig, job_dir: Path, records: Sequence[dict[str, Any]]) -> None:
     if "sheet" not in config.output.kinds or "jpg" not in config.output.kinds:
         return

@@ -177,6 +177,7 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     splits = {s: (job / f"{s}.txt").read_text().split() for s in ("train", "val")}
     assert sorted(splits["train"] + splits["val"]) == sorted(r["files"]["jpg"] for r in records)
     assert (job / "contact_sheet.jpg").is_file() and (job / "manifest.json").is_file()
+    assert dataset.check(cfg, job) == []
     again = dataset.run(cfg, log=lambda message: None)
     assert again.rendered == [] and again.skipped == [0, 1, 2]
     assert (job / "labels.jsonl").read_text().splitlines() == lines
@@ -185,6 +186,17 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     fresh = load(tmp_path / "b", body)
     redo = dataset.run(fresh, log=lambda message: None)
     assert (redo.job_dir / "labels.jsonl").read_text().splitlines() == lines
+    # The check catches a missing file, a label that another seed drew, a broken split.
+    (job / records[1]["files"]["segmentation"]).unlink()
+    tampered = dict(records[2], head_pose={"yaw": 99.0, "pitch": 0.0, "roll": 0.0})
+    text = "\n".join(json.dumps(r) for r in [records[0], records[1], tampered]) + "\n"
+    (job / "labels.jsonl").write_text(text)
+    (job / "val.txt").write_text("")
+    problems = "\n".join(dataset.check(cfg, job))
+    assert "sample 2: segmentation/ds.000002.png is missing" in problems
+    assert "sample 3: head_pose differ from what seed 11 draws" in problems
+    if any(r["split"] == "val" for r in records):
+        assert "val.txt: does not list the val samples" in problems
 
 
 def test_a_reused_scene_renders_another_identity_as_a_fresh_scene_does(tmp_path):

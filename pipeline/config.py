@@ -1357,7 +1357,8 @@ def _life(ck: _Checker, value: Any) -> LifeConfig | None:
     return LifeConfig(**parts)
 
 
-SOURCE_OPTIONS = {    ".facs": (),
+SOURCE_OPTIONS = {
+    ".facs": (),
     ".fani": ("clip_seconds",),
     ".csv": (
         "scale", "min_confidence", "head_pose", "full_angle_deg", "full_gaze_deg", "source_fps"

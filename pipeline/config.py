@@ -1360,9 +1360,15 @@ def _life(ck: _Checker, value: Any) -> LifeConfig | None:
 SOURCE_OPTIONS = {
     ".facs": (),
     ".fani": ("clip_seconds",),
+    # OpenFace's, Live Link Face's or MediaPipe's options (importers.load_csv picks by header)
     ".csv": (
-        "scale", "min_confidence", "head_pose", "full_angle_deg", "full_gaze_deg", "source_fps"
-    ),  # OpenFace's, Live Link Face's or MediaPipe's (importers.load_csv picks by header)
+        "scale",
+        "min_confidence",
+        "head_pose",
+        "full_angle_deg",
+        "full_gaze_deg",
+        "source_fps",
+    ),
     ".json": ("source_fps",),  # MediaPipe FaceLandmarker results
 }
 

@@ -1,14 +1,17 @@
 """Regenerate the sheets in docs/: render modes, lighting presets, emotions x yaws, AU atlas.
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
-        [--panel 256] [--spp 64] [--only modes,lighting,emotions,atlas] [--out docs] [--mode clay]
+        [--panel 256] [--spp 64] [--only modes,lighting,emotions,atlas,identities] [--out docs]
+        [--mode clay]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
 (three-point, studio, environment), each panel the config's apex at ``size`` x ``size``;
 ``docs/emotions.jpg``, the seven emotion configs' apexes (rows) at camera yaw -30, -15,
 0, 15 and 30 deg (columns); and ``docs/au_atlas.jpg``, ``configs/examples/au_atlas.yaml``
 (neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel
-(``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show).
+(``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show);
+``docs/identities.jpg``, 16 identities (``identity.from_seed(0..15)``) of the happiness
+config, each neutral and at its apex, at ``panel`` x ``panel``.
 """
 
 from __future__ import annotations
@@ -23,11 +26,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pipeline import config, facs, jit, media, outputs, render, rig, runner  # noqa: E402
+from pipeline import config, facs, identity, jit, media, outputs, render, rig, runner  # noqa: E402
 
 jit.prepare_llvm()
 
-SHEETS = ("modes", "lighting", "emotions", "atlas")
+SHEETS = ("modes", "lighting", "emotions", "atlas", "identities")
+IDENTITY_SEEDS = range(16)
 YAWS = (-30, -15, 0, 15, 30)
 ATLAS_CONFIG = ROOT / "configs" / "examples" / "au_atlas.yaml"
 
@@ -137,6 +141,23 @@ def main() -> None:
             f"{args.spp} spp",
         )
         print(f"wrote {args.out / f'au_atlas{suffix}.jpg'}")
+    if "identities" in wanted:
+        cfg = in_mode(config.load(ROOT / "configs" / "happiness.yaml", overrides))
+        base = rig.build(cfg)
+        images, captions = [], []
+        for seed in IDENTITY_SEEDS:
+            person = identity.from_seed(seed)
+            built = identity.apply(base, person)
+            apex = runner.job_expression(cfg, built).apex_frame
+            images += render_frames(cfg, built, cfg.render, variant, [0, apex])
+            captions += [f"seed {seed} neutral", f"melanin {person.melanin:.2f} happy"]
+        media.write_contact_sheet(
+            args.out / f"identities{suffix}.jpg", images, captions, columns=8,
+            max_width=full_width(8, args.panel),
+            title=f"16 identities (identity.from_seed 0-15), neutral and happiness apex, "
+            f"{args.mode}, {args.panel}x{args.panel}, {args.spp} spp",
+        )
+        print(f"wrote {args.out / f'identities{suffix}.jpg'}")
 
 
 if __name__ == "__main__":

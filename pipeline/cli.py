@@ -392,6 +392,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+    finally:
+        if executor is not None:  # Ray workers of a run that failed before it rendered
+            executor.close()
     if not args.dry_run:
         elapsed = time.perf_counter() - started
         print(

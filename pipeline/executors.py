@@ -20,7 +20,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -171,6 +171,8 @@ class RayExecutor:
     address: str | None = None
     workers: int | None = None
     worker_cpus: int = 2
+    _actors: list[Any] = field(default_factory=list, init=False, repr=False)
+    _started_ray: bool = field(default=False, init=False, repr=False)
 
     def describe(self) -> str:
         """One line for manifests: ``ray (2 workers x 1 CPU, local)``."""
@@ -224,31 +226,44 @@ class RayExecutor:
     ) -> list[int]:
         """``render`` for a job's frames or a data set's samples (``hashes`` may be empty
         for samples, whose workers hash them); the indices in the order written."""
-        if not todo:
-            return []
-        ray = import_ray()
-        started_here = self._connect(ray)
-        actors: list[Any] = []
         try:
-            count = self.workers or max(
-                1, int(ray.cluster_resources().get("CPU", 1)) // self.worker_cpus
-            )
-            actor_class = ray.remote(RenderWorker).options(
-                num_cpus=self.worker_cpus,
-                max_restarts=RESTARTS,
-                max_task_retries=RESTARTS,
-            )
-            actors = [
-                actor_class.remote(config, self.worker_cpus) for _ in range(min(count, len(todo)))
-            ]
+            if not todo:
+                return []
+            if not self._actors:
+                self.start(config)
+            ray = import_ray()
             return self._drive(
-                ray, actors, job_dir, hashes, todo, tick, stop_requested, add_seconds
-            )
+                ray, self._actors[: len(todo)], job_dir, hashes, todo, tick, stop_requested,
+                add_seconds,
+            )  # fmt: skip
         finally:
-            for actor in actors:
-                ray.kill(actor)
-            if started_here:
-                ray.shutdown()
+            self.close()
+
+    def start(self, config: JobConfig) -> None:
+        """Start or join Ray and create the workers, which then build their rig and scene
+        while this process plans the job (``config`` unfitted is fine: fitting the camera
+        gives the same camera again)."""
+        ray = import_ray()
+        self._started_ray = self._connect(ray)
+        count = self.workers or max(
+            1, int(ray.cluster_resources().get("CPU", 1)) // self.worker_cpus
+        )
+        actor_class = ray.remote(RenderWorker).options(
+            num_cpus=self.worker_cpus, max_restarts=RESTARTS, max_task_retries=RESTARTS
+        )
+        self._actors = [actor_class.remote(config, self.worker_cpus) for _ in range(count)]
+
+    def close(self) -> None:
+        """Stop the workers, and Ray if ``start`` started it; a no-op when not started."""
+        if not self._actors and not self._started_ray:
+            return
+        ray = import_ray()
+        for actor in self._actors:
+            ray.kill(actor)
+        self._actors = []
+        if self._started_ray:
+            ray.shutdown()
+            self._started_ray = False
 
     def _drive(
         self, ray, actors, job_dir, hashes, todo, tick, stop_requested, add_seconds

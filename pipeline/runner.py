@@ -255,6 +255,8 @@ def run(
     seconds: dict[str, float] = {}
     started = time.perf_counter()
     variant = render.select_variant(config.render.variant)
+    if executor is not None and not dry_run:
+        executor.start(config)  # its workers build rig and scene while this process plans
     prepared = plan(config, log)
     config, the_rig, expr = prepared.config, prepared.rig, prepared.expr
     job_dir, versions, hashes = prepared.job_dir, prepared.versions, prepared.hashes

@@ -64,6 +64,8 @@ def run_dataset(
         )
         return summary
     seconds = summary.seconds
+    if executor is not None:
+        executor.start(config)  # its workers build their scenes while this process checks
     with shards.lock(job_dir, shard) if shard else outputs.job_lock(job_dir):
         if shard is None:  # no other process writes the job now
             outputs.remove_stale_temporaries(job_dir)

@@ -13,7 +13,7 @@ under ``<root>/<job>/``::
                                     head pose, gaze, camera, lighting, 2D/3D landmarks
     train.txt, val.txt              the split: one image path per line
     dataset.json                    datasheet: counts and histograms of every sampled quantity
-    manifest.json, contact_sheet.jpg
+    manifest.json, contact_sheet.jpg, segmentation_sheet.jpg (the same samples' classes)
 
 A sample is drawn from its own generators, seeded by ``(dataset.seed, index, 0)`` and
 ``(..., 1)`` for its AUs, with a fixed order of draws, so sample i is the same in any
@@ -618,7 +618,7 @@ def finalize(
 ) -> None:
     """Write the job-level files from every sample's state record on disk, in index
     order: ``labels.jsonl``, ``train.txt``/``val.txt``, ``dataset.json``,
-    ``manifest.json``, ``contact_sheet.jpg``."""
+    ``manifest.json``, ``contact_sheet.jpg``, ``segmentation_sheet.jpg``."""
     states = _states(config, job_dir)
     records = [s["label"] for s in states]
     lines = [json.dumps(r, sort_keys=True) for r in records]
@@ -745,6 +745,15 @@ def _write_sheet(config: JobConfig, job_dir: Path, records: Sequence[dict[str, A
         captions,
         title=f"{config.job}  ({len(records)} of {_dataset(config).samples} samples)",
     )
+    masks = [r for r in picked if (job_dir / r["files"].get("segmentation", "")).is_file()]
+    if masks:  # the same samples' classes in the palette colours, to check them by eye
+        colours = np.array(segmentation.palette(), np.uint8).reshape(256, 3)
+        media.write_contact_sheet(
+            job_dir / "segmentation_sheet.jpg",
+            [colours[segmentation.read_png(job_dir / r["files"]["segmentation"])] for r in masks],
+            [f"{r['sample']:04d} {r['emotion']}" for r in masks],
+            title=f"{config.job}  segmentation (pipeline/segmentation.py CLASSES)",
+        )
 
 
 def run(

@@ -177,6 +177,7 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     splits = {s: (job / f"{s}.txt").read_text().split() for s in ("train", "val")}
     assert sorted(splits["train"] + splits["val"]) == sorted(r["files"]["jpg"] for r in records)
     assert (job / "contact_sheet.jpg").is_file() and (job / "manifest.json").is_file()
+    assert (job / "segmentation_sheet.jpg").is_file()
     assert dataset.check(cfg, job) == []
     again = dataset.run(cfg, log=lambda message: None)
     assert again.rendered == [] and again.skipped == [0, 1, 2]

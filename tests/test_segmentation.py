@@ -107,13 +107,16 @@ def test_skin_vertex_classes_put_landmarks_in_their_regions(head):
     assert {ids["ear_left"], ids["ear_right"]} <= set(classes.tolist())
 
 
-@pytest.mark.parametrize("yaw", [0.0, 60.0])
-def test_classes_cover_every_head_pixel(head, yaw):
+@pytest.mark.parametrize("yaw, max_depth", [(0.0, 3), (60.0, 3), (0.0, 5)])
+def test_classes_cover_every_head_pixel(head, yaw, max_depth):
     cfg, the_rig = head
     expr = runner.job_expression(cfg, the_rig)
     posed = runner.pose_frames(the_rig, expr.factors[[expr.apex_frame]])
     cam = dataclasses.replace(cfg.camera, yaw=yaw)
-    renderer = render.Renderer(the_rig, cam, cfg.render, render.select_variant("auto"))
+    settings = dataclasses.replace(cfg.render, max_depth=max_depth)  # 5: corneas in the scene
+    renderer = render.Renderer(the_rig, cam, settings, render.select_variant("auto"))
+    if max_depth == 5:
+        assert {"cornea_left", "cornea_right"} <= renderer.part_names
     parts = {name: p[0] for name, p in posed.parts.items()}
     frame = renderer.frame(posed.skin[0], cam, parts)
     hits = renderer.hit_samples(segmentation.HIT_SAMPLES)

@@ -394,11 +394,18 @@ class SampleRenderer:
 
 
 def _by_identity(samples: Sequence[Sample]) -> list[list[Sample]]:
-    """Samples grouped by identity (first appearance order), then by scene."""
+    """Samples grouped by identity (first appearance order), then by scene, in runs of at
+    most ``runner.DEFORM_CHUNK``: one group is posed in one launch, so this bounds memory
+    at a chunk's poses however many samples an identity has."""
     groups: dict[int | None, list[Sample]] = {}
     for s in samples:
         groups.setdefault(s.identity, []).append(s)
-    return [sorted(g, key=lambda s: (s.lighting, s.mode, s.index)) for g in groups.values()]
+    chunk = runner.DEFORM_CHUNK
+    out = []
+    for group in groups.values():
+        ordered = sorted(group, key=lambda s: (s.lighting, s.mode, s.index))
+        out += [ordered[i : i + chunk] for i in range(0, len(ordered), chunk)]
+    return out
 
 
 # --------------------------------------------------------------------------- files

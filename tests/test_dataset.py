@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from helpers import REPO
 
-from pipeline import config, dataset, facs, headpose, outputs, segmentation
+from pipeline import config, dataset, facs, headpose, outputs, runner, segmentation
 from pipeline.errors import ConfigError
 
 BOUNDED = """
@@ -230,3 +230,12 @@ def test_light_rotation_turns_the_lights_and_turning_back_restores_the_image(tmp
     ]
     assert np.abs(images[0] - images[1]).mean() > 0.01
     np.testing.assert_allclose(images[0], images[2], atol=1e-5)
+
+
+def test_render_groups_are_one_identity_and_bounded(tmp_path):
+    cfg = load(tmp_path, BOUNDED.replace("identities: 10", "identities: 2"))
+    samples = dataset.plan(cfg)
+    groups = dataset._by_identity(samples)
+    assert sorted(s.index for g in groups for s in g) == list(range(300))
+    assert all(0 < len(g) <= runner.DEFORM_CHUNK for g in groups)
+    assert all(len({s.identity for s in g}) == 1 for g in groups)

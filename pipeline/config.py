@@ -769,7 +769,11 @@ DATASET = _section(
     seed=_int(0, 2**31 - 1, _D.seed),
     identities=_int(0, 1_000_000, _D.identities, "distinct identities; 0: the base head only"),
     mapping=_choice(facs.MAPPINGS, _D.mapping),
-    emotions=_entries(_num(0.0, 1e6), "sampling weight per emotion (neutral included)"),
+    emotions=_entries(
+        _num(0.0, 1e6),
+        "sampling weight per emotion (neutral included)",
+        "^(" + "|".join(DATASET_EMOTIONS) + ")$",
+    ),
     intensity=_range(0.0, 1.0, _D.intensity),
     au_jitter=_num(0.0, 1.0, _D.au_jitter, "AU scale spread around the preset"),
     au_dropout=_num(0.0, 1.0, _D.au_dropout, "chance an AU of the preset is left out"),

@@ -27,15 +27,18 @@ lip_fullness    lips 1.6 mm more forward and everted (upper up, lower down)
 eye_spacing     each eye, its lids and socket 3 mm further from the midline
 cheek_fat       4.5 mm more soft tissue over the malar and buccal fat (normal)
 age             sag at 1: jowls 4 mm down, cheeks 2 mm down, lateral brows 2 mm
-                down, 1.2 mm under-eye bags, nose tip 1.5 mm down, thinner lips
+                down, under-eye bags (2.5 mm, faded near the lids), nose tip 1.5 mm
+                down, lips 0.8 mm thinner
 ==============  ==============================================================
 
 Space warps (all but the normal ones) move skin and parts alike; within 14 mm of an
 eyeball centre they are replaced by that centre's displacement (fading out by 34 mm),
 so eyeballs, corneas, lids and sockets move rigidly together and gaze and lid rotation
 keep their centres. Offsets along the skin's normals (brow ridge, cheek fat, bags) act on
-the skin only and never within 16 mm of an eye centre. Lashes are re-posed on the new
-skin through their bindings (``pipeline.attach``); teeth and mouth follow the warp.
+the skin only, along normals smoothed over ~5 mm (``NORMAL_SMOOTHING``), and fade out
+toward the lids (none within 15.5 mm of an eye centre) and the mouth corners. Lashes are
+re-posed on the new skin through their bindings (``pipeline.attach``); teeth and mouth
+follow the warp.
 
 Colour, from physical pigment models:
 
@@ -151,16 +154,18 @@ def ranges() -> dict[str, tuple[float, float, str]]:
 def from_seed(seed: int) -> IdentityParams:
     """A person sampled from ``seed`` (the same seed gives the same person).
 
-    Shape amounts are normal with standard deviation 0.5, clipped to [-1, 1]; age is
-    uniform. Melanin is log-uniform over 0.012-0.43 (very light to very dark skin), blood
-    uniform over 0.008-0.045. Hair and iris pigment follow the skin's: darker skin gets
+    Shape amounts are normal with standard deviation 0.55, clipped to [-1, 1]; age is
+    uniform. Melanin runs over 0.012-0.43 (very light to very dark skin) as
+    ``exp(log 0.012 + (log 0.43 - log 0.012) u^0.6)`` for uniform ``u``: about even in
+    lightness (log-uniform would give mostly light skin), median 0.13. Blood is uniform
+    over 0.008-0.045. Hair and iris pigment follow the skin's: darker skin gets
     dark hair and brown eyes, light skin any hair from blond to black, red now and then,
     and blue to brown eyes.
     """
     rng = np.random.default_rng([int(seed), 0x1DE47])
-    shape = {name: float(np.clip(rng.normal(0.0, 0.5), -1.0, 1.0)) for name in SHAPE_FIELDS}
+    shape = {name: float(np.clip(rng.normal(0.0, 0.55), -1.0, 1.0)) for name in SHAPE_FIELDS}
     shape["age"] = float(rng.uniform(0.0, 1.0))
-    melanin = float(np.exp(rng.uniform(np.log(0.012), np.log(0.43))))
+    melanin = float(np.exp(np.log(0.012) + np.log(0.43 / 0.012) * rng.uniform() ** 0.6))
     dark = float(np.clip((np.log(melanin) - np.log(0.05)) / (np.log(0.25) - np.log(0.05)), 0, 1))
     hair_eu = float(np.exp(rng.uniform(np.log(0.25 + 3.5 * dark), np.log(8.0))))
     hair_ph = float(rng.uniform(0.0, 0.6) + (rng.uniform(1.0, 3.0) if rng.random() < 0.1 else 0.0))

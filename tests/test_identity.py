@@ -244,3 +244,13 @@ def test_identity_rig_renders_its_albedo(head):
         centre = frame.rgba[12:28, 12:28, :3]
         means.append(float(centre.mean()))
     assert means[1] < 0.5 * means[0]
+
+
+def test_rig_build_applies_the_config_identity(tmp_path, head):
+    text = HAPPINESS.read_text().replace("extends: base.yaml", f"extends: {REPO}/configs/base.yaml")
+    path = tmp_path / "job.yaml"
+    path.write_text(text + "\nhead: {identity: {seed: 3}}\n")
+    built = rig.build(config.load(path))
+    expected = identity.apply(head, identity.from_seed(3))
+    np.testing.assert_array_equal(built.skin.positions, expected.skin.positions)
+    assert built.asset_hash == expected.asset_hash != head.asset_hash

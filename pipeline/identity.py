@@ -79,6 +79,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pipeline import attach
+from pipeline.errors import AssetError
 
 if TYPE_CHECKING:
     from pipeline.rig import Rig
@@ -409,19 +410,20 @@ class Anchors:
 
 
 def anchors(the_rig: Rig) -> Anchors:
-    """The ``Anchors`` of a rig: eye centres, iBUG-68 and named landmarks of its skin."""
+    """The ``Anchors`` of a rig: eye centres and iBUG-68 landmarks of its skin
+    (``AssetError`` without them)."""
     from pipeline.rig import eye_geometry
 
     p = the_rig.skin.positions.astype(np.float64)
     ibug = [int(i) for i in the_rig.landmarks.get("ibug68", [])]
     if len(ibug) < 68:
-        raise ValueError("identity: the asset has no iBUG-68 landmarks")
+        raise AssetError("identity: the asset has no iBUG-68 landmarks to place its fields at")
     if the_rig.eyelids is not None:
         eyes = np.asarray(the_rig.eyelids.centres, np.float64)
     else:
         found = eye_geometry(the_rig.metadata, the_rig.parts)
         if found is None:
-            raise ValueError("identity: the asset gives no eye centres")
+            raise AssetError("identity: the asset gives no eye centres")
         eyes = found[0]
 
     def mid(*ids: int) -> np.ndarray:

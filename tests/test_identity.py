@@ -254,3 +254,16 @@ def test_rig_build_applies_the_config_identity(tmp_path, head):
     expected = identity.apply(head, identity.from_seed(3))
     np.testing.assert_array_equal(built.skin.positions, expected.skin.positions)
     assert built.asset_hash == expected.asset_hash != head.asset_hash
+
+
+def test_identity_needs_landmarks(tmp_path):
+    from helpers import make_toy_asset
+
+    from pipeline.errors import AssetError
+
+    cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root="o"))
+    toy = rig.build(cfg)
+    if len(toy.landmarks.get("ibug68", [])) >= 68:
+        pytest.skip("the toy asset has iBUG-68 landmarks")
+    with pytest.raises(AssetError, match="iBUG-68"):
+        identity.apply(toy, identity.from_seed(1))

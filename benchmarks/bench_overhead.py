@@ -15,8 +15,8 @@ into a temporary folder and reports
   calls over the same poses in the same process, with nothing else running: what the
   AOV and mask passes, the scene update and the writer thread really cost (the writer
   shares the CPU with the renderer, which ``overhead`` alone would hide);
-- ``kernels_after_first_frame``: Dr.Jit kernels compiled (not found in the in-memory
-  kernel cache) in frames 2.. of the run, from ``dr.kernel_history()``.
+- ``kernels_after_first_frame``: Dr.Jit kernels that frames 2.. of the run traced for the
+  first time (by hash, from ``dr.kernel_history()``, so a warm on-disk cache hides none).
 """
 
 from __future__ import annotations
@@ -39,11 +39,17 @@ jit.prepare_llvm()
 from pipeline import config, render, rig, runner, scene  # noqa: E402
 
 
-def compiled_kernels(history: list[dict]) -> int:
-    """JIT kernels in a ``dr.kernel_history()`` that Dr.Jit had to compile or load."""
+def new_kernels(history: list[dict], seen: set[int]) -> int:
+    """JIT kernels in a ``dr.kernel_history()`` whose code is not in ``seen`` (which they
+    join): kernels a frame traced for the first time. Counted by hash, not by cache miss,
+    so that Dr.Jit's on-disk kernel cache cannot hide a kernel that only a later frame
+    needs (a run on a warm cache compiles nothing at all)."""
     import drjit as dr
 
-    return sum(1 for k in history if k["type"] == dr.KernelType.JIT and not k["cache_hit"])
+    hashes = {k["hash"] for k in history if k["type"] == dr.KernelType.JIT}
+    fresh = len(hashes - seen)
+    seen |= hashes
+    return fresh
 
 
 def measure(config_path: str, spp: int, resolution: int) -> dict:
@@ -58,11 +64,12 @@ def measure(config_path: str, spp: int, resolution: int) -> dict:
     cfg = dataclasses.replace(cfg, output=dataclasses.replace(cfg.output, kinds=("jpg", "exr")))
     per_frame: list[int] = []
     marks: list[float] = []
+    seen: set[int] = set()
 
     def progress(total: int):
         def tick(done: int, index: int) -> None:
             marks.append(time.perf_counter())
-            per_frame.append(compiled_kernels(dr.kernel_history()))
+            per_frame.append(new_kernels(dr.kernel_history(), seen))
 
         return tick
 
@@ -111,7 +118,7 @@ def report(row: dict) -> str:
     return (
         f"overhead {row['spp']:3d} spp: wall/sum(render) {row['overhead']:.3f}, frame loop "
         f"{row['loop_overhead']:.3f}, loop/bare-render loop {row['vs_render_only']:.3f}, "
-        f"kernels compiled after frame 1: {row['kernels_after_first_frame']} "
+        f"new kernels after frame 1: {row['kernels_after_first_frame']} "
         f"(frame 1: {row['kernels_first_frame']})  [{row['frames']} frames "
         f"{row['resolution']}^2, s: {parts}]"
     )

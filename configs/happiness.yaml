@@ -7,7 +7,10 @@ job: happiness
 expression:
   mapping: thesis
   poses:
-    smile: {emotion: happiness}
+    # The seed's section 1.2: "the mouth wide open, corners toward the ears ... the upper
+    # lip straight over the bared upper teeth". Table 1.2's set (1, 6, 12, 14) has no AU
+    # that parts the lips, so the pose adds lips apart (25) over a slightly dropped jaw.
+    smile: {emotion: happiness, aus: {"25": 1.0, "26": 0.3}}
   keyframes:
     - {time: 0.0, pose: neutral, curve: quadratic}   # seed eq. 1.3: slow start
     - {time: 1.0, pose: smile, curve: linear}        # hold the apex

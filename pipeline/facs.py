@@ -604,16 +604,18 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
     # The seed's table 1.2, disgust from its section 1.2.1; contempt is EMFACS's.
     "thesis": {
         # Brows straight up to the maximum, lids wide, a loose oval mouth (15, 16, 20 low:
-        # "without muscular tension").
+        # "without muscular tension"), the jaw dropped the whole of AU 26.
         "surprise": {"1": 1.0, "2": 1.0, "5": 0.8, "15": 0.15, "16": 0.3, "20": 0.15,
-                     "26": 0.6},
+                     "26": 1.0},
         # Inner brows up and drawn together (1 > 2, with 4), wide lids, mouth slightly
         # open and stretched sideways.
-        "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 1.0, "15": 0.3, "20": 0.7, "26": 0.35},
+        "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 1.0, "15": 0.3, "20": 0.7, "26": 0.6},
         # Brows down and together, lids tight from below, upper lip raised; AU 2 and the
         # jaw only at a trace (raised outer brows and an open jaw read as surprise).
         "anger": {"2": 0.05, "4": 1.0, "7": 0.8, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
         # Corners up toward the ears, cheeks push the lower lids up; brows inactive (1 trace).
+        # Table 1.2 has no lips-part AU for the prose's open smile: configs/happiness.yaml
+        # adds 25 and 26 to its pose.
         "happiness": {"1": 0.05, "6": 1.0, "12": 1.0, "14": 0.25},
         # Inner brow corners up, corners down, lips tight.
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8, "23": 0.35},
@@ -623,8 +625,8 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
     "emfacs": {
         "happiness": {"6": 1.0, "12": 1.0},
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
-        "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 0.7},
-        "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 1.0, "7": 0.3, "20": 0.8, "26": 0.35},
+        "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
+        "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 1.0, "7": 0.3, "20": 0.8, "26": 0.6},
         # A glare (5 with 4) and tightly pressed lips: anger needs the mouth.
         "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},

@@ -119,6 +119,9 @@ def build_skin(bp: BuildParams, t0: float, verbose: bool):
     lo_v, lo_f = decimate_with_detail(hi_v, hi_f, bp)
     lo_v, lo_f = mesh.largest_component(lo_v, lo_f)
     lo_v = mesh.project_to_surface(fn, lo_v)
+    # Before clean(), which rounds to the micrometre the OBJ keeps (the lash bindings are
+    # computed from these positions and must match the file).
+    lo_v = mesh.relax_slivers(fn, lo_v, lo_f)
     lo_v, lo_f = mesh.clean(lo_v, lo_f)
     lo_v, lo_f = _fix_nonmanifold(lo_v, lo_f)
     _log(f"decimated: {len(lo_v)} vertices, {len(lo_f)} faces", t0, verbose)
@@ -374,6 +377,7 @@ def build_asset(out_dir: str | Path = "assets/head", bp: BuildParams | None = No
     )
 
     weights = groups.vertex_weights(v, nrm, hp)
+    weights["jaw"] = groups.relax_jaw(v, f, weights["jaw"], hp)
     lms = groups.landmarks(v, nrm, hp)
 
     mesh.write_obj(out / "skin.obj", v, f, uvs, "mimika head skin (generated; see asset.json)")

@@ -118,9 +118,78 @@ def _jaw_weights(p: Array, hp: HeadParams) -> Array:
     delta = 0.0004 + 0.0140 * np.sqrt(wide)
     w = 1.0 - smoothstep(yb - delta, yb + delta, y)
     w *= smoothstep(hz - 0.020, hz + 0.006, z)
-    y_low = np.interp(z, [-0.01, 0.01, 0.04, 0.07, 0.09], [-0.080, -0.088, -0.100, -0.110, -0.113])
-    w *= smoothstep(y_low - 0.030, y_low - 0.002, y)
+    w *= smoothstep(_jaw_border_y(z) - 0.030, _jaw_border_y(z) - 0.002, y)
+    # The lower lip's share of the jaw's motion tapers to nothing at the commissure, so an
+    # open mouth is an oval with closed corners, not a box with vertical walls.
+    a = hp.mouth_half_width + 0.0015
+    share = 1.0 - smoothstep(0.45 * a, a, ax)
+    mouth_line = sculpt.mouth_line_y(hp, x)
+    near_lips = smoothstep(mouth_line - 0.018, mouth_line - 0.006, y)
+    w *= 1.0 - (1.0 - share) * near_lips * smoothstep(a + 0.024, a + 0.004, ax)
     return w.astype(np.float32)
+
+
+def _jaw_border_y(z: Array) -> Array:
+    """Height (m) of the mandible's lower border at depth ``z``."""
+    return np.interp(z, [-0.01, 0.01, 0.04, 0.07, 0.09], [-0.080, -0.088, -0.100, -0.110, -0.113])
+
+
+JAW_RELAX_DEPTH = 0.07
+"""How far behind the hinge (m) the relaxed jaw weights reach."""
+JAW_RELAX_DROP = 0.11
+"""How far below the mandible's border (m) the relaxed jaw weights reach."""
+
+
+def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Array:
+    """Jaw weights below and behind the mandible, replaced by a harmonic field on the mesh.
+
+    The formula's falloff under the chin is about 2.5 cm of surface long, while the open
+    jaw (22 deg) carries the chin's underside 3.6 cm back towards the throat: the skin
+    between folds over. A harmonic field spreads the same 1 -> 0 drop over the whole path
+    from the mandible to the lower neck (about 9 cm), and ``smoothstep`` of it joins the
+    fixed weights C1. Coincident vertices (UV seams) are welded for the solve.
+
+    Parameters
+    ----------
+    positions : (V, 3) skin vertices, head space (m); faces : (F, 3) int
+    jaw : (V,) float32 weights from :func:`vertex_weights`
+
+    Returns
+    -------
+    (V,) float32, equal to ``jaw`` outside the relaxed region.
+    """
+    import scipy.sparse as sparse
+    import scipy.sparse.linalg as sparse_linalg
+
+    p = np.asarray(positions, np.float64)
+    y, z = p[:, 1], p[:, 2]
+    hy, hz = hp.jaw_hinge[1], hp.jaw_hinge[2]
+    border = _jaw_border_y(z)
+    free = (
+        ((y < border - 0.002) | (z < hz + 0.006))
+        & (y < hy - 0.005)
+        & (z > hz - JAW_RELAX_DEPTH)
+        & (y > border - JAW_RELAX_DROP)
+    )
+    _, weld = np.unique(np.round(p / 1e-6).astype(np.int64), axis=0, return_inverse=True)
+    weld = weld.ravel()
+    n = int(weld.max()) + 1
+    wf = weld[np.asarray(faces, np.int64)]
+    edges = np.sort(np.concatenate([wf[:, [0, 1]], wf[:, [1, 2]], wf[:, [2, 0]]]), 1)
+    edges = np.unique(edges[edges[:, 0] != edges[:, 1]], axis=0)
+    adjacency = sparse.coo_matrix(
+        (np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)
+    ).tocsr()
+    adjacency = adjacency + adjacency.T
+    laplacian = (sparse.diags(np.asarray(adjacency.sum(1)).ravel()) - adjacency).tocsr()
+    value = np.zeros(n)
+    value[weld] = jaw
+    is_free = np.zeros(n, bool)
+    is_free[weld] = free
+    fi, ki = np.flatnonzero(is_free), np.flatnonzero(~is_free)
+    h = sparse_linalg.spsolve(laplacian[fi][:, fi].tocsc(), -(laplacian[fi][:, ki] @ value[ki]))
+    value[fi] = smoothstep(0.0, 1.0, np.clip(h, 0.0, 1.0))
+    return value[weld].astype(np.float32)
 
 
 def vertex_weights(positions: Array, normals: Array, hp: HeadParams) -> dict[str, Array]:

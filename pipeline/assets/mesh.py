@@ -300,3 +300,54 @@ def write_obj(path: Path, positions: Array, faces: Array, uv: Array | None = Non
     else:
         lines += [f"f {a} {b} {c}\n" for a, b, c in f1.tolist()]
     Path(path).write_text("".join(lines).replace("-0.000000", "0.000000"))
+
+
+SLIVER_QUALITY = 0.3
+"""Faces below this quality (``4 sqrt(3) area / sum of squared edges``) get relaxed."""
+
+
+def relax_slivers(fn: SDF, positions: Array, faces: Array, iterations: int = 8) -> Array:
+    """Move the vertices around sliver faces towards their neighbours' centroid, on the surface.
+
+    Quadric decimation leaves about 2 % of faces as slivers, whose normals swing under
+    any deformation (they flip under a smooth jaw opening). Each iteration moves the
+    vertices of faces below :data:`SLIVER_QUALITY` and their 1-ring by half their
+    tangential umbrella vector, at most 0.4 mm, then projects them back onto ``fn``'s
+    zero set. Border vertices stay; the topology is unchanged.
+
+    Returns
+    -------
+    (V, 3) float32 positions.
+    """
+    p = np.asarray(positions, np.float64).copy()
+    f = np.asarray(faces, np.int64)
+    n = len(p)
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1)
+    edges = np.unique(edges, axis=0)
+    adjacency = coo_matrix(
+        (np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)
+    ).tocsr()
+    adjacency = adjacency + adjacency.T
+    degree = np.maximum(np.asarray(adjacency.sum(1)).ravel(), 1.0)
+    fixed = np.zeros(n, bool)
+    fixed[np.unique(boundary_edges(f))] = True
+    for _ in range(iterations):
+        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+        cross = np.cross(b - a, c - a)
+        squares = ((b - a) ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
+        quality = 2.0 * np.sqrt(3.0) * np.linalg.norm(cross, axis=1) / np.maximum(squares, 1e-30)
+        near = np.zeros(n, bool)
+        near[f[quality < SLIVER_QUALITY].ravel()] = True
+        near |= (adjacency @ near.astype(np.float64)) > 0
+        normal = np.zeros_like(p)
+        for k in range(3):
+            np.add.at(normal, f[:, k], cross)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+        step = (adjacency @ p) / degree[:, None] - p
+        step -= (step * normal).sum(1)[:, None] * normal
+        step *= 0.5
+        step[fixed | ~near] = 0.0
+        length = np.linalg.norm(step, axis=1, keepdims=True)
+        p += step * np.minimum(1.0, 0.0004 / np.maximum(length, 1e-12))
+        p = project_to_surface(fn, p).astype(np.float64)
+    return p.astype(np.float32)

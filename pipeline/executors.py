@@ -13,6 +13,7 @@ cannot be restarted has its chunk handed to the others.
 from __future__ import annotations
 
 import collections
+import contextlib
 import functools
 import json
 import os
@@ -153,8 +154,9 @@ class RenderWorker:
             results.append((index, self._take(names), timings))
         return results
 
-    def __del__(self) -> None:
-        shutil.rmtree(getattr(self, "scratch", ""), ignore_errors=True)
+    def cleanup(self) -> None:
+        """Remove the scratch folder (``ray.kill`` would leave it behind)."""
+        shutil.rmtree(self.scratch, ignore_errors=True)
 
 
 @dataclass
@@ -258,6 +260,8 @@ class RayExecutor:
         if not self._actors and not self._started_ray:
             return
         ray = import_ray()
+        with contextlib.suppress(Exception):  # a dead worker has nothing left to clean
+            ray.get([actor.cleanup.remote() for actor in self._actors], timeout=10)
         for actor in self._actors:
             ray.kill(actor)
         self._actors = []

@@ -79,6 +79,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pipeline import attach
+from pipeline.assets.sdf import smoothstep
 from pipeline.errors import AssetError
 
 if TYPE_CHECKING:
@@ -308,14 +309,9 @@ def hair_fraction(albedo: np.ndarray, skin: np.ndarray) -> np.ndarray:
     skin_luminance = float(np.dot(skin, [0.2126, 0.7152, 0.0722]))
     green = albedo[..., 1] / np.maximum(albedo.sum(-1), 1e-6)
     skin_green = float(skin[1] / np.sum(skin))
-    dark = _smoothstep(0.80, 0.15, luminance / skin_luminance)
-    not_red = _smoothstep(skin_green - 0.08, skin_green - 0.03, green)
+    dark = smoothstep(0.80, 0.15, luminance / skin_luminance)
+    not_red = smoothstep(skin_green - 0.08, skin_green - 0.03, green)
     return (dark * not_red).astype(np.float32)
-
-
-def _smoothstep(edge0: float, edge1: float, x: np.ndarray) -> np.ndarray:
-    t = np.clip((x - edge0) / (edge1 - edge0), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
 
 
 @functools.lru_cache(maxsize=4)
@@ -374,7 +370,7 @@ def eye_albedo(
     base = _linear_image(path)
     rows = base.shape[0]
     theta = np.pi * (np.arange(rows) + 0.5) / rows
-    mask = _smoothstep(1.04 * iris_angle, 0.98 * iris_angle, theta) * _smoothstep(
+    mask = smoothstep(1.04 * iris_angle, 0.98 * iris_angle, theta) * smoothstep(
         0.95 * pupil_angle, 1.08 * pupil_angle, theta
     )
     mask = mask.astype(np.float32)
@@ -466,7 +462,7 @@ def _soft_clamp(t: np.ndarray, lo: float, hi: float, width: float) -> np.ndarray
 def _eye_weights(p: np.ndarray, eyes: np.ndarray, band: tuple[float, float]) -> np.ndarray:
     """``(2, N)``: 1 within ``band[0]`` of each eye centre, 0 beyond ``band[1]``."""
     dist = np.linalg.norm(p[None] - eyes[:, None], axis=2)
-    return 1.0 - _smoothstep(band[0], band[1], dist)
+    return 1.0 - smoothstep(band[0], band[1], dist)
 
 
 def space_offsets(p: np.ndarray, params: IdentityParams, a: Anchors) -> np.ndarray:
@@ -515,7 +511,7 @@ def lip_direction(p: np.ndarray, a: Anchors) -> np.ndarray:
     """Unit ``(N, 3)``: forward, and away from the mouth line (upper lip up, lower down)
     past 1.5 mm from it, so the lips never move into each other."""
     dy = p[:, 1] - a.mouth[1]
-    away = np.sign(dy) * 0.6 * _smoothstep(0.0015, 0.005, np.abs(dy))
+    away = np.sign(dy) * 0.6 * smoothstep(0.0015, 0.005, np.abs(dy))
     v = np.stack([np.zeros(len(p)), away, np.ones(len(p))], axis=1)
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
@@ -526,8 +522,8 @@ def lip_weights(p: np.ndarray, a: Anchors) -> np.ndarray:
     the lip front. The same at every depth of the footprint, so the lips' inner walls move
     with their fronts and never fold."""
     ellipse = np.hypot(p[:, 0] / (a.mouth_half_width + 0.001), (p[:, 1] - a.mouth[1]) / 0.013)
-    front = _smoothstep(a.mouth[2] - 0.035, a.mouth[2] - 0.02, p[:, 2])
-    return _smoothstep(1.3, 0.85, ellipse) * front
+    front = smoothstep(a.mouth[2] - 0.035, a.mouth[2] - 0.02, p[:, 2])
+    return smoothstep(1.3, 0.85, ellipse) * front
 
 
 def skin_offsets(
@@ -561,7 +557,7 @@ def skin_offsets(
     # Not on the lids and socket, nor in the mouth's corners, where the skin folds inward.
     normal *= 1.0 - _eye_weights(p, a.eyes, EYE_NORMAL_FREE).sum(0)
     mouth = np.hypot(p[:, 0] / (a.mouth_half_width + 0.002), (p[:, 1] - a.mouth[1]) / 0.008)
-    normal *= _smoothstep(1.0, 1.8, mouth)
+    normal *= smoothstep(1.0, 1.8, mouth)
     fullness = 0.0016 * params.lip_fullness - 0.0008 * params.age
     d = rigid_eyes(p, params, a) + normal[:, None] * normals
     return d + (fullness * lip_weights(p, a))[:, None] * lip_direction(p, a)
@@ -609,12 +605,6 @@ def _skin_normals(the_rig: Rig) -> np.ndarray:
         skin = the_rig.skin
         _NORMALS[key] = _frozen(smooth_normals(skin.positions, skin.faces, NORMAL_SMOOTHING))
     return _NORMALS[key]
-
-
-def _asset_folder(the_rig: Rig) -> Path | None:
-    for path in the_rig.textures.values():
-        return Path(path).parent
-    return None
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

@@ -59,9 +59,7 @@ def test_identity_topology_and_bases_are_kept(head):
     assert built.channel_names == head.channel_names
 
 
-@pytest.mark.parametrize(
-    "field_name", [f for f in identity.SHAPE_FIELDS if f != "age"] + ["age"]
-)
+@pytest.mark.parametrize("field_name", identity.SHAPE_FIELDS)
 def test_identity_fields_keep_the_skin_unfolded(head, field_name):
     """No triangle of normal size turns over (offsets along raw normals folded dozens)."""
     p0 = head.skin.positions.astype(np.float64)
@@ -96,6 +94,7 @@ def test_identity_fields_move_their_features(head):
     wide = moved(eye_spacing=1.0)
     spacing = np.ptp(wide.eyelids.centres[:, 0]) - np.ptp(head.eyelids.centres[:, 0])
     assert spacing == pytest.approx(6 * mm, abs=0.3 * mm)
+
     def wider(built, i, j):  # growth of the x distance of two iBUG points
         return abs(_ibug(built, i)[0] - _ibug(built, j)[0]) - abs(
             _ibug(head, i)[0] - _ibug(head, j)[0]
@@ -208,9 +207,7 @@ def test_from_seed_covers_the_ranges():
 
 def test_config_identity_seed_and_explicit_fields(tmp_path):
     text = "job: a\nexpression: {keyframes: [{time: 0, pose: neutral}]}\n"
-    cfg = config.load(
-        write_config(tmp_path, text + "head: {identity: {seed: 7, melanin: 0.3}}\n")
-    )
+    cfg = config.load(write_config(tmp_path, text + "head: {identity: {seed: 7, melanin: 0.3}}\n"))
     assert cfg.identity == dataclasses.replace(identity.from_seed(7), melanin=0.3)
     cfg = config.load(write_config(tmp_path, text + "head: {identity: {jaw_width: 0.5}}\n"))
     assert cfg.identity == person(jaw_width=0.5)

@@ -11,7 +11,8 @@ Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting
 (neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel
 (``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show);
 ``docs/identities.jpg``, 16 identities (``identity.from_seed(0..15)``) of the happiness
-config, each neutral and at its apex, at ``panel`` x ``panel``.
+config, each neutral and at its apex, at ``panel`` x ``panel``, and
+``docs/identity_fields.jpg``, the base head and each shape field at -1 and +1 (clay).
 """
 
 from __future__ import annotations
@@ -158,6 +159,23 @@ def main() -> None:
             f"{args.mode}, {args.panel}x{args.panel}, {args.spp} spp",
         )
         print(f"wrote {args.out / f'identities{suffix}.jpg'}")
+        clay = dataclasses.replace(cfg.render, mode="clay")
+        cases = [("base head", identity.BASE)] + [
+            (f"{name} {value:+.0f}", dataclasses.replace(identity.BASE, **{name: value}))
+            for name in identity.SHAPE_FIELDS
+            for value in ((1.0,) if name == "age" else (-1.0, 1.0))
+        ]
+        images = [
+            render_frames(cfg, identity.apply(base, person), clay, variant, [0])[0]
+            for _, person in cases
+        ]
+        media.write_contact_sheet(
+            args.out / "identity_fields.jpg", images, [name for name, _ in cases], columns=7,
+            max_width=full_width(7, args.panel),
+            title=f"identity shape fields at -1 and +1 (age at 1), neutral, clay, "
+            f"{args.panel}x{args.panel}, {args.spp} spp",
+        )
+        print(f"wrote {args.out / 'identity_fields.jpg'}")
 
 
 if __name__ == "__main__":

@@ -34,6 +34,11 @@ ON_SURFACE = 2e-5
 """Metres a mask-pass hit may lie off the skin triangle it names (float32 rounding)."""
 AOV_SPP = 4
 """Samples for the albedo/normal/depth pass: these converge far faster than shading."""
+GUIDE_SHARE = 4
+"""With denoising, the AOV pass takes ``spp // GUIDE_SHARE`` samples (at least ``AOV_SPP``):
+OIDN's result is only as clean as its albedo and normal guides (one demo frame at 256^2,
+64 spp: 16-spp guides cut the denoised error by ~13 % for ~5 % more time; 5 % more shading
+samples would cut it by ~3 %)."""
 
 
 def select_variant(requested: str) -> str:
@@ -148,6 +153,24 @@ class Renderer:
             }
         )
         self.wrinkles = wrinkles.blender(self.params, rig.textures, render.mode)
+        if self.wrinkles is not None:
+            self._warm_up_wrinkles()
+
+    def _warm_up_wrinkles(self) -> None:
+        """Crease the normal map and smooth it again, each followed by an update with no
+        change, so that the kernels of the blend, of Mitsuba's texture refresh and of its
+        read-back are compiled here, not in the first frames that crease the skin or hold
+        still. The scene's own blender, not a copy: a kernel's hash depends on its
+        buffers' alignment. Leaves the base map bit for bit (zero weights add zeros)."""
+        shape = self.wrinkles.weights.shape
+        for weights in (np.full(shape, 0.5, np.float32), np.zeros(shape, np.float32)):
+            self.wrinkles.set(weights)
+            _update_on_one_thread(self.params)
+            _update_on_one_thread(self.params)
+
+    def aov_spp(self) -> int:
+        """Samples of the AOV pass: ``AOV_SPP``, or ``spp // GUIDE_SHARE`` when denoising."""
+        return max(AOV_SPP, self.spp // GUIDE_SHARE) if self.denoise else AOV_SPP
 
     def frame(
         self,
@@ -218,7 +241,9 @@ class Renderer:
         )
         rendered = time.perf_counter()
         aov = np.array(
-            mi.render(self.scene, integrator=self.aov_integrator, spp=AOV_SPP, seed=self.seed),
+            mi.render(
+                self.scene, integrator=self.aov_integrator, spp=self.aov_spp(), seed=self.seed
+            ),
             np.float32,
         )
         finished = time.perf_counter()
@@ -357,6 +382,9 @@ class Passes:
                 np.ascontiguousarray(albedo),
                 np.ascontiguousarray(normal),
                 hdr=True,
+                # Measured: OIDN's error is lower when told the guides are clean, even
+                # those of the 4-spp pass (-4 % at 16 and 64 spp).
+                clean_aux=True,
             )
             timings["denoise"] = time.perf_counter() - start
         masks = {}

@@ -57,7 +57,8 @@ Colour, from physical pigment models:
 * Hair (brows, the cropped scalp, lashes): the eumelanin/pheomelanin absorption of
   pbrt-v4's hair model (per-unit concentration sigma_a (0.419, 0.697, 1.37) and
   (0.187, 0.4, 1.05)) mapped to an albedo with Chiang et al.'s (2016) form
-  ``exp(-2.5 sqrt(sigma_a))`` over a 1.2 % grey floor.
+  ``exp(-2.5 sqrt(sigma_a))`` over a 1.2 % grey floor; ``hair_grey`` mixes in
+  unpigmented hairs (albedo about 0.53).
 
 Spectra are integrated 400-700 nm with Wyman et al.'s (2013) analytic CIE 1931 matching
 functions under an equal-energy illuminant and turned into linear sRGB, normalised so
@@ -112,6 +113,7 @@ class IdentityParams:
     iris_pheomelanin: float = _param(0.19, 0.0, 1.0, "iris pheomelanin: green, hazel, amber")
     hair_eumelanin: float = _param(5.4, 0.0, 10.0, "hair eumelanin: 0.25 blond, 8 black")
     hair_pheomelanin: float = _param(0.22, 0.0, 4.0, "hair pheomelanin: red, auburn")
+    hair_grey: float = _param(0.0, 0.0, 1.0, "share of unpigmented (white) hairs")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -162,7 +164,7 @@ def from_seed(seed: int) -> IdentityParams:
     lightness (log-uniform would give mostly light skin), median 0.13. Blood is uniform
     over 0.008-0.045. Hair and iris pigment follow the skin's: darker skin gets
     dark hair and brown eyes, light skin any hair from blond to black, red now and then,
-    and blue to brown eyes.
+    and blue to brown eyes; hair greys with age past 0.55.
     """
     rng = np.random.default_rng([int(seed), 0x1DE47])
     shape = {name: float(np.clip(rng.normal(0.0, 0.55), -1.0, 1.0)) for name in SHAPE_FIELDS}
@@ -172,14 +174,18 @@ def from_seed(seed: int) -> IdentityParams:
     hair_eu = float(np.exp(rng.uniform(np.log(0.25 + 3.5 * dark), np.log(8.0))))
     hair_ph = float(rng.uniform(0.0, 0.6) + (rng.uniform(1.0, 3.0) if rng.random() < 0.1 else 0.0))
     iris_eu = float(rng.uniform(0.02 + 1.2 * dark, 0.4 + 2.6 * dark + 0.6 * rng.random()))
+    blood, iris_ph = float(rng.uniform(0.008, 0.045)), float(rng.uniform(0.0, 0.6))
+    # Greying starts past half the sag range, in some people much more than in others.
+    grey = float(np.clip((shape["age"] - 0.55) / 0.45, 0.0, 1.0) * rng.uniform(0.2, 1.0))
     return IdentityParams(
         **shape,
         melanin=melanin,
-        haemoglobin=float(rng.uniform(0.008, 0.045)),
+        haemoglobin=blood,
         iris_eumelanin=min(iris_eu, 4.0),
-        iris_pheomelanin=float(rng.uniform(0.0, 0.6)),
+        iris_pheomelanin=iris_ph,
         hair_eumelanin=min(hair_eu, 10.0),
         hair_pheomelanin=min(hair_ph, 4.0),
+        hair_grey=grey,
     )
 
 
@@ -212,6 +218,8 @@ HAIR_ALBEDO_K = 2.5
 mapping, K chosen so that eumelanin 0.25 is light blond (~0.4) and 8 black (~0.02)."""
 HAIR_FLOOR = 0.012
 """Grey that even black hair reflects (its cuticle), as in the painted brows."""
+WHITE_HAIR = np.array([0.55, 0.53, 0.49])
+"""Albedo of a hair without melanin (its keratin is faintly yellow)."""
 
 
 def _lobe(lam: np.ndarray, mu: float, s1: float, s2: float) -> np.ndarray:
@@ -281,10 +289,16 @@ def iris_rgb(eumelanin: float, pheomelanin: float) -> np.ndarray:
     return spectrum_to_rgb(stroma * np.exp(-2.0 * absorb))
 
 
-def hair_rgb(eumelanin: float, pheomelanin: float) -> np.ndarray:
-    """Linear sRGB albedo ``(3,)`` of hair with these melanin concentrations."""
+def hair_rgb(eumelanin: float, pheomelanin: float, grey: float = 0.0) -> np.ndarray:
+    """Linear sRGB albedo ``(3,)`` of hair with these melanin concentrations, a share
+    ``grey`` of its hairs unpigmented (``WHITE_HAIR``)."""
     sigma = eumelanin * HAIR_EUMELANIN_SIGMA + pheomelanin * HAIR_PHEOMELANIN_SIGMA
-    return HAIR_FLOOR + (1.0 - HAIR_FLOOR) * np.exp(-HAIR_ALBEDO_K * np.sqrt(sigma))
+    pigmented = HAIR_FLOOR + (1.0 - HAIR_FLOOR) * np.exp(-HAIR_ALBEDO_K * np.sqrt(sigma))
+    return (1.0 - grey) * pigmented + grey * WHITE_HAIR
+
+
+def _hair_of_params(params: IdentityParams) -> np.ndarray:
+    return hair_rgb(params.hair_eumelanin, params.hair_pheomelanin, params.hair_grey)
 
 
 LASH_BASE_RGB = (0.018, 0.012, 0.009)
@@ -350,8 +364,7 @@ def skin_albedo(path: Path, params: IdentityParams) -> np.ndarray:
     base = _linear_image(path)
     hair, _ = _hair_of(path)
     ratio = skin_rgb(params.melanin, params.haemoglobin) / skin_rgb(BASE.melanin, BASE.haemoglobin)
-    hair_new = hair_rgb(params.hair_eumelanin, params.hair_pheomelanin)
-    hair_base = hair_rgb(BASE.hair_eumelanin, BASE.hair_pheomelanin)
+    hair_new, hair_base = _hair_of_params(params), _hair_of_params(BASE)
     ratio32 = ratio.astype(np.float32)
     out = base * ratio32 + hair * (hair_new - ratio * hair_base).astype(np.float32)
     return np.clip(out, 0.0, 1.0).astype(np.float32)
@@ -693,9 +706,7 @@ IRIS_DEFAULTS = {"iris_radius": 0.00575, "pupil_radius": 0.0018}
 
 
 def _lash_colour(params: IdentityParams) -> tuple[float, float, float]:
-    scale = hair_rgb(params.hair_eumelanin, params.hair_pheomelanin) / hair_rgb(
-        BASE.hair_eumelanin, BASE.hair_pheomelanin
-    )
+    scale = _hair_of_params(params) / _hair_of_params(BASE)
     return tuple(float(min(c * s, 1.0)) for c, s in zip(LASH_BASE_RGB, scale, strict=True))
 
 

@@ -164,6 +164,11 @@ def test_iris_and_hair_models_give_blue_to_brown_and_blond_to_black():
     assert blond.mean() > 0.2 and black.max() < 0.03
     red = identity.hair_rgb(0.5, 2.5)
     assert red[0] > 2 * red[1]
+    grey = identity.hair_rgb(8.0, 0.0, grey=0.6)
+    assert grey.min() > 10 * black.max() and np.ptp(grey) < 0.05  # salt and pepper: grey
+    aged = [identity.from_seed(seed) for seed in range(200)]
+    assert all(p.hair_grey == 0.0 for p in aged if p.age < 0.55)
+    assert max(p.hair_grey for p in aged) > 0.5
 
 
 def test_hair_fraction_finds_hair_not_lips():

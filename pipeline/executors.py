@@ -18,6 +18,7 @@ import functools
 import json
 import os
 import shutil
+import signal
 import tempfile
 import time
 from collections.abc import Callable
@@ -186,6 +187,16 @@ class RayExecutor:
         """Start or join Ray; True when this call started it (and so must stop it)."""
         if ray.is_initialized():
             return False
+        # ray.init installs a SIGTERM handler that aborts the process (exit 134); keep the
+        # caller's, which stops after the frame in flight (exit 130, frames kept).
+        previous = signal.getsignal(signal.SIGTERM)
+        try:
+            return self._init(ray)
+        finally:
+            with contextlib.suppress(ValueError, TypeError):  # not the main thread / no handler
+                signal.signal(signal.SIGTERM, previous)
+
+    def _init(self, ray: Any) -> bool:
         if self.address is not None:
             try:
                 ray.init(address=self.address, log_to_driver=False)

@@ -239,3 +239,24 @@ def test_render_groups_are_one_identity_and_bounded(tmp_path):
     assert sorted(s.index for g in groups for s in g) == list(range(300))
     assert all(0 < len(g) <= runner.DEFORM_CHUNK for g in groups)
     assert all(len({s.identity for s in g}) == 1 for g in groups)
+
+
+def test_samples_rendered_in_any_order_and_grouping_give_the_same_files(tmp_path):
+    from helpers import job_files
+
+    body = (
+        "dataset: {samples: 5, seed: 5, identities: 3, "
+        "lighting: {presets: [studio, three-point]}}\n"
+        "render: {resolution: [40, 40], spp: 4}\noutputs: {kinds: [jpg, exr, sheet]}\n"
+    )
+    whole = load(tmp_path, body)
+    dataset.run(whole, log=lambda message: None)
+    split = config.load(whole.source, {"output": str(tmp_path / "split")})
+    job = tmp_path / "split" / split.job
+    renderer = dataset.SampleRenderer(split)  # one scene set, reused across both calls
+    dataset.render_samples(split, [4, 1], job, renderer, log=lambda message: None)
+    dataset.render_samples(split, [3, 0, 2], job, renderer, log=lambda message: None)
+    dataset.finalize(split, job, renderer.variant)
+    a, b = job_files(tmp_path / "out" / whole.job), job_files(job)
+    assert set(a) == set(b)
+    assert [name for name in a if a[name] != b[name]] == []

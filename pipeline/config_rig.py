@@ -177,6 +177,17 @@ class PointRef:
     depth: float = 0.0
 
 
+SMOOTHING_SIGMA = 0.0025
+"""Metres: the Gaussian a smooth linear basis is spread over (``muscles.smooth_fields``).
+Waters' angular falloff shears the skin hardest near the cone's apex, where a kink would
+show; 2.5 mm on a 1.5 mm mesh rounds it off without blurring a brow muscle's reach. The
+muscles that meet at the mouth corner use :data:`CORNER_SMOOTHING_SIGMA`."""
+CORNER_SMOOTHING_SIGMA = 0.006
+"""Metres: the mouth-corner muscles' Gaussian. Their fields pull the commissure 7-12 mm
+while the lips' inner walls there lie 1-2 mm apart; at 2.5 mm the walls folded over
+(23 flipped faces at AU 12), at 6 mm none do."""
+
+
 @dataclass(frozen=True)
 class MuscleConfig:
     """One muscle. Linear (Waters, seed eqs. 1.8-1.11) or sphincter (elliptic squeeze).
@@ -190,6 +201,9 @@ class MuscleConfig:
     Linear only: ``slide`` (the skin slides along its surface: the basis loses its
     component along the rest normal), ``bulge`` (metres the skin at the insertion moves
     outward along its normal at Cf = 1, fading with the falloff: gathered tissue).
+    Linear and ``smooth`` only: ``smoothing`` (metres, the sigma of the Gaussian that
+    spreads the basis; the smoothed basis is rescaled so the insertion still moves as
+    much as the raw one).
     Both: ``smooth`` (C1 falloffs and a diffusion of the basis over the skin),
     ``group`` (only these vertices), ``exclude`` (never these groups), ``depth``
     (metres behind the muscle's front that still move).
@@ -210,6 +224,7 @@ class MuscleConfig:
     squeeze: tuple[float, float] = (0.2, 0.2)
     pucker: float = 0.0
     smooth: bool = True
+    smoothing: float = SMOOTHING_SIGMA
     group: str | None = None
     exclude: tuple[str, ...] = ()
     depth: float = 0.03
@@ -286,6 +301,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.25,
         pull=0.017,
         exclude=["nose"],
+        smoothing=CORNER_SMOOTHING_SIGMA,
     ),
     "angular_depressor": _linear(
         _ref("ibug:54", (0.01, -0.034, 0.0), depth=0.008),
@@ -294,6 +310,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.37,
         pull=0.012,
+        smoothing=CORNER_SMOOTHING_SIGMA,
     ),
     "frontalis_inner": _linear(
         _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012),
@@ -382,6 +399,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.3,
         pull=0.016,
+        smoothing=CORNER_SMOOTHING_SIGMA,
     ),
     "buccinator": _linear(
         _ref("ibug:54", (0.02, 0.0, -0.02), depth=0.008),
@@ -391,6 +409,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.3,
         pull=0.010,
         bulge=-0.0015,
+        smoothing=CORNER_SMOOTHING_SIGMA,
     ),
     "nasalis": _linear(
         _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.006), depth=0.004),
@@ -532,6 +551,7 @@ LINEAR_KEYS = (
     "slide",
     "bulge",
     "smooth",
+    "smoothing",
     "group",
     "exclude",
     "depth",
@@ -656,6 +676,9 @@ def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> Muscle
         params["end"] = _float(ck, spec.get("end", d.end), path + ("end",), 0.01, 10.0)
         params["pull"] = _float(ck, spec.get("pull", d.pull), path + ("pull",), 0.0, 0.1)
         params["bulge"] = _float(ck, spec.get("bulge", d.bulge), path + ("bulge",), -0.02, 0.02)
+        params["smoothing"] = _float(
+            ck, spec.get("smoothing", d.smoothing), path + ("smoothing",), 0.0005, 0.02
+        )
         params["slide"] = spec.get("slide", d.slide)
         if not isinstance(params["slide"], bool):
             ck.fail(path + ("slide",), "expected true or false")

@@ -215,15 +215,7 @@ def depth_restriction(z: np.ndarray, z_min: float, smooth: bool = True) -> np.nd
     return (z >= z_min).astype(np.float64)
 
 
-SMOOTHING_SIGMA = 0.0025
-"""Metres: the Gaussian that ``smooth_fields`` spreads a linear basis over. Waters'
-angular falloff shears the skin hardest near the cone's apex, where a kink would show;
-2.5 mm on a 1.5 mm mesh rounds it off without blurring a muscle's reach."""
-
-
-def smooth_fields(
-    positions: np.ndarray, fields: np.ndarray, sigma: float = SMOOTHING_SIGMA
-) -> np.ndarray:
+def smooth_fields(positions: np.ndarray, fields: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian-smoothed ``fields (M, V, 3)``: each vertex gets the mean of the vertices
     closer than ``3 sigma`` in space, weighted ``exp(-d^2 / 2 sigma^2)``.
 

@@ -448,6 +448,23 @@ def _restriction(
     return weight * muscle_math.depth_restriction(positions[:, FORWARD_AXIS], z_min, muscle.smooth)
 
 
+SMOOTHING_GAIN_MAX = 3.0
+"""Most a smoothed basis is scaled up to give back the raw basis's motion at its insertion."""
+
+
+def _insertion_gain(
+    positions: np.ndarray, raw: np.ndarray, smoothed: np.ndarray, insertion: np.ndarray
+) -> float:
+    """Factor that makes the smoothed basis move the insertion's nearest vertex as far as
+    the raw one (smoothing averages the peak away: ``pull`` keeps its meaning)."""
+    vertex = int(np.argmin(np.sum((positions - insertion) ** 2, axis=1)))
+    raw_length = float(np.linalg.norm(raw[vertex]))
+    smoothed_length = float(np.linalg.norm(smoothed[vertex]))
+    if smoothed_length <= 0.0:
+        return 1.0
+    return float(np.clip(raw_length / smoothed_length, 1.0, SMOOTHING_GAIN_MAX))
+
+
 def build_muscles(
     muscles: tuple[MuscleConfig, ...], points: AssetPoints, first_channel: int
 ) -> MuscleArrays:
@@ -494,10 +511,11 @@ def build_muscles(
         insertions.append(i)
     n = len(muscles)
     smoothed = [k for k, m in enumerate(muscles) if m.smooth and m.type == "linear"]
-    if smoothed:
-        fields = muscle_math.smooth_fields(positions, np.array([bases[k] for k in smoothed]))
-        for k, basis in zip(smoothed, fields, strict=True):
-            bases[k] = basis
+    for sigma in sorted({muscles[k].smoothing for k in smoothed}):
+        group = [k for k in smoothed if muscles[k].smoothing == sigma]
+        fields = muscle_math.smooth_fields(positions, np.array([bases[k] for k in group]), sigma)
+        for k, basis in zip(group, fields, strict=True):
+            bases[k] = basis * _insertion_gain(positions, bases[k], basis, insertions[k])
     for k, muscle in enumerate(muscles):
         bases[k] = (bases[k] * keeps[k][:, None]).astype(np.float32)
         if not np.any(bases[k]):

@@ -42,8 +42,9 @@ from __future__ import annotations
 
 import numpy as np
 
-DEPTH_BAND = 0.004
-"""Width (metres) of the smooth fade at a muscle's depth cut."""
+DEPTH_BAND = 0.008
+"""Width (metres) of the smooth fade at a muscle's depth cut. At 4 mm the mentalis' cut
+under the chin bent single edges by 76 deg (AU 17); 8 mm leaves every AU's reach as it was."""
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:

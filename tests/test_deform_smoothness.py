@@ -68,9 +68,8 @@ KNOWN_FAILURES: dict[str, str] = {
     "AU9": "0 flipped, 35.8 deg",
     "AU15": "0 flipped, 36.1 deg",
     "AU16": "0 flipped, 46.0 deg",
-    "AU17": "0 flipped, 76.1 deg",
     "AU23": "0 flipped, 33.9 deg",
-    "AU24": "0 flipped, 53.2 deg",
+    "AU24": "0 flipped, 32.0 deg",
     "AU25": "0 flipped, 34.3 deg",
     "AU26": "0 flipped, 85.5 deg",
     "AU27": "30 flipped, 131.5 deg",
@@ -82,7 +81,7 @@ KNOWN_FAILURES: dict[str, str] = {
     "AU45": "0 flipped, 80.3 deg",
     "L46": "0 flipped, 68.0 deg",
     "thesis:anger": "0 flipped, 57.8 deg",
-    "thesis:disgust": "0 flipped, 59.3 deg",
+    "thesis:disgust": "0 flipped, 41.3 deg",
     "thesis:fear": "0 flipped, 56.1 deg",
     "thesis:happiness": "0 flipped, 50.0 deg",
     "thesis:sadness": "0 flipped, 50.6 deg",
@@ -94,7 +93,7 @@ KNOWN_FAILURES: dict[str, str] = {
     "emfacs:sadness": "0 flipped, 50.6 deg",
     "emfacs:surprise": "2 flipped, 161.5 deg",
 }
-"""Cases the rig of 2026-12-15 08:33 UTC (corner muscles smoothed 6 mm, 40245 vertices) failed,
+"""Cases the rig of 2026-12-15 08:45 UTC (8 mm depth fades, 40245 vertices) failed,
 with what it measured then: strict xfails until the rig is fixed, so that a fixed case
 shows as XPASS and its entry goes. ``python tests/test_deform_smoothness.py
 --known-failures`` prints this dict for the rig as it is."""

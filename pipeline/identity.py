@@ -164,7 +164,7 @@ def from_seed(seed: int) -> IdentityParams:
     lightness (log-uniform would give mostly light skin), median 0.13. Blood is uniform
     over 0.008-0.045. Hair and iris pigment follow the skin's: darker skin gets
     dark hair and brown eyes, light skin any hair from blond to black, red now and then,
-    and blue to brown eyes; hair greys with age past 0.55.
+    and blue to brown eyes; hair greys with age past 0.65.
     """
     rng = np.random.default_rng([int(seed), 0x1DE47])
     shape = {name: float(np.clip(rng.normal(0.0, 0.55), -1.0, 1.0)) for name in SHAPE_FIELDS}
@@ -175,8 +175,8 @@ def from_seed(seed: int) -> IdentityParams:
     hair_ph = float(rng.uniform(0.0, 0.6) + (rng.uniform(1.0, 3.0) if rng.random() < 0.1 else 0.0))
     iris_eu = float(rng.uniform(0.02 + 1.2 * dark, 0.4 + 2.6 * dark + 0.6 * rng.random()))
     blood, iris_ph = float(rng.uniform(0.008, 0.045)), float(rng.uniform(0.0, 0.6))
-    # Greying starts past half the sag range, in some people much more than in others.
-    grey = float(np.clip((shape["age"] - 0.55) / 0.45, 0.0, 1.0) * rng.uniform(0.2, 1.0))
+    # Greying starts in the upper third of the sag range, in some far more than in others.
+    grey = float(np.clip((shape["age"] - 0.65) / 0.35, 0.0, 1.0) * rng.uniform(0.1, 0.9))
     return IdentityParams(
         **shape,
         melanin=melanin,

@@ -167,7 +167,7 @@ def test_iris_and_hair_models_give_blue_to_brown_and_blond_to_black():
     grey = identity.hair_rgb(8.0, 0.0, grey=0.6)
     assert grey.min() > 10 * black.max() and np.ptp(grey) < 0.05  # salt and pepper: grey
     aged = [identity.from_seed(seed) for seed in range(200)]
-    assert all(p.hair_grey == 0.0 for p in aged if p.age < 0.55)
+    assert all(p.hair_grey == 0.0 for p in aged if p.age < 0.65)
     assert max(p.hair_grey for p in aged) > 0.5
 
 

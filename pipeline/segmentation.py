@@ -311,10 +311,12 @@ def classify(hits: np.ndarray, frame_shapes: list[Shape], eyes: EyeClasses) -> n
         tri = shape.faces[prim[sel]].astype(np.int64)
         corners = shape.posed[tri].astype(np.float64)
         bary = _barycentric(point[sel], corners)
-        off = np.linalg.norm(np.einsum("pc,pck->pk", bary, corners) - point[sel], axis=1)
-        ok = (bary.min(axis=1) > -1e-3) & (off < ON_SURFACE)
+        gap = np.einsum("pc,pck->pk", bary, corners) - point[sel]
+        off = np.sqrt(np.einsum("pk,pk->p", gap, gap))
+        b0, b1, b2 = bary[:, 0], bary[:, 1], bary[:, 2]
+        ok = (np.minimum(np.minimum(b0, b1), b2) > -1e-3) & (off < ON_SURFACE)
         sel, bary, tri = sel[ok], bary[ok], tri[ok]
-        pending = np.setdiff1d(pending, sel, assume_unique=True)
+        pending = pending[~np.isin(pending, sel, assume_unique=True)]
         if shape.role in _EYE_ROLES and shape.name in eyes.centres:
             rest = np.einsum("pc,pck->pk", bary, shape.rest[tri].astype(np.float64))
             d = rest - eyes.centres[shape.name]
@@ -331,7 +333,10 @@ def classify(hits: np.ndarray, frame_shapes: list[Shape], eyes: EyeClasses) -> n
             )
             label[sel] = ids
         else:
-            nearest = tri[np.arange(len(tri)), np.argmax(bary, axis=1)]
+            # The corner of largest weight (argmax over an axis of 3 is slow in numpy).
+            b0, b1, b2 = bary[:, 0], bary[:, 1], bary[:, 2]
+            corner = np.where((b0 >= b1) & (b0 >= b2), 0, np.where(b1 >= b2, 1, 2))
+            nearest = tri[np.arange(len(tri)), corner]
             label[sel] = shape.vertex_classes[nearest]
     out[hit] = label
     return out.reshape(hits.shape[:3])

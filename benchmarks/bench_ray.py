@@ -5,7 +5,8 @@ Plain script, one process, ratios only (STYLE.md "Benchmarks")::
     .venv/bin/python benchmarks/bench_ray.py [--config configs/happiness.yaml]
         [--resolution 256] [--spp 16] [--frames 24] [--json]
 
-Renders the same job (JPG + EXR with every layer; no video or sheet) into fresh folders
+Renders the same job (JPG + EXR with every layer; no video or sheet; retimed to
+``--frames``) into fresh folders
 with ``plain`` (in-process), ``ray x1`` (one worker, 2 CPUs) and ``ray x2`` (two workers,
 1 CPU each), then ``plain`` again; Ray is started once beforehand (as a cluster would be).
 Per run:
@@ -46,11 +47,13 @@ plain runs first and last so that a drift in the shared machine's load shows."""
 
 
 def _job(config_path: str, resolution: int, spp: int, frames: int, out: Path):
+    """The job at ``frames`` frames: its clip retimed (fps scaled) when it has fewer."""
     cfg = config.load(
-        config_path,
-        {"spp": spp, "resolution": [resolution, resolution], "output": str(out),
-         "frames": f"1-{frames}"},
-    )  # fmt: skip
+        config_path, {"spp": spp, "resolution": [resolution, resolution], "output": str(out)}
+    )
+    if frames != cfg.n_frames:
+        fps = cfg.fps * (frames - 1) / max(1, cfg.n_frames - 1)
+        cfg = dataclasses.replace(cfg, fps=fps, n_frames=frames, frame_indices=tuple(range(frames)))
     return dataclasses.replace(cfg, output=dataclasses.replace(cfg.output, kinds=("jpg", "exr")))
 
 

@@ -272,7 +272,7 @@ _CATALOGUE = (
         {"eyelid_raise": 1.0},
         "levator palpebrae superioris"),
     _au(6, "Cheek Raiser", "cheek", True,
-        {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 1.0},
+        {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 1.0, "orbicularis_oculi": 0.25},
         "orbicularis oculi, pars orbitalis"),
     _au(7, "Lid Tightener", "lids", True,
         {"eyelid_lower_raise": 1.0, "orbicularis_oculi_palpebral": 0.35,

@@ -17,8 +17,10 @@ import contextlib
 import functools
 import json
 import os
+import re
 import shutil
 import signal
+import socket
 import tempfile
 import time
 from collections.abc import Callable
@@ -198,6 +200,7 @@ class RayExecutor:
 
     def _init(self, ray: Any) -> bool:
         if self.address is not None:
+            _check_reachable(self.address)
             try:
                 ray.init(address=self.address, log_to_driver=False)
             except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -332,6 +335,23 @@ class RayExecutor:
                 if queue:
                     submit(actor)
         return written
+
+
+CONNECT_TIMEOUT_S = 5.0
+"""Seconds to wait for a cluster's port before saying it is unreachable."""
+
+
+def _check_reachable(address: str) -> None:
+    """Raise ``RenderError`` when ``[ray://]host:port`` accepts no connection: ``ray.init``
+    would retry an unreachable cluster for minutes, logging a warning every few seconds."""
+    match = re.fullmatch(r"(?:ray://)?\[?([^\]]+?)\]?:(\d+)", address.strip())
+    if match is None:  # "auto" or another form Ray resolves itself
+        return
+    try:
+        socket.create_connection((match[1], int(match[2])), CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise RenderError(f"cannot reach the Ray cluster at {address}: {reason}") from None
 
 
 def _reason(exc: BaseException) -> str:

@@ -89,3 +89,32 @@ def test_ray_renders_a_data_set_like_the_plain_executor(cluster, tmp_path):
     plain = job_files(tmp_path / "plain" / "faces")
     assert "segmentation/faces.000005.png" in plain
     assert job_files(out / "faces") == plain
+
+
+def test_an_unreachable_cluster_is_a_one_line_error(job, capsys):
+    import socket
+
+    with socket.socket() as probe:  # a port that nothing listens on once closed
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    path, _ = job
+    capsys.readouterr()
+    assert cli.main([str(path), "--quiet", "--ray-address", f"127.0.0.1:{port}"]) == 4
+    err = capsys.readouterr().err.strip()
+    assert (
+        err == f"run-pipeline: cannot reach the Ray cluster at 127.0.0.1:{port}: Connection refused"
+    )
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--workers", "2"], "--workers needs --executor ray"),
+        (["--worker-cpus", "1"], "--worker-cpus needs --executor ray"),
+        (["--executor", "local", "--ray-address", "h:1"], "--ray-address needs --executor ray"),
+    ],
+)
+def test_ray_flags_without_ray_are_usage_errors(job, capsys, flags, message):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main([str(job[0]), *flags])
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err

@@ -87,7 +87,7 @@ def measure(config_path: str, resolution: int, spp: int, frames: int) -> dict:
     import ray
 
     t0 = time.perf_counter()
-    ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
     ray_init = time.perf_counter() - t0
     rows = []
     try:

@@ -187,6 +187,8 @@ class RayExecutor:
 
     def _connect(self, ray: Any) -> bool:
         """Start or join Ray; True when this call started it (and so must stop it)."""
+        if self.address is not None:
+            _check_reachable(self.address)
         if ray.is_initialized():
             return False
         # ray.init installs a SIGTERM handler that aborts the process (exit 134); keep the
@@ -200,7 +202,6 @@ class RayExecutor:
 
     def _init(self, ray: Any) -> bool:
         if self.address is not None:
-            _check_reachable(self.address)
             try:
                 ray.init(address=self.address, log_to_driver=False)
             except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -208,6 +209,7 @@ class RayExecutor:
             return True
         wanted = (self.workers or 1) * self.worker_cpus
         ray.init(
+            address="local",  # a new instance, even where `ray start` left a cluster running
             num_cpus=max(os.cpu_count() or 1, wanted),
             include_dashboard=False,
             log_to_driver=False,

@@ -24,7 +24,13 @@ ARGS = ["--quiet", "--resolution", "64x64", "--spp", "4"]
 @pytest.fixture(scope="module")
 def cluster():
     """One local Ray instance of two CPUs for the module (starting Ray takes seconds)."""
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=2**28)
+    ray.init(
+        address="local",
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        object_store_memory=2**28,
+    )
     yield
     ray.shutdown()
 

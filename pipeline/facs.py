@@ -141,7 +141,7 @@ The thesis' disgust is its prose: inner brows lowered (AU 4), squinting eyes (AU
 to one side (R10 stronger than L10), the lower lip pushed up (AU 17). The thesis treats
 contempt only as the mild end of disgust (brows at rest, upper lip raised to one
 side), without AUs, so ``thesis`` contempt is the EMFACS one. EMFACS writes contempt
-as R12A + R14A; a trace does not show on a render, so the preset uses R12 0.6 + R14 1.0
+as R12A + R14A; a trace does not show on a render, so the preset uses R12 0.8 + R14 0.8
 (a smirk: one corner tightened into a dimple and slightly raised).
 """
 
@@ -631,7 +631,7 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
         # EMFACS: R12A + R14A; raised so that it shows (see the module docstring).
-        "contempt": {"R12": 0.6, "R14": 1.0},
+        "contempt": {"R12": 0.8, "R14": 0.8},
     },
 }
 """Emotion presets as written: mapping -> emotion -> AU key -> intensity (number or letter)."""

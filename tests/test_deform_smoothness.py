@@ -72,7 +72,7 @@ KNOWN_FAILURES: dict[str, str] = {
     "AU24": "0 flipped, 32.0 deg",
     "AU25": "0 flipped, 34.3 deg",
     "AU26": "0 flipped, 85.5 deg",
-    "AU27": "30 flipped, 131.5 deg",
+    "AU27": "22 flipped, 131.5 deg",
     "AU28": "0 flipped, 38.4 deg",
     "AU41": "0 flipped, 40.5 deg",
     "AU42": "0 flipped, 61.6 deg",
@@ -93,7 +93,7 @@ KNOWN_FAILURES: dict[str, str] = {
     "emfacs:sadness": "0 flipped, 50.6 deg",
     "emfacs:surprise": "2 flipped, 161.5 deg",
 }
-"""Cases the rig of 2026-12-15 08:45 UTC (8 mm depth fades, 40245 vertices) failed,
+"""Cases the rig of 2026-12-15 09:20 UTC (the head of that hour, 40245 vertices) failed,
 with what it measured then: strict xfails until the rig is fixed, so that a fixed case
 shows as XPASS and its entry goes. ``python tests/test_deform_smoothness.py
 --known-failures`` prints this dict for the rig as it is."""

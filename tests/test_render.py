@@ -131,9 +131,13 @@ def test_apex_differs_from_neutral_at_mouth_corners_only(happiness):
     )
     near = _dilate(corners > 0, 3)
     assert changed[near].mean() > 0.15
-    # Far from every zone nothing changes beyond noise-free equality (same seed, same pixels).
-    any_zone = _dilate(sum(neutral.masks.values()) > 0, 6)
+    # Far from every channel the apex drives nothing changes beyond noise-free equality
+    # (same seed, same pixels).
+    driven = [name for name, f in zip(built.channel_names, both[1], strict=True) if f > 0]
+    weight = sum(neutral.masks[name] for name in driven if name in neutral.masks)
+    any_zone = _dilate(weight > 0.02, 4)
     far = ~any_zone & ~background
+    assert far.sum() > 100, far.sum()  # the scalp, ears and neck are left to check
     assert changed[far].mean() < 0.02
 
 

@@ -138,7 +138,7 @@ REGIONS = {
     "glabella": ((0.0, 0.026), (-0.002, 0.047)),
     "crow_feet": ((0.040, 0.080), (-0.022, 0.018)),
     "lower_lid": ((0.014, 0.060), (-0.022, 0.006)),
-    "nose": ((0.0, 0.021), (-0.027, 0.011)),
+    "nose": ((0.0, 0.021), (-0.027, 0.013)),  # AU 9 lines reach the nasal root (11.7 mm)
     "nasolabial": ((0.006, 0.060), (-0.095, -0.020)),
     "chin": ((0.0, 0.031), (-0.123, -0.068)),  # the crease under the lower lip reaches -69.7 mm
     "lips": ((0.0, 0.060), (-0.085, -0.041)),
@@ -159,7 +159,8 @@ def test07_each_layer_creases_its_region_only(layer, base, maps, texel_points):
     assert not np.isnan(points).any()  # every changed texel is skin
     ax = np.abs(points[:, 0])
     inside = (ax >= x0) & (ax <= x1) & (points[:, 1] >= y0) & (points[:, 1] <= y1)
-    assert inside.all(), f"{(~inside).sum()} texels outside the {layer} region"
+    outside = np.round(points[~inside][:3] * 1000, 1).tolist()
+    assert inside.all(), f"{(~inside).sum()} texels outside the {layer} region, e.g. {outside} mm"
     assert (points[:, 2] > 0.03).all()  # on the face, not the back of the head
 
 

@@ -122,7 +122,7 @@ def _jaw_weights(p: Array, hp: HeadParams) -> Array:
     # The lower lip's share of the jaw's motion tapers to nothing at the commissure, so an
     # open mouth is an oval with closed corners, not a box with vertical walls.
     a = hp.mouth_half_width + 0.0015
-    share = 1.0 - smoothstep(0.45 * a, a, ax)
+    share = 1.0 - smoothstep(0.2 * a, a, ax)
     mouth_line = sculpt.mouth_line_y(hp, x)
     near_lips = smoothstep(mouth_line - 0.018, mouth_line - 0.006, y)
     w *= 1.0 - (1.0 - share) * near_lips * smoothstep(a + 0.024, a + 0.004, ax)

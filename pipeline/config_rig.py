@@ -7,7 +7,7 @@ message); no numpy here either. Each mechanism contributes contraction channels
 The default set (``defaults: true``)::
 
     mechanisms:
-      defaults: true                 # DEFAULT_CHANNELS: 40 muscles, jaw, eyelids
+      defaults: true                 # DEFAULT_CHANNELS: 43 muscles, jaw, eyelids
       smooth: true                   # C1 falloffs at every muscle boundary (default)
       muscles:
         zygomatic_major_left: {pull: 0.015}          # override one parameter of a default
@@ -74,6 +74,7 @@ PAIRED_MUSCLES = (
     "depressor_supercilii",
     "orbicularis_oculi_orbital",
     "orbicularis_oculi_palpebral",
+    "dilator_naris",
 )
 """Default muscles that come as ``<name>_left`` / ``<name>_right``."""
 
@@ -114,6 +115,8 @@ DEFAULT_CHANNELS = (
     "orbicularis_oculi_orbital_right",  # AU6
     "orbicularis_oculi_palpebral_left",
     "orbicularis_oculi_palpebral_right",  # AU7
+    "dilator_naris_left",
+    "dilator_naris_right",  # AU38
     "mentalis",  # AU17
     "orbicularis_oris",  # AU18/22 (pucker, funnel)
     "orbicularis_oris_marginal",  # AU23/24/28 (tighten, press, suck)
@@ -447,6 +450,17 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.58,
         pull=0.010,
         bulge=0.0035,
+    ),
+    # Nasalis pars alaris: from the maxilla beside the ala to the alar wing, which it
+    # pulls out and back (the nostril flares, AU 38).
+    "dilator_naris": _linear(
+        _ref("ibug:35", (0.010, 0.002, -0.003), depth=0.003),
+        _ref("ibug:35", (0.0, 0.002, 0.0)),
+        angle=50,
+        start=0.95,
+        end=1.6,
+        pull=0.002,
+        exclude=["lip_upper", "lip_lower"],
     ),
     "orbicularis_oculi_palpebral": {
         "type": "sphincter",

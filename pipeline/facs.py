@@ -67,6 +67,7 @@ AU side name                 region channels (weight)
 26 -    Jaw Drop             jaw    jaw_open 0.5
 27 -    Mouth Stretch        jaw    jaw_open 1
 28 -    Lip Suck             mouth  orbicularis_oris_marginal 1, orbicularis_oris 0.3, buccinator_* 0.3
+38 L/R  Nostril Dilator      nose   dilator_naris_* 1
 41 L/R  Lid Droop            lids   eyelid_close_* 0.4
 42 L/R  Slit                 lids   eyelid_close_* 0.7
 43 L/R  Eyes Closed          lids   eyelid_close_* 1
@@ -91,7 +92,8 @@ AU side name                 region channels (weight)
 Why these weights: each AU drives the muscle FACS names as its basis at 1 (AU 12
 zygomaticus major, AU 6 orbicularis oculi pars orbitalis, AU 15 depressor anguli oris,
 AU 20 risorius, AU 14 buccinator, AU 17 mentalis, AU 1/2 the medial/lateral frontalis,
-AU 4 depressor supercilii + corrugator, AU 9 nasalis, AU 10 levator labii superioris);
+AU 4 depressor supercilii + corrugator, AU 9 nasalis, AU 10 levator labii superioris,
+AU 38 nasalis pars alaris);
 helpers that FACS lists as secondary get 0.2-0.6 (the lateral corrugator in AU 4, the
 alar levator in AU 9 and AU 10, the frontalis belly in AU 2). The sphincter
 ``orbicularis_oris`` is strongest for pressing (AU 24, with the chin boss), then
@@ -111,8 +113,10 @@ without the pucker of AU 18 and 22.
 Left out of AUs 1-28: 3 (FACS has no AU 3), 8 (Lips Toward Each Other: needs lip
 contact with the lips apart, which a displacement rig cannot hold), 19 (Tongue Show)
 and 21 (Neck Tightener: no tongue and no neck platysma in the rig). Likewise AUs
-29-40 (jaw thrust and sideways, clench, bite, cheek blow/puff/suck, tongue bulge,
-lip wipe, nostril dilate/compress, sniff): no rig channel moves them yet.
+29-37 and 39-40 (jaw thrust and sideways, clench, bite, cheek blow/puff/suck, tongue
+bulge, lip wipe, nostril compress, sniff): no rig channel moves them yet. AU 38 flares
+the alae with ``dilator_naris`` (nasalis pars alaris); AU 39 would need it reversed,
+and a channel's factor is never negative.
 
 The seed's table 1.1 calls AU 5 "upper lip raiser"; FACS (and this catalogue) has AU 5
 Upper Lid Raiser and AU 10 Upper Lip Raiser.
@@ -334,6 +338,10 @@ _CATALOGUE = (
     _au(28, "Lip Suck", "mouth", False,
         {"orbicularis_oris_marginal": 1.0, "orbicularis_oris": 0.3, "buccinator": 0.3},
         "orbicularis oris"),
+    # Nostrils.
+    _au(38, "Nostril Dilator", "nose", True,
+        {"dilator_naris": 1.0},
+        "nasalis, pars alaris (dilator naris)"),
     # Eyelids (FACS 2002 codes these with AU 43 and timing; kept separate here).
     _au(41, "Lid Droop", "lids", True, {"eyelid_close": 0.4}, "relaxed levator palpebrae"),
     _au(42, "Slit", "lids", True, {"eyelid_close": 0.7}, "orbicularis oculi"),

@@ -26,12 +26,12 @@ gaze        AUs 61-64. Fixations last a log-normal time of mean ``FIXATION_S``;
 sway        AUs 51-56. Three sines per axis at 0.05-0.3 Hz with random phases,
             RMS ``SWAY_RMS_DEG`` (yaw, pitch, roll): a modelling choice, small
             enough to keep the face in its framing.
-breathing   AU 26 (jaw). ``BREATHS_PER_MIN`` drawn in 12-18 a minute (an adult
-            at rest breathes 12-20 times a minute), inhaling for the first 40 %
-            of a breath, the jaw dropping by ``BREATH_JAW`` of AU 26 at its
-            deepest. Nostrils: the catalogue has no AU 38/39 (Nostril Dilator /
-            Compressor) and the rig no muscle that flares the alae, so the
-            breath shows in the jaw only.
+breathing   AU 26 (jaw) and AU 38 (nostrils). ``BREATHS_PER_MIN`` drawn in
+            12-18 a minute (an adult at rest breathes 12-20 times a minute),
+            inhaling for the first 40 % of a breath; at its deepest the jaw drops
+            by ``BREATH_JAW`` of AU 26 and the alae flare by ``BREATH_NOSTRIL``
+            of AU 38 (the alar nasalis contracts on each inhalation, more as
+            breathing deepens), both in phase with the breath.
 ==========  ===================================================================
 
 Head and gaze angles convert to AUs at ``pipeline.headpose``'s angles (AU 51 at 1.0
@@ -65,6 +65,8 @@ SWAY_HZ = (0.05, 0.3)
 BREATHS_PER_MIN = (12.0, 18.0)
 BREATH_JAW = 0.06
 """AU 26 at the deepest point of a breath (the jaw opens 3 % of its range)."""
+BREATH_NOSTRIL = 0.4
+"""AU 38 at the deepest point of a breath: the nostril wings widen by about 1.4 mm."""
 INHALE_SHARE = 0.4
 PARTS = ("blink", "gaze", "sway", "breathing")
 
@@ -187,7 +189,9 @@ def curves(life: LifeConfig, n_frames: int, fps: float) -> dict[str, np.ndarray]
         out |= _signed("AU53", "AU54", head[:, 1] / math.degrees(headpose.HEAD_NOD))
         out |= _signed("AU55", "AU56", head[:, 2] / math.degrees(headpose.HEAD_TILT))
     if life.breathing:
-        out["AU26"] = BREATH_JAW * breathing(times, life.seed)
+        depth = breathing(times, life.seed)
+        out["AU26"] = BREATH_JAW * depth
+        out["AU38"] = BREATH_NOSTRIL * depth
     return out
 
 

@@ -19,7 +19,7 @@ PAIRED = [
     "secondary_frontalis", "levator_labii", "depressor_labii", "risorius", "buccinator",
     "nasalis", "corrugator", "depressor_supercilii", "orbicularis_oculi_orbital",
     "orbicularis_oculi_palpebral", "orbicularis_oculi", "eyelid_close", "eyelid_raise",
-    "eyelid_lower_raise",
+    "eyelid_lower_raise", "dilator_naris",
     "brow", "mouth_corner",  # seed zones brow_left/right, mouth_corner_left/right
 ]
 MIDLINE = [
@@ -42,7 +42,7 @@ CHANNEL_REGION = {
          "eyelid_lower_raise"],
         "lids"),
     "orbicularis_oculi_orbital": "cheek",
-    **dict.fromkeys(["nasalis", "inner_labii_nasi"], "nose"),
+    **dict.fromkeys(["nasalis", "inner_labii_nasi", "dilator_naris"], "nose"),
     **dict.fromkeys(
         ["zygomatic_major", "angular_depressor", "labii_nasi", "levator_labii",
          "depressor_labii", "risorius", "buccinator", "mentalis", "orbicularis_oris",
@@ -91,7 +91,7 @@ def all_keys() -> list[AUKey]:
 
 def test_catalogue_has_the_requested_aus():
     facial = {1, 2, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 20, 22, 23, 24, 25, 26,
-              27, 28}
+              27, 28, 38}
     lids = {41, 42, 43, 44, 45, 46}
     head = set(range(51, 59))
     gaze = set(range(61, 65))
@@ -99,6 +99,8 @@ def test_catalogue_has_the_requested_aus():
     assert len(facs.AU_NUMBERS) >= 40
     assert facs.ACTION_UNITS[12].name == "Lip Corner Puller"
     assert facs.ACTION_UNITS[5].name == "Upper Lid Raiser"
+    assert facs.ACTION_UNITS[38].name == "Nostril Dilator"
+    assert facs.ACTION_UNITS[38].region == "nose" and facs.ACTION_UNITS[38].is_lateral
 
 
 def test_channel_names_are_the_fixed_rig_names():

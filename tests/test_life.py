@@ -113,6 +113,24 @@ def test_apply_adds_labelled_aus_and_moves_their_channels(tmp_path):
     assert lived.emotions == base.emotions
 
 
+def test_breathing_flares_the_nostrils_in_phase_with_the_jaw(tmp_path):
+    only = "{life: {blink: false, gaze: false, sway: false, seed: 2}}"
+    cfg = config.load(_job(tmp_path, only), {})
+    channels = ("dilator_naris_left", "dilator_naris_right", "jaw_open")
+    base = evaluate(cfg.keyframes, channels, 480, 24.0)
+    lived = life.apply(base, cfg.life, channels, 24.0)
+    assert set(lived.au_keys) >= {"AU26", "AU38"}  # the labels carry both
+    nostril = lived.au_values[:, lived.au_keys.index("AU38")]
+    jaw = lived.au_values[:, lived.au_keys.index("AU26")]
+    depth = life.breathing(frame_times(480, 24.0), 2)
+    np.testing.assert_allclose(nostril, life.BREATH_NOSTRIL * depth, atol=1e-6)
+    np.testing.assert_allclose(jaw, life.BREATH_JAW * depth, atol=1e-6)
+    assert 0.3 <= nostril.max() <= 0.5 and nostril.min() < 0.02  # a rhythm, not an offset
+    assert len(events(nostril, 0.5 * nostril.max())) >= 3  # 20 s: several breaths
+    for side in channels[:2]:  # AU 38 drives dilator naris at weight 1, both sides
+        np.testing.assert_allclose(lived.factors[:, channels.index(side)], nostril, atol=1e-6)
+
+
 def _job(tmp_path: Path, expression: str) -> Path:
     path = tmp_path / "job.yaml"
     path.write_text(f"job: j\nexpression: {expression}\ntimeline: {{fps: 10, frames: 20}}\n")

@@ -56,11 +56,19 @@ def test_ray_two_workers_render_what_the_plain_executor_renders(cluster, job, tm
 
 
 def _worker_pids() -> list[int]:
-    return [
-        p.pid
-        for p in psutil.process_iter(["cmdline"])
-        if any("RenderWorker" in part for part in p.info["cmdline"] or ())
-    ]
+    """This test's Ray workers: the ones under this process (its own local Ray instance),
+    not those of another Ray job on the machine."""
+    me = os.getpid()
+    pids = []
+    for p in psutil.process_iter(["cmdline"]):
+        if not any("RenderWorker" in part for part in p.info["cmdline"] or ()):
+            continue
+        try:
+            if any(parent.pid == me for parent in p.parents()):
+                pids.append(p.pid)
+        except psutil.NoSuchProcess:
+            continue
+    return pids
 
 
 def test_a_killed_worker_has_its_frames_retried_and_the_job_completes(cluster, job, tmp_path):

@@ -464,21 +464,10 @@ def _write_sample(
     label["files"] = files
     if done.class_ids is not None:
         label["segmentation"] = segmentation.counts(done.class_ids)
-    if "jpg" in files:
-        outputs.write_jpg(
-            outputs.inside(job_dir, files["jpg"]),
-            frame.composited(config.render.background),
-            config.output.jpg_quality,
-        )
-    if "exr" in files:
-        channels = outputs.exr_channels(
-            frame.rgba, frame.albedo, frame.normal, frame.depth, config.output.exr_half, frame.masks
-        )
-        if done.coverage is not None and done.class_ids is not None:
-            channels.update(
-                segmentation.exr_layers(done.coverage, done.class_ids, config.output.exr_half)
-            )
-        outputs.write_exr(outputs.inside(job_dir, files["exr"]), channels)
+    seg_layers = None
+    if "exr" in files and done.coverage is not None and done.class_ids is not None:
+        seg_layers = segmentation.exr_layers(done.coverage, done.class_ids, config.output.exr_half)
+    runner.write_images(config, job_dir, files, frame, seg_layers)
     if "segmentation" in files and done.class_ids is not None:
         outputs.write_bytes(
             outputs.inside(job_dir, files["segmentation"]),

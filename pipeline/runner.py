@@ -451,6 +451,29 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
         )
 
 
+def write_images(
+    config: JobConfig,
+    job_dir: Path,
+    files: dict[str, str],
+    frame: render.Frame,
+    extra_channels: dict[str, np.ndarray] | None = None,
+) -> None:
+    """Write the JPG and the EXR (with ``extra_channels`` beside the standard layers) that
+    ``files`` names."""
+    if "jpg" in files:
+        outputs.write_jpg(
+            outputs.inside(job_dir, files["jpg"]),
+            frame.composited(config.render.background),
+            config.output.jpg_quality,
+        )
+    if "exr" in files:
+        channels = outputs.exr_channels(
+            frame.rgba, frame.albedo, frame.normal, frame.depth, config.output.exr_half, frame.masks
+        )
+        channels.update(extra_channels or {})
+        outputs.write_exr(outputs.inside(job_dir, files["exr"]), channels)
+
+
 def _write_frame(
     config: JobConfig,
     the_rig: rig.Rig,
@@ -480,17 +503,7 @@ def _write_frame(
     )
     t0 = time.perf_counter()
     files = frame_files(config, index)
-    if "jpg" in files:
-        outputs.write_jpg(
-            outputs.inside(job_dir, files["jpg"]),
-            frame.composited(config.render.background),
-            config.output.jpg_quality,
-        )
-    if "exr" in files:
-        channels = outputs.exr_channels(
-            frame.rgba, frame.albedo, frame.normal, frame.depth, config.output.exr_half, frame.masks
-        )
-        outputs.write_exr(outputs.inside(job_dir, files["exr"]), channels)
+    write_images(config, job_dir, files, frame)
     if "ply" in files:
         outputs.write_ply(outputs.inside(job_dir, files["ply"]), pose, the_rig.skin.faces)
     write_s = time.perf_counter() - t0

@@ -161,6 +161,8 @@ def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Arr
     import scipy.sparse as sparse
     import scipy.sparse.linalg as sparse_linalg
 
+    from .mesh import vertex_adjacency
+
     p = np.asarray(positions, np.float64)
     y, z = p[:, 1], p[:, 2]
     hy, hz = hp.jaw_hinge[1], hp.jaw_hinge[2]
@@ -174,13 +176,7 @@ def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Arr
     _, weld = np.unique(np.round(p / 1e-6).astype(np.int64), axis=0, return_inverse=True)
     weld = weld.ravel()
     n = int(weld.max()) + 1
-    wf = weld[np.asarray(faces, np.int64)]
-    edges = np.sort(np.concatenate([wf[:, [0, 1]], wf[:, [1, 2]], wf[:, [2, 0]]]), 1)
-    edges = np.unique(edges[edges[:, 0] != edges[:, 1]], axis=0)
-    adjacency = sparse.coo_matrix(
-        (np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)
-    ).tocsr()
-    adjacency = adjacency + adjacency.T
+    adjacency = vertex_adjacency(weld[np.asarray(faces, np.int64)], n)
     laplacian = (sparse.diags(np.asarray(adjacency.sum(1)).ravel()) - adjacency).tocsr()
     value = np.zeros(n)
     value[weld] = jaw

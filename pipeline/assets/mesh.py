@@ -12,7 +12,7 @@ from pathlib import Path
 
 import fast_simplification
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 from skimage.measure import marching_cubes
 
@@ -302,6 +302,17 @@ def write_obj(path: Path, positions: Array, faces: Array, uv: Array | None = Non
     Path(path).write_text("".join(lines).replace("-0.000000", "0.000000"))
 
 
+def vertex_adjacency(faces: Array, n_vertices: int) -> csr_matrix:
+    """Symmetric ``(V, V)`` matrix of the mesh's edges, 1 per edge (a face that repeats a
+    vertex gives it a self-loop of 2; a graph Laplacian ``D - A`` is blind to it)."""
+    f = np.asarray(faces, np.int64)
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1)
+    edges = np.unique(edges, axis=0)
+    shape = (n_vertices, n_vertices)
+    adjacency = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=shape)
+    return (adjacency + adjacency.T).tocsr()
+
+
 SLIVER_QUALITY = 0.3
 """Faces below this quality (``4 sqrt(3) area / sum of squared edges``) get relaxed."""
 
@@ -322,18 +333,13 @@ def relax_slivers(fn: SDF, positions: Array, faces: Array, iterations: int = 8) 
     p = np.asarray(positions, np.float64).copy()
     f = np.asarray(faces, np.int64)
     n = len(p)
-    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1)
-    edges = np.unique(edges, axis=0)
-    adjacency = coo_matrix(
-        (np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)
-    ).tocsr()
-    adjacency = adjacency + adjacency.T
+    adjacency = vertex_adjacency(f, n)
     degree = np.maximum(np.asarray(adjacency.sum(1)).ravel(), 1.0)
     fixed = np.zeros(n, bool)
     fixed[np.unique(boundary_edges(f))] = True
     for _ in range(iterations):
         a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
-        cross = np.cross(b - a, c - a)
+        cross = face_normals(p, f, normalize=False)
         squares = ((b - a) ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
         quality = 2.0 * np.sqrt(3.0) * np.linalg.norm(cross, axis=1) / np.maximum(squares, 1e-30)
         near = np.zeros(n, bool)

@@ -18,9 +18,15 @@ at least 5 % IOD for AUs 1, 2, 4, 10, 12, 15, 16, 17, 20, 25, 26, 27 and at leas
 AUs get their measure without a target.
 
 dlib's 68-point model places the lid points of a closed or narrowed eye barely closer
-than open ones (a fully closed AU 43 reads about -15 %), so the lid AUs get a second
-measure too: the change of the sclera area inside the neutral eye boxes, from the
-render's albedo pass (bright, grey albedo; no highlights), with its own verdict.
+than open ones (a fully closed AU 43 reads about -10 %), so every pose is also measured
+by a second external detector, MediaPipe Face Mesh (478 points with refined lids, its
+model inside its wheel; ``bash benchmarks/setup_mediapipe.sh`` once), through
+``MP_IBUG68``: its points that correspond to the 68. The lid AUs' verdict is
+MediaPipe's aperture (it reads a closed AU 43 as -63 to -78 %); the other AUs keep
+dlib's verdict and show MediaPipe's beside it. Without ``.venv-mediapipe`` the lids
+fall back to dlib and the MediaPipe columns stay empty. A third lid measure needs no
+detector: the change of the sclera area inside the neutral eye boxes, from the
+render's albedo pass (bright, grey albedo; no highlights).
 
 dlib's predictor refines a face box; every pose of one yaw uses the box dlib's HOG
 detector found on that yaw's neutral render, so box jitter between renders does not
@@ -44,7 +50,7 @@ region at neutral, at E, and their difference x4, at yaw 0. ``--emotions`` rende
 only the apexes and writes ``<out>/<mapping>_<emotion>_yaw<+yy>.jpg`` (for a judge;
 the issue's protocol is ``--emotions --spp 36 --no-denoise --seed 0`` and seeds 1, 2).
 Needs the ``bench`` extra (``pip install -e '.[bench]'``). Exit status 1 if an AU
-misses its target by the dlib measure.
+misses its target by its verdict's detector (dlib; MediaPipe for the lids).
 """
 
 from __future__ import annotations
@@ -76,6 +82,9 @@ RIG_CONFIG = ROOT / "configs" / "examples" / "au_atlas.yaml"
 RESULTS = ROOT / "benchmarks" / "results" / "bench_expressions.json"
 PREDICTOR = "shape_predictor_68_face_landmarks.dat"
 """dlib's iBUG 68-point model, as face_recognition_models ships it."""
+MEDIAPIPE_PYTHON = ROOT / ".venv-mediapipe" / "bin" / "python"
+"""The interpreter of ``benchmarks/setup_mediapipe.sh``'s virtualenv."""
+MEDIAPIPE_SCRIPT = ROOT / "benchmarks" / "landmarks_mediapipe.py"
 
 IOD_TARGET = 5.0
 """% of the inter-ocular distance: about 3 mm on an adult face."""
@@ -395,6 +404,62 @@ class Detector:
         return np.mean(np.array(points, np.float64), axis=0)
 
 
+MP_IBUG68 = (
+    (127,), (234,), (93,), (132, 58), (58, 172), (136,), (150,), (176,), (152,), (400,),
+    (379,), (365,), (397, 288), (361,), (323,), (454,), (356,),  # 0-16 jaw line
+    (70,), (63,), (105,), (66,), (107,), (336,), (296,), (334,), (293,), (300,),  # brows
+    (168, 6), (197, 195), (5,), (4,), (75,), (97,), (2,), (326,), (305,),  # 27-35 nose
+    (33,), (160,), (158,), (133,), (153,), (144,),  # 36-41 the subject's right eye
+    (362,), (385,), (387,), (263,), (373,), (380,),  # 42-47 left eye
+    (61,), (39,), (37,), (0,), (267,), (269,), (291,), (321,), (314,), (17,), (84,),
+    (91,),  # 48-59 outer lips
+    (78,), (82,), (13,), (312,), (308,), (317,), (14,), (87,),  # 60-67 inner lips
+)
+"""For each iBUG 68 point, the MediaPipe Face Mesh points whose mean stands for it (the
+correspondence in common use, e.g. github.com/PeizhiYan/Mediapipe_2_Dlib_Landmarks);
+lid pairs (37, 41), (38, 40), (43, 47), (44, 46) are Face Mesh's 160/144, 158/153,
+385/380 and 387/373."""
+
+
+class MediaPipeDetector:
+    """MediaPipe Face Mesh in ``.venv-mediapipe``, run once over a batch of images."""
+
+    def __init__(self, python: Path = MEDIAPIPE_PYTHON):
+        self.python = python
+
+    @property
+    def available(self) -> bool:
+        return self.python.exists()
+
+    def landmarks(self, images: list[np.ndarray]) -> list[np.ndarray | None]:
+        """``(68, 2)`` pixel positions (``MP_IBUG68``) of each sRGB image, or None where
+        Face Mesh finds no face."""
+        import json
+        import subprocess
+
+        from PIL import Image
+
+        with tempfile.TemporaryDirectory() as tmp:
+            paths = []
+            for i, image in enumerate(images):
+                paths.append(str(Path(tmp) / f"{i:05d}.png"))
+                Image.fromarray(image).save(paths[-1])
+            run = subprocess.run([str(self.python), str(MEDIAPIPE_SCRIPT), *paths],
+                                 capture_output=True, text=True, check=False)
+            if run.returncode != 0:
+                raise RuntimeError(f"{MEDIAPIPE_SCRIPT.name}: {run.stderr.strip()[-500:]}")
+            found = json.loads(run.stdout)
+        out = []
+        for path in paths:
+            mesh = found[path]
+            if mesh is None:
+                out.append(None)
+                continue
+            mesh = np.asarray(mesh, np.float64)
+            out.append(np.array([mesh[list(ix)].mean(axis=0) for ix in MP_IBUG68]))
+        return out
+
+
 def measure_pose(au: int, p0: np.ndarray, p: np.ndarray) -> tuple[float, dict]:
     """``MEASURES[au]`` of landmarks ``p`` against neutral ``p0`` (same yaw)."""
     iod = float(np.linalg.norm(p0[36] - p0[45]))
@@ -499,6 +564,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "expressions",
                     help="folder for crops (and the --emotions JPGs)")
     ap.add_argument("--json", type=Path, default=RESULTS)
+    ap.add_argument("--mediapipe", action=argparse.BooleanOptionalAction, default=True,
+                    help="also measure with MediaPipe Face Mesh (needs .venv-mediapipe: "
+                    "bash benchmarks/setup_mediapipe.sh); it gives the lid AUs' verdict")
     ap.add_argument("--overlays", action="store_true",
                     help="also write <out>/landmarks/<pose>_yaw<+yy>.png with dlib's points")
     args = ap.parse_args(argv)
@@ -567,6 +635,23 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     det = Detector()
+    mp_det = MediaPipeDetector()
+    use_mp = args.mediapipe and mp_det.available
+    if args.mediapipe and not use_mp:
+        print(f"MediaPipe: no {mp_det.python} (bash benchmarks/setup_mediapipe.sh); "
+              "the lid AUs are judged by dlib")
+    mp_points = {}  # id(Shot) -> (68, 2) or None
+    if use_mp:
+        shots = [shot for row in au_images for shot in row] + list(reseeded)
+        for shot, points in zip(shots, mp_det.landmarks([shot.rgb for shot in shots]),
+                                strict=True):
+            mp_points[id(shot)] = points
+
+    def mp_measure(number, neutral, posed):
+        q0, q = mp_points.get(id(neutral)), mp_points.get(id(posed))
+        if q0 is None or q is None:
+            return None
+        return round(measure_pose(number, q0, q)[0], 2)
     boxes, neutral_pts, found_neutral, eye_boxes = {}, {}, {}, {}
     for j, yaw in enumerate(yaws):
         box = det.box(au_images[0][j].rgb)
@@ -596,23 +681,31 @@ def main(argv=None) -> int:
         per_yaw = {}
         for j, yaw in enumerate(yaws):
             p, found = fit(au_images[1 + i][j].rgb, yaw)
+            mp_value = mp_measure(key.number, au_images[0][j], au_images[1 + i][j])
             if p is None:
-                per_yaw[f"{yaw:+g}"] = {"value": None, "face_found": False}
+                per_yaw[f"{yaw:+g}"] = {"value": None, "face_found": False,
+                                        "mediapipe": mp_value}
                 continue
             if args.overlays:
                 overlay_png(args.out / "landmarks" / f"{key}_yaw{int(yaw):+03d}.png",
                             au_images[1 + i][j].rgb, p)
             value, parts = measure_pose(key.number, neutral_pts[yaw], p)
             per_yaw[f"{yaw:+g}"] = {"value": round(value, 2), "face_found": found,
+                                    "mediapipe": mp_value,
                                     **{k: round(v, 2) for k, v in parts.items()}}
             if measure.unit == "aperture":
                 change = sclera_change(au_images[1 + i][j], au_images[0][j], yaw, measure.sides)
                 per_yaw[f"{yaw:+g}"]["sclera"] = round(measure.sign * change, 2)
         values = [r["value"] for r in per_yaw.values()]
         med = _median(values)
-        verdict = sclera_med = sclera_verdict = None
+        mp_med = _median([r["mediapipe"] for r in per_yaw.values()])
+        dlib_verdict = mp_verdict = sclera_med = sclera_verdict = None
         if measure.target is not None:
-            verdict = "PASS" if med is not None and med >= measure.target else "FAIL"
+            dlib_verdict = "PASS" if med is not None and med >= measure.target else "FAIL"
+            if use_mp:
+                mp_verdict = "PASS" if mp_med is not None and mp_med >= measure.target else "FAIL"
+        verdict_by = "mediapipe" if measure.unit == "aperture" and use_mp else "dlib"
+        verdict = mp_verdict if verdict_by == "mediapipe" else dlib_verdict
         if measure.unit == "aperture":
             sclera_med = _median([r.get("sclera") for r in per_yaw.values()])
             if measure.target is not None and sclera_med is not None:
@@ -621,7 +714,9 @@ def main(argv=None) -> int:
             "au": str(key), "name": key.unit.name, "measure": measure.what, "unit": measure.unit,
             "target": measure.target, "median": None if med is None else round(med, 2),
             "min": None if med is None else round(min(v for v in values if v is not None), 2),
-            "verdict": verdict, "yaws": per_yaw,
+            "verdict": verdict, "verdict_by": verdict_by, "dlib_verdict": dlib_verdict,
+            "mediapipe_median": None if mp_med is None else round(mp_med, 2),
+            "mediapipe_verdict": mp_verdict, "yaws": per_yaw,
             "sclera_median": None if sclera_med is None else round(sclera_med, 2),
             "sclera_verdict": sclera_verdict,
         })
@@ -644,6 +739,14 @@ def main(argv=None) -> int:
             "aperture_percent": round(max(values["aperture"]), 2),
             "sclera_percent": round(abs(sclera_change(reseeded[j], au_images[0][j], yaw)), 2),
         }
+        mp_values = {"iod": [], "aperture": []}
+        for number, m in MEASURES.items():
+            value = mp_measure(number, au_images[0][j], reseeded[j])
+            if value is not None:
+                mp_values[m.unit].append(abs(value))
+        if mp_values["iod"]:
+            noise[f"{yaw:+g}"]["mediapipe_iod_percent"] = max(mp_values["iod"])
+            noise[f"{yaw:+g}"]["mediapipe_aperture_percent"] = max(mp_values["aperture"])
 
     emotion_results = []
     for (mapping, emotion, owner, *_), row in zip(emotion_rows, emo_images, strict=True):
@@ -668,7 +771,10 @@ def main(argv=None) -> int:
     print_tables(au_results, emotion_results, yaws)
     print("\nnoise floor (neutral with another sampler seed, largest |measure|): " + "; ".join(
         f"{y}: {v['iod_percent']:.1f} %IOD, {v['aperture_percent']:.1f} %ap, "
-        f"{v['sclera_percent']:.1f} %sclera" for y, v in noise.items()))
+        f"{v['sclera_percent']:.1f} %sclera"
+        + (f"; MediaPipe {v['mediapipe_iod_percent']:.1f} %IOD, "
+           f"{v['mediapipe_aperture_percent']:.1f} %ap" if "mediapipe_iod_percent" in v else "")
+        for y, v in noise.items()))
     failed = [r["au"] for r in au_results if r["verdict"] == "FAIL"]
     summary = {
         "resolution": args.resolution, "spp": args.spp, "variant": stage.variant,
@@ -680,6 +786,7 @@ def main(argv=None) -> int:
         "seconds": {"rig_and_scene": round(t_rig, 2), "render": round(t_render, 2),
                     "renders": n_renders, "detect_and_measure": round(t_detect, 2)},
         "targets": {"iod_percent": IOD_TARGET, "aperture_percent": APERTURE_TARGET},
+        "mediapipe": use_mp,
         "noise_floor": noise, "aus": au_results, "emotions": emotion_results,
         "failed": failed,
     }
@@ -705,15 +812,17 @@ def print_tables(au_results: list[dict], emotion_results: list[dict], yaws) -> N
     if au_results:
         head = "".join(f"{f'{y:+g}':>7}" for y in yaws)
         print(f"{'AU':<5} {'name':<20} {'unit':<4}{head} {'median':>7} {'min':>7} "
-              f"{'target':>6}  verdict  {'sclera':>7} verdict  measure")
+              f"{'target':>6}  dlib     {'MP':>7} MP       {'sclera':>7} sclera   measure")
+        print(f"{'':<30}(dlib per yaw; MP: MediaPipe's median; the lids' verdict is MP's)")
         for r in au_results:
             unit = "%IOD" if r["unit"] == "iod" else "%ap"
             vals = "".join(cell(v["value"]) for v in r["yaws"].values())
             target = f"{r['target']:6.0f}" if r["target"] is not None else "     -"
             sclera = cell(r.get("sclera_median"))
             print(f"{r['au']:<5} {r['name'][:20]:<20} {unit:<4}{vals} {cell(r['median'])} "
-                  f"{cell(r['min'])} {target}  {r['verdict'] or '  -  ':<7}  {sclera} "
-                  f"{r.get('sclera_verdict') or '  -  ':<7}  {r['measure']}")
+                  f"{cell(r['min'])} {target}  {r['dlib_verdict'] or '  -  ':<7}  "
+                  f"{cell(r['mediapipe_median'])} {r['mediapipe_verdict'] or '  -  ':<7}  "
+                  f"{sclera} {r.get('sclera_verdict') or '  -  ':<7}  {r['measure']}")
     if emotion_results:
         y0 = "+0" if 0.0 in yaws else f"{yaws[0]:+g}"
         cols = [*EMOTION_MEASURES, "sclera_%"]

@@ -28,7 +28,7 @@ The default set (``defaults: true``)::
           squeeze: [0.25, 0.2]       # fraction of the offset from the centre at Cf = 1
           pucker: 0.004              # metres forward at the centre at Cf = 1
       jaw: {max_angle: 22}           # degrees at jaw_open = 1; hinge/axis from asset.json
-      eyelids: {closure: 1.0, raise_angle: 9}
+      eyelids: {closure: 1.0, raise_angle: 16}
 
 Point references (resolved against the asset at rig build, ``pipeline.rig``):
 ``[x, y, z]`` head-space metres; ``ibug:N`` iBUG-68 landmark N (0-based; the
@@ -264,8 +264,11 @@ class EyelidsConfig:
 
     closure: float = 1.0
     meet: float = 0.3
-    raise_angle: float = 9.0
-    lower_raise_angle: float = 11.0
+    # FACS E: AU 5 bares the sclera above the iris, AU 7 leaves a slit. At 9 and 11
+    # degrees MediaPipe measured 28 % and 29 % aperture change at yaw 0; 19 degrees
+    # flipped a face at the outer canthus, 16 does not.
+    raise_angle: float = 16.0
+    lower_raise_angle: float = 18.0
     gap: float = 0.0004
     upper_angle: float | None = None
     lower_angle: float | None = None
@@ -315,9 +318,12 @@ _LEFT_MUSCLES: dict[str, dict] = {
         pull=0.012,
         smoothing=CORNER_SMOOTHING_SIGMA,
     ),
+    # Inserted 4 mm below the brow's upper edge (ibug 22), so the whole thickness of the
+    # brow's head rises: inserted above it, the hair's lower edge stayed and the brow
+    # peaked in its middle instead of slanting up to the inner end.
     "frontalis_inner": _linear(
         _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012),
-        _ref("ibug:22", (0.0, 0.004, 0.0)),
+        _ref("ibug:22", (0.0, -0.004, 0.0)),
         angle=24,
         start=0.95,
         end=1.4,

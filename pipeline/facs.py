@@ -145,7 +145,7 @@ The thesis' disgust is its prose: inner brows lowered (AU 4), squinting eyes (AU
 to one side (R10 stronger than L10), the lower lip pushed up (AU 17). The thesis treats
 contempt only as the mild end of disgust (brows at rest, upper lip raised to one
 side), without AUs, so ``thesis`` contempt is the EMFACS one. EMFACS writes contempt
-as R12A + R14A; a trace does not show on a render, so the preset uses R12 0.8 + R14 0.8
+as R12A + R14A; a trace does not show on a render, so the preset uses R12 0.9 + R14 0.7
 (a smirk: one corner tightened into a dimple and slightly raised).
 """
 
@@ -620,26 +620,28 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 1.0, "15": 0.3, "20": 0.7, "26": 0.6},
         # Brows down and together, lids tight from below, upper lip raised; AU 2 and the
         # jaw only at a trace (raised outer brows and an open jaw read as surprise).
-        "anger": {"2": 0.05, "4": 1.0, "7": 0.8, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
+        "anger": {"2": 0.05, "4": 1.0, "7": 0.7, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
         # Corners up toward the ears, cheeks push the lower lids up; brows inactive (1 trace).
+        # AU 6 at 0.8: at E its lower lid rises 18 degrees, which leaves a slit.
         # Table 1.2 has no lips-part AU for the prose's open smile: configs/happiness.yaml
         # adds 25 and 26 to its pose.
-        "happiness": {"1": 0.05, "6": 1.0, "12": 1.0, "14": 0.25},
+        "happiness": {"1": 0.05, "6": 0.8, "12": 1.0, "14": 0.25},
         # Inner brow corners up, corners down, lips tight.
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8, "23": 0.35},
         # Inner brows down, squint, nose wrinkle, upper lip up to one side, chin up.
         "disgust": {"4": 0.7, "44": 0.7, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.6},
     },
     "emfacs": {
-        "happiness": {"6": 1.0, "12": 1.0},
+        "happiness": {"6": 0.8, "12": 1.0},
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
         "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 1.0, "7": 0.3, "20": 0.8, "26": 0.6},
         # A glare (5 with 4) and tightly pressed lips: anger needs the mouth.
         "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
-        # EMFACS: R12A + R14A; raised so that it shows (see the module docstring).
-        "contempt": {"R12": 0.8, "R14": 0.8},
+        # EMFACS: R12A + R14A; raised so that it shows (see the module docstring). Both at
+        # 1.0 fold the cheek 16-19 mm beside the corner (16 flipped faces); 0.9 + 0.7 do not.
+        "contempt": {"R12": 0.9, "R14": 0.7},
     },
 }
 """Emotion presets as written: mapping -> emotion -> AU key -> intensity (number or letter)."""

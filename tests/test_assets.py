@@ -326,3 +326,25 @@ def test18_lashes_rest_on_the_lid_margins(skin, meta):
         roots = np.einsum("vk,vkj->vj", b.bary, v[b.skin_vertices])
         d, _ = cKDTree(v).query(roots)
         assert d.max() < 0.002
+
+
+def test19_flip_slivers_rounds_flat_needles_and_leaves_bent_pairs():
+    # A thin rhombus cut along its long diagonal: two needles of quality 0.1.
+    p = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.05, 0.0], [0.5, -0.05, 0.0]])
+    f = np.array([[0, 1, 2], [1, 0, 3]])
+    out = mesh.flip_slivers(p, f)
+    assert sorted(sorted(t) for t in out.tolist()) == [[0, 2, 3], [1, 2, 3]]
+    assert mesh.face_quality(p, out).min() > 1.2 * mesh.face_quality(p, f).min()
+    assert (mesh.face_normals(p, out) @ mesh.face_normals(p, f).sum(0) > 0).all()  # same side
+    # Folded 45 degrees along that diagonal, the pair is a ridge: the flip would move the
+    # surface, so it is left alone.
+    bent = p.copy()
+    bent[3, 2] = 0.05
+    np.testing.assert_array_equal(mesh.flip_slivers(bent, f), f)
+
+
+def test20_skin_has_few_slivers(skin):
+    v, f, _ = skin
+    quality = mesh.face_quality(v, f)
+    assert (quality < mesh.SLIVER_QUALITY).mean() < 0.01
+    assert (quality < 0.1).mean() < 0.002

@@ -37,17 +37,20 @@ APEX_TIME = 1.0
 """The emotion configs hold their apex from t = 1.0 s (frame 11)."""
 FLIP_DOT = 0.0
 """A face whose posed normal has a negative dot product with its rest normal is flipped."""
-MAX_DIHEDRAL_CHANGE_DEG = 30.0
-"""Largest allowed per-edge dihedral change (deg). ``calibration_poses`` on this head
-(median edge 2.4 mm): smooth fields of expression size change no edge by more than
-22 deg (a 5 or 10 mm Gaussian slide up: 7-17; a 5 mm bulge out of the forehead: 22),
-while a 0.5 mm step changes one by 39-65, a cone (C0 kink) by 46-149 and the folds the
-clay renders show (happiness apex cheeks) by over 100."""
+MAX_DIHEDRAL_CHANGE_DEG = 21.0
+"""Largest allowed per-edge dihedral change (deg), halfway between the smooth fields and
+the folds of ``calibration_poses`` on this head (median edge 2.2 mm): smooth fields of
+expression size change no edge by more than 14 deg (a 5 or 10 mm Gaussian slide up:
+5-14; a 5 mm bulge out of the forehead: 10), while a 0.5 mm step changes one by 28-29,
+a cone (C0 kink) by 37-59 and a 5 mm dent of the nose tip by 96. (It was 30 on the
+head before ``mesh.flip_slivers``, whose slivers inflated every figure: there the step
+read 39-65 and the bulge 22.)"""
 MIN_QUALITY = 0.1
 """Faces less regular than this (``4 sqrt(3) area / sum of squared edges``: 1 for an
 equilateral triangle, 0 for a degenerate one) are left out of both measures: a sliver's
 normal swings with sub-micrometre motion of its vertices, so a smooth bump already
-turns it by 90 deg. About 2 % of the head's faces are such slivers."""
+turns it by 90 deg. About 0.05 % of the head's faces are such slivers (0.4 % are below
+0.3)."""
 
 FACE_AUS = tuple(
     facs.AUKey(n, "L" if facs.ACTION_UNITS[n].needs_side else None)
@@ -59,38 +62,45 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 )
 
 KNOWN_FAILURES: dict[str, str] = {
-    "AU2": "2 flipped, 146.8 deg",
-    "AU4": "0 flipped, 58.0 deg",
-    "AU5": "0 flipped, 74.1 deg",
-    "AU6": "0 flipped, 62.1 deg",
+    "AU1": "0 flipped, 27.8 deg",
+    "AU2": "0 flipped, 24.6 deg",
+    "AU4": "0 flipped, 55.7 deg",
+    "AU5": "0 flipped, 58.4 deg",
+    "AU6": "0 flipped, 62.2 deg",
     "AU7": "0 flipped, 51.8 deg",
     "AU9": "0 flipped, 35.8 deg",
-    "AU15": "0 flipped, 36.1 deg",
+    "AU10": "0 flipped, 27.4 deg",
+    "AU12": "0 flipped, 26.0 deg",
+    "AU15": "0 flipped, 33.9 deg",
     "AU16": "0 flipped, 46.0 deg",
+    "AU17": "0 flipped, 28.5 deg",
+    "AU20": "0 flipped, 27.5 deg",
     "AU23": "0 flipped, 33.9 deg",
     "AU24": "0 flipped, 32.0 deg",
     "AU25": "0 flipped, 34.3 deg",
-    "AU26": "0 flipped, 85.5 deg",
-    "AU27": "22 flipped, 131.5 deg",
+    "AU26": "0 flipped, 69.9 deg",
+    "AU27": "32 flipped, 170.1 deg",
     "AU28": "0 flipped, 38.4 deg",
-    "AU41": "0 flipped, 40.5 deg",
-    "AU42": "0 flipped, 61.6 deg",
+    "AU41": "0 flipped, 28.6 deg",
+    "AU42": "0 flipped, 45.9 deg",
     "AU43": "0 flipped, 80.3 deg",
     "AU44": "0 flipped, 41.8 deg",
     "AU45": "0 flipped, 80.3 deg",
     "L46": "0 flipped, 68.0 deg",
-    "thesis:anger": "0 flipped, 57.8 deg",
-    "thesis:disgust": "0 flipped, 41.3 deg",
-    "thesis:fear": "0 flipped, 74.2 deg",
-    "thesis:happiness": "0 flipped, 47.5 deg",
-    "thesis:sadness": "0 flipped, 47.2 deg",
-    "thesis:surprise": "3 flipped, 161.5 deg",
-    "emfacs:anger": "0 flipped, 58.0 deg",
+    "thesis:anger": "0 flipped, 56.1 deg",
+    "thesis:contempt": "0 flipped, 26.1 deg",
+    "thesis:disgust": "0 flipped, 41.7 deg",
+    "thesis:fear": "0 flipped, 59.2 deg",
+    "thesis:happiness": "0 flipped, 42.4 deg",
+    "thesis:sadness": "0 flipped, 44.9 deg",
+    "thesis:surprise": "0 flipped, 73.1 deg",
+    "emfacs:anger": "0 flipped, 56.2 deg",
+    "emfacs:contempt": "0 flipped, 26.1 deg",
     "emfacs:disgust": "0 flipped, 35.8 deg",
-    "emfacs:fear": "0 flipped, 70.7 deg",
-    "emfacs:happiness": "0 flipped, 47.5 deg",
-    "emfacs:sadness": "0 flipped, 47.2 deg",
-    "emfacs:surprise": "3 flipped, 161.5 deg",
+    "emfacs:fear": "0 flipped, 56.9 deg",
+    "emfacs:happiness": "0 flipped, 42.4 deg",
+    "emfacs:sadness": "0 flipped, 44.9 deg",
+    "emfacs:surprise": "0 flipped, 73.1 deg",
 }
 """Cases the rig of 2026-12-15 09:20 UTC (the head of that hour, 40245 vertices) failed,
 with what it measured then: strict xfails until the rig is fixed, so that a fixed case

@@ -122,6 +122,7 @@ def build_skin(bp: BuildParams, t0: float, verbose: bool):
     # Before clean(), which rounds to the micrometre the OBJ keeps (the lash bindings are
     # computed from these positions and must match the file).
     lo_v = mesh.relax_slivers(fn, lo_v, lo_f)
+    lo_f = mesh.flip_slivers(lo_v, lo_f)
     lo_v, lo_f = mesh.clean(lo_v, lo_f)
     lo_v, lo_f = _fix_nonmanifold(lo_v, lo_f)
     _log(f"decimated: {len(lo_v)} vertices, {len(lo_f)} faces", t0, verbose)

@@ -317,6 +317,94 @@ SLIVER_QUALITY = 0.3
 """Faces below this quality (``4 sqrt(3) area / sum of squared edges``) get relaxed."""
 
 
+def face_quality(positions: Array, faces: Array) -> Array:
+    """``(F,)`` ``4 sqrt(3) area / sum of squared edge lengths``: 1 equilateral, 0 degenerate."""
+    p = np.asarray(positions, np.float64)
+    f = np.asarray(faces, np.int64)
+    a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+    squares = ((b - a) ** 2).sum(-1) + ((c - b) ** 2).sum(-1) + ((a - c) ** 2).sum(-1)
+    double_area = np.linalg.norm(np.cross(b - a, c - a), axis=-1)
+    return 2.0 * np.sqrt(3.0) * double_area / np.maximum(squares, 1e-30)
+
+
+FLIP_BELOW = 0.4
+"""Faces below this quality get their longest edges offered for a flip."""
+FLIP_MAX_BEND_DEG = 15.0
+"""A flip is only made where both the old and the new pair of faces bend less than this:
+the quad is nearly flat, so the flip changes the triangulation, not the surface."""
+
+
+def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
+    """Flip the edges of sliver faces where that makes both triangles rounder.
+
+    Quadric decimation leaves needles and caps (about 2.4 % of faces below quality
+    0.3), whose normals swing under any smooth deformation. Each pass visits the faces
+    below :data:`FLIP_BELOW`, worst first, and offers each of its edges, longest
+    first: edge ``a b`` of faces ``(a, b, c)`` and ``(b, a, d)`` becomes ``c d`` when
+    ``c d`` is not an edge yet, the quad bends less than :data:`FLIP_MAX_BEND_DEG`
+    before and after, both new faces keep the old side out, and the worse new face is
+    at least 1.2 times as round as the worse old one. A face takes part in at most one
+    flip a pass. Vertices, their order and the boundary stay; orientation is kept.
+
+    Returns
+    -------
+    (F, 3) int64 faces.
+    """
+    p = np.asarray(positions, np.float64)
+    f = np.asarray(faces, np.int64).copy()
+    cos_bend = np.cos(np.radians(FLIP_MAX_BEND_DEG))
+
+    def normal(tri) -> Array:
+        n = np.cross(p[tri[1]] - p[tri[0]], p[tri[2]] - p[tri[0]])
+        return n / max(float(np.linalg.norm(n)), 1e-30)
+
+    for _ in range(passes):
+        quality = face_quality(p, f)
+        face_of = {}  # directed edge -> the face that has it
+        for k in range(3):
+            tails, heads = f[:, k].tolist(), f[:, (k + 1) % 3].tolist()
+            for face, (u, v) in enumerate(zip(tails, heads, strict=True)):
+                face_of[(u, v)] = face
+        touched: set[int] = set()
+        flips = 0
+        order = np.argsort(quality, kind="stable")
+        for f1 in order[quality[order] < FLIP_BELOW].tolist():
+            if f1 in touched:
+                continue
+            tri = f[f1].tolist()
+            lengths = [np.linalg.norm(p[tri[(k + 1) % 3]] - p[tri[k]]) for k in range(3)]
+            for k in np.argsort(lengths, kind="stable")[::-1].tolist():
+                a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
+                f2 = face_of.get((b, a))
+                if f2 is None or f2 in touched:
+                    continue
+                other = f[f2].tolist()
+                d = other[(other.index(a) + 1) % 3]
+                if d == c or (c, d) in face_of or (d, c) in face_of:
+                    continue
+                n1, n2 = normal(f[f1]), normal(f[f2])
+                new1, new2 = np.array([c, a, d]), np.array([d, b, c])
+                m1, m2 = normal(new1), normal(new2)
+                if n1 @ n2 < cos_bend or m1 @ m2 < cos_bend:
+                    continue
+                if m1 @ (n1 + n2) <= 0.0 or m2 @ (n1 + n2) <= 0.0:
+                    continue
+                worst_new = face_quality(p, np.stack([new1, new2])).min()
+                if worst_new <= 1.2 * min(quality[f1], quality[f2]):
+                    continue
+                f[f1], f[f2] = new1, new2
+                for u, v in ((a, b), (b, c), (c, a), (b, a), (a, d), (d, b)):
+                    face_of.pop((u, v), None)
+                for face, (x, y, z) in ((f1, new1.tolist()), (f2, new2.tolist())):
+                    face_of[(x, y)] = face_of[(y, z)] = face_of[(z, x)] = face
+                touched.update((f1, f2))
+                flips += 1
+                break
+        if flips == 0:
+            break
+    return f
+
+
 def relax_slivers(fn: SDF, positions: Array, faces: Array, iterations: int = 8) -> Array:
     """Move the vertices around sliver faces towards their neighbours' centroid, on the surface.
 
@@ -338,12 +426,9 @@ def relax_slivers(fn: SDF, positions: Array, faces: Array, iterations: int = 8) 
     fixed = np.zeros(n, bool)
     fixed[np.unique(boundary_edges(f))] = True
     for _ in range(iterations):
-        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
         cross = face_normals(p, f, normalize=False)
-        squares = ((b - a) ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
-        quality = 2.0 * np.sqrt(3.0) * np.linalg.norm(cross, axis=1) / np.maximum(squares, 1e-30)
         near = np.zeros(n, bool)
-        near[f[quality < SLIVER_QUALITY].ravel()] = True
+        near[f[face_quality(p, f) < SLIVER_QUALITY].ravel()] = True
         near |= (adjacency @ near.astype(np.float64)) > 0
         normal = np.zeros_like(p)
         for k in range(3):

@@ -265,10 +265,10 @@ class EyelidsConfig:
     closure: float = 1.0
     meet: float = 0.3
     # FACS E: AU 5 bares the sclera above the iris, AU 7 leaves a slit. At 9 and 11
-    # degrees MediaPipe measured 28 % and 29 % aperture change at yaw 0; 19 degrees
-    # flipped a face at the outer canthus, 16 does not.
-    raise_angle: float = 16.0
-    lower_raise_angle: float = 18.0
+    # degrees MediaPipe read 28 % and 29 % aperture change at yaw 0; at 19 and 20, 35 %
+    # and 41 %. A wider raise only pulls the lashes into the lid fold (23: 38 %).
+    raise_angle: float = 19.0
+    lower_raise_angle: float = 20.0
     gap: float = 0.0004
     upper_angle: float | None = None
     lower_angle: float | None = None

@@ -47,7 +47,7 @@ AU side name                 region channels (weight)
  2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.5, brow_* 0.3
  4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6, depressor_supercilii_* 1
  5 L/R  Upper Lid Raiser     lids   eyelid_raise_* 1
- 6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 1, orbicularis_oculi_* 0.25
+ 6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 1, orbicularis_oculi_* 0.4
  7 L/R  Lid Tightener        lids   eyelid_lower_raise_* 1, orbicularis_oculi_palpebral_* 0.35, orbicularis_oculi_* 0.15
  9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 1, levator_labii_* 0.35, depressor_supercilii_* 0.4
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
@@ -68,7 +68,7 @@ AU side name                 region channels (weight)
 27 -    Mouth Stretch        jaw    jaw_open 1
 28 -    Lip Suck             mouth  orbicularis_oris_marginal 1, orbicularis_oris 0.3, buccinator_* 0.3
 38 L/R  Nostril Dilator      nose   dilator_naris_* 1
-41 L/R  Lid Droop            lids   eyelid_close_* 0.4
+41 L/R  Lid Droop            lids   eyelid_close_* 0.55
 42 L/R  Slit                 lids   eyelid_close_* 0.7
 43 L/R  Eyes Closed          lids   eyelid_close_* 1
 44 L/R  Squint               lids   eyelid_close_* 0.35, eyelid_lower_raise_* 0.6, orbicularis_oculi_palpebral_* 0.6
@@ -276,7 +276,7 @@ _CATALOGUE = (
         {"eyelid_raise": 1.0},
         "levator palpebrae superioris"),
     _au(6, "Cheek Raiser", "cheek", True,
-        {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 1.0, "orbicularis_oculi": 0.25},
+        {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 1.0, "orbicularis_oculi": 0.4},
         "orbicularis oculi, pars orbitalis"),
     _au(7, "Lid Tightener", "lids", True,
         {"eyelid_lower_raise": 1.0, "orbicularis_oculi_palpebral": 0.35,
@@ -343,7 +343,7 @@ _CATALOGUE = (
         {"dilator_naris": 1.0},
         "nasalis, pars alaris (dilator naris)"),
     # Eyelids (FACS 2002 codes these with AU 43 and timing; kept separate here).
-    _au(41, "Lid Droop", "lids", True, {"eyelid_close": 0.4}, "relaxed levator palpebrae"),
+    _au(41, "Lid Droop", "lids", True, {"eyelid_close": 0.55}, "relaxed levator palpebrae"),
     _au(42, "Slit", "lids", True, {"eyelid_close": 0.7}, "orbicularis oculi"),
     _au(43, "Eyes Closed", "lids", True, {"eyelid_close": 1.0}, "relaxed levator palpebrae"),
     _au(44, "Squint", "lids", True,

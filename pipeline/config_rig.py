@@ -320,14 +320,15 @@ _LEFT_MUSCLES: dict[str, dict] = {
     ),
     # Inserted 4 mm below the brow's upper edge (ibug 22), so the whole thickness of the
     # brow's head rises: inserted above it, the hair's lower edge stayed and the brow
-    # peaked in its middle instead of slanting up to the inner end.
+    # peaked in its middle instead of slanting up to the inner end. Pull 7 mm (was
+    # 10): dlib and MediaPipe lost a brow raised 10 mm and placed it on the lid's shadow.
     "frontalis_inner": _linear(
         _ref("ibug:22", (0.0, 0.06, 0.0), depth=0.012),
         _ref("ibug:22", (0.0, -0.004, 0.0)),
         angle=24,
         start=0.95,
         end=1.4,
-        pull=0.010,
+        pull=0.007,
     ),
     "frontalis_major": _linear(
         _ref("ibug:24", (0.0, 0.06, 0.0), depth=0.012),

@@ -62,7 +62,7 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 )
 
 KNOWN_FAILURES: dict[str, str] = {
-    "AU1": "0 flipped, 27.8 deg",
+    "AU1": "0 flipped, 21.9 deg",
     "AU2": "0 flipped, 24.6 deg",
     "AU4": "0 flipped, 55.7 deg",
     "AU5": "0 flipped, 65.1 deg",
@@ -90,17 +90,17 @@ KNOWN_FAILURES: dict[str, str] = {
     "thesis:anger": "0 flipped, 56.1 deg",
     "thesis:contempt": "0 flipped, 26.1 deg",
     "thesis:disgust": "0 flipped, 41.7 deg",
-    "thesis:fear": "0 flipped, 66.7 deg",
+    "thesis:fear": "0 flipped, 64.9 deg",
     "thesis:happiness": "0 flipped, 47.0 deg",
-    "thesis:sadness": "0 flipped, 44.9 deg",
-    "thesis:surprise": "0 flipped, 73.1 deg",
+    "thesis:sadness": "0 flipped, 39.1 deg",
+    "thesis:surprise": "0 flipped, 69.9 deg",
     "emfacs:anger": "0 flipped, 56.2 deg",
     "emfacs:contempt": "0 flipped, 26.1 deg",
     "emfacs:disgust": "0 flipped, 35.8 deg",
-    "emfacs:fear": "0 flipped, 64.4 deg",
+    "emfacs:fear": "0 flipped, 63.1 deg",
     "emfacs:happiness": "0 flipped, 47.0 deg",
-    "emfacs:sadness": "0 flipped, 44.9 deg",
-    "emfacs:surprise": "0 flipped, 73.1 deg",
+    "emfacs:sadness": "0 flipped, 39.1 deg",
+    "emfacs:surprise": "0 flipped, 69.9 deg",
 }
 """Cases the rig of 2026-12-15 09:20 UTC (the head of that hour, 40245 vertices) failed,
 with what it measured then: strict xfails until the rig is fixed, so that a fixed case

@@ -131,7 +131,7 @@ def brow_map(hp: HeadParams, seed: int, px: float = 0.00005) -> tuple[Array, tup
     draw = ImageDraw.Draw(img)
     for k, side in enumerate((1, -1)):
         rng = np.random.default_rng(seed + 31 * k)
-        n = 900
+        n = 1300
         s = rng.beta(1.3, 1.6, n)
         x = 0.0125 + 0.0445 * s
         yc = 0.0153 + 0.0058 * (1.0 - ((s - 0.60) / 0.60) ** 2) - 0.0012 * s**3
@@ -160,7 +160,7 @@ def sample_brow(p: Array, normals: Array, bmap: tuple) -> Array:
     cols = (p[:, 0] - x0) / px - 0.5
     v = ndimage.map_coordinates(density, [rows, cols], order=1, mode="constant", cval=0.0)
     front = smoothstep(0.2, 0.5, normals[:, 2]) * (p[:, 2] > 0.05)
-    return (np.clip(1.6 * v, 0.0, 1.0) * front).astype(np.float32)
+    return (np.clip(2.0 * v, 0.0, 1.0) * front).astype(np.float32)
 
 
 def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bmap: tuple) -> Array:

@@ -68,7 +68,7 @@ AU side name                 region channels (weight)
 27 -    Mouth Stretch        jaw    jaw_open 1
 28 -    Lip Suck             mouth  orbicularis_oris_marginal 1, orbicularis_oris 0.3, buccinator_* 0.3
 38 L/R  Nostril Dilator      nose   dilator_naris_* 1
-41 L/R  Lid Droop            lids   eyelid_close_* 0.55
+41 L/R  Lid Droop            lids   eyelid_close_* 0.6
 42 L/R  Slit                 lids   eyelid_close_* 0.7
 43 L/R  Eyes Closed          lids   eyelid_close_* 1
 44 L/R  Squint               lids   eyelid_close_* 0.35, eyelid_lower_raise_* 0.6, orbicularis_oculi_palpebral_* 0.6
@@ -343,7 +343,7 @@ _CATALOGUE = (
         {"dilator_naris": 1.0},
         "nasalis, pars alaris (dilator naris)"),
     # Eyelids (FACS 2002 codes these with AU 43 and timing; kept separate here).
-    _au(41, "Lid Droop", "lids", True, {"eyelid_close": 0.55}, "relaxed levator palpebrae"),
+    _au(41, "Lid Droop", "lids", True, {"eyelid_close": 0.6}, "relaxed levator palpebrae"),
     _au(42, "Slit", "lids", True, {"eyelid_close": 0.7}, "orbicularis oculi"),
     _au(43, "Eyes Closed", "lids", True, {"eyelid_close": 1.0}, "relaxed levator palpebrae"),
     _au(44, "Squint", "lids", True,

@@ -81,7 +81,7 @@ KNOWN_FAILURES: dict[str, str] = {
     "AU26": "0 flipped, 69.9 deg",
     "AU27": "32 flipped, 170.1 deg",
     "AU28": "0 flipped, 38.4 deg",
-    "AU41": "0 flipped, 37.9 deg",
+    "AU41": "0 flipped, 40.7 deg",
     "AU42": "0 flipped, 45.9 deg",
     "AU43": "0 flipped, 80.3 deg",
     "AU44": "0 flipped, 45.0 deg",

@@ -622,17 +622,17 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # jaw only at a trace (raised outer brows and an open jaw read as surprise).
         "anger": {"2": 0.05, "4": 1.0, "7": 0.7, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
         # Corners up toward the ears, cheeks push the lower lids up; brows inactive (1 trace).
-        # AU 6 at 0.8: at E its lower lid rises 18 degrees, which leaves a slit.
+        # AU 6 at 0.7: at E its lower lid rises 20 degrees and leaves a slit.
         # Table 1.2 has no lips-part AU for the prose's open smile: configs/happiness.yaml
         # adds 25 and 26 to its pose.
-        "happiness": {"1": 0.05, "6": 0.8, "12": 1.0, "14": 0.25},
+        "happiness": {"1": 0.05, "6": 0.7, "12": 1.0, "14": 0.25},
         # Inner brow corners up, corners down, lips tight.
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8, "23": 0.35},
         # Inner brows down, squint, nose wrinkle, upper lip up to one side, chin up.
         "disgust": {"4": 0.7, "44": 0.7, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.6},
     },
     "emfacs": {
-        "happiness": {"6": 0.8, "12": 1.0},
+        "happiness": {"6": 0.7, "12": 1.0},
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
         "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 1.0, "7": 0.3, "20": 0.8, "26": 0.6},

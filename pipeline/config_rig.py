@@ -493,10 +493,12 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         bulge=0.002,
         exclude=["lip_upper"],
     ),
+    # 50 mm wide: the raised-cosine weight at the mouth corners (25 mm out) is then 0.58,
+    # not 0.22 as with 36 mm, so AU 18 narrows the mouth (3-4 % IOD, was 0.7-1.2).
     "orbicularis_oris": {
         "type": "sphincter",
         "centre": _ref(["ibug:62", "ibug:66"]),
-        "semi_axes": [0.036, 0.024],
+        "semi_axes": [0.05, 0.026],
         "squeeze": [0.35, 0.28],
         "pucker": 0.007,
         "depth": 0.03,

@@ -58,7 +58,7 @@ AU side name                 region channels (weight)
 15 L/R  Lip Corner Depressor mouth  angular_depressor_* 1
 16 L/R  Lower Lip Depressor  mouth  depressor_labii_* 1
 17 -    Chin Raiser          mouth  mentalis 1, orbicularis_oris_marginal 0.2
-18 -    Lip Pucker           mouth  orbicularis_oris 0.6, mentalis 0.2
+18 -    Lip Pucker           mouth  orbicularis_oris 0.9, mentalis 0.2
 20 L/R  Lip Stretcher        mouth  risorius_* 1
 22 -    Lip Funneler         mouth  orbicularis_oris 0.5, depressor_labii_* 0.3, levator_labii_* 0.2
 23 -    Lip Tightener        mouth  orbicularis_oris_marginal 1, orbicularis_oris 0.1
@@ -312,7 +312,7 @@ _CATALOGUE = (
         {"mentalis": 1.0, "orbicularis_oris_marginal": 0.2},
         "mentalis"),
     _au(18, "Lip Pucker", "mouth", False,
-        {"orbicularis_oris": 0.6, "mentalis": 0.2},
+        {"orbicularis_oris": 0.9, "mentalis": 0.2},
         "incisivii labii superioris and inferioris"),
     _au(20, "Lip Stretcher", "mouth", True,
         {"risorius": 1.0},

@@ -18,7 +18,7 @@ browInnerUp                                    1
 browOuterUpLeft / Right                        L2 / R2
 cheekSquintLeft / Right                        L6 / R6
 eyeBlinkLeft / Right                           45 (the part both eyes share), the rest
-                                               L43 / R43; export also counts 41 (0.4),
+                                               L43 / R43; export also counts 41 (0.6),
                                                42 (0.7) and 46 as lid closure
 eyeLookOutLeft + eyeLookInRight                61 Eyes Left (mean of the two eyes)
 eyeLookInLeft + eyeLookOutRight                62 Eyes Right
@@ -58,6 +58,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from . import facs
 
 ARKIT_NAMES: tuple[str, ...] = (
     # Left eye, right eye (ARFaceAnchor.BlendShapeLocation, Apple's documented order).
@@ -107,7 +109,14 @@ _SIDED = {
     "mouthDimple": 14, "mouthFrown": 15, "mouthLowerDown": 16, "mouthSmile": 12,
     "mouthStretch": 20, "mouthUpperUp": 10, "noseSneer": 9,
 }  # fmt: skip
-_LID_CLOSURE = {45: 1.0, 43: 1.0, 46: 1.0, 42: 0.7, 41: 0.4}  # eyelid_close weights (facs.py)
+
+
+def _channel_weights(channel: str, numbers: tuple[int, ...]) -> dict[int, float]:
+    """``{AU: weight}`` of one rig channel in the catalogue's AUs ``numbers`` (facs.py)."""
+    return {n: dict(facs.ACTION_UNITS[n].channels)[channel] for n in numbers}
+
+
+_LID_CLOSURE = _channel_weights("eyelid_close", (45, 43, 46, 42, 41))
 
 EXPORT: dict[str, dict[int, float]] = {
     **{f"{base}{side}": {n: 1.0} for base, n in _SIDED.items() for side in ("Left", "Right")},
@@ -118,7 +127,7 @@ EXPORT: dict[str, dict[int, float]] = {
     "eyeLookInLeft": {62: 1.0}, "eyeLookOutRight": {62: 1.0},
     "eyeLookUpLeft": {63: 1.0}, "eyeLookUpRight": {63: 1.0},
     "eyeLookDownLeft": {64: 1.0}, "eyeLookDownRight": {64: 1.0},
-    "jawOpen": {26: 0.5, 27: 1.0, 25: 0.15},  # the jaw_open weights of AU 26, 27, 25
+    "jawOpen": _channel_weights("jaw_open", (26, 27, 25)),
     "mouthFunnel": {22: 1.0},
     "mouthPressLeft": {24: 1.0}, "mouthPressRight": {24: 1.0},
     "mouthPucker": {18: 1.0},

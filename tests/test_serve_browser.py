@@ -20,7 +20,7 @@ import pytest
 from helpers import REPO
 from PIL import Image
 
-from pipeline import config
+from pipeline import config, facs
 
 CHROMIUM = os.environ.get("MIMIKA_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
 SCREENSHOT = os.environ.get("MIMIKA_SERVE_SCREENSHOT")
@@ -143,10 +143,12 @@ def test_slider_changes_the_face_and_the_saved_yaml_renders_the_same_image(tmp_p
             reset = wait_for_frame(page, zoned)
             assert page.input_value("#au-AU12") == "0"
             assert psnr(shown_image(page)[0], before) > 40
-            # The scrubber: frame 11 of happiness.yaml is its apex (AU 6 and 12 at 1).
+            # The scrubber: frame 11 of happiness.yaml is its apex (the preset's AU 6 and 12).
             page.fill("#scrub", "11")
             wait_for_frame(page, reset)
-            assert page.input_value("#au-AU12") == page.input_value("#au-AU6") == "1"
+            apex = facs.PRESETS["thesis"]["happiness"]
+            assert float(page.input_value("#au-AU12")) == pytest.approx(apex["12"])
+            assert float(page.input_value("#au-AU6")) == pytest.approx(apex["6"])
             assert errors == []
             browser.close()
     finally:

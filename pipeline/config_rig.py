@@ -180,11 +180,19 @@ class PointRef:
     depth: float = 0.0
 
 
-SMOOTHING_SIGMA = 0.0025
+SMOOTHING_SIGMA = 0.004
 """Metres: the Gaussian a smooth linear basis is spread over (``muscles.smooth_fields``).
 Waters' angular falloff shears the skin hardest near the cone's apex, where a kink would
-show; 2.5 mm on a 1.5 mm mesh rounds it off without blurring a brow muscle's reach. The
-muscles that meet at the mouth corner use :data:`CORNER_SMOOTHING_SIGMA`."""
+show. 4 mm on the 2.2 mm mesh (2.5 until the slivers were flipped) lowered the largest
+dihedral change of AU 4 from 56 to 30 deg, AU 9 from 36 to 26, AU 16 from 46 to 34 and
+the anger apex from 56 to 41. The muscles that meet at the mouth corner use
+:data:`CORNER_SMOOTHING_SIGMA`, three with a thin feature near the insertion
+:data:`FINE_SMOOTHING_SIGMA`."""
+FINE_SMOOTHING_SIGMA = 0.0025
+"""Metres: the Gaussian of the muscles whose fields cross a thin feature close to their
+insertion (mentalis under the lower lip, levator labii at the upper lip's red,
+frontalis inner at the brow's head): at 4 mm AU 17's largest dihedral change rose from 28
+to 54 deg, AU 10's from 27 to 32 and AU 1's from 22 to 26."""
 CORNER_SMOOTHING_SIGMA = 0.006
 """Metres: the mouth-corner muscles' Gaussian. Their fields pull the commissure 7-12 mm
 while the lips' inner walls there lie 1-2 mm apart; at 2.5 mm the walls folded over
@@ -329,6 +337,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.4,
         pull=0.007,
+        smoothing=FINE_SMOOTHING_SIGMA,
     ),
     "frontalis_major": _linear(
         _ref("ibug:24", (0.0, 0.06, 0.0), depth=0.012),
@@ -344,7 +353,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         angle=14,
         start=0.95,
         end=1.4,
-        pull=0.011,
+        pull=0.012,
     ),
     "secondary_frontalis": _linear(
         _ref(["ibug:23", "ibug:24"], (0.0, 0.06, 0.0), depth=0.012),
@@ -391,6 +400,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         pull=0.0045,
         slide=False,
         exclude=["lip_lower", "chin"],
+        smoothing=FINE_SMOOTHING_SIGMA,
     ),
     "depressor_labii": _linear(
         _ref("ibug:56", (0.006, -0.03, 0.012), depth=0.008),
@@ -492,6 +502,7 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         slide=False,
         bulge=0.002,
         exclude=["lip_upper"],
+        smoothing=FINE_SMOOTHING_SIGMA,
     ),
     # 50 mm wide: the raised-cosine weight at the mouth corners (25 mm out) is then 0.58,
     # not 0.22 as with 36 mm, so AU 18 narrows the mouth (3-4 % IOD, was 0.7-1.2).

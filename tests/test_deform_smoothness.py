@@ -28,6 +28,7 @@ from pipeline import jit
 jit.prepare_llvm()  # as conftest.py does, for the script mode
 
 from pipeline import config, deform, facs, rig, runner  # noqa: E402
+from pipeline.assets import mesh  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -147,19 +148,10 @@ def dihedral(normals: np.ndarray, face_pairs: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(dot, -1.0, 1.0))
 
 
-def face_quality(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``4 sqrt(3) area / sum of squared edge lengths`` per face: 1 equilateral, 0 degenerate."""
-    p = np.asarray(positions, np.float64)
-    a, b, c = (p[faces[:, k]] for k in range(3))
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    squares = ((b - a) ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
-    return 4.0 * np.sqrt(3.0) * area / np.maximum(squares, 1e-30)
-
-
 def measure(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> list[Smoothness]:
     """``Smoothness`` of each pose in ``posed (T, V, 3)`` against ``rest (V, 3)``, over the
     faces of rest quality at least ``MIN_QUALITY``."""
-    regular = face_quality(rest, faces) >= MIN_QUALITY
+    regular = mesh.face_quality(rest, faces) >= MIN_QUALITY
     edges, pairs = interior_edges(faces)
     keep = regular[pairs].all(axis=1)
     edges, pairs = edges[keep], pairs[keep]

@@ -28,7 +28,7 @@ The default set (``defaults: true``)::
           squeeze: [0.25, 0.2]       # fraction of the offset from the centre at Cf = 1
           pucker: 0.004              # metres forward at the centre at Cf = 1
       jaw: {max_angle: 22}           # degrees at jaw_open = 1; hinge/axis from asset.json
-      eyelids: {closure: 1.0, raise_angle: 16}
+      eyelids: {closure: 1.0, raise_angle: 19}
 
 Point references (resolved against the asset at rig build, ``pipeline.rig``):
 ``[x, y, z]`` head-space metres; ``ibug:N`` iBUG-68 landmark N (0-based; the

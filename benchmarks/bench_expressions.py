@@ -18,7 +18,7 @@ at least 5 % IOD for AUs 1, 2, 4, 10, 12, 15, 16, 17, 20, 25, 26, 27 and at leas
 AUs get their measure without a target.
 
 dlib's 68-point model places the lid points of a closed or narrowed eye barely closer
-than open ones (a fully closed AU 43 reads about -10 %), so every pose is also measured
+than open ones (a fully closed AU 43 reads about -10 %), so every AU pose is also measured
 by a second external detector, MediaPipe Face Mesh (478 points with refined lids, its
 model inside its wheel; ``bash benchmarks/setup_mediapipe.sh`` once), through
 ``MP_IBUG68``: its points that correspond to the 68. The lid AUs' verdict is

@@ -348,3 +348,27 @@ def test20_skin_has_few_slivers(skin):
     quality = mesh.face_quality(v, f)
     assert (quality < mesh.SLIVER_QUALITY).mean() < 0.01
     assert (quality < 0.1).mean() < 0.002
+
+
+def test21_cotangent_laplacian_is_blind_to_triangulation_density():
+    # A flat grid of right triangles, its columns crowded towards x = 0: a linear field is
+    # harmonic on the plane, so the cotangent Laplacian of it is 0 at every interior
+    # vertex, while the graph Laplacian pulls it towards the crowded side.
+    xs = np.linspace(0.0, 1.0, 9) ** 2
+    ys = np.linspace(0.0, 1.0, 7)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    p = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1)
+    idx = np.arange(gx.size).reshape(gx.shape)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    f = np.concatenate([np.stack([a, b, c], -1), np.stack([a, c, d], -1)]).reshape(-1, 3)
+    interior = idx[1:-1, 1:-1].ravel()
+    field = 2.0 * p[:, 0] - 0.5 * p[:, 1]
+
+    def laplacian(w):
+        return np.asarray(w.sum(1)).ravel() * field - w @ field
+
+    cot = mesh.cotangent_weights(p, f)
+    assert (cot.data >= 0).all() and abs(cot - cot.T).max() < 1e-12
+    np.testing.assert_allclose(laplacian(cot)[interior], 0.0, atol=1e-9)
+    graph = mesh.vertex_adjacency(f, len(p))
+    assert np.abs(laplacian(graph)[interior]).max() > 0.05

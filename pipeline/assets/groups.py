@@ -147,7 +147,10 @@ def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Arr
     jaw (22 deg) carries the chin's underside 3.6 cm back towards the throat: the skin
     between folds over. A harmonic field spreads the same 1 -> 0 drop over the whole path
     from the mandible to the lower neck (about 9 cm), and ``smoothstep`` of it joins the
-    fixed weights C1. Coincident vertices (UV seams) are welded for the solve.
+    fixed weights C1. Coincident vertices (UV seams) are welded for the solve. The
+    Laplacian is the cotangent one: the graph Laplacian's field followed the mesh's
+    density, and its 0.05 steps between neighbours 1 mm apart, carried 9 mm by the open
+    jaw, creased the skin below the ear (dihedral change 70 deg at AU 26; 44 now).
 
     Parameters
     ----------
@@ -161,7 +164,7 @@ def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Arr
     import scipy.sparse as sparse
     import scipy.sparse.linalg as sparse_linalg
 
-    from .mesh import vertex_adjacency
+    from .mesh import cotangent_weights
 
     p = np.asarray(positions, np.float64)
     y, z = p[:, 1], p[:, 2]
@@ -176,8 +179,10 @@ def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Arr
     _, weld = np.unique(np.round(p / 1e-6).astype(np.int64), axis=0, return_inverse=True)
     weld = weld.ravel()
     n = int(weld.max()) + 1
-    adjacency = vertex_adjacency(weld[np.asarray(faces, np.int64)], n)
-    laplacian = (sparse.diags(np.asarray(adjacency.sum(1)).ravel()) - adjacency).tocsr()
+    welded = np.zeros((n, 3))
+    welded[weld] = p
+    weights = cotangent_weights(welded, weld[np.asarray(faces, np.int64)])
+    laplacian = (sparse.diags(np.asarray(weights.sum(1)).ravel()) - weights).tocsr()
     value = np.zeros(n)
     value[weld] = jaw
     is_free = np.zeros(n, bool)

@@ -313,6 +313,34 @@ def vertex_adjacency(faces: Array, n_vertices: int) -> csr_matrix:
     return (adjacency + adjacency.T).tocsr()
 
 
+
+def cotangent_weights(positions: Array, faces: Array) -> csr_matrix:
+    """Symmetric ``(V, V)`` matrix of the cotangent edge weights ``(cot a + cot b) / 2``
+    (``a``, ``b``: the angles opposite the edge), each angle's term clipped at 0.
+
+    ``D - W`` is the cotangent Laplacian: its harmonic fields depend on the surface, not
+    on how densely it is triangulated, where the graph Laplacian of ``vertex_adjacency``
+    bends a field towards the finer side. The clip keeps every weight non-negative (an
+    obtuse angle's negative cotangent would break the maximum principle)."""
+    p = np.asarray(positions, np.float64)
+    f = np.asarray(faces, np.int64)
+    rows, cols, values = [], [], []
+    for k in range(3):
+        i, j, o = f[:, k], f[:, (k + 1) % 3], f[:, (k + 2) % 3]
+        u, v = p[i] - p[o], p[j] - p[o]
+        cross = np.linalg.norm(np.cross(u, v), axis=1)
+        cot = np.einsum("ij,ij->i", u, v) / np.maximum(cross, 1e-30)
+        half = 0.5 * np.maximum(cot, 0.0)
+        rows += [i, j]
+        cols += [j, i]
+        values += [half, half]
+    n = len(p)
+    w = coo_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), (n, n))
+    w = w.tocsr()
+    w.setdiag(0.0)
+    w.eliminate_zeros()
+    return w
+
 SLIVER_QUALITY = 0.3
 """Faces below this quality (``4 sqrt(3) area / sum of squared edges``) get relaxed."""
 

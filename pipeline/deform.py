@@ -20,8 +20,8 @@ How the mechanisms combine, per frame, every frame from the rest pose:
    with the skin's jaw weight ``w`` (1 on the mandible, falling off across the cheeks;
    lower teeth w = 1).
 4. **Eyelids** rotate the lid skin about each eyeball centre's x axis by
-   ``w_up (Cf_close close_up - Cf_raise raise_up) - w_low (Cf_close close_low +
-   Cf_lower_raise raise_low)`` and push
+   ``Cf_close (w_up close_up - w_low close_low) - Cf_raise r_up raise_up -
+   Cf_lower_raise r_low raise_low`` (``w``: closing, ``r``: rising lid weights) and push
    any vertex closer to the centre than its clearance (eyeball radius + gap) back out
    onto that sphere, so the lids slide over the eyeball and never pass through it.
 
@@ -190,10 +190,14 @@ def eyelids_reference(positions: np.ndarray, lids: EyelidArrays, factors: np.nda
         close = f[:, lids.close_channels[side], None]
         lift = f[:, lids.raise_channels[side], None]
         lift_lower = f[:, lids.lower_raise_channels[side], None]
-        angle = lids.upper_weights[side][None] * (
-            close * lids.close_upper[side] - lift * lids.raise_upper[side]
-        ) - lids.lower_weights[side][None] * (
-            close * lids.close_lower[side] + lift_lower * lids.raise_lower[side]
+        angle = (
+            close
+            * (
+                lids.upper_weights[side][None] * lids.close_upper[side]
+                - lids.lower_weights[side][None] * lids.close_lower[side]
+            )
+            - lift * lids.upper_raise_weights[side][None] * lids.raise_upper[side]
+            - lift_lower * lids.lower_raise_weights[side][None] * lids.raise_lower[side]
         )
         centre = lids.centres[side]
         p = p + rotation_offset_reference(p, centre, np.array(X_AXIS), angle)
@@ -285,7 +289,8 @@ def pack(rig: Rig) -> dict[str, np.ndarray]:
         ``rest (V', 3)``, ``zone_weights (Z, V')``, ``zone_basis (Z, V', 3)``,
         ``influence_channels (V', J) uint32`` (factor column of each muscle touching a
         vertex, padded), ``influence_basis (V', J, 3)`` (its basis, 0 in padding),
-        ``jaw_weights (V',)``, ``upper (2, V')``, ``lower (2, V')``, ``clearance (2, V')``;
+        ``jaw_weights (V',)``, ``upper``, ``lower``, ``upper_raise``, ``lower_raise`` and
+        ``clearance`` (each ``(2, V')``);
         all float32 unless noted.
     """
     n_skin = rig.n_vertices
@@ -326,6 +331,8 @@ def pack(rig: Rig) -> dict[str, np.ndarray]:
     if rig.eyelids is not None:
         out["upper"] = widen(rig.eyelids.upper_weights)
         out["lower"] = widen(rig.eyelids.lower_weights)
+        out["upper_raise"] = widen(rig.eyelids.upper_raise_weights)
+        out["lower_raise"] = widen(rig.eyelids.lower_raise_weights)
         out["clearance"] = widen(rig.eyelids.clearance)
     return out
 
@@ -452,13 +459,16 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
             close = dr.gather(m.Float, table, row + int(lids.close_channels[side]))
             lift = dr.gather(m.Float, table, row + int(lids.raise_channels[side]))
             lift_lower = dr.gather(m.Float, table, row + int(lids.lower_raise_channels[side]))
-            upper = dr.gather(m.Float, a["upper"], side * n_total + vertex)
-            lower = dr.gather(m.Float, a["lower"], side * n_total + vertex)
-            angle = upper * (
-                close * float(lids.close_upper[side]) - lift * float(lids.raise_upper[side])
-            ) - lower * (
-                close * float(lids.close_lower[side])
-                + lift_lower * float(lids.raise_lower[side])
+            at = side * n_total + vertex
+            upper = dr.gather(m.Float, a["upper"], at)
+            lower = dr.gather(m.Float, a["lower"], at)
+            upper_raise = dr.gather(m.Float, a["upper_raise"], at)
+            lower_raise = dr.gather(m.Float, a["lower_raise"], at)
+            angle = (
+                close
+                * (upper * float(lids.close_upper[side]) - lower * float(lids.close_lower[side]))
+                - lift * upper_raise * float(lids.raise_upper[side])
+                - lift_lower * lower_raise * float(lids.raise_lower[side])
             )
             centre = m.Array3f(*(float(c) for c in lids.centres[side]))
             p += _rotation_offset(m, p, lids.centres[side], X_AXIS, angle)

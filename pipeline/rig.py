@@ -152,7 +152,11 @@ class EyelidArrays:
     radii : (2,) float64
         Eyeball radii, metres.
     upper_weights, lower_weights : (2, V) float32
-        Lid weights of the skin (asset groups ``upper_lid_*``, ``lower_lid_*``).
+        Closing lid weights ``w_up``, ``w_low`` of the skin (asset groups ``upper_lid_*``,
+        ``lower_lid_*``, tapered at the eye corners over ``CLOSE_CANTHUS_TAPER``).
+    upper_raise_weights, lower_raise_weights : (2, V) float32
+        Rising lid weights ``r_up``, ``r_low``: the same groups tapered over
+        ``RAISE_CANTHUS_TAPER``.
     close_upper, close_lower, raise_upper, raise_lower : (2,) float64
         Radians at Cf = 1.
     clearance : (2, V) float32
@@ -167,6 +171,8 @@ class EyelidArrays:
     radii: np.ndarray
     upper_weights: np.ndarray
     lower_weights: np.ndarray
+    upper_raise_weights: np.ndarray
+    lower_raise_weights: np.ndarray
     close_upper: np.ndarray
     close_lower: np.ndarray
     raise_upper: np.ndarray
@@ -262,7 +268,11 @@ class Rig:
             rows.append(self.jaw.skin_weights[None])
         if self.eyelids is not None:
             e = self.eyelids
-            rows += [np.maximum(e.upper_weights, e.lower_weights), e.upper_weights]
+            rows += [
+                np.maximum(e.upper_weights, e.lower_weights),
+                e.upper_raise_weights,
+                e.lower_raise_weights,
+            ]
         # Head pose and gaze move everything rigidly or only the eyes: no skin influence.
         n_pose = len(HEAD_CHANNELS) + len(GAZE_CHANNELS)
         rows.append(np.zeros((n_pose, self.n_vertices), np.float32))
@@ -609,17 +619,24 @@ IBUG_LIDS = {0: ((43, 44), (46, 47)), 1: ((37, 38), (40, 41))}
 """iBUG-68 upper- and lower-lid margin landmarks of the left (0) and right (1) eye."""
 IBUG_CANTHI = {0: (42, 45), 1: (36, 39)}
 """iBUG-68 eye-corner landmarks of the left (0) and right (1) eye."""
-CANTHUS_TAPER = 0.18
-"""Fraction of the fissure's width over which the lid weights fade to 0 at each eye
-corner: the canthi are tied to the bone, so a closing or rising lid turns its middle
-and leaves its corners in place (a lid turned whole folds the skin at the corners)."""
+CLOSE_CANTHUS_TAPER = 0.18
+"""Fraction of the fissure's width over which the closing lid weights fade to 0 at each
+eye corner: the canthi are tied to the bone, so a closing lid turns its middle and leaves
+its corners in place (a lid turned whole folds the skin at the corners). Short, because
+the lids must still meet close to the corners: over 30 % a sliver of sclera stayed
+open at both corners of a closed eye (AU 43)."""
+RAISE_CANTHUS_TAPER = 0.3
+"""The same for the rising lids (AU 5, and AU 6/7's lower lid), which need not reach the
+corners: over 30 % instead of 18 % their steepest dihedral changes fell from 65, 55 and
+56 deg to 59, 47 and 41 (AU 5, 6, 7), and MediaPipe's aperture changes stayed as they
+were (35, 43, 45 %)."""
 
 
-def canthus_taper(x: np.ndarray, corner_x: tuple[float, float]) -> np.ndarray:
+def canthus_taper(x: np.ndarray, corner_x: tuple[float, float], taper: float) -> np.ndarray:
     """``(V,)`` weight: smoothstep from 0 at either eye corner (head-space x, metres) to 1
-    ``CANTHUS_TAPER`` of the fissure inward; 0 beyond the corners."""
+    ``taper`` of the fissure's width inward; 0 beyond the corners."""
     lo, hi = min(corner_x), max(corner_x)
-    inward = np.minimum(x - lo, hi - x) / (CANTHUS_TAPER * (hi - lo))
+    inward = np.minimum(x - lo, hi - x) / (taper * (hi - lo))
     return muscle_math.smoothstep(inward)
 
 
@@ -638,6 +655,8 @@ def build_eyelids(
     n = len(positions)
     upper = np.zeros((2, n), np.float32)
     lower = np.zeros((2, n), np.float32)
+    upper_raise = np.zeros((2, n), np.float32)
+    lower_raise = np.zeros((2, n), np.float32)
     close_upper, close_lower = np.zeros(2), np.zeros(2)
     ibug = points.landmarks.get("ibug68")
     for side, suffix in enumerate(("left", "right")):
@@ -647,11 +666,15 @@ def build_eyelids(
                     f"{eyelids.where}: eyelids: the asset has no '{name}' vertex group"
                 )
             store[side] = points.groups[name]
+        upper_raise[side], lower_raise[side] = upper[side], lower[side]
         if ibug and len(ibug) >= 68:
             corner_x = tuple(float(positions[int(ibug[i]), 0]) for i in IBUG_CANTHI[side])
-            taper = canthus_taper(positions[:, 0], corner_x)
-            upper[side] *= taper
-            lower[side] *= taper
+            close_taper = canthus_taper(positions[:, 0], corner_x, CLOSE_CANTHUS_TAPER)
+            raise_taper = canthus_taper(positions[:, 0], corner_x, RAISE_CANTHUS_TAPER)
+            upper_raise[side] = upper[side] * raise_taper
+            lower_raise[side] = lower[side] * raise_taper
+            upper[side] *= close_taper
+            lower[side] *= close_taper
         if eyelids.upper_angle is not None and eyelids.lower_angle is not None:
             close_upper[side] = np.radians(eyelids.upper_angle)
             close_lower[side] = np.radians(eyelids.lower_angle)
@@ -690,6 +713,8 @@ def build_eyelids(
         radii=_frozen(np.asarray(radii, np.float64)),
         upper_weights=_frozen(upper),
         lower_weights=_frozen(lower),
+        upper_raise_weights=_frozen(upper_raise),
+        lower_raise_weights=_frozen(lower_raise),
         close_upper=_frozen(close_upper),
         close_lower=_frozen(close_lower),
         raise_upper=_frozen(np.full(2, np.radians(eyelids.raise_angle))),

@@ -313,7 +313,6 @@ def vertex_adjacency(faces: Array, n_vertices: int) -> csr_matrix:
     return (adjacency + adjacency.T).tocsr()
 
 
-
 def cotangent_weights(positions: Array, faces: Array) -> csr_matrix:
     """Symmetric ``(V, V)`` matrix of the cotangent edge weights ``(cot a + cot b) / 2``
     (``a``, ``b``: the angles opposite the edge), each angle's term clipped at 0.
@@ -340,6 +339,7 @@ def cotangent_weights(positions: Array, faces: Array) -> csr_matrix:
     w.setdiag(0.0)
     w.eliminate_zeros()
     return w
+
 
 SLIVER_QUALITY = 0.3
 """Faces below this quality (``4 sqrt(3) area / sum of squared edges``) get relaxed."""

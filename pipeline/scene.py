@@ -31,9 +31,11 @@ channel's influence as a colour, stored as a per-vertex ``vertex_color`` attribu
 Where the asset has ``wrinkles.npz``, the textured and clay skins get a float normal
 map that ``pipeline.wrinkles`` rewrites per frame (flat in clay until a wrinkle shows).
 
-Emitters get ``sampling_weight`` proportional to power (radiance x area) so that
-light samples go where the light is; there is no background emitter, the film is
-RGBA and the background colour is composited through alpha by ``render.py``.
+The integrator is ``pipeline.integrator``'s, which samples every emitter at each path
+vertex (Mitsuba's ``path``, the fallback for long paths and the scalar variants, picks
+one). Emitters get ``sampling_weight`` proportional to power (radiance x area), which
+only ``path`` uses; there is no background emitter, the film is RGBA and the background
+colour is composited through alpha by ``render.py``.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import identity, wrinkles
+from pipeline import identity, integrator, wrinkles
 from pipeline.camera import camera_origin
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.rig import MeshPart, Rig
@@ -403,7 +405,7 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
     """The whole scene; the skin's id is ``skin`` (see ``SKIN_POSITIONS``)."""
     scene: dict[str, Any] = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": render.max_depth, "hide_emitters": True},
+        "integrator": integrator.integrator_dict(mi, render.max_depth),
         "sensor": sensor(mi, camera, render),
         "skin": mesh(mi, rig.skin, skin_bsdf(rig, render.mode)),
     }

@@ -93,9 +93,12 @@ def test_denoise_brings_low_spp_closer_to_reference(toy):
         .frame(built.skin.positions)
         .rgba[..., :3]
     )
-    noisy_cfg = dataclasses.replace(settings, spp=4)
+    # 1 spp: with every light sampled at each vertex (pipeline.integrator) the toy's 4-spp
+    # frame is already within OIDN's own error at 48^2 (RMSE 0.016 noisy, 0.019 denoised;
+    # 1 spp: 0.064 and 0.034).
+    noisy_cfg = dataclasses.replace(settings, spp=1)
     noisy = render.Renderer(built, cfg.camera, noisy_cfg, variant).frame(built.skin.positions)
-    denoised_cfg = dataclasses.replace(settings, spp=4, denoise=True)
+    denoised_cfg = dataclasses.replace(settings, spp=1, denoise=True)
     denoised = render.Renderer(built, cfg.camera, denoised_cfg, variant).frame(built.skin.positions)
     error = lambda image: float(np.sqrt(np.mean((image[..., :3] - reference) ** 2)))  # noqa: E731
     assert error(denoised.rgba) < 0.8 * error(noisy.rgba)

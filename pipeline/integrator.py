@@ -95,7 +95,15 @@ def _make_class(mi: Any) -> type:
                     ray, ray_flags=mi.RayFlags.All, coherent=mi.Bool(depth == 0), active=active
                 )
                 if depth == 0:
-                    valid = active & si.is_valid()  # emitters seen directly stay hidden
+                    # Emitters seen directly are hidden: the camera ray passes through
+                    # them, as ``path`` with ``hide_emitters`` does (one light behind
+                    # another is not skipped twice; the three-point rig has none).
+                    skip = active & si.is_valid() & (si.emitter(scene, active) != None)  # noqa: E711
+                    behind = scene.ray_intersect(
+                        si.spawn_ray(ray.d), ray_flags=mi.RayFlags.All, coherent=True, active=skip
+                    )
+                    si = dr.select(skip, behind, si)
+                    valid = active & si.is_valid()
                 else:
                     emitter = si.emitter(scene, active)
                     hit = active & (emitter != None)  # noqa: E711 (a Dr.Jit pointer array)

@@ -62,11 +62,7 @@ def _class(mi: Any) -> type:
 
 def _make_class(mi: Any) -> type:
     import drjit as dr
-
-    def mis(a, b):
-        """Power heuristic weight of a strategy with pdf ``a`` against one with ``b``."""
-        a2 = dr.square(a)
-        return dr.detach(dr.select(a2 > 0, a2 / (a2 + dr.square(b)), 0.0))
+    from mitsuba.ad.integrators.common import mis_weight  # the power heuristic
 
     class AllLights(mi.SamplingIntegrator):
         def __init__(self, props):
@@ -109,7 +105,7 @@ def _make_class(mi: Any) -> type:
                     hit = active & (emitter != None)  # noqa: E711 (a Dr.Jit pointer array)
                     ds = mi.DirectionSample3f(scene, si, prev_si)
                     pdf_light = emitter.pdf_direction(prev_si, ds, hit & ~prev_delta)
-                    weight = dr.select(prev_delta, 1.0, mis(prev_pdf, pdf_light))
+                    weight = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, pdf_light))
                     radiance += dr.select(hit, throughput * weight * emitter.eval(si, hit), 0.0)
                 if depth + 1 >= self.max_depth:
                     break
@@ -125,7 +121,7 @@ def _make_class(mi: Any) -> type:
                     occluded = scene.ray_test(si.spawn_ray_to(ds.p), lit)
                     lit &= ~occluded
                     value, pdf = bsdf.eval_pdf(ctx, si, si.to_local(ds.d), lit)
-                    weight = dr.select(ds.delta, 1.0, mis(ds.pdf, pdf))
+                    weight = dr.select(ds.delta, 1.0, mis_weight(ds.pdf, pdf))
                     radiance += dr.select(lit, throughput * value * em_weight * weight, 0.0)
                 # BSDF sampling: the next vertex.
                 bs, bsdf_weight = bsdf.sample(

@@ -666,15 +666,15 @@ def build_eyelids(
                     f"{eyelids.where}: eyelids: the asset has no '{name}' vertex group"
                 )
             store[side] = points.groups[name]
-        upper_raise[side], lower_raise[side] = upper[side], lower[side]
+        close_taper = raise_taper = 1.0
         if ibug and len(ibug) >= 68:
             corner_x = tuple(float(positions[int(ibug[i]), 0]) for i in IBUG_CANTHI[side])
             close_taper = canthus_taper(positions[:, 0], corner_x, CLOSE_CANTHUS_TAPER)
             raise_taper = canthus_taper(positions[:, 0], corner_x, RAISE_CANTHUS_TAPER)
-            upper_raise[side] = upper[side] * raise_taper
-            lower_raise[side] = lower[side] * raise_taper
-            upper[side] *= close_taper
-            lower[side] *= close_taper
+        upper_raise[side] = upper[side] * raise_taper
+        lower_raise[side] = lower[side] * raise_taper
+        upper[side] *= close_taper
+        lower[side] *= close_taper
         if eyelids.upper_angle is not None and eyelids.lower_angle is not None:
             close_upper[side] = np.radians(eyelids.upper_angle)
             close_lower[side] = np.radians(eyelids.lower_angle)

@@ -62,7 +62,8 @@ def _class(mi: Any) -> type:
 
 def _make_class(mi: Any) -> type:
     import drjit as dr
-    from mitsuba.ad.integrators.common import mis_weight  # the power heuristic
+
+    mis_weight = mi.ad.integrators.common.mis_weight  # Mitsuba's power heuristic
 
     class AllLights(mi.SamplingIntegrator):
         def __init__(self, props):

@@ -28,7 +28,7 @@ The default set (``defaults: true``)::
           squeeze: [0.25, 0.2]       # fraction of the offset from the centre at Cf = 1
           pucker: 0.004              # metres forward at the centre at Cf = 1
       jaw: {max_angle: 22}           # degrees at jaw_open = 1; hinge/axis from asset.json
-      eyelids: {closure: 1.0, raise_angle: 19}
+      eyelids: {closure: 1.0, raise_angle: 22}
 
 Point references (resolved against the asset at rig build, ``pipeline.rig``):
 ``[x, y, z]`` head-space metres; ``ibug:N`` iBUG-68 landmark N (0-based; the
@@ -272,10 +272,12 @@ class EyelidsConfig:
 
     closure: float = 1.0
     meet: float = 0.3
-    # FACS E: AU 5 bares the sclera above the iris, AU 7 leaves a slit. At 9 and 11
-    # degrees MediaPipe read 28 % and 29 % aperture change at yaw 0; at 19 and 20, 35 %
-    # and 41 %. A wider raise only pulls the lashes into the lid fold (23: 38 %).
-    raise_angle: float = 19.0
+    # FACS E: AU 5 bares the sclera above the iris, AU 7 leaves a slit. With the lid
+    # resting 1.6 mm over the iris, MediaPipe read 28-35 % aperture change at 9-19
+    # degrees and no more beyond (23: 37 %, 27: 32 %: the lashes roll into the lid
+    # fold). Resting 1.9 mm over it (``HeadParams.fissure_up``), 22 degrees reads
+    # 43.5 % (MediaPipe) and 42 % (dlib), median over yaws -30..+30.
+    raise_angle: float = 22.0
     lower_raise_angle: float = 20.0
     gap: float = 0.0004
     upper_angle: float | None = None

@@ -31,8 +31,10 @@ class HeadParams:
     fissure_medial: float = 0.0130
     """Palpebral fissure half-extents in the eye's frontal plane (medial / lateral)."""
     fissure_lateral: float = 0.0125
-    fissure_up: float = 0.0039
-    """Upper margin's rise above the canthal line: the relaxed lid covers ~1.5 mm of iris."""
+    fissure_up: float = 0.0035
+    """Upper margin's rise above the canthal line: the relaxed lid covers ~2 mm of iris
+    (the iris top is 5.75 mm above the eye centre, the margin 3.75 mm), so that AU 5's
+    raise uncovers the whole iris and a strip of sclera (FACS: aperture +40 % at E)."""
     fissure_down: float = 0.0052
     """Lower margin's drop below it: the lid meets the iris' lower edge."""
     crease_height: float = 0.0056

@@ -276,7 +276,7 @@ class EyelidsConfig:
     # resting 1.6 mm over the iris, MediaPipe read 28-35 % aperture change at 9-19
     # degrees and no more beyond (23: 37 %, 27: 32 %: the lashes roll into the lid
     # fold). Resting 1.9 mm over it (``HeadParams.fissure_up``), 22 degrees reads
-    # 43.5 % (MediaPipe) and 42 % (dlib), median over yaws -30..+30.
+    # 43 % (MediaPipe) and 42 % (dlib), median over yaws -30..+30.
     raise_angle: float = 22.0
     lower_raise_angle: float = 20.0
     gap: float = 0.0004

@@ -54,6 +54,8 @@ def _shard(text: str):
 
 
 def parser() -> argparse.ArgumentParser:
+    from pipeline import config  # stdlib only at import: --help stays fast
+
     p = argparse.ArgumentParser(
         prog="run-pipeline",
         description="Render a facial-expression job: deform the head with Dr.Jit, render each "
@@ -93,9 +95,13 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--quality",
-        choices=("preview", "final"),
-        help="sampling preset by error target: preview (16 spp + denoise, RMSE <= 0.02) or "
-        "final (64 spp + denoise, RMSE <= 0.01); --spp overrides its spp",
+        choices=tuple(config.QUALITY_PRESETS),
+        help="sampling preset by error target: "
+        + " or ".join(
+            f"{name} ({preset['spp']} spp + denoise, RMSE <= {config.QUALITY_TARGETS[name]})"
+            for name, preset in config.QUALITY_PRESETS.items()
+        )
+        + "; --spp overrides its spp",
     )
     p.add_argument(
         "--spp",

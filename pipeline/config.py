@@ -132,13 +132,17 @@ class CameraConfig:
 
 
 QUALITY_PRESETS = {
-    "preview": {"spp": 16, "denoise": True},
-    "final": {"spp": 64, "denoise": True},
+    "preview": {"spp": 9, "denoise": True},
+    "final": {"spp": 36, "denoise": True},
 }
 """``render.quality``: named settings defined by the error they reach. Targets, as RMSE
-of linear RGB over head pixels against a 512-spp reference at 512x512 (measured by
-``benchmarks/bench_render.py``, which checks them): preview <= 0.02, final <= 0.01.
-Explicit ``spp``/``denoise`` keys (or CLI flags) override the preset's."""
+of linear RGB over head pixels against a 1024-spp reference (its own noise removed), on
+the demo's apex frame (``benchmarks/bench_render.py``, which checks them at 512x512):
+preview <= 0.02, final <= 0.01. Each preset is the fewest samples (a multijitter square)
+that meets its target at 512x512 and at 256x256, where the error per pixel is higher:
+with the all-lights integrator, preview reads 0.0099 / 0.0138 and final 0.0060 / 0.0083
+(2026-12-20; 4 spp gave 0.0200 at 256x256, 16 and 25 spp 0.0113 and 0.0091). Explicit
+``spp``/``denoise`` keys (or CLI flags) override the preset's."""
 QUALITY_TARGETS = {"preview": 0.02, "final": 0.01}
 
 

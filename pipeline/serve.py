@@ -81,7 +81,7 @@ DEFAULT_RESOLUTION = (256, 256)
 QUICK_SPP = 4
 """Samples of the first image after a change: ~0.3 s at 256x256 on 2 cores."""
 PREVIEW = config.QUALITY_PRESETS["preview"]
-"""What idle time refines toward: the ``preview`` preset (16 spp + denoising)."""
+"""What idle time refines toward: the ``preview`` preset (its spp + denoising)."""
 LIVE_POSE = "live"
 """Name of the pose a message becomes (in the live config and in saved YAML)."""
 MESSAGE = "message"

@@ -19,7 +19,7 @@ from helpers import (
     write_config,
 )
 
-from pipeline import cli, outputs
+from pipeline import cli, config, outputs
 
 
 @pytest.fixture
@@ -268,4 +268,4 @@ def test_cli_list_aus_and_quality_preset(tmp_path, toy, capsys):
     assert "12 L/R  Lip Corner Puller" in out and "64 -    Eyes Down" in out
     path = write_config(tmp_path, **toy)
     assert cli.main([str(path), "--dry-run", "--quality", "final"]) == 0
-    assert "at 64 spp" in capsys.readouterr().err
+    assert f"at {config.QUALITY_PRESETS['final']['spp']} spp" in capsys.readouterr().err

@@ -105,7 +105,8 @@ def test_a_message_becomes_a_one_frame_config(studio):
     assert (job.n_frames, job.camera.yaw, job.render.resolution) == (1, 30.0, SIZE)
     (key,) = job.keyframes
     assert key.pose.aus["R12"] == 0.5 and key.pose.emotion == "happiness"
-    assert (job.render.spp, job.render.denoise) == (16, True)  # the preview preset
+    preset = config.QUALITY_PRESETS["preview"]
+    assert (job.render.spp, job.render.denoise) == (preset["spp"], preset["denoise"])
 
 
 def test_frame_starts_from_the_config_and_the_message_overrides_it(studio):

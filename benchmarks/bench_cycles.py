@@ -255,20 +255,14 @@ class Mimika:
             self.renderer.params = mi.traverse(self.renderer.scene)
             self.renderer.part_names = set()
         self.parts = {p.name: pos for p, pos in inputs["parts"]} if full else {}
+        self.skin = inputs["skin"]
         # The posed parts (lower teeth and mouth with the jaw, lashes with the lids) go
         # into the scene here, once: ``render_passes`` uploads them, but a render-only
         # frame does not, so the reference and the undenoised sweep used to show them at
         # rest while every denoised frame showed them posed (RMSE 0.067 between the two
         # at 256^2), an error floor under every denoised frame.
-        from pipeline import scene as pipeline_scene
-
-        for name, positions in self.parts.items():
-            if name in self.renderer.part_names:
-                pipeline_scene.set_buffer(
-                    self.renderer.params, f"{name}.vertex_positions", positions
-                )
+        self.renderer.set_pose(self.skin, self.parts)
         self.renderer.params.update()
-        self.skin = inputs["skin"]
         from pipeline import runner
 
         self.expr = runner.job_expression(cfg, inputs["rig"])

@@ -219,17 +219,7 @@ class Renderer:
             self.params["sensor.to_world"] = mi.Transform4f(
                 scene.sensor_to_world(mi, camera).matrix
             )
-        pose = np.asarray(pose, np.float32)
-        buffers = {scene.SKIN_POSITIONS: pose}
-        for name, positions in (parts or {}).items():
-            if name in self.part_names:  # not a part left out of this scene (a cornea)
-                buffers[f"{name}.vertex_positions"] = np.asarray(positions, np.float32)
-        for key, values in buffers.items():
-            # An unchanged buffer is not rewritten: a dirty shape costs its share of the
-            # BVH rebuild in params.update(), and most parts hold still most frames.
-            if not np.array_equal(self._uploaded.get(key), values):
-                scene.set_buffer(self.params, key, values)
-                self._uploaded[key] = values.copy()
+        pose = self.set_pose(pose, parts)
         if self.wrinkles is not None:
             self.wrinkles.set(wrinkles.layer_weights(aus or {}))
         for key, value in (updates or {}).items():
@@ -260,6 +250,25 @@ class Renderer:
             )
             timings["masks"] = time.perf_counter() - finished
         return Passes(self, pose, rgba, aov, mask_aov, self.camera, timings)
+
+    def set_pose(
+        self, pose: np.ndarray, parts: Mapping[str, np.ndarray] | None = None
+    ) -> np.ndarray:
+        """Write the skin ``pose`` and the ``parts`` (arguments as ``frame``) into the
+        scene's mesh buffers, for the next ``params.update()``; returns the pose as
+        float32. Parts this scene leaves out (a cornea) are skipped."""
+        pose = np.asarray(pose, np.float32)
+        buffers = {scene.SKIN_POSITIONS: pose}
+        for name, positions in (parts or {}).items():
+            if name in self.part_names:
+                buffers[f"{name}.vertex_positions"] = np.asarray(positions, np.float32)
+        for key, values in buffers.items():
+            # An unchanged buffer is not rewritten: a dirty shape costs its share of the
+            # BVH rebuild in params.update(), and most parts hold still most frames.
+            if not np.array_equal(self._uploaded.get(key), values):
+                scene.set_buffer(self.params, key, values)
+                self._uploaded[key] = values.copy()
+        return pose
 
     def hit_samples(self, count: int) -> np.ndarray:
         """``(count, H, W, 5) float32``: ``count`` one-sample passes of the scene as last

@@ -98,3 +98,27 @@ def test_part_materials_by_role(tmp_path):
     mouth = scene.part_bsdf(replace(part, name="mouth_cavity", role="mouth"), built)
     assert min(mouth["base_color"]["value"]) >= 0.05  # dark red, not black
     assert scene.part_bsdf(teeth, built, mode="clay") is scene.CLAY
+
+
+@pytest.mark.parametrize("lighting", ["three-point", "studio", "environment"])
+def test_lighting_presets_expose_the_real_head_without_clipping_its_skin(lighting):
+    """Lit skin keeps its shading: under every preset at most 4 % of the frontal head's
+    pixels reach 1.0 in red (the channel skin reflects most; the old three-point and
+    studio lights clipped 30 % and 44 %), and the face is not underexposed (median red
+    at least 0.25)."""
+    from pathlib import Path
+
+    from pipeline import config, render, rig
+
+    repo = Path(__file__).resolve().parents[1]
+    cfg = config.load(
+        repo / "configs" / "happiness.yaml",
+        {"resolution": (96, 96), "spp": 16, "lighting": lighting, "denoise": False},
+    )
+    built = rig.build(cfg)
+    renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("llvm"))
+    frame = renderer.frame(built.skin.positions)
+    red = frame.rgba[..., 0][frame.rgba[..., 3] > 0.99]
+    assert red.size > 0.3 * 96 * 96
+    assert (red >= 1.0).mean() <= 0.04, f"{lighting}: {(red >= 1.0).mean():.1%} clipped"
+    assert np.median(red) >= 0.25, f"{lighting}: median red {np.median(red):.2f}"

@@ -310,7 +310,7 @@ class Stage:
             for yaw in yaws:
                 cam = dataclasses.replace(self.camera, yaw=float(yaw))
                 frame = self.renderer.frame(posed.skin[t], cam, parts, aus=aus[t])
-                rgb = outputs.srgb_from_linear(frame.composited(self.cfg.render.background))
+                rgb = outputs.display_from_linear(frame.composited(self.cfg.render.background))
                 row.append(Shot(rgb, sclera_mask(frame)))
             out.append(row)
         return out

@@ -56,7 +56,7 @@ def pose(built, aus: dict[str, float]):
 def image(renderer, cfg, built, aus: dict[str, float], creased: bool) -> np.ndarray:
     skin, parts = pose(built, aus)
     frame = renderer.frame(skin, parts=parts, aus=aus if creased else None)
-    return outputs.srgb_from_linear(frame.composited(cfg.render.background))
+    return outputs.display_from_linear(frame.composited(cfg.render.background))
 
 
 def crop_box(built, cam, landmarks: list[int], half: float, lift: float) -> tuple[int, int, int]:

@@ -54,7 +54,7 @@ def render_frames(cfg, built, settings, variant, indices, yaws=(None,)) -> list[
         for yaw in yaws:
             camera = cfg.camera if yaw is None else dataclasses.replace(cfg.camera, yaw=float(yaw))
             frame = renderer.frame(poses.skin[k], camera, parts, aus=frame_aus(expr, index))
-            images.append(outputs.srgb_from_linear(frame.composited(settings.background)))
+            images.append(outputs.display_from_linear(frame.composited(settings.background)))
     return images
 
 

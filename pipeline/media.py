@@ -1,6 +1,6 @@
 """Preview video and contact sheet from rendered frames; takes sRGB arrays, never renderer objects.
 
-Input frames are ``(H, W, 3) uint8`` sRGB, row 0 on top (``outputs.srgb_from_linear``
+Input frames are ``(H, W, 3) uint8`` sRGB, row 0 on top (``outputs.display_from_linear``
 makes them from linear colour). Both writers go through ``outputs.atomic_write``,
 so a killed job never leaves a half-written file under the final name::
 

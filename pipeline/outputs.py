@@ -2,7 +2,8 @@
 
 Layout under ``<root>/<job>/`` (file numbers are 1-based, frame indices 0-based)::
 
-    frames/<job>.0001.jpg   sRGB JPG composited over the background colour
+    frames/<job>.0001.jpg   display JPG (``display_from_linear``: highlights rolled off,
+                            then sRGB) composited over the background colour
     exr/<job>.0001.exr      linear EXR: R G B A (premultiplied, no background),
                             albedo.R/G/B, normal.X/Y/Z (head space), depth.Z (camera z, m;
                             +inf where nothing was hit; always float32), mask.<channel>
@@ -103,12 +104,36 @@ def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
     return np.round(encoded * 255.0).astype(np.uint8)
 
 
+HIGHLIGHT_KNEE = 0.6
+"""Linear value above which ``display_from_linear`` rolls a channel off instead of
+clipping it at 1. Lit skin reaches 1.5 in red under the three-point key and 1.7 under
+the studio soft box, where a plain clip flattened 30 % and 44 % of a frontal head's
+pixels; below the knee (sRGB 203) the display image is the plain sRGB transfer."""
+
+
+def roll_off_highlights(linear: np.ndarray) -> np.ndarray:
+    """Each channel of scene-linear colour above ``HIGHLIGHT_KNEE`` k mapped to
+    ``k + (1 - k) (1 - exp(-(x - k) / (1 - k)))``: C1 at the knee and approaching 1, as a
+    film shoulder does; values at or below k are returned unchanged (float64)."""
+    x = np.asarray(linear, np.float64)
+    k = HIGHLIGHT_KNEE
+    rolled = k + (1.0 - k) * -np.expm1(-(np.maximum(x, k) - k) / (1.0 - k))
+    return np.where(x > k, rolled, x)
+
+
+def display_from_linear(linear: np.ndarray) -> np.ndarray:
+    """Scene-linear ``(..., 3) float`` -> display ``(..., 3) uint8``: highlights rolled off
+    (``roll_off_highlights``), then the sRGB transfer. The EXR layers stay scene-linear;
+    the JPG, the preview video and the live view are display images."""
+    return srgb_from_linear(roll_off_highlights(linear))
+
+
 def jpg_bytes(linear_rgb: np.ndarray, quality: int = 95) -> bytes:
-    """Encode ``(H, W, 3)`` linear colour as an sRGB JPG."""
+    """Encode ``(H, W, 3)`` scene-linear colour as a display JPG (``display_from_linear``)."""
     from PIL import Image
 
     buffer = io.BytesIO()
-    Image.fromarray(srgb_from_linear(linear_rgb), "RGB").save(
+    Image.fromarray(display_from_linear(linear_rgb), "RGB").save(
         buffer, format="JPEG", quality=quality, subsampling=0, optimize=False
     )
     return buffer.getvalue()

@@ -65,19 +65,15 @@ class Light:
         return float(np.mean(self.radiance)) * self.size[0] * self.size[1]
 
 
-# Exposed as a photographer exposes skin: the brightest lit skin stays just under
-# white in red, the channel skin reflects most. At 1.47x these radiances (three-point)
-# and 1.64x (studio), 30 % and 44 % of the frontal head's pixels clipped in red, which
-# flattened the forehead and cheek shading that wrinkles and folds are read from.
 LIGHTING: dict[str, tuple[Light, ...]] = {
     "three-point": (
-        Light("key", (-0.40, 0.42, 0.85), (0.60, 0.60), (10.9, 10.3, 9.8)),
-        Light("fill", (0.55, -0.20, 0.80), (0.60, 0.60), (2.04, 2.1, 2.24)),
-        Light("rim", (0.70, 0.30, -0.55), (0.30, 0.50), (9.5, 9.5, 9.9)),
+        Light("key", (-0.40, 0.42, 0.85), (0.60, 0.60), (16.0, 15.2, 14.4)),
+        Light("fill", (0.55, -0.20, 0.80), (0.60, 0.60), (3.0, 3.1, 3.3)),
+        Light("rim", (0.70, 0.30, -0.55), (0.30, 0.50), (14.0, 14.0, 14.5)),
     ),
     "studio": (
-        Light("softbox", (0.0, 0.35, 0.95), (1.20, 1.00), (4.27, 4.27, 4.27)),
-        Light("wrap", (0.0, -0.60, 0.60), (1.00, 0.50), (0.73, 0.73, 0.76)),
+        Light("softbox", (0.0, 0.35, 0.95), (1.20, 1.00), (7.0, 7.0, 7.0)),
+        Light("wrap", (0.0, -0.60, 0.60), (1.00, 0.50), (1.2, 1.2, 1.25)),
     ),
 }
 

@@ -85,7 +85,7 @@ def pose_of(built, factors: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarra
 
 
 def render_case(case: Case, perturbation: Perturbation | None = None) -> np.ndarray:
-    """The case's frame as ``(H, W, 3) uint8`` sRGB, as the JPG writer would encode it."""
+    """The case's frame as ``(H, W, 3) uint8`` display sRGB, as the JPG writer encodes it."""
     cfg, built = load_case(case)
     perturbation = perturbation or Perturbation()
     factors, aus = case_frame(cfg, built, case)
@@ -99,7 +99,7 @@ def render_case(case: Case, perturbation: Perturbation | None = None) -> np.ndar
         renderer.params.update()
     skin, parts = pose_of(built, factors)
     frame = renderer.frame(skin, parts=parts, aus=aus)
-    return outputs.srgb_from_linear(frame.composited(cfg.render.background))
+    return outputs.display_from_linear(frame.composited(cfg.render.background))
 
 
 def versions() -> dict[str, str]:

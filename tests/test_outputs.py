@@ -31,6 +31,24 @@ def test_srgb_transfer_endpoints_and_midpoint():
     np.testing.assert_array_equal(out, [0, 10, 128, 255, 255])
 
 
+def test_display_transform_is_srgb_below_the_knee_and_rolls_highlights_off_smoothly():
+    k = outputs.HIGHLIGHT_KNEE
+    below = np.linspace(0.0, k, 50)
+    np.testing.assert_array_equal(
+        outputs.display_from_linear(below), outputs.srgb_from_linear(below)
+    )
+    x = np.linspace(k, 4.0, 2000)
+    out = outputs.display_from_linear(x).astype(int)
+    assert np.all(np.diff(out) >= 0)  # monotone
+    assert out[x <= 1.7].max() < 254 and out[-1] == 255  # 1.7: the studio preset's skin
+    # C1 at the knee: the slope just above it is the identity's 1 (a kinked curve such
+    # as k + (x - k) / 2 would give 0.5), and it falls off toward 1 above.
+    h = 1e-6
+    slope = (outputs.roll_off_highlights(k + h) - outputs.roll_off_highlights(k)) / h
+    assert abs(slope - 1.0) < 1e-4
+    assert 0.99 < outputs.roll_off_highlights(3.0) < 1.0
+
+
 def test_jpg_is_deterministic():
     image = rng().random((16, 16, 3)).astype(np.float32)
     assert outputs.jpg_bytes(image) == outputs.jpg_bytes(image)

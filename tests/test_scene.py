@@ -100,15 +100,16 @@ def test_part_materials_by_role(tmp_path):
     assert scene.part_bsdf(teeth, built, mode="clay") is scene.CLAY
 
 
+
 @pytest.mark.parametrize("lighting", ["three-point", "studio", "environment"])
-def test_lighting_presets_expose_the_real_head_without_clipping_its_skin(lighting):
-    """Lit skin keeps its shading: under every preset at most 4 % of the frontal head's
-    pixels reach 1.0 in red (the channel skin reflects most; the old three-point and
-    studio lights clipped 30 % and 44 %), and the face is not underexposed (median red
-    at least 0.25)."""
+def test_lighting_presets_keep_the_real_heads_skin_off_white_in_the_display_image(lighting):
+    """Under every preset the display image keeps the lit skin's shading: at most 2 % of
+    the frontal head's pixels reach 254 in red (the channel skin reflects most; a plain
+    sRGB clip put 30 % there under three-point and 44 % under studio), and the face is
+    not underexposed (median red at least 128)."""
     from pathlib import Path
 
-    from pipeline import config, render, rig
+    from pipeline import config, outputs, render, rig
 
     repo = Path(__file__).resolve().parents[1]
     cfg = config.load(
@@ -118,7 +119,8 @@ def test_lighting_presets_expose_the_real_head_without_clipping_its_skin(lightin
     built = rig.build(cfg)
     renderer = render.Renderer(built, cfg.camera, cfg.render, render.select_variant("llvm"))
     frame = renderer.frame(built.skin.positions)
-    red = frame.rgba[..., 0][frame.rgba[..., 3] > 0.99]
+    head = frame.rgba[..., 3] > 0.99
+    red = outputs.display_from_linear(frame.rgba[..., :3])[..., 0][head]
     assert red.size > 0.3 * 96 * 96
-    assert (red >= 1.0).mean() <= 0.04, f"{lighting}: {(red >= 1.0).mean():.1%} clipped"
-    assert np.median(red) >= 0.25, f"{lighting}: median red {np.median(red):.2f}"
+    assert (red >= 254).mean() <= 0.02, f"{lighting}: {(red >= 254).mean():.1%} at white"
+    assert np.median(red) >= 128, f"{lighting}: median red {np.median(red)}"

@@ -3,10 +3,23 @@ emotion apex (both mappings) and every facial AU at E.
 
 Per pose, against the rest pose: a triangle is *flipped* when its posed normal points
 away from its rest normal (dot < 0); the *dihedral change* of an interior edge is
-``|angle(n_a, n_b) - angle_rest(n_a, n_b)|`` for its two faces' normals. A smooth
-displacement bends the surface gradually, so it changes each edge's dihedral by a few
-degrees; a fold or a step concentrates the bend onto one row of edges (the happiness
-apex's cheek folds, seen in clay mode, change single edges by over 100 deg).
+``|angle(n_a, n_b) - angle_rest(n_a, n_b)|`` for its two faces' normals (reported for
+every pose, as the largest over the head).
+
+The dihedral change alone cannot tell a fold from a smooth field on this head: where
+the rest surface is curved sharply (brow ridge, lids, lip margins, nose wings) the
+*stretch* of a smooth field turns neighbouring faces by different amounts, so a
+Gaussian slide of expression size (6 mm over sigma 8 mm) changes single edges there by
+up to 39 deg, while a 0.5 mm step on the cheek changes them by 27. The verdict
+therefore uses the *fold angle*: the dihedral change beyond what the deformation's
+local affine part explains. Each vertex gets the least-squares affine map of its
+two-ring's rest offsets onto their posed offsets (plus its normal onto its posed
+normal, which fixes the map where the two-ring is flat); an edge's faces are mapped by
+the mean of its two vertices' maps, and the fold angle is how far the posed dihedral
+differs from the dihedral of those mapped normals. A smooth field is affine to first
+order over a two-ring (about 4 mm), so only its curvature remains; a fold, step or kink
+is not, whatever the rest curvature. ``calibration_poses`` holds both kinds at nine
+places of the face, and ``MAX_FOLD_DEG`` lies between them.
 
 Run as a script to print the table of every pose (``--known-failures``: the
 ``KNOWN_FAILURES`` dict of the rig as it is, to paste)::
@@ -22,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import sparse
 
 from pipeline import jit
 
@@ -38,14 +52,15 @@ APEX_TIME = 1.0
 """The emotion configs hold their apex from t = 1.0 s (frame 11)."""
 FLIP_DOT = 0.0
 """A face whose posed normal has a negative dot product with its rest normal is flipped."""
-MAX_DIHEDRAL_CHANGE_DEG = 21.0
-"""Largest allowed per-edge dihedral change (deg), halfway between the smooth fields and
-the folds of ``calibration_poses`` on this head (median edge 2.2 mm): smooth fields of
-expression size change no edge by more than 14 deg (a 5 or 10 mm Gaussian slide up:
-5-14; a 5 mm bulge out of the forehead: 10), while a 0.5 mm step changes one by 28-29,
-a cone (C0 kink) by 37-59 and a 5 mm dent of the nose tip by 96. (It was 30 on the
-head before ``mesh.flip_slivers``, whose slivers inflated every figure: there the step
-read 39-65 and the bulge 22.)"""
+MAX_FOLD_DEG = 22.0
+"""Largest allowed fold angle (deg, module docstring): between the smooth fields of
+``calibration_poses``, which reach 21 (a 10 mm slide over sigma 15 mm at the inner brow;
+12-19 elsewhere), and its folds, steps and kinks, which reach at least 24 at each of
+the nine places (a 0.5 mm step out of the forehead: 24-29; a C0 cone: 32-84)."""
+NORMAL_ARM = 0.002
+"""Length (m) of the pseudo-offset ``normal -> posed normal`` that each vertex's affine
+fit adds to its two-ring's offsets (about one edge): it pins the map's response along
+the normal, which a flat two-ring leaves free."""
 MIN_QUALITY = 0.1
 """Faces less regular than this (``4 sqrt(3) area / sum of squared edges``: 1 for an
 equilateral triangle, 0 for a degenerate one) are left out of both measures: a sliver's
@@ -63,52 +78,40 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 )
 
 KNOWN_FAILURES: dict[str, str] = {
-    "AU1": "0 flipped, 21.9 deg",
-    "AU4": "0 flipped, 30.5 deg",
-    "AU5": "1 flipped, 102.5 deg",
-    "AU6": "0 flipped, 57.3 deg",
-    "AU7": "0 flipped, 32.1 deg",
-    "AU9": "0 flipped, 21.8 deg",
-    "AU10": "0 flipped, 25.2 deg",
-    "AU12": "0 flipped, 36.3 deg",
-    "AU13": "0 flipped, 21.6 deg",
-    "AU14": "0 flipped, 34.9 deg",
-    "AU15": "0 flipped, 32.3 deg",
-    "AU16": "0 flipped, 39.7 deg",
-    "AU17": "0 flipped, 32.8 deg",
-    "AU18": "0 flipped, 21.8 deg",
-    "AU20": "0 flipped, 34.4 deg",
-    "AU23": "0 flipped, 37.3 deg",
-    "AU24": "0 flipped, 40.4 deg",
-    "AU25": "0 flipped, 27.0 deg",
-    "AU26": "0 flipped, 51.3 deg",
-    "AU27": "13 flipped, 72.1 deg",
-    "AU28": "0 flipped, 43.9 deg",
-    "AU41": "0 flipped, 32.9 deg",
-    "AU42": "0 flipped, 36.3 deg",
-    "AU43": "0 flipped, 49.3 deg",
-    "AU44": "0 flipped, 26.9 deg",
-    "AU45": "0 flipped, 49.3 deg",
-    "L46": "0 flipped, 50.2 deg",
-    "thesis:anger": "0 flipped, 30.7 deg",
-    "thesis:contempt": "0 flipped, 29.9 deg",
-    "thesis:disgust": "0 flipped, 27.8 deg",
-    "thesis:fear": "1 flipped, 99.4 deg",
-    "thesis:happiness": "0 flipped, 45.9 deg",
-    "thesis:sadness": "0 flipped, 24.2 deg",
-    "thesis:surprise": "0 flipped, 82.7 deg",
-    "emfacs:anger": "0 flipped, 37.3 deg",
-    "emfacs:contempt": "0 flipped, 29.9 deg",
-    "emfacs:disgust": "0 flipped, 27.4 deg",
-    "emfacs:fear": "1 flipped, 97.2 deg",
-    "emfacs:happiness": "0 flipped, 50.6 deg",
-    "emfacs:sadness": "0 flipped, 26.6 deg",
-    "emfacs:surprise": "0 flipped, 51.3 deg",
+    "AU4": "0 flipped, fold 28.2 deg",
+    "AU5": "1 flipped, fold 100.1 deg",
+    "AU6": "0 flipped, fold 50.6 deg",
+    "AU7": "0 flipped, fold 31.2 deg",
+    "AU9": "0 flipped, fold 23.1 deg",
+    "AU14": "0 flipped, fold 30.4 deg",
+    "AU15": "0 flipped, fold 22.5 deg",
+    "AU16": "0 flipped, fold 23.4 deg",
+    "AU17": "0 flipped, fold 28.8 deg",
+    "AU26": "0 flipped, fold 41.7 deg",
+    "AU27": "13 flipped, fold 72.0 deg",
+    "AU41": "0 flipped, fold 29.3 deg",
+    "AU42": "0 flipped, fold 34.3 deg",
+    "AU43": "0 flipped, fold 47.9 deg",
+    "AU44": "0 flipped, fold 22.9 deg",
+    "AU45": "0 flipped, fold 47.9 deg",
+    "L46": "0 flipped, fold 30.9 deg",
+    "thesis:anger": "0 flipped, fold 28.4 deg",
+    "thesis:contempt": "0 flipped, fold 26.5 deg",
+    "thesis:disgust": "0 flipped, fold 22.6 deg",
+    "thesis:fear": "1 flipped, fold 96.9 deg",
+    "thesis:happiness": "0 flipped, fold 31.5 deg",
+    "thesis:surprise": "0 flipped, fold 81.0 deg",
+    "emfacs:anger": "0 flipped, fold 28.9 deg",
+    "emfacs:contempt": "0 flipped, fold 26.5 deg",
+    "emfacs:disgust": "0 flipped, fold 23.1 deg",
+    "emfacs:fear": "1 flipped, fold 94.8 deg",
+    "emfacs:happiness": "0 flipped, fold 31.7 deg",
+    "emfacs:surprise": "0 flipped, fold 41.7 deg",
 }
-"""Cases the rig of 2026-12-15 09:20 UTC (the head of that hour, 40245 vertices) failed,
-with what it measured then: strict xfails until the rig is fixed, so that a fixed case
-shows as XPASS and its entry goes. ``python tests/test_deform_smoothness.py
---known-failures`` prints this dict for the rig as it is."""
+"""Cases the rig of 2026-12-20 22:05 UTC failed by the fold angle, with what it measured
+then: strict xfails until the rig is fixed, so that a fixed case shows as XPASS and its
+entry goes. ``python tests/test_deform_smoothness.py --known-failures`` prints this dict
+for the rig as it is."""
 
 
 @dataclass(frozen=True)
@@ -116,9 +119,10 @@ class Smoothness:
     """How smoothly one pose deforms the skin, against the rest pose."""
 
     flipped: int
-    max_dihedral_change_deg: float
-    worst_edge_mm: tuple[int, int, int]  # rest position of the worst edge's midpoint
+    max_fold_deg: float  # the verdict's figure (module docstring)
+    worst_edge_mm: tuple[int, int, int]  # rest position of the worst fold's edge midpoint
     edges_over_limit: int
+    max_dihedral_change_deg: float  # the plain figure, reported
 
 
 def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -150,27 +154,83 @@ def dihedral(normals: np.ndarray, face_pairs: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(dot, -1.0, 1.0))
 
 
+def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(V, 3)``."""
+    p = np.asarray(positions, np.float64)
+    n = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
+    out = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(out, faces[:, k], n)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+
+
+def two_rings(faces: np.ndarray, n_vertices: int) -> sparse.csr_matrix:
+    """``(V, V)`` 0/1 matrix: row v marks v's two-ring (v itself included)."""
+    one = mesh.vertex_adjacency(faces, n_vertices) + sparse.identity(n_vertices, format="csr")
+    ring = (one @ one).tocsr()
+    ring.data[:] = 1.0
+    return ring
+
+
+class FoldMeasure:
+    """The rest-pose parts of the measure, built once per head: the regular faces' interior
+    edges, the rest normals and dihedrals, and each vertex's two-ring."""
+
+    def __init__(self, rest: np.ndarray, faces: np.ndarray):
+        self.rest = np.asarray(rest, np.float64)
+        self.faces = np.asarray(faces, np.int64)
+        self.regular = mesh.face_quality(self.rest, self.faces) >= MIN_QUALITY
+        edges, pairs = interior_edges(self.faces)
+        keep = self.regular[pairs].all(axis=1)
+        self.edges, self.pairs = edges[keep], pairs[keep]
+        self.normals = face_normals(self.rest, self.faces)
+        self.rest_dihedral = dihedral(self.normals, self.pairs)
+        self.rings = two_rings(self.faces, len(self.rest))
+        self.rest_normals = vertex_normals(self.rest, self.faces)
+        gram = self._moments(self.rest, self.rest_normals)
+        self.gram_inverse = np.linalg.inv(gram)
+
+    def _moments(self, posed: np.ndarray, posed_normals: np.ndarray) -> np.ndarray:
+        """``(V, 3, 3)`` sum over each two-ring of ``(q_j - q_i) (p_j - p_i)^T`` (q posed,
+        p rest), plus ``NORMAL_ARM^2 n'_i n_i^T``; expanded into ring sums so that sparse
+        products do the work."""
+        p, q, ring = self.rest, posed, self.rings
+        count = np.asarray(ring.sum(axis=1))[:, :, None]
+        qp = (ring @ (q[:, :, None] * p[:, None, :]).reshape(-1, 9)).reshape(-1, 3, 3)
+        sum_p, sum_q = ring @ p, ring @ q
+        moments = (qp - q[:, :, None] * sum_p[:, None, :] - sum_q[:, :, None] * p[:, None, :]
+                   + count * q[:, :, None] * p[:, None, :])
+        return moments + NORMAL_ARM**2 * posed_normals[:, :, None] * self.rest_normals[:, None, :]
+
+    def __call__(self, posed: np.ndarray) -> Smoothness:
+        """``Smoothness`` of one ``(V, 3)`` pose."""
+        posed = np.asarray(posed, np.float64)
+        affine = self._moments(posed, vertex_normals(posed, self.faces)) @ self.gram_inverse
+        edge_map = 0.5 * (affine[self.edges[:, 0]] + affine[self.edges[:, 1]])
+        # Normals map by the inverse transpose.
+        cotransform = np.linalg.inv(edge_map).transpose(0, 2, 1)
+        mapped = [np.einsum("eij,ej->ei", cotransform, self.normals[self.pairs[:, k]])
+                  for k in (0, 1)]
+        mapped = [m / np.linalg.norm(m, axis=1, keepdims=True) for m in mapped]
+        expected = np.arccos(np.clip((mapped[0] * mapped[1]).sum(1), -1.0, 1.0))
+        n = face_normals(posed, self.faces)
+        angle = dihedral(n, self.pairs)
+        fold = np.degrees(np.abs(angle - expected))
+        change = np.degrees(np.abs(angle - self.rest_dihedral))
+        worst = int(fold.argmax())
+        mid = 1000.0 * self.rest[self.edges[worst]].mean(0)
+        return Smoothness(
+            int((((n * self.normals).sum(-1) < FLIP_DOT) & self.regular).sum()),
+            float(fold[worst]), tuple(int(round(c)) for c in mid),
+            int((fold > MAX_FOLD_DEG).sum()), float(change.max()),
+        )
+
+
 def measure(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> list[Smoothness]:
     """``Smoothness`` of each pose in ``posed (T, V, 3)`` against ``rest (V, 3)``, over the
     faces of rest quality at least ``MIN_QUALITY``."""
-    regular = mesh.face_quality(rest, faces) >= MIN_QUALITY
-    edges, pairs = interior_edges(faces)
-    keep = regular[pairs].all(axis=1)
-    edges, pairs = edges[keep], pairs[keep]
-    n0 = face_normals(rest, faces)
-    d0 = dihedral(n0, pairs)
-    n = face_normals(posed, faces)
-    flipped = (((n * n0).sum(-1) < FLIP_DOT) & regular).sum(-1)
-    change = np.degrees(np.abs(dihedral(n, pairs) - d0))
-    out = []
-    for t in range(len(posed)):
-        worst = int(change[t].argmax())
-        mid = 1000.0 * rest[edges[worst]].mean(0)
-        out.append(Smoothness(
-            int(flipped[t]), float(change[t, worst]), tuple(int(round(c)) for c in mid),
-            int((change[t] > MAX_DIHEDRAL_CHANGE_DEG).sum()),
-        ))
-    return out
+    fold = FoldMeasure(rest, faces)
+    return [fold(p) for p in posed]
 
 
 def case_factors(the_rig: rig.Rig, work: Path) -> dict[str, np.ndarray]:
@@ -221,37 +281,50 @@ def results(head) -> dict[str, Smoothness]:
     return measure_all(head)
 
 
-def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals ``(V, 3)``."""
-    p = np.asarray(positions, np.float64)
-    n = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
-    out = np.zeros_like(p)
-    for k in range(3):
-        np.add.at(out, faces[:, k], n)
-    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+CALIBRATION_PLACES: dict[str, tuple[int | None, tuple[float, float, float]]] = {
+    "forehead": (None, (0.0, 0.05, 0.095)),
+    "cheek": (None, (0.045, -0.03, 0.08)),
+    "inner brow": (22, (0.0, 0.0, 0.0)),
+    "upper lid": (43, (0.0, 0.0, 0.0)),
+    "outer eye corner": (45, (0.0, 0.0, 0.0)),
+    "nose wing": (35, (0.0, 0.0, 0.0)),
+    "mouth corner": (54, (0.0, 0.0, 0.0)),
+    "lower lip": (57, (0.0, 0.0, 0.0)),
+    "chin": (8, (0.0, 0.01, 0.0)),
+}
+"""Where ``calibration_poses`` centres its fields: an iBUG-68 landmark plus an offset
+(head space, m), or a fixed point; the flat and the sharply curved parts of the face."""
+SMOOTH_FIELDS = ((0.004, 0.006), (0.006, 0.008), (0.008, 0.010), (0.010, 0.015))
+"""(amplitude, sigma) in metres of the Gaussian slides: expression-sized moves."""
 
 
-def calibration_poses(rest: np.ndarray, faces: np.ndarray) -> dict[str, tuple[np.ndarray, bool]]:
-    """Known displacement fields on the head, each with whether it is smooth: smooth ones
-    of expression size the limit must let through, steps, C0 kinks and a dent it must
-    catch (head-space metres; ``g(s)`` is the Gaussian ``exp(-r^2 / 2 s^2)``)."""
-    p = np.asarray(rest, np.float64)
-    normals = vertex_normals(p, faces)
-    up = np.array([0.0, 1.0, 0.0])
+def calibration_poses(the_rig: rig.Rig) -> dict[str, tuple[np.ndarray, bool]]:
+    """Known displacement fields on the head, each with whether it is smooth: at each of
+    ``CALIBRATION_PLACES``, Gaussian slides up, down, sideways and back (``SMOOTH_FIELDS``),
+    which the limit must let through, and a C0 cone up, a small cone out and a 0.5 mm
+    step out, which it must catch; plus a bulge out of the forehead (smooth) and the nose
+    tip pushed 5 mm in (a dent). Head-space metres; ``g(s) = exp(-r^2 / 2 s^2)``."""
+    p = np.asarray(the_rig.skin.positions, np.float64)
+    normals = vertex_normals(p, the_rig.skin.faces.astype(np.int64))
+    ibug = the_rig.landmarks["ibug68"]
+    directions = {"up": (0, 1, 0), "down": (0, -1, 0), "sideways": (1, 0, 0), "back": (0, 0, -1)}
     out = {}
-    for name, point in (("forehead", (0.0, 0.05, 0.095)), ("cheek", (0.045, -0.03, 0.08))):
+    for name, (landmark, offset) in CALIBRATION_PLACES.items():
+        point = np.asarray(offset) + (0.0 if landmark is None else p[ibug[landmark]])
         r = np.linalg.norm(p - p[np.argmin(np.linalg.norm(p - point, axis=1))], axis=1)[:, None]
-
-        def g(sigma, r=r):
-            return np.exp(-(r**2) / (2 * sigma**2))
-
-        out[f"{name}: slide up 5 mm g(10 mm)"] = (p + 0.005 * g(0.010) * up, True)
-        out[f"{name}: slide up 10 mm g(15 mm)"] = (p + 0.010 * g(0.015) * up, True)
-        out[f"{name}: step 0.5 mm out"] = (p + 0.0005 * (r < 0.010) * normals, False)
+        for amplitude, sigma in SMOOTH_FIELDS:
+            g = np.exp(-(r**2) / (2 * sigma**2))
+            for way, d in directions.items():
+                out[f"{name}: slide {way} {amplitude * 1e3:g} mm g({sigma * 1e3:g} mm)"] = (
+                    p + amplitude * g * np.asarray(d, np.float64), True)
         out[f"{name}: cone up 8 mm over 12 mm"] = (
-            p + 0.008 * np.clip(1.0 - r / 0.012, 0.0, 1.0) * up, False)
+            p + 0.008 * np.clip(1.0 - r / 0.012, 0.0, 1.0) * np.array([0.0, 1.0, 0.0]), False)
+        out[f"{name}: cone out 4 mm over 6 mm"] = (
+            p + 0.004 * np.clip(1.0 - r / 0.006, 0.0, 1.0) * normals, False)
+        out[f"{name}: step 0.5 mm out"] = (p + 0.0005 * (r < 0.010) * normals, False)
         if name == "forehead":  # a bulge out of a flat patch
-            out[f"{name}: bump 5 mm out g(10 mm)"] = (p + 0.005 * g(0.010) * normals, True)
+            out[f"{name}: bump 5 mm out g(10 mm)"] = (
+                p + 0.005 * np.exp(-(r**2) / (2 * 0.010**2)) * normals, True)
     dent = p.copy()
     dent[int(np.argmax(p[:, 2])), 2] -= 0.005  # the nose tip pushed 5 mm in
     out["nose tip dent 5 mm"] = (dent, False)
@@ -259,17 +332,17 @@ def calibration_poses(rest: np.ndarray, faces: np.ndarray) -> dict[str, tuple[np
 
 
 def test_measure_is_zero_at_rest_and_separates_smooth_from_folds(head):
-    """The measure itself, and the justification of ``MAX_DIHEDRAL_CHANGE_DEG``: the rest
-    pose scores 0; smooth fields of expression size pass; a 0.5 mm step, a C0 cone
-    (displacement with a kink) and a dent fail."""
-    rest = head.skin.positions
-    faces = head.skin.faces.astype(np.int64)
-    cases = calibration_poses(rest, faces)
-    posed = np.stack([rest] + [pose for pose, _ in cases.values()])
-    same, *found = measure(rest, posed, faces)
+    """The measure itself, and the justification of ``MAX_FOLD_DEG``: the rest pose scores
+    0; every smooth field of ``calibration_poses`` passes and every fold, step, kink and
+    dent there fails, at all nine places. (The plain dihedral change fails this: the
+    smooth slides reach 39 deg at the inner brow, the cheek's 0.5 mm step 27.)"""
+    fold = FoldMeasure(head.skin.positions, head.skin.faces.astype(np.int64))
+    same = fold(head.skin.positions)
     assert same.flipped == 0 and same.max_dihedral_change_deg == 0.0
-    for (name, (_, smooth)), r in zip(cases.items(), found, strict=True):
-        bad = r.flipped > 0 or r.max_dihedral_change_deg > MAX_DIHEDRAL_CHANGE_DEG
+    assert same.max_fold_deg < 1e-4
+    for name, (pose, smooth) in calibration_poses(head).items():
+        r = fold(pose)
+        bad = r.flipped > 0 or r.max_fold_deg > MAX_FOLD_DEG
         assert bad != smooth, f"{name}: {r}"
 
 
@@ -286,9 +359,10 @@ def test_measure_is_zero_at_rest_and_separates_smooth_from_folds(head):
 )
 def test_pose_deforms_smoothly(head, results, case):
     r = results[case]
-    assert r.flipped == 0 and r.max_dihedral_change_deg <= MAX_DIHEDRAL_CHANGE_DEG, (
-        f"{case}: {r.flipped} flipped triangle(s); largest dihedral change "
-        f"{r.max_dihedral_change_deg:.1f} deg (limit {MAX_DIHEDRAL_CHANGE_DEG:g}) at "
+    assert r.flipped == 0 and r.max_fold_deg <= MAX_FOLD_DEG, (
+        f"{case}: {r.flipped} flipped triangle(s); largest fold angle "
+        f"{r.max_fold_deg:.1f} deg (limit {MAX_FOLD_DEG:g}; plain dihedral change "
+        f"{r.max_dihedral_change_deg:.1f}) at "
         f"{r.worst_edge_mm} mm, near {nearest_landmark(head, r.worst_edge_mm)}; "
         f"{r.edges_over_limit} edge(s) over the limit"
     )
@@ -304,17 +378,17 @@ def main() -> None:
     if "--known-failures" in sys.argv[1:]:
         print("KNOWN_FAILURES: dict[str, str] = {")
         for case, r in found.items():
-            if r.flipped or r.max_dihedral_change_deg > MAX_DIHEDRAL_CHANGE_DEG:
-                print(f'    "{case}": "{r.flipped} flipped, {r.max_dihedral_change_deg:.1f} deg",')
+            if r.flipped or r.max_fold_deg > MAX_FOLD_DEG:
+                print(f'    "{case}": "{r.flipped} flipped, fold {r.max_fold_deg:.1f} deg",')
         print("}")
         return
-    print(f"{'case':<20} {'flipped':>7} {'max ddihedral':>13} {'edges>lim':>9}  "
-          f"{'worst edge mm':<15} verdict  nearest named landmark")
+    print(f"{'case':<20} {'flipped':>7} {'max fold':>8} {'edges>lim':>9} {'max ddihedral':>13}  "
+          f"{'worst fold mm':<15} verdict  nearest named landmark")
     for case, r in found.items():
-        ok = r.flipped == 0 and r.max_dihedral_change_deg <= MAX_DIHEDRAL_CHANGE_DEG
-        print(f"{case:<20} {r.flipped:>7} {r.max_dihedral_change_deg:>12.1f}  "
-              f"{r.edges_over_limit:>9}  {str(r.worst_edge_mm):<15} {'ok' if ok else 'FAIL':<4}  "
-              f"near {nearest_landmark(the_rig, r.worst_edge_mm)}")
+        ok = r.flipped == 0 and r.max_fold_deg <= MAX_FOLD_DEG
+        print(f"{case:<20} {r.flipped:>7} {r.max_fold_deg:>8.1f} {r.edges_over_limit:>9} "
+              f"{r.max_dihedral_change_deg:>13.1f}  {str(r.worst_edge_mm):<15} "
+              f"{'ok' if ok else 'FAIL':<4}  near {nearest_landmark(the_rig, r.worst_edge_mm)}")
 
 
 if __name__ == "__main__":

@@ -9,8 +9,9 @@ every pose, as the largest over the head).
 The dihedral change alone cannot tell a fold from a smooth field on this head: where
 the rest surface is curved sharply (brow ridge, lids, lip margins, nose wings) the
 *stretch* of a smooth field turns neighbouring faces by different amounts, so a
-Gaussian slide of expression size (6 mm over sigma 8 mm) changes single edges there by
-up to 39 deg, while a 0.5 mm step on the cheek changes them by 27. The verdict
+Gaussian slide of expression size (8 mm sideways over sigma 10 mm at the inner brow)
+changes single edges there by 39 deg, while a 0.5 mm step on the cheek changes them by
+28. The verdict
 therefore uses the *fold angle*: the dihedral change beyond what the deformation's
 local affine part explains. Each vertex gets the least-squares affine map of its
 two-ring's rest offsets onto their posed offsets (plus its normal onto its posed
@@ -54,9 +55,10 @@ FLIP_DOT = 0.0
 """A face whose posed normal has a negative dot product with its rest normal is flipped."""
 MAX_FOLD_DEG = 22.0
 """Largest allowed fold angle (deg, module docstring): between the smooth fields of
-``calibration_poses``, which reach 21 (a 10 mm slide over sigma 15 mm at the inner brow;
-12-19 elsewhere), and its folds, steps and kinks, which reach at least 24 at each of
-the nine places (a 0.5 mm step out of the forehead: 24-29; a C0 cone: 32-84)."""
+``calibration_poses``, which reach 21.1 (a 4 mm slide back over sigma 6 mm at the inner
+brow; 12-19 at the other places), and its folds, steps and kinks, the least of which
+reach 27.7 (a 0.5 mm step out of the cheek; 28.6 on the forehead, 45-56 elsewhere; the
+C0 cones 32-164)."""
 NORMAL_ARM = 0.002
 """Length (m) of the pseudo-offset ``normal -> posed normal`` that each vertex's affine
 fit adds to its two-ring's offsets (about one edge): it pins the map's response along
@@ -335,7 +337,7 @@ def test_measure_is_zero_at_rest_and_separates_smooth_from_folds(head):
     """The measure itself, and the justification of ``MAX_FOLD_DEG``: the rest pose scores
     0; every smooth field of ``calibration_poses`` passes and every fold, step, kink and
     dent there fails, at all nine places. (The plain dihedral change fails this: the
-    smooth slides reach 39 deg at the inner brow, the cheek's 0.5 mm step 27.)"""
+    smooth slides reach 39 deg at the inner brow, the cheek's 0.5 mm step 28.)"""
     fold = FoldMeasure(head.skin.positions, head.skin.faces.astype(np.int64))
     same = fold(head.skin.positions)
     assert same.flipped == 0 and same.max_dihedral_change_deg == 0.0

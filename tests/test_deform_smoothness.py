@@ -57,8 +57,8 @@ MAX_FOLD_DEG = 22.0
 """Largest allowed fold angle (deg, module docstring): between the smooth fields of
 ``calibration_poses``, which reach 21.1 (a 4 mm slide back over sigma 6 mm at the inner
 brow; 12-19 at the other places), and its folds, steps and kinks, the least of which
-reach 27.7 (a 0.5 mm step out of the cheek; 28.6 on the forehead, 45-56 elsewhere; the
-C0 cones 32-164)."""
+reach 27.7 (a 0.5 mm step out of the cheek) and 28.6 (the same on the forehead); at the
+seven curved places every one reaches at least 31.9 (a C0 cone at the inner brow)."""
 NORMAL_ARM = 0.002
 """Length (m) of the pseudo-offset ``normal -> posed normal`` that each vertex's affine
 fit adds to its two-ring's offsets (about one edge): it pins the map's response along

@@ -197,6 +197,16 @@ CORNER_SMOOTHING_SIGMA = 0.006
 """Metres: the mouth-corner muscles' Gaussian. Their fields pull the commissure 7-12 mm
 while the lips' inner walls there lie 1-2 mm apart; at 2.5 mm the walls folded over
 (23 flipped faces at AU 12), at 6 mm none do."""
+BROAD_SMOOTHING_SIGMA = 0.006
+"""Metres: the Gaussian of the muscles whose 4 mm fields still creased flat skin, by the
+fold angle of ``tests/test_deform_smoothness.py`` (the dihedral change their local
+affine part does not explain): the corrugator between the brows (AU 4: 28 deg at 4 mm,
+20 at 6), the depressor labii under the lower lip (AU 16: 23 -> 17) and the nasalis on
+the nose's side (AU 9: 23 -> under 20). The insertion gain keeps each one's pull."""
+DIMPLE_SMOOTHING_SIGMA = 0.008
+"""Metres: the buccinator's Gaussian. Its dimple beside the mouth corner creased one row
+of edges at 6 mm (AU 14: fold angle 30 deg; the contempt apex 27); at 8 mm it is a
+rounded hollow (9 deg; contempt 11) and the corner moves as far."""
 
 
 @dataclass(frozen=True)
@@ -324,7 +334,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         "ibug:54",
         angle=30,
         start=0.95,
-        end=1.37,
+        end=1.5,  # 1.37 ended its falloff in a crease below the corner (AU 15: 22.5 deg)
         pull=0.012,
         smoothing=CORNER_SMOOTHING_SIGMA,
     ),
@@ -413,6 +423,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         pull=0.009,
         slide=False,
         exclude=["lip_upper"],
+        smoothing=BROAD_SMOOTHING_SIGMA,
     ),
     "risorius": _linear(
         _ref("ibug:54", (0.045, 0.002, -0.03), depth=0.004),
@@ -431,7 +442,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.3,
         pull=0.010,
         bulge=-0.0015,
-        smoothing=CORNER_SMOOTHING_SIGMA,
+        smoothing=DIMPLE_SMOOTHING_SIGMA,
     ),
     "nasalis": _linear(
         _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.006), depth=0.004),
@@ -443,6 +454,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         slide=False,
         bulge=0.001,
         exclude=["lip_upper", "lip_lower"],
+        smoothing=BROAD_SMOOTHING_SIGMA,
     ),
     "corrugator": _linear(
         _ref(["ibug:21", "ibug:22"], (0.0, -0.010, 0.0), depth=0.008),
@@ -452,6 +464,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.48,
         pull=0.007,
         bulge=0.0015,
+        smoothing=BROAD_SMOOTHING_SIGMA,
     ),
     "depressor_supercilii": _linear(
         _ref(["ibug:27", "ibug:42"], (0.0, -0.002, 0.0), depth=0.006),

@@ -80,14 +80,9 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 )
 
 KNOWN_FAILURES: dict[str, str] = {
-    "AU4": "0 flipped, fold 28.2 deg",
     "AU5": "1 flipped, fold 100.1 deg",
     "AU6": "0 flipped, fold 50.6 deg",
     "AU7": "0 flipped, fold 31.2 deg",
-    "AU9": "0 flipped, fold 23.1 deg",
-    "AU14": "0 flipped, fold 30.4 deg",
-    "AU15": "0 flipped, fold 22.5 deg",
-    "AU16": "0 flipped, fold 23.4 deg",
     "AU17": "0 flipped, fold 28.8 deg",
     "AU26": "0 flipped, fold 41.7 deg",
     "AU27": "13 flipped, fold 72.0 deg",
@@ -97,20 +92,15 @@ KNOWN_FAILURES: dict[str, str] = {
     "AU44": "0 flipped, fold 22.9 deg",
     "AU45": "0 flipped, fold 47.9 deg",
     "L46": "0 flipped, fold 30.9 deg",
-    "thesis:anger": "0 flipped, fold 28.4 deg",
-    "thesis:contempt": "0 flipped, fold 26.5 deg",
-    "thesis:disgust": "0 flipped, fold 22.6 deg",
-    "thesis:fear": "1 flipped, fold 96.9 deg",
-    "thesis:happiness": "0 flipped, fold 31.5 deg",
+    "thesis:fear": "1 flipped, fold 97.1 deg",
+    "thesis:happiness": "0 flipped, fold 32.0 deg",
     "thesis:surprise": "0 flipped, fold 81.0 deg",
     "emfacs:anger": "0 flipped, fold 28.9 deg",
-    "emfacs:contempt": "0 flipped, fold 26.5 deg",
-    "emfacs:disgust": "0 flipped, fold 23.1 deg",
-    "emfacs:fear": "1 flipped, fold 94.8 deg",
-    "emfacs:happiness": "0 flipped, fold 31.7 deg",
+    "emfacs:fear": "1 flipped, fold 95.0 deg",
+    "emfacs:happiness": "0 flipped, fold 33.0 deg",
     "emfacs:surprise": "0 flipped, fold 41.7 deg",
 }
-"""Cases the rig of 2026-12-20 22:05 UTC failed by the fold angle, with what it measured
+"""Cases the rig of 2026-12-20 22:15 UTC failed by the fold angle, with what it measured
 then: strict xfails until the rig is fixed, so that a fixed case shows as XPASS and its
 entry goes. ``python tests/test_deform_smoothness.py --known-failures`` prints this dict
 for the rig as it is."""

@@ -187,7 +187,8 @@ show. 4 mm on the 2.2 mm mesh (2.5 until the slivers were flipped) lowered the l
 dihedral change of AU 4 from 56 to 30 deg, AU 9 from 36 to 26, AU 16 from 46 to 34 and
 the anger apex from 56 to 41. The muscles that meet at the mouth corner use
 :data:`CORNER_SMOOTHING_SIGMA`, three with a thin feature near the insertion
-:data:`FINE_SMOOTHING_SIGMA`."""
+:data:`FINE_SMOOTHING_SIGMA`, three that still creased flat skin
+:data:`BROAD_SMOOTHING_SIGMA` and the buccinator :data:`DIMPLE_SMOOTHING_SIGMA`."""
 FINE_SMOOTHING_SIGMA = 0.0025
 """Metres: the Gaussian of the muscles whose fields cross a thin feature close to their
 insertion (mentalis under the lower lip, levator labii at the upper lip's red,

@@ -518,6 +518,9 @@ _SINGLE_MUSCLES: dict[str, dict] = {
         slide=False,
         bulge=0.002,
         exclude=["lip_upper"],
+        # 40 mm: the 30 mm default cut the field off under the chin, where the skin turns
+        # back, and creased it there (AU 17: fold angle 29 deg; 21 now).
+        depth=0.04,
         smoothing=FINE_SMOOTHING_SIGMA,
     ),
     # 50 mm wide: the raised-cosine weight at the mouth corners (25 mm out) is then 0.58,

@@ -83,7 +83,6 @@ KNOWN_FAILURES: dict[str, str] = {
     "AU5": "1 flipped, fold 100.1 deg",
     "AU6": "0 flipped, fold 50.6 deg",
     "AU7": "0 flipped, fold 31.2 deg",
-    "AU17": "0 flipped, fold 28.8 deg",
     "AU26": "0 flipped, fold 41.7 deg",
     "AU27": "13 flipped, fold 72.0 deg",
     "AU41": "0 flipped, fold 29.3 deg",
@@ -100,7 +99,7 @@ KNOWN_FAILURES: dict[str, str] = {
     "emfacs:happiness": "0 flipped, fold 33.0 deg",
     "emfacs:surprise": "0 flipped, fold 41.7 deg",
 }
-"""Cases the rig of 2026-12-20 22:15 UTC failed by the fold angle, with what it measured
+"""Cases the rig of 2026-12-20 22:30 UTC failed by the fold angle, with what it measured
 then: strict xfails until the rig is fixed, so that a fixed case shows as XPASS and its
 entry goes. ``python tests/test_deform_smoothness.py --known-failures`` prints this dict
 for the rig as it is."""

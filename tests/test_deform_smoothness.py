@@ -11,9 +11,8 @@ the rest surface is curved sharply (brow ridge, lids, lip margins, nose wings) t
 *stretch* of a smooth field turns neighbouring faces by different amounts, so a
 Gaussian slide of expression size (8 mm sideways over sigma 10 mm at the inner brow)
 changes single edges there by 39 deg, while a 0.5 mm step on the cheek changes them by
-28. The verdict
-therefore uses the *fold angle*: the dihedral change beyond what the deformation's
-local affine part explains. Each vertex gets the least-squares affine map of its
+28. The verdict therefore uses the *fold angle*: the dihedral change beyond what the
+deformation's local affine part explains. Each vertex gets the least-squares affine map of its
 two-ring's rest offsets onto their posed offsets (plus its normal onto its posed
 normal, which fixes the map where the two-ring is flat); an edge's faces are mapped by
 the mean of its two vertices' maps, and the fold angle is how far the posed dihedral

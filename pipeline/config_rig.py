@@ -286,9 +286,11 @@ class EyelidsConfig:
     # FACS E: AU 5 bares the sclera above the iris, AU 7 leaves a slit. With the lid
     # resting 1.6 mm over the iris, MediaPipe read 28-35 % aperture change at 9-19
     # degrees and no more beyond (23: 37 %, 27: 32 %: the lashes roll into the lid
-    # fold). Resting 1.9 mm over it (``HeadParams.fissure_up``), 22 degrees reads
-    # 43 % (MediaPipe) and 42 % (dlib), median over yaws -30..+30.
-    raise_angle: float = 22.0
+    # fold). Resting 1.9 mm over it (``HeadParams.fissure_up``), 22 degrees read
+    # 43 % (MediaPipe) and 42 % (dlib), median over yaws -30..+30, with the lid groups'
+    # weights. The rising lid fields (``pipeline.rig.lid_fields``) spare more of the
+    # corners: 22 degrees read 37 %, 25 read 40.5 % (MediaPipe) and 44 % (dlib).
+    raise_angle: float = 25.0
     lower_raise_angle: float = 20.0
     gap: float = 0.0004
     upper_angle: float | None = None

@@ -619,17 +619,44 @@ IBUG_LIDS = {0: ((43, 44), (46, 47)), 1: ((37, 38), (40, 41))}
 """iBUG-68 upper- and lower-lid margin landmarks of the left (0) and right (1) eye."""
 IBUG_CANTHI = {0: (42, 45), 1: (36, 39)}
 """iBUG-68 eye-corner landmarks of the left (0) and right (1) eye."""
+
 CLOSE_CANTHUS_TAPER = 0.18
 """Fraction of the fissure's width over which the closing lid weights fade to 0 at each
 eye corner: the canthi are tied to the bone, so a closing lid turns its middle and leaves
 its corners in place (a lid turned whole folds the skin at the corners). Short, because
 the lids must still meet close to the corners: over 30 % a sliver of sclera stayed
 open at both corners of a closed eye (AU 43)."""
-RAISE_CANTHUS_TAPER = 0.3
-"""The same for the rising lids (AU 5, and AU 6/7's lower lid), which need not reach the
-corners: over 30 % instead of 18 % their steepest dihedral changes fell from 65, 55 and
-56 deg to 59, 47 and 41 (AU 5, 6, 7), and MediaPipe's aperture changes stayed as they
-were (35, 43, 45 %)."""
+
+# Rising lid weights. A lid turns each skin vertex about the eye's x axis by angle * w:
+# in the eye's polar coordinates (x, r, elevation) that maps elevation e to e + angle * w,
+# which folds nothing as long as it increases with e (``1 + angle * dw/de > 0``; x and r
+# only shear). A rising lid compresses the skin beyond its margin, so its weights are a
+# profile in elevation whose slope the spans below bound, times a radial fade and a taper
+# at the eye corners. The lid groups fall off over a few mm of height, which AU 5's turn
+# overran: it turned the crease's faces over (fold angle 100 deg; 22 with these fields).
+# A closing lid stretches that skin instead and keeps the groups: with such fields the
+# closed lid dragged the brow's underside down over it.
+LID_RISE = 0.3
+"""Fraction of each half of the open fissure, at the margin's side, where a rising lid's
+weight is already 1: it rises from 0 at the fissure's middle to 1 there (the fissure's
+skin is only at the corners, where the taper holds it)."""
+LID_PLATEAU_DEG = 4.0
+"""Degrees of elevation past the margin (its thickness and lashes) that turn whole."""
+LID_RAISE_SPANS_DEG = (100.0, 50.0)
+"""Degrees of elevation (upper, lower lid) over which the rising weights fall from 1 to 0
+past the plateau: at AU 5's 25 deg the steepest slope of a 100 deg smoothstep keeps 63 %
+of the skin's extent (the radial fade ends the fall sooner on the socket's rim)."""
+LID_RADII = (0.018, 0.030)
+"""Distances (m) from the eye centre over which the rising weights fade from 1 to 0: the
+lids and the socket's rim turn, the brow and cheek beyond stay (over 18-24 mm the brow's
+underside folded at AU 5)."""
+LID_BACK = 0.006
+"""Metres behind the eye centre over which the weights fade (the lining of the lids
+reaching back into the socket)."""
+RAISE_CANTHUS_TAPER = 0.45
+"""The same as ``CLOSE_CANTHUS_TAPER`` for the rising lids (AU 5, and AU 6/7's lower lid),
+which need not reach the corners: AU 5's largest fold angle (at 22 deg) was 20 deg at
+0.45, 23 at 0.5 and 29 at 0.4."""
 
 
 def canthus_taper(x: np.ndarray, corner_x: tuple[float, float], taper: float) -> np.ndarray:
@@ -640,6 +667,52 @@ def canthus_taper(x: np.ndarray, corner_x: tuple[float, float], taper: float) ->
     return muscle_math.smoothstep(inward)
 
 
+def eye_polar(positions: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(elevation, distance)`` of ``positions (V, 3)`` about an eye centre: degrees up
+    from the forward axis, turning about the x axis (positive up), and metres."""
+    q = np.asarray(positions, np.float64) - centre
+    return np.degrees(np.arctan2(q[:, UP_AXIS], q[:, FORWARD_AXIS])), np.linalg.norm(q, axis=1)
+
+
+def margin_elevation(
+    positions: np.ndarray, landmarks: np.ndarray, centre: np.ndarray
+) -> np.ndarray:
+    """``(V,)`` elevation (degrees) of a lid margin at each vertex's x: the least-squares
+    parabola in x through the margin's landmarks (both corners and the lid's points)."""
+    e, _ = eye_polar(landmarks, centre)
+    fit = np.polyfit(landmarks[:, 0].astype(np.float64), e, 2)
+    return np.polyval(fit, np.asarray(positions, np.float64)[:, 0])
+
+
+def lid_fields(
+    positions: np.ndarray,
+    centre: np.ndarray,
+    upper_margin: np.ndarray,
+    lower_margin: np.ndarray,
+    spans_deg: tuple[float, float],
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(upper, lower)`` rising lid weights ``(V,)`` in [0, 1] about one eye, before the
+    corner taper: 1 from ``LID_RISE`` of the fissure's half next to each margin to
+    ``LID_PLATEAU_DEG`` past it, falling to 0 over ``spans_deg`` degrees of elevation,
+    times the radial fade ``LID_RADII`` and the fade ``LID_BACK`` behind the centre.
+    ``upper_margin``, ``lower_margin``: ``margin_elevation`` of each margin."""
+    smooth = muscle_math.smoothstep
+    e, r = eye_polar(positions, centre)
+    middle = 0.5 * (upper_margin + lower_margin)
+    half = np.maximum(0.5 * (upper_margin - lower_margin), 1e-3)
+    rise = (1.0 - LID_RISE) * half
+    upper = smooth((e - middle) / rise) * (
+        1.0 - smooth((e - upper_margin - LID_PLATEAU_DEG) / spans_deg[0])
+    )
+    lower = smooth((middle - e) / rise) * (
+        1.0 - smooth((lower_margin - LID_PLATEAU_DEG - e) / spans_deg[1])
+    )
+    near = 1.0 - smooth((r - LID_RADII[0]) / (LID_RADII[1] - LID_RADII[0]))
+    front = smooth((np.asarray(positions, np.float64)[:, FORWARD_AXIS] - centre[FORWARD_AXIS]
+                    + LID_BACK) / LID_BACK)
+    return upper * near * front, lower * near * front
+
+
 def build_eyelids(
     eyelids: EyelidsConfig,
     points: AssetPoints,
@@ -647,7 +720,9 @@ def build_eyelids(
     raise_channels: tuple[int, int],
     lower_raise_channels: tuple[int, int],
 ) -> EyelidArrays:
-    """Lid weights, per-eye rotation angles (from the lid landmarks) and clearances."""
+    """Lid weights, per-eye rotation angles and clearances: closing weights from the
+    asset's lid groups, rising ones and the angles from the iBUG-68 lid landmarks (without
+    them, the groups and the configured angles)."""
     if points.eye_centres is None:
         raise AssetError(f"{eyelids.where}: eyelids: the asset gives no eye centres")
     centres, radii = points.eye_centres, points.eye_radii
@@ -659,6 +734,7 @@ def build_eyelids(
     lower_raise = np.zeros((2, n), np.float32)
     close_upper, close_lower = np.zeros(2), np.zeros(2)
     ibug = points.landmarks.get("ibug68")
+    landmarked = bool(ibug) and len(ibug) >= 68
     for side, suffix in enumerate(("left", "right")):
         for store, name in ((upper, f"upper_lid_{suffix}"), (lower, f"lower_lid_{suffix}")):
             if name not in points.groups:
@@ -666,38 +742,41 @@ def build_eyelids(
                     f"{eyelids.where}: eyelids: the asset has no '{name}' vertex group"
                 )
             store[side] = points.groups[name]
-        close_taper = raise_taper = 1.0
-        if ibug and len(ibug) >= 68:
-            corner_x = tuple(float(positions[int(ibug[i]), 0]) for i in IBUG_CANTHI[side])
-            close_taper = canthus_taper(positions[:, 0], corner_x, CLOSE_CANTHUS_TAPER)
-            raise_taper = canthus_taper(positions[:, 0], corner_x, RAISE_CANTHUS_TAPER)
-        upper_raise[side] = upper[side] * raise_taper
-        lower_raise[side] = lower[side] * raise_taper
-        upper[side] *= close_taper
-        lower[side] *= close_taper
-        if eyelids.upper_angle is not None and eyelids.lower_angle is not None:
+        if not landmarked:
+            if eyelids.upper_angle is None or eyelids.lower_angle is None:
+                raise AssetError(
+                    f"{eyelids.where}: eyelids: no iBUG-68 lid landmarks; "
+                    "set 'upper_angle' and 'lower_angle'"
+                )
+            upper_raise[side], lower_raise[side] = upper[side], lower[side]
             close_upper[side] = np.radians(eyelids.upper_angle)
             close_lower[side] = np.radians(eyelids.lower_angle)
             continue
-        if not ibug or len(ibug) < 68:
-            raise AssetError(
-                f"{eyelids.where}: eyelids: no iBUG-68 lid landmarks; "
-                "set 'upper_angle' and 'lower_angle'"
-            )
+        centre = centres[side]
+        corners = [int(ibug[i]) for i in IBUG_CANTHI[side]]
+        up_ids, low_ids = ([int(ibug[i]) for i in ids] for ids in IBUG_LIDS[side])
+        corner_x = tuple(float(positions[i, 0]) for i in corners)
+        close_taper = canthus_taper(positions[:, 0], corner_x, CLOSE_CANTHUS_TAPER)
+        upper[side] *= close_taper
+        lower[side] *= close_taper
+        margins = [margin_elevation(positions, positions[corners + ids], centre)
+                   for ids in (up_ids, low_ids)]
+        fields = lid_fields(positions, centre, *margins, LID_RAISE_SPANS_DEG)
+        raise_taper = canthus_taper(positions[:, 0], corner_x, RAISE_CANTHUS_TAPER)
+        upper_raise[side] = fields[0] * raise_taper
+        lower_raise[side] = fields[1] * raise_taper
         # Elevation of each margin seen from the eye centre (up positive); the margins
         # meet at `meet` of the way up from the lower one.
-        up_ids, low_ids = IBUG_LIDS[side]
-        up = positions[[int(ibug[i]) for i in up_ids]].mean(0) - centres[side]
-        low = positions[[int(ibug[i]) for i in low_ids]].mean(0) - centres[side]
-        e_up, e_low = np.arctan2(up[UP_AXIS], up[2]), np.arctan2(low[UP_AXIS], low[2])
+        e_up = eye_polar(positions[up_ids], centre)[0].mean()
+        e_low = eye_polar(positions[low_ids], centre)[0].mean()
         if e_up <= e_low:
             raise AssetError(
                 f"{eyelids.where}: eyelids: the {suffix} upper-lid landmarks lie "
                 "below the lower-lid ones"
             )
         e_meet = e_low + eyelids.meet * (e_up - e_low)
-        close_upper[side] = eyelids.closure * (e_up - e_meet)
-        close_lower[side] = eyelids.closure * (e_meet - e_low)
+        close_upper[side] = eyelids.closure * np.radians(e_up - e_meet)
+        close_lower[side] = eyelids.closure * np.radians(e_meet - e_low)
         if eyelids.upper_angle is not None:
             close_upper[side] = np.radians(eyelids.upper_angle)
         if eyelids.lower_angle is not None:

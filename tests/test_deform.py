@@ -280,18 +280,6 @@ def test_channel_weights_has_one_row_per_channel(any_face):
             assert weights[any_face.channel_names.index(name)].max() > 0.5, name
 
 
-def test_rising_lids_taper_over_more_of_the_fissure_than_closing_ones(happiness):
-    lids = happiness[1].eyelids
-    for closing, rising in (
-        (lids.upper_weights, lids.upper_raise_weights),
-        (lids.lower_weights, lids.lower_raise_weights),
-    ):
-        assert (rising <= closing + 1e-7).all()
-        assert ((rising > 0) == (closing > 0)).all()
-        assert (rising < closing - 0.1).any()  # near the corners
-        assert rising.max() == pytest.approx(closing.max())  # the middle is untouched
-
-
 def test_later_batches_compile_no_new_kernels(face):
     import drjit as dr
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import make_toy_asset, write_config
+from helpers import REPO, make_toy_asset, write_config
 
 from pipeline import config, rig
 from pipeline.config import ZoneConfig
@@ -102,3 +102,63 @@ def test_rig_group_zone_uses_asset_group(tmp_path):
     built = rig.build(config.load(write_config(tmp_path, text)))
     front = rig.load_groups(asset)["front"]
     np.testing.assert_array_equal(np.flatnonzero(built.zone_masks[0]), front)
+
+
+@pytest.fixture(scope="module")
+def head() -> rig.Rig:
+    return rig.build(config.load(REPO / "configs" / "happiness.yaml"))
+
+
+def elevation_sweeps(the_rig: rig.Rig, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points about one eye on lines of constant x and distance, elevation -80..80 deg in
+    0.25 deg steps: ``(X, R, E, 3)`` positions and the ``(E,)`` elevations."""
+    centre = the_rig.eyelids.centres[side]
+    corners = [the_rig.landmarks["ibug68"][i] for i in rig.IBUG_CANTHI[side]]
+    cx = the_rig.skin.positions[corners, 0].astype(np.float64)
+    x = np.linspace(cx.min(), cx.max(), 25)
+    rho = np.array([0.013, 0.016, 0.020, 0.025, 0.029])
+    e = np.radians(np.arange(-80.0, 80.0, 0.25))
+    points = np.zeros((len(x), len(rho), len(e), 3))
+    points[..., 0] = x[:, None, None]
+    points[..., 1] = centre[1] + rho[None, :, None] * np.sin(e)
+    points[..., 2] = centre[2] + rho[None, :, None] * np.cos(e)
+    return points, np.degrees(e)
+
+
+def rising_upper_weights(the_rig, side, points, spans_deg):
+    """``rig.build_eyelids``' rising upper-lid weight at arbitrary points, with its tapers."""
+    p = the_rig.skin.positions.astype(np.float64)
+    ibug = the_rig.landmarks["ibug68"]
+    corners = [ibug[i] for i in rig.IBUG_CANTHI[side]]
+    up, low = ([ibug[i] for i in ids] for ids in rig.IBUG_LIDS[side])
+    centre = the_rig.eyelids.centres[side]
+    flat = points.reshape(-1, 3)
+    margins = [rig.margin_elevation(flat, p[corners + ids], centre) for ids in (up, low)]
+    w = rig.lid_fields(flat, centre, *margins, spans_deg)[0]
+    w = w * rig.canthus_taper(flat[:, 0], tuple(p[corners, 0]), rig.RAISE_CANTHUS_TAPER)
+    return w.reshape(points.shape[:-1]), margins[0].reshape(points.shape[:-1])
+
+
+@pytest.mark.parametrize("side", [0, 1])
+def test_rising_upper_lid_folds_nothing_above_its_margin(head, side):
+    """AU 5 turns the skin about the eye's x axis by ``raise_upper * w``: at every x and
+    distance from the eye centre, the turned elevation must grow with the rest one above
+    the margin, where the lid compresses the skin (``rig.lid_fields``). With 20 deg spans
+    the same construction folds there, and the painted groups did (fold angle 100 deg)."""
+    lids = head.eyelids
+    angle = np.degrees(lids.raise_upper[side])
+    points, e = elevation_sweeps(head, side)
+    w, margin = rising_upper_weights(head, side, points, rig.LID_RAISE_SPANS_DEG)
+    skin = e >= margin  # above the margin; below it lies the open fissure
+    slope = np.diff(e + angle * w, axis=-1) / np.diff(e)
+    assert slope[skin[..., 1:]].min() > 0.5
+    w, margin = rising_upper_weights(head, side, points, (20.0, 20.0))
+    slope = np.diff(e + angle * w, axis=-1) / np.diff(e)
+    assert slope[(e >= margin)[..., 1:]].min() < 0.0
+    # The lid's middle turns whole; the corners and what lies beyond the socket stay.
+    weights = lids.upper_raise_weights[side]
+    assert weights.max() == pytest.approx(1.0, abs=1e-3)
+    ibug = head.landmarks["ibug68"]
+    assert weights[[ibug[i] for i in rig.IBUG_CANTHI[side]]].max() == 0.0
+    far = np.linalg.norm(head.skin.positions - lids.centres[side], axis=1) > rig.LID_RADII[1]
+    assert weights[far].max() == 0.0

@@ -155,8 +155,8 @@ class EyelidArrays:
         Closing lid weights ``w_up``, ``w_low`` of the skin (asset groups ``upper_lid_*``,
         ``lower_lid_*``, tapered at the eye corners over ``CLOSE_CANTHUS_TAPER``).
     upper_raise_weights, lower_raise_weights : (2, V) float32
-        Rising lid weights ``r_up``, ``r_low``: the same groups tapered over
-        ``RAISE_CANTHUS_TAPER``.
+        Rising lid weights ``r_up``, ``r_low``: ``lid_fields`` of the lid landmarks,
+        tapered over ``RAISE_CANTHUS_TAPER`` (the lid groups without landmarks).
     close_upper, close_lower, raise_upper, raise_lower : (2,) float64
         Radians at Cf = 1.
     clearance : (2, V) float32

@@ -162,3 +162,28 @@ def test_rising_upper_lid_folds_nothing_above_its_margin(head, side):
     assert weights[[ibug[i] for i in rig.IBUG_CANTHI[side]]].max() == 0.0
     far = np.linalg.norm(head.skin.positions - lids.centres[side], axis=1) > rig.LID_RADII[1]
     assert weights[far].max() == 0.0
+
+
+def test_eyelids_without_lid_landmarks_use_the_lid_groups_and_the_configured_angles(tmp_path):
+    """An asset without iBUG-68 points: the lid groups turn whole, closing and rising,
+    by ``upper_angle``/``lower_angle``; without those angles the config is refused."""
+    import json
+
+    from face_helpers import face_config, make_face_asset
+
+    asset = make_face_asset(tmp_path / "a")
+    (asset / "landmarks.json").write_text(json.dumps({"named": {}}))
+    lids = "{defaults: false, eyelids: {upper_angle: 30, lower_angle: 8}}"
+    (tmp_path / "job.yaml").write_text(face_config(asset, tmp_path, lids))
+    e = rig.build(config.load(tmp_path / "job.yaml")).eyelids
+    groups = rig.load_group_weights(asset, e.upper_weights.shape[1])
+    for side, tag in enumerate(("left", "right")):
+        assert np.array_equal(e.upper_weights[side], groups[f"upper_lid_{tag}"])
+        assert np.array_equal(e.upper_raise_weights[side], groups[f"upper_lid_{tag}"])
+        assert np.array_equal(e.lower_raise_weights[side], groups[f"lower_lid_{tag}"])
+    assert np.degrees(e.close_upper) == pytest.approx([30, 30])
+    assert np.degrees(e.close_lower) == pytest.approx([8, 8])
+    lids = "{defaults: false, eyelids: {closure: 1.0}}"
+    (tmp_path / "job.yaml").write_text(face_config(asset, tmp_path, lids))
+    with pytest.raises(AssetError, match="no iBUG-68 lid landmarks"):
+        rig.build(config.load(tmp_path / "job.yaml"))

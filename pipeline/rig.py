@@ -156,7 +156,8 @@ class EyelidArrays:
         ``lower_lid_*``, tapered at the eye corners over ``CLOSE_CANTHUS_TAPER``).
     upper_raise_weights, lower_raise_weights : (2, V) float32
         Rising lid weights ``r_up``, ``r_low``: ``lid_fields`` of the lid landmarks,
-        tapered over ``RAISE_CANTHUS_TAPER`` (the lid groups without landmarks).
+        tapered over ``RAISE_CANTHUS_TAPER`` and ``LOWER_RAISE_CANTHUS_TAPER`` (the lid
+        groups without landmarks).
     close_upper, close_lower, raise_upper, raise_lower : (2,) float64
         Radians at Cf = 1.
     clearance : (2, V) float32
@@ -654,17 +655,28 @@ LID_BACK = 0.006
 """Metres behind the eye centre over which the weights fade (the lining of the lids
 reaching back into the socket)."""
 RAISE_CANTHUS_TAPER = 0.45
-"""The same as ``CLOSE_CANTHUS_TAPER`` for the rising lids (AU 5, and AU 6/7's lower lid),
-which need not reach the corners: AU 5's largest fold angle (at 22 deg) was 20 deg at
-0.45, 23 at 0.5 and 29 at 0.4."""
+"""The same as ``CLOSE_CANTHUS_TAPER`` for the rising upper lid (AU 5), which need not reach
+the corners: AU 5's largest fold angle (at 22 deg) was 20 deg at 0.45, 23 at 0.5 and 29
+at 0.4, and 41 with the lateral corner's taper at 0.3."""
+LOWER_RAISE_CANTHUS_TAPER = (0.45, 0.3)
+"""(medial, lateral) taper of the rising lower lid (AU 6, 7): AU 7 straightens the lid,
+so it rises nearly to the lateral corner. At 0.45 for both the lid rose as an arch and
+MediaPipe read AU 6 and 7 at 44 % (53 % with the lid groups); at 0.3 for both AU 7 folded
+at the medial end (32 deg, 21 now)."""
 
 
-def canthus_taper(x: np.ndarray, corner_x: tuple[float, float], taper: float) -> np.ndarray:
+def canthus_taper(
+    x: np.ndarray, corner_x: tuple[float, float], taper: float | tuple[float, float]
+) -> np.ndarray:
     """``(V,)`` weight: smoothstep from 0 at either eye corner (head-space x, metres) to 1
-    ``taper`` of the fissure's width inward; 0 beyond the corners."""
-    lo, hi = min(corner_x), max(corner_x)
-    inward = np.minimum(x - lo, hi - x) / (taper * (hi - lo))
-    return muscle_math.smoothstep(inward)
+    ``taper`` of the fissure's width inward (one fraction, or ``(medial, lateral)``, each
+    at most 0.5); 0 beyond the corners."""
+    medial, lateral = sorted(corner_x, key=abs)
+    to_medial, to_lateral = (taper, taper) if np.isscalar(taper) else taper
+    width = lateral - medial  # signed: the lateral corner is at larger |x|
+    return muscle_math.smoothstep((x - medial) / (to_medial * width)) * muscle_math.smoothstep(
+        (lateral - x) / (to_lateral * width)
+    )
 
 
 def eye_polar(positions: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -762,9 +774,10 @@ def build_eyelids(
         margins = [margin_elevation(positions, positions[corners + ids], centre)
                    for ids in (up_ids, low_ids)]
         fields = lid_fields(positions, centre, *margins, LID_RAISE_SPANS_DEG)
-        raise_taper = canthus_taper(positions[:, 0], corner_x, RAISE_CANTHUS_TAPER)
-        upper_raise[side] = fields[0] * raise_taper
-        lower_raise[side] = fields[1] * raise_taper
+        upper_raise[side] = fields[0] * canthus_taper(
+            positions[:, 0], corner_x, RAISE_CANTHUS_TAPER)
+        lower_raise[side] = fields[1] * canthus_taper(
+            positions[:, 0], corner_x, LOWER_RAISE_CANTHUS_TAPER)
         # Elevation of each margin seen from the eye centre (up positive); the margins
         # meet at `meet` of the way up from the lower one.
         e_up = eye_polar(positions[up_ids], centre)[0].mean()

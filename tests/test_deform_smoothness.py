@@ -79,7 +79,7 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 )
 
 KNOWN_FAILURES: dict[str, str] = {
-    "AU6": "0 flipped, fold 42.6 deg",
+    "AU6": "0 flipped, fold 34.0 deg",
     "AU26": "0 flipped, fold 41.7 deg",
     "AU27": "13 flipped, fold 72.0 deg",
     "AU41": "0 flipped, fold 29.2 deg",
@@ -94,7 +94,7 @@ KNOWN_FAILURES: dict[str, str] = {
     "emfacs:happiness": "0 flipped, fold 33.0 deg",
     "emfacs:surprise": "0 flipped, fold 41.7 deg",
 }
-"""Cases the rig of 2026-12-21 00:00 UTC failed by the fold angle, with what it measured
+"""Cases the rig of 2026-12-21 00:40 UTC failed by the fold angle, with what it measured
 then: strict xfails until the rig is fixed, so that a fixed case shows as XPASS and its
 entry goes. ``python tests/test_deform_smoothness.py --known-failures`` prints this dict
 for the rig as it is."""

@@ -54,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.assets import mesh
 from pipeline.render import ON_SURFACE, _barycentric
 from pipeline.rig import MeshPart, Rig
 
@@ -139,19 +140,6 @@ def _head_params(metadata: dict) -> tuple[Any, int] | None:
     return HeadParams(**{k: v for k, v in fields.items() if k in known}), int(build.get("seed", 0))
 
 
-def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``(V, 3) float32`` area-weighted unit vertex normals."""
-    f = faces.astype(np.int64)
-    p = positions.astype(np.float64)
-    face_normals = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
-    normals = np.zeros_like(p)
-    for k in range(3):
-        np.add.at(normals, f[:, k], face_normals)
-    return (normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-20)).astype(
-        np.float32
-    )
-
-
 BROW_BLUR = 0.0015
 """Metres of blur that turn the painted brow strokes into a brow region."""
 BROW_LEVEL = 0.12
@@ -170,7 +158,7 @@ def skin_classes(skin: MeshPart, metadata: dict) -> np.ndarray:
 
     hp, seed = found
     p = np.ascontiguousarray(skin.positions, np.float32)
-    normals = vertex_normals(p, skin.faces)
+    normals = mesh.area_weighted_normals(p, skin.faces).astype(np.float32)
     f = textures.skin_fields(p, hp)
     x, y, z = p[:, 0], p[:, 1], p[:, 2]
     left = x >= 0

@@ -140,16 +140,6 @@ def dihedral(normals: np.ndarray, face_pairs: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(dot, -1.0, 1.0))
 
 
-def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals ``(V, 3)``."""
-    p = np.asarray(positions, np.float64)
-    n = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
-    out = np.zeros_like(p)
-    for k in range(3):
-        np.add.at(out, faces[:, k], n)
-    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
-
-
 def two_rings(faces: np.ndarray, n_vertices: int) -> sparse.csr_matrix:
     """``(V, V)`` 0/1 matrix: row v marks v's two-ring (v itself included)."""
     one = mesh.vertex_adjacency(faces, n_vertices) + sparse.identity(n_vertices, format="csr")
@@ -172,7 +162,7 @@ class FoldMeasure:
         self.normals = face_normals(self.rest, self.faces)
         self.rest_dihedral = dihedral(self.normals, self.pairs)
         self.rings = two_rings(self.faces, len(self.rest))
-        self.rest_normals = vertex_normals(self.rest, self.faces)
+        self.rest_normals = mesh.area_weighted_normals(self.rest, self.faces)
         gram = self._moments(self.rest, self.rest_normals)
         self.gram_inverse = np.linalg.inv(gram)
 
@@ -191,7 +181,8 @@ class FoldMeasure:
     def __call__(self, posed: np.ndarray) -> Smoothness:
         """``Smoothness`` of one ``(V, 3)`` pose."""
         posed = np.asarray(posed, np.float64)
-        affine = self._moments(posed, vertex_normals(posed, self.faces)) @ self.gram_inverse
+        normals = mesh.area_weighted_normals(posed, self.faces)
+        affine = self._moments(posed, normals) @ self.gram_inverse
         edge_map = 0.5 * (affine[self.edges[:, 0]] + affine[self.edges[:, 1]])
         # Normals map by the inverse transpose.
         cotransform = np.linalg.inv(edge_map).transpose(0, 2, 1)
@@ -291,7 +282,7 @@ def calibration_poses(the_rig: rig.Rig) -> dict[str, tuple[np.ndarray, bool]]:
     step out, which it must catch; plus a bulge out of the forehead (smooth) and the nose
     tip pushed 5 mm in (a dent). Head-space metres; ``g(s) = exp(-r^2 / 2 s^2)``."""
     p = np.asarray(the_rig.skin.positions, np.float64)
-    normals = vertex_normals(p, the_rig.skin.faces.astype(np.int64))
+    normals = mesh.area_weighted_normals(p, the_rig.skin.faces.astype(np.int64))
     ibug = the_rig.landmarks["ibug68"]
     directions = {"up": (0, 1, 0), "down": (0, -1, 0), "sideways": (1, 0, 0), "back": (0, 0, -1)}
     out = {}

@@ -220,6 +220,18 @@ def face_normals(positions: Array, faces: Array, normalize: bool = True) -> Arra
     return n
 
 
+def area_weighted_normals(positions: Array, faces: Array) -> Array:
+    """``(V, 3) float64`` unit vertex normals, each the sum of its faces' unnormalised
+    normals (so weighted by face area), computed in float64."""
+    f = np.asarray(faces, np.int64)
+    p = np.asarray(positions, np.float64)
+    n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    out = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(out, f[:, k], n)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+
+
 def vertex_normals(positions: Array, faces: Array) -> Array:
     """Angle-weighted vertex normals (the weighting Mitsuba uses when it recomputes them).
 

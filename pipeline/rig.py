@@ -656,8 +656,8 @@ LID_BACK = 0.006
 reaching back into the socket)."""
 RAISE_CANTHUS_TAPER = 0.45
 """The same as ``CLOSE_CANTHUS_TAPER`` for the rising upper lid (AU 5), which need not reach
-the corners: AU 5's largest fold angle (at 22 deg) was 20 deg at 0.45, 23 at 0.5 and 29
-at 0.4, and 41 with the lateral corner's taper at 0.3."""
+the corners: AU 5's largest fold angle at a 22 deg turn was 20 deg at 0.45, 23 at 0.5 and
+29 at 0.4; at 25 deg, the lateral corner's taper at 0.3 gave 41."""
 LOWER_RAISE_CANTHUS_TAPER = (0.45, 0.3)
 """(medial, lateral) taper of the rising lower lid (AU 6, 7): AU 7 straightens the lid,
 so it rises nearly to the lateral corner. At 0.45 for both the lid rose as an arch and

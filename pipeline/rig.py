@@ -725,6 +725,26 @@ def lid_fields(
     return upper * near * front, lower * near * front
 
 
+def rising_lid_weights(
+    points: np.ndarray,
+    centre: np.ndarray,
+    corners: np.ndarray,
+    upper_lid: np.ndarray,
+    lower_lid: np.ndarray,
+    spans_deg: tuple[float, float] = LID_RAISE_SPANS_DEG,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(upper, lower)`` rising lid weights ``(P,)`` at ``points (P, 3)`` about one eye:
+    ``lid_fields`` of the margins through ``corners (2, 3)`` and the lids' landmark points
+    ``upper_lid``, ``lower_lid`` (head space, m), times ``RAISE_CANTHUS_TAPER`` and
+    ``LOWER_RAISE_CANTHUS_TAPER``."""
+    margins = [margin_elevation(points, np.concatenate([corners, lid]), centre)
+               for lid in (upper_lid, lower_lid)]
+    upper, lower = lid_fields(points, centre, *margins, spans_deg)
+    x, corner_x = points[:, 0], (float(corners[0, 0]), float(corners[1, 0]))
+    return (upper * canthus_taper(x, corner_x, RAISE_CANTHUS_TAPER),
+            lower * canthus_taper(x, corner_x, LOWER_RAISE_CANTHUS_TAPER))
+
+
 def build_eyelids(
     eyelids: EyelidsConfig,
     points: AssetPoints,
@@ -771,13 +791,9 @@ def build_eyelids(
         close_taper = canthus_taper(positions[:, 0], corner_x, CLOSE_CANTHUS_TAPER)
         upper[side] *= close_taper
         lower[side] *= close_taper
-        margins = [margin_elevation(positions, positions[corners + ids], centre)
-                   for ids in (up_ids, low_ids)]
-        fields = lid_fields(positions, centre, *margins, LID_RAISE_SPANS_DEG)
-        upper_raise[side] = fields[0] * canthus_taper(
-            positions[:, 0], corner_x, RAISE_CANTHUS_TAPER)
-        lower_raise[side] = fields[1] * canthus_taper(
-            positions[:, 0], corner_x, LOWER_RAISE_CANTHUS_TAPER)
+        upper_raise[side], lower_raise[side] = rising_lid_weights(
+            positions, centre, positions[corners], positions[up_ids], positions[low_ids]
+        )
         # Elevation of each margin seen from the eye centre (up positive); the margins
         # meet at `meet` of the way up from the lower one.
         e_up = eye_polar(positions[up_ids], centre)[0].mean()

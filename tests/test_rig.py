@@ -126,17 +126,17 @@ def elevation_sweeps(the_rig: rig.Rig, side: int) -> tuple[np.ndarray, np.ndarra
 
 
 def rising_upper_weights(the_rig, side, points, spans_deg):
-    """``rig.build_eyelids``' rising upper-lid weight at arbitrary points, with its tapers."""
+    """``rig.build_eyelids``' rising upper-lid weight at arbitrary ``(..., 3)`` points, and
+    the upper margin's elevation there."""
     p = the_rig.skin.positions.astype(np.float64)
     ibug = the_rig.landmarks["ibug68"]
-    corners = [ibug[i] for i in rig.IBUG_CANTHI[side]]
-    up, low = ([ibug[i] for i in ids] for ids in rig.IBUG_LIDS[side])
+    corners = p[[ibug[i] for i in rig.IBUG_CANTHI[side]]]
+    up, low = (p[[ibug[i] for i in ids]] for ids in rig.IBUG_LIDS[side])
     centre = the_rig.eyelids.centres[side]
     flat = points.reshape(-1, 3)
-    margins = [rig.margin_elevation(flat, p[corners + ids], centre) for ids in (up, low)]
-    w = rig.lid_fields(flat, centre, *margins, spans_deg)[0]
-    w = w * rig.canthus_taper(flat[:, 0], tuple(p[corners, 0]), rig.RAISE_CANTHUS_TAPER)
-    return w.reshape(points.shape[:-1]), margins[0].reshape(points.shape[:-1])
+    w = rig.rising_lid_weights(flat, centre, corners, up, low, spans_deg)[0]
+    margin = rig.margin_elevation(flat, np.concatenate([corners, up]), centre)
+    return w.reshape(points.shape[:-1]), margin.reshape(points.shape[:-1])
 
 
 @pytest.mark.parametrize("side", [0, 1])

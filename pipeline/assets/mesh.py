@@ -225,7 +225,7 @@ def area_weighted_normals(positions: Array, faces: Array) -> Array:
     normals (so weighted by face area), computed in float64."""
     f = np.asarray(faces, np.int64)
     p = np.asarray(positions, np.float64)
-    n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    n = face_normals(p, f, normalize=False)
     out = np.zeros_like(p)
     for k in range(3):
         np.add.at(out, f[:, k], n)

@@ -2,9 +2,24 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import pytest
+
 from pipeline import jit
 
 jit.prepare_llvm()
+
+DEMO_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "happiness.yaml"
+
+
+@pytest.fixture(scope="session")
+def head():
+    """The real head's rig as every emotion config builds it (``configs/happiness.yaml``),
+    built once for the session: its arrays are read-only."""
+    from pipeline import config, rig
+
+    return rig.build(config.load(DEMO_CONFIG))
 
 
 def pytest_addoption(parser):

@@ -12,9 +12,8 @@ from pipeline import config, deform, rig, timeline
 
 
 @pytest.fixture(scope="module")
-def happiness():
-    cfg = config.load(REPO / "configs" / "happiness.yaml")
-    return cfg, rig.build(cfg)
+def happiness(head):
+    return config.load(REPO / "configs" / "happiness.yaml"), head
 
 
 def random_case(n_vertices=3000, n_zones=4, n_frames=7, seed=0):

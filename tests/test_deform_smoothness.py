@@ -249,11 +249,6 @@ def measure_all(the_rig: rig.Rig | None = None) -> dict[str, Smoothness]:
 
 
 @pytest.fixture(scope="module")
-def head() -> rig.Rig:
-    return rig.build(config.load(RIG_CONFIG))
-
-
-@pytest.fixture(scope="module")
 def results(head) -> dict[str, Smoothness]:
     return measure_all(head)
 

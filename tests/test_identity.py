@@ -15,11 +15,6 @@ from pipeline.errors import ConfigError
 HAPPINESS = REPO / "configs" / "happiness.yaml"
 
 
-@pytest.fixture(scope="module")
-def head():
-    return rig.build(config.load(HAPPINESS))
-
-
 def person(**fields) -> identity.IdentityParams:
     return dataclasses.replace(identity.BASE, **fields)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import REPO, make_toy_asset, write_config
+from helpers import make_toy_asset, write_config
 
 from pipeline import config, rig
 from pipeline.config import ZoneConfig
@@ -102,11 +102,6 @@ def test_rig_group_zone_uses_asset_group(tmp_path):
     built = rig.build(config.load(write_config(tmp_path, text)))
     front = rig.load_groups(asset)["front"]
     np.testing.assert_array_equal(np.flatnonzero(built.zone_masks[0]), front)
-
-
-@pytest.fixture(scope="module")
-def head() -> rig.Rig:
-    return rig.build(config.load(REPO / "configs" / "happiness.yaml"))
 
 
 def elevation_sweeps(the_rig: rig.Rig, side: int) -> tuple[np.ndarray, np.ndarray]:

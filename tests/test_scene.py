@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from helpers import REPO
 
 from pipeline import camera, scene
 from pipeline.config import CameraConfig
@@ -102,20 +101,9 @@ def test_part_materials_by_role(tmp_path):
     assert scene.part_bsdf(teeth, built, mode="clay") is scene.CLAY
 
 
-REAL_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "happiness.yaml"
-
-
-@pytest.fixture(scope="module")
-def real_rig():
-    """The demo config's rig, built once: it does not depend on the render settings."""
-    from pipeline import config, rig
-
-    return rig.build(config.load(REAL_CONFIG))
-
-
 @pytest.mark.parametrize("lighting", ["three-point", "studio", "environment"])
 def test_lighting_presets_keep_the_real_heads_skin_off_white_in_the_display_image(
-    real_rig, lighting
+    head, lighting
 ):
     """Under every preset the display image keeps the lit skin's shading: at most 2 % of
     the frontal head's pixels reach 254 in red (the channel skin reflects most; a plain
@@ -123,11 +111,10 @@ def test_lighting_presets_keep_the_real_heads_skin_off_white_in_the_display_imag
     not underexposed (median red at least 128)."""
     from pipeline import config, outputs, render
 
-    cfg = config.load(
-        REAL_CONFIG, {"resolution": (96, 96), "spp": 16, "lighting": lighting, "denoise": False}
-    )
-    renderer = render.Renderer(real_rig, cfg.camera, cfg.render, render.select_variant("llvm"))
-    frame = renderer.frame(real_rig.skin.positions)
+    settings = {"resolution": (96, 96), "spp": 16, "lighting": lighting, "denoise": False}
+    cfg = config.load(REPO / "configs" / "happiness.yaml", settings)
+    renderer = render.Renderer(head, cfg.camera, cfg.render, render.select_variant("llvm"))
+    frame = renderer.frame(head.skin.positions)
     head = frame.rgba[..., 3] > 0.99
     red = outputs.display_from_linear(frame.rgba[..., :3])[..., 0][head]
     assert red.size > 0.3 * 96 * 96

@@ -111,14 +111,6 @@ class Smoothness:
     max_dihedral_change_deg: float  # the plain figure, reported
 
 
-def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Unit normals ``(..., F, 3)`` of ``faces (F, 3)`` on ``positions (..., V, 3)``."""
-    p = np.asarray(positions, np.float64)
-    n = np.cross(p[..., faces[:, 1], :] - p[..., faces[:, 0], :],
-                 p[..., faces[:, 2], :] - p[..., faces[:, 0], :])
-    return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-30)
-
-
 def interior_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Edges shared by exactly two faces: ``(E, 2)`` vertex pairs and ``(E, 2)`` face pairs."""
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
@@ -159,7 +151,7 @@ class FoldMeasure:
         edges, pairs = interior_edges(self.faces)
         keep = self.regular[pairs].all(axis=1)
         self.edges, self.pairs = edges[keep], pairs[keep]
-        self.normals = face_normals(self.rest, self.faces)
+        self.normals = mesh.face_normals(self.rest, self.faces)
         self.rest_dihedral = dihedral(self.normals, self.pairs)
         self.rings = two_rings(self.faces, len(self.rest))
         self.rest_normals = mesh.area_weighted_normals(self.rest, self.faces)
@@ -190,7 +182,7 @@ class FoldMeasure:
                   for k in (0, 1)]
         mapped = [m / np.linalg.norm(m, axis=1, keepdims=True) for m in mapped]
         expected = np.arccos(np.clip((mapped[0] * mapped[1]).sum(1), -1.0, 1.0))
-        n = face_normals(posed, self.faces)
+        n = mesh.face_normals(posed, self.faces)
         angle = dihedral(n, self.pairs)
         fold = np.degrees(np.abs(angle - expected))
         change = np.degrees(np.abs(angle - self.rest_dihedral))

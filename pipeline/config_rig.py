@@ -209,6 +209,13 @@ DIMPLE_SMOOTHING_SIGMA = 0.008
 of edges at 6 mm (AU 14: fold angle 30 deg; the contempt apex 27); at 8 mm it is a
 rounded hollow (9 deg; contempt 11) and the corner moves as far."""
 
+FOREHEAD_SLIDE_SIGMA = 0.012
+"""Metres: the frontalis muscles slide along the forehead's normals averaged over this
+Gaussian, not each vertex's own. The brows are a raised relief on the brow ridge, whose
+normals turn 30 deg from one 2 mm edge to the next; sliding 9 mm (AU 1 + 2) along them
+sent the relief's upper face back and its lower face forward, and folded it (40 deg at
+the surprise apex; 24 at 12 mm, where the apex's largest fold is elsewhere)."""
+
 
 @dataclass(frozen=True)
 class MuscleConfig:
@@ -221,7 +228,9 @@ class MuscleConfig:
     of the offset from the centre removed at the centre's weight 1; ``pucker``
     metres forward (+z) at the centre.
     Linear only: ``slide`` (the skin slides along its surface: the basis loses its
-    component along the rest normal), ``bulge`` (metres the skin at the insertion moves
+    component along the rest normal), ``slide_smoothing`` (metres, the sigma of the
+    Gaussian the rest normals are averaged over for the slide; 0: each vertex's own),
+    ``bulge`` (metres the skin at the insertion moves
     outward along its normal at Cf = 1, fading with the falloff: gathered tissue).
     Linear and ``smooth`` only: ``smoothing`` (metres, the sigma of the Gaussian that
     spreads the basis; the smoothed basis is rescaled so the insertion still moves as
@@ -240,6 +249,7 @@ class MuscleConfig:
     end: float = 1.3
     pull: float = 0.006
     slide: bool = True
+    slide_smoothing: float = 0.0
     bulge: float = 0.0
     centre: PointRef | None = None
     semi_axes: tuple[float, float] = (0.03, 0.02)
@@ -353,6 +363,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.4,
         pull=0.007,
         smoothing=FINE_SMOOTHING_SIGMA,
+        slide_smoothing=FOREHEAD_SLIDE_SIGMA,
     ),
     "frontalis_major": _linear(
         _ref("ibug:24", (0.0, 0.06, 0.0), depth=0.012),
@@ -361,6 +372,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.4,
         pull=0.011,
+        slide_smoothing=FOREHEAD_SLIDE_SIGMA,
     ),
     "frontalis_outer": _linear(
         _ref("ibug:26", (-0.008, 0.055, 0.0), depth=0.012),
@@ -369,6 +381,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.4,
         pull=0.012,
+        slide_smoothing=FOREHEAD_SLIDE_SIGMA,
     ),
     "secondary_frontalis": _linear(
         _ref(["ibug:23", "ibug:24"], (0.0, 0.06, 0.0), depth=0.012),
@@ -377,6 +390,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.4,
         pull=0.005,
+        slide_smoothing=FOREHEAD_SLIDE_SIGMA,
     ),
     "labii_nasi": _linear(
         _ref(["ibug:42", "ibug:47"], (0.004, -0.012, 0.0), depth=0.006),
@@ -604,6 +618,7 @@ LINEAR_KEYS = (
     "end",
     "pull",
     "slide",
+    "slide_smoothing",
     "bulge",
     "smooth",
     "smoothing",
@@ -733,6 +748,10 @@ def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> Muscle
         params["bulge"] = _float(ck, spec.get("bulge", d.bulge), path + ("bulge",), -0.02, 0.02)
         params["smoothing"] = _float(
             ck, spec.get("smoothing", d.smoothing), path + ("smoothing",), 0.0005, 0.02
+        )
+        params["slide_smoothing"] = _float(
+            ck, spec.get("slide_smoothing", d.slide_smoothing), path + ("slide_smoothing",),
+            0.0, 0.05,
         )
         params["slide"] = spec.get("slide", d.slide)
         if not isinstance(params["slide"], bool):

@@ -32,9 +32,10 @@ head or the inside of the mouth through the skin.
 Skin slides over the skull; it does not sink into it. Waters' rule pulls toward an
 attachment under the skin, so a raw basis also pushes the skin inward, most where the
 falloff changes fastest: that is the crease a smile showed across the cheek. The rig
-therefore removes each linear basis' component along the rest normal (``slide``), adds
-an explicit outward ``bulge`` where a contracting muscle gathers tissue (the cheek of
-AU 6, the chin boss of AU 17), and smooths every linear basis with a small Gaussian
+therefore removes each linear basis' component along the rest normal (``slide``; the
+frontalis' normals are averaged first, ``smoothed_normals``, so the brow's relief rises
+whole), adds an explicit outward ``bulge`` where a contracting muscle gathers tissue (the
+cheek of AU 6, the chin boss of AU 17), and smooths every linear basis with a small Gaussian
 (``smooth_fields``) before its restriction, so that no cone edge leaves a kink.
 """
 
@@ -273,6 +274,17 @@ def slide_normals(positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
     out = n.copy()
     out[~front] = n[front][nearest]
     return out
+
+
+def smoothed_normals(
+    positions: np.ndarray, normals: np.ndarray, support: np.ndarray, sigma: float
+) -> np.ndarray:
+    """``(V, 3)`` unit ``normals`` averaged with :func:`smooth_fields` over the ``support``
+    vertices ``(V,) bool``; a vertex no support vertex reaches keeps its own."""
+    n = np.asarray(normals, np.float64)
+    averaged = smooth_fields(positions, (n * support[:, None])[None], sigma)[0]
+    length = np.linalg.norm(averaged, axis=1, keepdims=True)
+    return np.where(length > 1e-9, averaged / np.maximum(length, 1e-12), n)
 
 
 def slide(basis: np.ndarray, normals: np.ndarray) -> np.ndarray:

@@ -505,7 +505,13 @@ def build_muscles(
                 raise AssetError(f"{muscle.where}: muscle '{muscle.name}': {exc}") from None
             if normals is not None:
                 if muscle.slide:
-                    basis = muscle_math.slide(basis, along)
+                    surface = along
+                    if muscle.slide_smoothing:
+                        moved = np.any(basis != 0.0, axis=1)
+                        surface = muscle_math.smoothed_normals(
+                            positions, along, moved, muscle.slide_smoothing
+                        )
+                    basis = muscle_math.slide(basis, surface)
                 if muscle.bulge:
                     falloff = muscle_math.linear_falloff(positions, a, i, *shape, muscle.smooth)
                     at_insertion = muscle_math.linear_falloff(i[None], a, i, *shape, muscle.smooth)

@@ -372,3 +372,15 @@ def test21_cotangent_laplacian_is_blind_to_triangulation_density():
     np.testing.assert_allclose(laplacian(cot)[interior], 0.0, atol=1e-9)
     graph = mesh.vertex_adjacency(f, len(p))
     assert np.abs(laplacian(graph)[interior]).max() > 0.05
+
+
+def test22_jaw_group_is_stored_down_to_zero(groups):
+    # The jaw turns its weights about a hinge up to 19 cm from the skin, where the 0.01
+    # cut of MIN_WEIGHT was a 0.6 mm step: groups.UNCUT_GROUPS keep every weight above 0.
+    w = np.array([0.0, 0.004, 0.02, 1.0], np.float32)
+    out = groups_mod.groups_from_weights({"jaw": w, "brow_left": w})
+    assert out["jaw"].tolist() == [1, 2, 3] and out["brow_left"].tolist() == [2, 3]
+    np.testing.assert_array_equal(out["jaw.weights"], w[1:])
+    # The committed asset was built so; the seed's zones still select by the cut.
+    assert (groups["jaw.weights"] < groups_mod.MIN_WEIGHT).sum() > 100
+    assert groups["brow_left.weights"].min() > groups_mod.MIN_WEIGHT

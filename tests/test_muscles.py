@@ -155,6 +155,43 @@ def test_ibug_mirror_table_is_an_involution():
     assert mirror[54] == 48 and mirror[45] == 36 and mirror[8] == 8
 
 
+def test_slide_along_smoothed_normals_keeps_a_ridge_from_shearing():
+    # A sheet with a sharp ridge across it (the brow's relief on the brow ridge), pulled
+    # 9 mm up along it: sliding along each vertex's own normal sends the ridge's two faces
+    # apart in depth; along normals averaged over 12 mm the sheet moves nearly as one.
+    ys = np.linspace(-0.03, 0.03, 121)
+    xs = np.linspace(-0.01, 0.01, 5)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    height = 0.003 * np.exp(-0.5 * (gy / 0.0015) ** 2)
+    p = np.stack([gx.ravel(), gy.ravel(), height.ravel()], axis=1)
+    slope = np.gradient(height, ys, axis=1).ravel()
+    own = np.stack([np.zeros_like(slope), -slope, np.ones_like(slope)], axis=1)
+    own /= np.linalg.norm(own, axis=1, keepdims=True)
+    pull = np.tile([0.0, 0.009, 0.0], (len(p), 1))
+    support = np.abs(p[:, 1]) < 0.02
+    averaged = muscles.smoothed_normals(p, own, support, 0.012)
+    np.testing.assert_allclose(np.linalg.norm(averaged, axis=1), 1.0, atol=1e-9)
+    depth_spread = [np.ptp(muscles.slide(pull, n)[support, 2]) for n in (own, averaged)]
+    assert depth_spread[0] > 0.006 and depth_spread[1] < 0.25 * depth_spread[0]
+
+
+def test_slide_smoothing_is_a_muscle_key_with_a_range(tmp_path):
+    asset = make_face_asset(tmp_path / "a")
+    text = face_config(
+        asset, tmp_path, "{defaults: true, muscles: {frontalis_major_left: {slide_smoothing: 0}}}"
+    )
+    (tmp_path / "job.yaml").write_text(text)
+    by_name = {m.name: m for m in config.load(tmp_path / "job.yaml").mechanisms.muscles}
+    assert by_name["frontalis_major_left"].slide_smoothing == 0.0
+    assert by_name["frontalis_major_right"].slide_smoothing == config_rig.FOREHEAD_SLIDE_SIGMA
+    assert by_name["zygomatic_major_left"].slide_smoothing == 0.0
+    mech = "{defaults: true, muscles: {frontalis_major_left: {slide_smoothing: 0.5}}}"
+    bad = face_config(asset, tmp_path, mech)
+    (tmp_path / "bad.yaml").write_text(bad)
+    with pytest.raises(ConfigError, match="slide_smoothing: 0.5 is out of range"):
+        config.load(tmp_path / "bad.yaml")
+
+
 def test_mechanism_overrides_and_drops(tmp_path):
     asset = make_face_asset(tmp_path / "a")
     text = face_config(

@@ -531,6 +531,7 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             "file": "groups.npz",
             "layout": "name -> uint32 sorted vertex indices; name.weights -> float32 in [0, 1]",
             "min_weight": groups.MIN_WEIGHT,
+            "uncut": list(groups.UNCUT_GROUPS),
             "names": sorted(groups.REQUIRED),
         },
         "part_weights": "part_weights.npz: <part>.jaw -> float32 per part vertex",

@@ -4,7 +4,7 @@ Groups are defined as smooth weight fields over head space, evaluated at the fin
 vertices, so they do not depend on how the decimator placed vertices; every field is
 written once for the subject's left (x > 0) and mirrored, which keeps ``*_left`` and
 ``*_right`` symmetric. A vertex belongs to a group where its weight exceeds
-:data:`MIN_WEIGHT`.
+:data:`MIN_WEIGHT` (any weight above 0 for :data:`UNCUT_GROUPS`).
 """
 
 from __future__ import annotations
@@ -17,6 +17,10 @@ from .sdf import smoothstep
 
 Array = np.ndarray
 MIN_WEIGHT = 0.01
+UNCUT_GROUPS = ("jaw",)
+"""Groups stored down to weight 0, not cut at :data:`MIN_WEIGHT`: the jaw turns its
+weights about a hinge up to 19 cm from the skin (the neck's lower end), where the cut's
+0.01 step moved neighbours 0.6 mm apart and folded the neck (72 deg at AU 27)."""
 
 REQUIRED = (
     "brow_left",
@@ -102,20 +106,31 @@ def _lid_weights(p: Array, n: Array, hp: HeadParams, side: int, upper: bool) -> 
     return (w * lateral * depth * near).astype(np.float32)
 
 
+def _past_corner(p: Array, hp: HeadParams) -> Array:
+    """``(V,)`` in [0, 1]: how far a point lies along the line from the mouth corner (at
+    the lips' depth less 4 mm) back to the jaw's hinge side (x = 5 cm, the hinge's
+    depth); 0 in front of the corner's depth. The split between what the jaw carries
+    and what stays rises along this line, from the mouth line to the hinge."""
+    ax, z = np.abs(p[:, 0]), p[:, 2]
+    corner_z = float(sculpt.arch_z(hp, np.float32(hp.mouth_half_width))) - 0.004
+    corner = np.array([hp.mouth_half_width, corner_z])
+    d = np.array([0.050 - corner[0], hp.jaw_hinge[2] - corner[1]])
+    return np.clip(((ax - corner[0]) * d[0] + (z - corner[1]) * d[1]) / np.dot(d, d), 0.0, 1.0)
+
+
 def _jaw_weights(p: Array, hp: HeadParams) -> Array:
     x, y, z = p[:, 0], p[:, 1], p[:, 2]
     ax = np.abs(x)
-    hx = 0.050
     hy, hz = hp.jaw_hinge[1], hp.jaw_hinge[2]
-    corner = np.array([hp.mouth_half_width, float(sculpt.mouth_line_y(hp, np.float32(1.0)))])
-    cz = float(sculpt.arch_z(hp, np.float32(hp.mouth_half_width))) - 0.004
-    d = np.array([hx - corner[0], hz - cz])
-    u = np.clip(((ax - corner[0]) * d[0] + (z - cz) * d[1]) / np.dot(d, d), 0.0, 1.0)
-    yb = sculpt.mouth_line_y(hp, x) + u * (hy - corner[1])
+    u = _past_corner(p, hp)
+    yb = sculpt.mouth_line_y(hp, x) + u * (hy - float(sculpt.mouth_line_y(hp, np.float32(1.0))))
     # Hard split between the lips (they are separate surfaces), widening smoothly past
-    # the mouth corners so the cheeks stretch instead of creasing.
+    # the mouth corners so the cheeks stretch instead of creasing. The width grows as
+    # ``wide`` itself, which starts with zero slope: its square root (until 2026-12)
+    # started with infinite slope 16 mm off the midline and behind the corner, which
+    # folded the lower lip 2 mm inside the corner (41.7 deg at AU 26).
     wide = np.maximum(smoothstep(0.016, 0.036, ax), u)
-    delta = 0.0004 + 0.0140 * np.sqrt(wide)
+    delta = 0.0004 + 0.0140 * wide
     w = 1.0 - smoothstep(yb - delta, yb + delta, y)
     w *= smoothstep(hz - 0.020, hz + 0.006, z)
     w *= smoothstep(_jaw_border_y(z) - 0.030, _jaw_border_y(z) - 0.002, y)
@@ -231,8 +246,15 @@ def vertex_weights(positions: Array, normals: Array, hp: HeadParams) -> dict[str
     out["forehead"] = fh
     mouth_x = smoothstep(hp.mouth_half_width + 0.006, hp.mouth_half_width - 0.002, np.abs(x))
     ub = upper_lip_border(hp, x)
+    # Behind the mouth corner, where the lips' inner walls join, the jaw's split is soft
+    # (``_jaw_weights``); a hard cut at the mouth line there folded the pocket (32 deg at
+    # AU 26), so the upper lip's edge softens with the same depth.
+    edge = 0.0004 + 0.014 * _past_corner(p, hp)
     out["lip_upper"] = (
-        above * mouth_x * smoothstep(hp.subnasale_y - 0.001, ub, y) * (z > 0.075)
+        smoothstep(ml - edge, ml + edge, y)
+        * mouth_x
+        * smoothstep(hp.subnasale_y - 0.001, ub, y)
+        * (z > 0.075)
     ).astype(np.float32)
     lb = lower_lip_border(hp, x)
     out["lip_lower"] = ((~above) * mouth_x * smoothstep(lb - 0.008, lb, y) * (z > 0.075)).astype(
@@ -253,7 +275,8 @@ def groups_from_weights(weights: dict[str, Array]) -> dict[str, Array]:
     out: dict[str, Array] = {}
     for name in sorted(weights):
         w = weights[name]
-        idx = np.flatnonzero(w > MIN_WEIGHT).astype(np.uint32)
+        cut = 0.0 if name in UNCUT_GROUPS else MIN_WEIGHT
+        idx = np.flatnonzero(w > cut).astype(np.uint32)
         out[name] = idx
         out[f"{name}.weights"] = w[idx].astype(np.float32)
     return out

@@ -187,8 +187,9 @@ show. 4 mm on the 2.2 mm mesh (2.5 until the slivers were flipped) lowered the l
 dihedral change of AU 4 from 56 to 30 deg, AU 9 from 36 to 26, AU 16 from 46 to 34 and
 the anger apex from 56 to 41. The muscles that meet at the mouth corner use
 :data:`CORNER_SMOOTHING_SIGMA`, three with a thin feature near the insertion
-:data:`FINE_SMOOTHING_SIGMA`, three that still creased flat skin
-:data:`BROAD_SMOOTHING_SIGMA` and the buccinator :data:`DIMPLE_SMOOTHING_SIGMA`."""
+:data:`FINE_SMOOTHING_SIGMA`, two that still creased flat skin
+:data:`BROAD_SMOOTHING_SIGMA`, the depressor labii :data:`LOWER_LIP_SMOOTHING_SIGMA` and
+the buccinator :data:`DIMPLE_SMOOTHING_SIGMA`."""
 FINE_SMOOTHING_SIGMA = 0.0025
 """Metres: the Gaussian of the muscles whose fields cross a thin feature close to their
 insertion (mentalis under the lower lip, levator labii at the upper lip's red,
@@ -202,19 +203,25 @@ BROAD_SMOOTHING_SIGMA = 0.006
 """Metres: the Gaussian of the muscles whose 4 mm fields still creased flat skin, by the
 fold angle of ``tests/test_deform_smoothness.py`` (the dihedral change their local
 affine part does not explain): the corrugator between the brows (AU 4: 28 deg at 4 mm,
-20 at 6), the depressor labii under the lower lip (AU 16: 23 -> 17) and the nasalis on
-the nose's side (AU 9: 23 -> under 20). The insertion gain keeps each one's pull."""
+20 at 6) and the nasalis on the nose's side (AU 9: 23 -> under 20). The insertion gain
+keeps each one's pull."""
+LOWER_LIP_SMOOTHING_SIGMA = 0.008
+"""Metres: the depressor labii's Gaussian. At 4 mm its field creased the lower lip (AU 16:
+23 deg), at 6 mm the lip's lower border still creased under the open smile (the happiness
+apex, 22.8 deg: AU 12 stretches the lip sideways while it pulls it down); at 8 mm 20.9."""
 DIMPLE_SMOOTHING_SIGMA = 0.008
 """Metres: the buccinator's Gaussian. Its dimple beside the mouth corner creased one row
 of edges at 6 mm (AU 14: fold angle 30 deg; the contempt apex 27); at 8 mm it is a
 rounded hollow (9 deg; contempt 11) and the corner moves as far."""
 
 FOREHEAD_SLIDE_SIGMA = 0.012
-"""Metres: the frontalis muscles slide along the forehead's normals averaged over this
-Gaussian, not each vertex's own. The brows are a raised relief on the brow ridge, whose
-normals turn 30 deg from one 2 mm edge to the next; sliding 9 mm (AU 1 + 2) along them
-sent the relief's upper face back and its lower face forward, and folded it (40 deg at
-the surprise apex; 24 at 12 mm, where the apex's largest fold is elsewhere)."""
+"""Metres: frontalis inner and outer slide along the forehead's normals averaged over
+this Gaussian, not each vertex's own. The brows are a raised relief on the brow ridge,
+whose normals turn 30 deg from one 2 mm edge to the next; sliding 9 mm (AU 1 + 2) along
+them sent the relief's upper face back and its lower face forward, and folded it (40 deg
+at the surprise apex, 20 now; the sadness apex 21 -> 10). Frontalis major and the
+secondary frontalis keep their own normals: averaged too, they folded the temple (the
+surprise apex 24 deg, AU 2 21)."""
 
 
 @dataclass(frozen=True)
@@ -372,7 +379,6 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.4,
         pull=0.011,
-        slide_smoothing=FOREHEAD_SLIDE_SIGMA,
     ),
     "frontalis_outer": _linear(
         _ref("ibug:26", (-0.008, 0.055, 0.0), depth=0.012),
@@ -390,7 +396,6 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.4,
         pull=0.005,
-        slide_smoothing=FOREHEAD_SLIDE_SIGMA,
     ),
     "labii_nasi": _linear(
         _ref(["ibug:42", "ibug:47"], (0.004, -0.012, 0.0), depth=0.006),
@@ -440,7 +445,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         pull=0.009,
         slide=False,
         exclude=["lip_upper"],
-        smoothing=BROAD_SMOOTHING_SIGMA,
+        smoothing=LOWER_LIP_SMOOTHING_SIGMA,
     ),
     "risorius": _linear(
         _ref("ibug:54", (0.045, 0.002, -0.03), depth=0.004),

@@ -616,8 +616,10 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "surprise": {"1": 1.0, "2": 1.0, "5": 0.8, "15": 0.15, "16": 0.3, "20": 0.15,
                      "26": 1.0},
         # Inner brows up and drawn together (1 > 2, with 4), wide lids, mouth slightly
-        # open and stretched sideways.
-        "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 1.0, "15": 0.3, "20": 0.7, "26": 0.6},
+        # open and stretched sideways. AU 5 at 0.9 (a 22.5 deg lid turn, the sclera still
+        # bared above the iris): at E, stacked under AU 1's pull on the lid, it creased the
+        # skin under the brow (fold angle 23.9 deg, 20.9 at 0.9).
+        "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 0.9, "15": 0.3, "20": 0.7, "26": 0.6},
         # Brows down and together, lids tight from below, upper lip raised; AU 2 and the
         # jaw only at a trace (raised outer brows and an open jaw read as surprise).
         "anger": {"2": 0.05, "4": 1.0, "7": 0.7, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
@@ -635,7 +637,7 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "happiness": {"6": 0.7, "12": 1.0},
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
-        "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 1.0, "7": 0.3, "20": 0.8, "26": 0.6},
+        "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 0.9, "7": 0.3, "20": 0.8, "26": 0.6},
         # A glare (5 with 4) and tightly pressed lips: anger needs the mouth.
         "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},

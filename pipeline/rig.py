@@ -649,10 +649,12 @@ weight is already 1: it rises from 0 at the fissure's middle to 1 there (the fis
 skin is only at the corners, where the taper holds it)."""
 LID_PLATEAU_DEG = 4.0
 """Degrees of elevation past the margin (its thickness and lashes) that turn whole."""
-LID_RAISE_SPANS_DEG = (100.0, 50.0)
+LID_RAISE_SPANS_DEG = (100.0, 65.0)
 """Degrees of elevation (upper, lower lid) over which the rising weights fall from 1 to 0
 past the plateau: at AU 5's 25 deg the steepest slope of a 100 deg smoothstep keeps 63 %
-of the skin's extent (the radial fade ends the fall sooner on the socket's rim)."""
+of the skin's extent (the radial fade ends the fall sooner on the socket's rim). The
+lower lid's 50 deg (until 2026-12) creased the cheek below it at AU 7 (20.8 deg; 19.4 at
+65) and at the happiness apex (23.0; 22 at 65)."""
 LID_RADII = (0.018, 0.030)
 """Distances (m) from the eye centre over which the rising weights fade from 1 to 0: the
 lids and the socket's rim turn, the brow and cheek beyond stay (over 18-24 mm the brow's

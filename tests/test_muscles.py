@@ -178,12 +178,13 @@ def test_slide_along_smoothed_normals_keeps_a_ridge_from_shearing():
 def test_slide_smoothing_is_a_muscle_key_with_a_range(tmp_path):
     asset = make_face_asset(tmp_path / "a")
     text = face_config(
-        asset, tmp_path, "{defaults: true, muscles: {frontalis_major_left: {slide_smoothing: 0}}}"
+        asset, tmp_path, "{defaults: true, muscles: {frontalis_outer_left: {slide_smoothing: 0}}}"
     )
     (tmp_path / "job.yaml").write_text(text)
     by_name = {m.name: m for m in config.load(tmp_path / "job.yaml").mechanisms.muscles}
-    assert by_name["frontalis_major_left"].slide_smoothing == 0.0
-    assert by_name["frontalis_major_right"].slide_smoothing == config_rig.FOREHEAD_SLIDE_SIGMA
+    assert by_name["frontalis_outer_left"].slide_smoothing == 0.0
+    assert by_name["frontalis_outer_right"].slide_smoothing == config_rig.FOREHEAD_SLIDE_SIGMA
+    assert by_name["frontalis_major_right"].slide_smoothing == 0.0
     assert by_name["zygomatic_major_left"].slide_smoothing == 0.0
     mech = "{defaults: true, muscles: {frontalis_major_left: {slide_smoothing: 0.5}}}"
     bad = face_config(asset, tmp_path, mech)

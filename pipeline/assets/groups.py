@@ -126,18 +126,20 @@ def _jaw_weights(p: Array, hp: HeadParams) -> Array:
     yb = sculpt.mouth_line_y(hp, x) + u * (hy - float(sculpt.mouth_line_y(hp, np.float32(1.0))))
     # Hard split between the lips (they are separate surfaces), widening smoothly past
     # the mouth corners so the cheeks stretch instead of creasing. The width grows as
-    # ``wide`` itself, which starts with zero slope: its square root (until 2026-12)
-    # started with infinite slope 16 mm off the midline and behind the corner, which
-    # folded the lower lip 2 mm inside the corner (41.7 deg at AU 26).
-    wide = np.maximum(smoothstep(0.016, 0.036, ax), u)
+    # ``wide`` itself, which starts with zero slope, from 19 mm off the midline: its
+    # square root from 16 mm (until 2026-12) started with infinite slope, and folded the
+    # lower lip 2 mm inside the corner (41.7 deg at AU 26).
+    wide = np.maximum(smoothstep(0.019, 0.036, ax), u)
     delta = 0.0004 + 0.0140 * wide
     w = 1.0 - smoothstep(yb - delta, yb + delta, y)
     w *= smoothstep(hz - 0.020, hz + 0.006, z)
     w *= smoothstep(_jaw_border_y(z) - 0.030, _jaw_border_y(z) - 0.002, y)
     # The lower lip's share of the jaw's motion tapers to nothing at the commissure, so an
-    # open mouth is an oval with closed corners, not a box with vertical walls.
+    # open mouth is an oval with closed corners, not a box with vertical walls. The taper
+    # spans the whole half-width: from a fifth of it (until 2026-12) it was steeper, and
+    # tilted the lips' meeting faces near the corner (AU 26 23 deg, AU 27 12 flipped faces).
     a = hp.mouth_half_width + 0.0015
-    share = 1.0 - smoothstep(0.2 * a, a, ax)
+    share = 1.0 - smoothstep(0.0, a, ax)
     mouth_line = sculpt.mouth_line_y(hp, x)
     near_lips = smoothstep(mouth_line - 0.018, mouth_line - 0.006, y)
     w *= 1.0 - (1.0 - share) * near_lips * smoothstep(a + 0.024, a + 0.004, ax)

@@ -188,8 +188,7 @@ dihedral change of AU 4 from 56 to 30 deg, AU 9 from 36 to 26, AU 16 from 46 to 
 the anger apex from 56 to 41. The muscles that meet at the mouth corner use
 :data:`CORNER_SMOOTHING_SIGMA`, three with a thin feature near the insertion
 :data:`FINE_SMOOTHING_SIGMA`, two that still creased flat skin
-:data:`BROAD_SMOOTHING_SIGMA`, the depressor labii :data:`LOWER_LIP_SMOOTHING_SIGMA` and
-the buccinator :data:`DIMPLE_SMOOTHING_SIGMA`."""
+:data:`BROAD_SMOOTHING_SIGMA` and three more :data:`WIDE_SMOOTHING_SIGMA`."""
 FINE_SMOOTHING_SIGMA = 0.0025
 """Metres: the Gaussian of the muscles whose fields cross a thin feature close to their
 insertion (mentalis under the lower lip, levator labii at the upper lip's red,
@@ -205,14 +204,16 @@ fold angle of ``tests/test_deform_smoothness.py`` (the dihedral change their loc
 affine part does not explain): the corrugator between the brows (AU 4: 28 deg at 4 mm,
 20 at 6) and the nasalis on the nose's side (AU 9: 23 -> under 20). The insertion gain
 keeps each one's pull."""
-LOWER_LIP_SMOOTHING_SIGMA = 0.008
-"""Metres: the depressor labii's Gaussian. At 4 mm its field creased the lower lip (AU 16:
-23 deg), at 6 mm the lip's lower border still creased under the open smile (the happiness
-apex, 22.8 deg: AU 12 stretches the lip sideways while it pulls it down); at 8 mm 20.9."""
-DIMPLE_SMOOTHING_SIGMA = 0.008
-"""Metres: the buccinator's Gaussian. Its dimple beside the mouth corner creased one row
-of edges at 6 mm (AU 14: fold angle 30 deg; the contempt apex 27); at 8 mm it is a
-rounded hollow (9 deg; contempt 11) and the corner moves as far."""
+WIDE_SMOOTHING_SIGMA = 0.008
+"""Metres: the Gaussian of three muscles that still creased the skin at 6 mm.
+The buccinator: its dimple beside the mouth corner creased one row of edges (AU 14: fold
+angle 30 deg; the contempt apex 27); at 8 mm it is a rounded hollow (9 deg; contempt
+11) and the corner moves as far. The depressor labii: at 4 mm it creased the lower lip
+(AU 16: 23 deg), at 6 mm the lip's lower border under the open smile (the happiness
+apex, 22.8 deg: AU 12 stretches the lip sideways while it pulls it down; 20.9 at 8 mm).
+The orbital orbicularis oculi: at 4 mm the cheek under the lower lid creased where its
+lift met the lid's (AU 6: 34 deg; 26.5 at 8 mm, and MediaPipe's aperture change 50 ->
+44 %)."""
 
 FOREHEAD_SLIDE_SIGMA = 0.012
 """Metres: frontalis inner and outer slide along the forehead's normals averaged over
@@ -445,7 +446,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         pull=0.009,
         slide=False,
         exclude=["lip_upper"],
-        smoothing=LOWER_LIP_SMOOTHING_SIGMA,
+        smoothing=WIDE_SMOOTHING_SIGMA,
     ),
     "risorius": _linear(
         _ref("ibug:54", (0.045, 0.002, -0.03), depth=0.004),
@@ -464,7 +465,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.3,
         pull=0.010,
         bulge=-0.0015,
-        smoothing=DIMPLE_SMOOTHING_SIGMA,
+        smoothing=WIDE_SMOOTHING_SIGMA,
     ),
     "nasalis": _linear(
         _ref(["ibug:28", "ibug:42"], (0.0, 0.0, 0.006), depth=0.004),
@@ -504,6 +505,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.58,
         pull=0.010,
         bulge=0.0035,
+        smoothing=WIDE_SMOOTHING_SIGMA,
     ),
     # Nasalis pars alaris: from the maxilla beside the ala to the alar wing, which it
     # pulls out and back (the nostril flares, AU 38).

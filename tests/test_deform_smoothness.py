@@ -79,7 +79,7 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 )
 
 KNOWN_FAILURES: dict[str, str] = {
-    "AU6": "0 flipped, fold 34.3 deg",
+    "AU6": "0 flipped, fold 26.5 deg",
     "AU27": "2 flipped, fold 33.9 deg",
     "AU41": "0 flipped, fold 29.2 deg",
     "AU42": "0 flipped, fold 34.3 deg",

@@ -279,12 +279,25 @@ def slide_normals(positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
 def smoothed_normals(
     positions: np.ndarray, normals: np.ndarray, support: np.ndarray, sigma: float
 ) -> np.ndarray:
-    """``(V, 3)`` unit ``normals`` averaged with :func:`smooth_fields` over the ``support``
-    vertices ``(V,) bool``; a vertex no support vertex reaches keeps its own."""
+    """``(V, 3)``: at each ``support (V,) bool`` vertex, the unit mean of the support's
+    ``normals`` weighted ``exp(-d^2 / 2 sigma^2)`` out to ``3 sigma`` (as
+    :func:`smooth_fields`); elsewhere the vertex's own normal. Only support pairs are
+    formed: a slide changes nothing where the basis is 0, and the 12 mm forehead Gaussian
+    over the whole face cost 10 s per rig."""
+    from scipy.sparse import identity
+    from scipy.spatial import cKDTree
+
     n = np.asarray(normals, np.float64)
-    averaged = smooth_fields(positions, (n * support[:, None])[None], sigma)[0]
-    length = np.linalg.norm(averaged, axis=1, keepdims=True)
-    return np.where(length > 1e-9, averaged / np.maximum(length, 1e-12), n)
+    out = n.copy()
+    index = np.flatnonzero(support)
+    if not len(index):
+        return out
+    tree = cKDTree(np.asarray(positions, np.float64)[index])
+    near = tree.sparse_distance_matrix(tree, 3.0 * sigma, output_type="coo_matrix")
+    near.data = np.exp(-0.5 * near.data**2 / sigma**2)
+    averaged = (near.tocsr() + identity(len(index), format="csr")) @ n[index]
+    out[index] = averaged / np.linalg.norm(averaged, axis=1, keepdims=True)
+    return out
 
 
 def slide(basis: np.ndarray, normals: np.ndarray) -> np.ndarray:

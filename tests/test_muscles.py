@@ -171,6 +171,7 @@ def test_slide_along_smoothed_normals_keeps_a_ridge_from_shearing():
     support = np.abs(p[:, 1]) < 0.02
     averaged = muscles.smoothed_normals(p, own, support, 0.012)
     np.testing.assert_allclose(np.linalg.norm(averaged, axis=1), 1.0, atol=1e-9)
+    np.testing.assert_array_equal(averaged[~support], own[~support])
     depth_spread = [np.ptp(muscles.slide(pull, n)[support, 2]) for n in (own, averaged)]
     assert depth_spread[0] > 0.006 and depth_spread[1] < 0.25 * depth_spread[0]
 

@@ -284,7 +284,7 @@ def smoothed_normals(
     :func:`smooth_fields`); elsewhere the vertex's own normal. Only support pairs are
     formed: a slide changes nothing where the basis is 0, and the 12 mm forehead Gaussian
     over the whole face cost 10 s per rig."""
-    from scipy.sparse import identity
+    from scipy.sparse import coo_matrix
     from scipy.spatial import cKDTree
 
     n = np.asarray(normals, np.float64)
@@ -292,10 +292,16 @@ def smoothed_normals(
     index = np.flatnonzero(support)
     if not len(index):
         return out
-    tree = cKDTree(np.asarray(positions, np.float64)[index])
-    near = tree.sparse_distance_matrix(tree, 3.0 * sigma, output_type="coo_matrix")
-    near.data = np.exp(-0.5 * near.data**2 / sigma**2)
-    averaged = (near.tocsr() + identity(len(index), format="csr")) @ n[index]
+    q = np.asarray(positions, np.float64)[index]
+    # query_pairs keeps coincident vertices (UV seams), which a sparse distance matrix
+    # would drop as zeros.
+    pairs = cKDTree(q).query_pairs(3.0 * sigma, output_type="ndarray")
+    w = np.exp(-0.5 * np.sum((q[pairs[:, 0]] - q[pairs[:, 1]]) ** 2, axis=1) / sigma**2)
+    k = len(index)
+    rows = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(k)])
+    cols = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(k)])
+    matrix = coo_matrix((np.concatenate([w, w, np.ones(k)]), (rows, cols)), shape=(k, k))
+    averaged = matrix.tocsr() @ n[index]
     out[index] = averaged / np.linalg.norm(averaged, axis=1, keepdims=True)
     return out
 

@@ -217,6 +217,21 @@ def depth_restriction(z: np.ndarray, z_min: float, smooth: bool = True) -> np.nd
     return (z >= z_min).astype(np.float64)
 
 
+def gaussian_neighbours(points: np.ndarray, sigma: float):
+    """``(n, n)`` sparse matrix of ``exp(-d^2 / 2 sigma^2)`` between the ``points (n, 3)``
+    closer than ``3 sigma`` (coincident ones included), 1 on the diagonal."""
+    from scipy.sparse import coo_matrix
+    from scipy.spatial import cKDTree
+
+    q = np.asarray(points, np.float64)
+    n = len(q)
+    pairs = cKDTree(q).query_pairs(3.0 * sigma, output_type="ndarray")
+    w = np.exp(-0.5 * np.sum((q[pairs[:, 0]] - q[pairs[:, 1]]) ** 2, axis=1) / sigma**2)
+    rows = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(n)])
+    cols = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(n)])
+    return coo_matrix((np.concatenate([w, w, np.ones(n)]), (rows, cols)), shape=(n, n)).tocsr()
+
+
 def smooth_fields(positions: np.ndarray, fields: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian-smoothed ``fields (M, V, 3)``: each vertex gets the mean of the vertices
     closer than ``3 sigma`` in space, weighted ``exp(-d^2 / 2 sigma^2)``.
@@ -229,7 +244,6 @@ def smooth_fields(positions: np.ndarray, fields: np.ndarray, sigma: float) -> np
     -------
     (M, V, 3) float64
     """
-    from scipy.sparse import coo_matrix
     from scipy.spatial import cKDTree
 
     p = np.asarray(positions, np.float64)
@@ -238,16 +252,10 @@ def smooth_fields(positions: np.ndarray, fields: np.ndarray, sigma: float) -> np
     support = np.any(values != 0, axis=(0, 2))
     if not support.any():
         return out
-    radius = 3.0 * sigma
-    near, _ = cKDTree(p[support]).query(p, distance_upper_bound=radius)
+    near, _ = cKDTree(p[support]).query(p, distance_upper_bound=3.0 * sigma)
     region = np.flatnonzero(np.isfinite(near))
-    q = p[region]
     n = len(region)
-    pairs = cKDTree(q).query_pairs(radius, output_type="ndarray")
-    w = np.exp(-0.5 * np.sum((q[pairs[:, 0]] - q[pairs[:, 1]]) ** 2, axis=1) / sigma**2)
-    rows = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(n)])
-    cols = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(n)])
-    matrix = coo_matrix((np.concatenate([w, w, np.ones(n)]), (rows, cols)), shape=(n, n)).tocsr()
+    matrix = gaussian_neighbours(p[region], sigma)
     total = np.asarray(matrix.sum(axis=1)).ravel()
     stacked = values[:, region].transpose(1, 0, 2).reshape(n, -1)  # (n, M * 3)
     smoothed = (matrix @ stacked) / total[:, None]
@@ -280,28 +288,16 @@ def smoothed_normals(
     positions: np.ndarray, normals: np.ndarray, support: np.ndarray, sigma: float
 ) -> np.ndarray:
     """``(V, 3)``: at each ``support (V,) bool`` vertex, the unit mean of the support's
-    ``normals`` weighted ``exp(-d^2 / 2 sigma^2)`` out to ``3 sigma`` (as
-    :func:`smooth_fields`); elsewhere the vertex's own normal. Only support pairs are
-    formed: a slide changes nothing where the basis is 0, and the 12 mm forehead Gaussian
-    over the whole face cost 10 s per rig."""
-    from scipy.sparse import coo_matrix
-    from scipy.spatial import cKDTree
-
+    ``normals`` weighted as in :func:`smooth_fields`; elsewhere the vertex's own normal.
+    Only the support's pairs are formed: a slide changes nothing where the basis is 0,
+    and the 12 mm forehead Gaussian over the support's 36 mm surroundings doubled the
+    time of a rig build."""
     n = np.asarray(normals, np.float64)
     out = n.copy()
     index = np.flatnonzero(support)
     if not len(index):
         return out
-    q = np.asarray(positions, np.float64)[index]
-    # query_pairs keeps coincident vertices (UV seams), which a sparse distance matrix
-    # would drop as zeros.
-    pairs = cKDTree(q).query_pairs(3.0 * sigma, output_type="ndarray")
-    w = np.exp(-0.5 * np.sum((q[pairs[:, 0]] - q[pairs[:, 1]]) ** 2, axis=1) / sigma**2)
-    k = len(index)
-    rows = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(k)])
-    cols = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(k)])
-    matrix = coo_matrix((np.concatenate([w, w, np.ones(k)]), (rows, cols)), shape=(k, k))
-    averaged = matrix.tocsr() @ n[index]
+    averaged = gaussian_neighbours(np.asarray(positions, np.float64)[index], sigma) @ n[index]
     out[index] = averaged / np.linalg.norm(averaged, axis=1, keepdims=True)
     return out
 

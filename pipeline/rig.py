@@ -153,7 +153,7 @@ class EyelidArrays:
         Eyeball radii, metres.
     upper_weights, lower_weights : (2, V) float32
         Closing lid weights ``w_up``, ``w_low`` of the skin (asset groups ``upper_lid_*``,
-        ``lower_lid_*``, tapered at the eye corners over ``CLOSE_CANTHUS_TAPER``).
+        ``lower_lid_*``, times ``closing_lid_weights``).
     upper_raise_weights, lower_raise_weights : (2, V) float32
         Rising lid weights ``r_up``, ``r_low``: ``lid_fields`` of the lid landmarks,
         tapered over ``RAISE_CANTHUS_TAPER`` and ``LOWER_RAISE_CANTHUS_TAPER`` (the lid
@@ -627,12 +627,21 @@ IBUG_LIDS = {0: ((43, 44), (46, 47)), 1: ((37, 38), (40, 41))}
 IBUG_CANTHI = {0: (42, 45), 1: (36, 39)}
 """iBUG-68 eye-corner landmarks of the left (0) and right (1) eye."""
 
-CLOSE_CANTHUS_TAPER = 0.18
-"""Fraction of the fissure's width over which the closing lid weights fade to 0 at each
-eye corner: the canthi are tied to the bone, so a closing lid turns its middle and leaves
-its corners in place (a lid turned whole folds the skin at the corners). Short, because
-the lids must still meet close to the corners: over 30 % a sliver of sclera stayed
-open at both corners of a closed eye (AU 43)."""
+CLOSE_CORNER_SOFTNESS = 0.15
+"""Fraction of the fissure's height at the lid landmarks over which a closing lid's
+weight (``closing_lid_weights``) bends from the fissure's height into 0 past each corner,
+where the margins' parabolas meet at an angle: AU 43's fold angle at the lateral canthus
+was 24.8 deg at 0.05 and 20.2 at 0.1."""
+CLOSE_PROFILE_EXPONENT = 0.85
+"""Exponent on that height ratio: the fissure is boxier than the parabolas through its
+six landmarks (the asset's margins run as ``(1 - s^2)^0.6-0.8`` across the fissure), so
+the ratio itself left dark pockets open at both corners of the closed eye. At 0.7 AU 43
+folded the lateral canthus (23.1 deg)."""
+CLOSE_MEDIAL_TAPER = 0.22
+"""Fraction of the fissure's width over which the closing weight also fades to 0 at the
+medial corner, whose caruncle pocket has a 64 deg crease at rest that the lid's last
+0.4 mm of travel folded: AU 43 at 40 deg without the taper, 25.1 at 0.15, 23.6 at 0.18;
+the taper leaves a small dark wedge open there."""
 
 # Rising lid weights. A lid turns each skin vertex about the eye's x axis by angle * w:
 # in the eye's polar coordinates (x, r, elevation) that maps elevation e to e + angle * w,
@@ -663,7 +672,8 @@ LID_BACK = 0.006
 """Metres behind the eye centre over which the weights fade (the lining of the lids
 reaching back into the socket)."""
 RAISE_CANTHUS_TAPER = 0.45
-"""The same as ``CLOSE_CANTHUS_TAPER`` for the rising upper lid (AU 5), which need not reach
+"""Fraction of the fissure's width over which the rising upper lid's weights (AU 5) fade to 0
+at each corner (``canthus_taper``); the rising lid need not reach
 the corners: AU 5's largest fold angle at a 22 deg turn was 20 deg at 0.45, 23 at 0.5 and
 29 at 0.4; at 25 deg, the lateral corner's taper at 0.3 gave 41."""
 LOWER_RAISE_CANTHUS_TAPER = (0.45, 0.3)
@@ -685,6 +695,36 @@ def canthus_taper(
     return muscle_math.smoothstep((x - medial) / (to_medial * width)) * muscle_math.smoothstep(
         (lateral - x) / (to_lateral * width)
     )
+
+
+def closing_lid_weights(
+    points: np.ndarray,
+    centre: np.ndarray,
+    corners: np.ndarray,
+    upper_lid: np.ndarray,
+    lower_lid: np.ndarray,
+) -> np.ndarray:
+    """``(P,)`` factor on both lid groups of a closing lid at ``points (P, 3)`` about one
+    eye: the fissure's height at each x (upper minus lower ``margin_elevation``, degrees)
+    over its height at the lids' landmark points, so that the turn that closes the eye at
+    the landmarks closes it along its length and leaves the corners, tied to the bone, in
+    place. Softly clipped to 0 past the corners (``CLOSE_CORNER_SOFTNESS``), raised to
+    ``CLOSE_PROFILE_EXPONENT`` and tapered at the medial corner (``CLOSE_MEDIAL_TAPER``).
+    A lid turned whole and tapered at the corners instead (until 2026-12) travelled 1.9 mm
+    per mm of x there and folded the lateral canthus (AU 43: 47.9 deg fold angle)."""
+    upper, lower = (
+        margin_elevation(points, np.concatenate([corners, lid]), centre)
+        for lid in (upper_lid, lower_lid)
+    )
+    height = eye_polar(upper_lid, centre)[0].mean() - eye_polar(lower_lid, centre)[0].mean()
+    u = (upper - lower) / height
+    d = CLOSE_CORNER_SOFTNESS
+    # C1: 0 up to -d, (u + d)^2 / 4d to +d, u beyond.
+    clipped = np.where(u <= -d, 0.0, np.where(u >= d, u, (u + d) ** 2 / (4.0 * d)))
+    medial, lateral = sorted((float(corners[0, 0]), float(corners[1, 0])), key=abs)
+    x = np.asarray(points, np.float64)[:, 0]
+    taper = muscle_math.smoothstep((x - medial) / (CLOSE_MEDIAL_TAPER * (lateral - medial)))
+    return clipped**CLOSE_PROFILE_EXPONENT * taper
 
 
 def eye_polar(positions: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -795,10 +835,11 @@ def build_eyelids(
         centre = centres[side]
         corners = [int(ibug[i]) for i in IBUG_CANTHI[side]]
         up_ids, low_ids = ([int(ibug[i]) for i in ids] for ids in IBUG_LIDS[side])
-        corner_x = tuple(float(positions[i, 0]) for i in corners)
-        close_taper = canthus_taper(positions[:, 0], corner_x, CLOSE_CANTHUS_TAPER)
-        upper[side] *= close_taper
-        lower[side] *= close_taper
+        closing = closing_lid_weights(
+            positions, centre, positions[corners], positions[up_ids], positions[low_ids]
+        )
+        upper[side] *= closing
+        lower[side] *= closing
         upper_raise[side], lower_raise[side] = rising_lid_weights(
             positions, centre, positions[corners], positions[up_ids], positions[low_ids]
         )

@@ -81,13 +81,8 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 KNOWN_FAILURES: dict[str, str] = {
     "AU6": "0 flipped, fold 26.5 deg",
     "AU27": "2 flipped, fold 33.9 deg",
-    "AU41": "0 flipped, fold 29.2 deg",
-    "AU42": "0 flipped, fold 34.3 deg",
-    "AU43": "0 flipped, fold 47.9 deg",
-    "AU45": "0 flipped, fold 47.9 deg",
-    "L46": "0 flipped, fold 30.9 deg",
 }
-"""Cases the rig of 2026-12-21 02:50 UTC failed by the fold angle, with what it measured
+"""Cases the rig of 2026-12-21 06:00 UTC failed by the fold angle, with what it measured
 then: strict xfails until the rig is fixed, so that a fixed case shows as XPASS and its
 entry goes. ``python tests/test_deform_smoothness.py --known-failures`` prints this dict
 for the rig as it is."""

@@ -159,6 +159,41 @@ def test_rising_upper_lid_folds_nothing_above_its_margin(head, side):
     assert weights[far].max() == 0.0
 
 
+@pytest.mark.parametrize("side", [0, 1])
+def test_closing_lid_meets_along_the_fissure_and_leaves_the_corners(head, side):
+    """At AU 43 each margin turns by its angle times ``closing_lid_weights``: at the lid
+    landmarks the turned margins meet; the weight falls with the fissure's height toward
+    the lateral corner, is 0 a little past it and at the medial corner, and past the lid
+    landmarks grows no steeper toward the corners than the fissure's height does."""
+    lids = head.eyelids
+    p = head.skin.positions.astype(np.float64)
+    ibug = head.landmarks["ibug68"]
+    corners = p[[ibug[i] for i in rig.IBUG_CANTHI[side]]]
+    up, low = (p[[ibug[i] for i in ids]] for ids in rig.IBUG_LIDS[side])
+    centre = lids.centres[side]
+    medial, lateral = sorted(corners[:, 0], key=abs)
+    x = np.linspace(medial - 0.006 * np.sign(lateral), lateral + 0.006 * np.sign(lateral), 241)
+    line = np.stack([x, np.full_like(x, centre[1]), np.full_like(x, centre[2] + 0.012)], 1)
+    w = rig.closing_lid_weights(line, centre, corners, up, low)
+    e_up = rig.margin_elevation(line, np.concatenate([corners, up]), centre)
+    e_low = rig.margin_elevation(line, np.concatenate([corners, low]), centre)
+    closed_up = e_up - np.degrees(lids.close_upper[side]) * w
+    closed_low = e_low + np.degrees(lids.close_lower[side]) * w
+    at_landmarks = [np.argmin(np.abs(x - lid_x)) for lid_x in np.concatenate([up, low])[:, 0]]
+    gap = (closed_up - closed_low)[at_landmarks]
+    assert np.abs(gap).max() < 0.1 * (e_up - e_low)[at_landmarks].min()
+    beyond = np.abs(x) > abs(lateral) + 0.003
+    assert w[beyond].max() == 0.0
+    assert w[np.abs(x) <= abs(medial)].max() == 0.0
+    assert w.max() < 1.3
+    # The upper margin's travel (mm) per mm of x: the whole-lid turn tapered over 18 % of
+    # the fissure that this replaced moved 1.45 times as steeply and folded the canthus.
+    travel = lids.close_upper[side] * np.linalg.norm(line - centre, axis=1) * 1000.0
+    old = rig.canthus_taper(x, (float(corners[0, 0]), float(corners[1, 0])), 0.18)
+    slope = [np.abs(np.diff(travel * f) / np.diff(x * 1000.0)).max() for f in (w, old)]
+    assert slope[0] < 0.75 * slope[1]
+
+
 def test_eyelids_without_lid_landmarks_use_the_lid_groups_and_the_configured_angles(tmp_path):
     """An asset without iBUG-68 points: the lid groups turn whole, closing and rising,
     by ``upper_angle``/``lower_angle``; without those angles the config is refused."""

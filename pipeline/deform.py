@@ -21,9 +21,12 @@ How the mechanisms combine, per frame, every frame from the rest pose:
    lower teeth w = 1).
 4. **Eyelids** rotate the lid skin about each eyeball centre's x axis by
    ``Cf_close (w_up close_up - w_low close_low) - Cf_raise r_up raise_up -
-   Cf_lower_raise r_low raise_low`` (``w``: closing, ``r``: rising lid weights) and push
-   any vertex closer to the centre than its clearance (eyeball radius + gap) back out
-   onto that sphere, so the lids slide over the eyeball and never pass through it.
+   Cf_lower_raise r_low raise_low`` (``w``: closing, ``r``: rising lid weights) and ease
+   any vertex closer to the centre than its clearance ``c`` (eyeball radius + gap) back
+   out into the gap: at distance ``n < c`` it goes to ``c - h + h exp((n - c) / h)``
+   along its ray, ``h = c - radius``, so the lids slide over the eyeball and never pass
+   through it. The ease is C1 at ``c``: a projection onto the sphere kinks the skin where
+   the pushed region ends (AU 6's lower lid: fold angle 23.2 deg; 18.0 with the ease).
 
 Rotations are written as ``p + sin(t) (k x v) + 2 sin^2(t/2) (k (k . v) - v)``, which is
 exactly ``p`` at ``t = 0``: every mechanism at Cf = 0 is the identity, bit for bit.
@@ -204,7 +207,9 @@ def eyelids_reference(positions: np.ndarray, lids: EyelidArrays, factors: np.nda
         d = p - centre
         n = np.linalg.norm(d, axis=2, keepdims=True)
         c = lids.clearance[side][None, :, None].astype(np.float64)
-        p = np.where(n < c, centre + d * (c / np.maximum(n, 1e-12)), p)
+        h = np.maximum(c - lids.radii[side], 1e-6)
+        eased = c - h + h * np.exp(np.minimum(n - c, 0.0) / h)
+        p = np.where(n < c, centre + d * (eased / np.maximum(n, 1e-12)), p)
     return p
 
 
@@ -475,7 +480,9 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
             d = p - centre
             n = dr.norm(d)
             c = dr.gather(m.Float, a["clearance"], side * n_total + vertex)
-            p = dr.select(n < c, centre + d * (c / dr.maximum(n, 1e-12)), p)
+            h = dr.maximum(c - float(lids.radii[side]), 1e-6)
+            eased = c - h + h * dr.exp(dr.minimum(n - c, 0.0) / h)
+            p = dr.select(n < c, centre + d * (eased / dr.maximum(n, 1e-12)), p)
 
     out = np.asarray(p, dtype=np.float32).T.reshape(n_frames, n_total, 3)  # Dr.Jit is SoA
     skin = np.ascontiguousarray(out[:, : arrays.n_skin])

@@ -260,6 +260,35 @@ def test_eyelids_never_pass_through_the_eyeball(any_face, side):
         assert distance.min() >= lids.radii[side] - 1e-6
 
 
+def test_eyeball_clearance_eases_pushed_skin_into_the_gap(face):
+    """Skin pushed past its clearance ``c`` goes to ``c - h + h exp((n - c) / h)`` along
+    its ray (``h = c - radius``): untouched outside ``c``, never inside the eyeball, and
+    with no kink at ``c``, where a projection onto the sphere bent the skin (AU 6)."""
+    lids = face.eyelids
+    rest = face.skin.positions.astype(np.float64)
+    cap = lids.clearance[0].max()
+    ids = np.flatnonzero(lids.clearance[0] == cap)[:400]
+    assert len(ids) == 400 and cap > lids.radii[0]
+    direction = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    distance = np.linspace(lids.radii[0] - 0.003, cap + 0.001, len(ids))
+    points = rest.copy()
+    points[ids] = lids.centres[0] + distance[:, None] * direction
+    zero = np.zeros((1, len(face.channel_names)))
+    eased = deform.eyelids_reference(points[None], lids, zero)[0, ids]
+    out = np.linalg.norm(eased - lids.centres[0], axis=1)
+    rays = (eased - lids.centres[0]) / out[:, None]
+    np.testing.assert_allclose(rays, np.broadcast_to(direction, rays.shape), atol=1e-9)
+    outside = distance >= cap
+    np.testing.assert_allclose(out[outside], distance[outside], atol=1e-9)
+    assert out.min() > lids.radii[0]
+    slope = np.diff(out) / np.diff(distance)
+    assert np.all(slope > 0.0) and np.all(slope <= 1.0 + 1e-6)
+    # Just inside c the slope is still ~1 (a projection onto the sphere steps it to 0):
+    # the ease joins the untouched skin without a kink.
+    below = np.flatnonzero(distance < cap)[-1]
+    assert slope[below - 1] > 0.95
+
+
 def test_eyelid_closure_brings_the_margins_together(any_face):
     lids = any_face.eyelids
     upper = lids.upper_weights[0] > 0.5

@@ -26,7 +26,8 @@ How the mechanisms combine, per frame, every frame from the rest pose:
    out into the gap: at distance ``n < c`` it goes to ``c - h + h exp((n - c) / h)``
    along its ray, ``h = c - radius``, so the lids slide over the eyeball and never pass
    through it. The ease is C1 at ``c``: a projection onto the sphere kinks the skin where
-   the pushed region ends (AU 6's lower lid: fold angle 23.2 deg; 18.0 with the ease).
+   the pushed region ends (AU 6's two orbicularis oculi channels under the lower lid:
+   fold angle 26.2 deg; 18.6 with the ease).
 
 Rotations are written as ``p + sin(t) (k x v) + 2 sin^2(t/2) (k (k . v) - v)``, which is
 exactly ``p`` at ``t = 0``: every mechanism at Cf = 0 is the identity, bit for bit.

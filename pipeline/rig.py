@@ -156,8 +156,8 @@ class EyelidArrays:
         ``lower_lid_*``, times ``closing_lid_weights``).
     upper_raise_weights, lower_raise_weights : (2, V) float32
         Rising lid weights ``r_up``, ``r_low``: ``lid_fields`` of the lid landmarks,
-        tapered over ``RAISE_CANTHUS_TAPER`` and ``LOWER_RAISE_CANTHUS_TAPER``, ``r_low``
-        smoothed over ``LOWER_RAISE_SMOOTHING_SIGMA`` (the lid groups without landmarks).
+        tapered over ``RAISE_CANTHUS_TAPER`` and ``LOWER_RAISE_CANTHUS_TAPER`` (the lid
+        groups without landmarks).
     close_upper, close_lower, raise_upper, raise_lower : (2,) float64
         Radians at Cf = 1.
     clearance : (2, V) float32
@@ -683,14 +683,6 @@ MediaPipe read AU 6 and 7 at 44 % (53 % with the lid groups); at 0.3 for both AU
 at the medial end (32 deg, 21 now)."""
 
 
-LOWER_RAISE_SMOOTHING_SIGMA = 0.004
-"""Metres: the rising lower lid's weights (AU 6, 7, 44) are averaged over a Gaussian of
-this sigma on the skin. Its corner taper and its fall in elevation cross under the lid,
-where the orbital orbicularis oculi (AU 6) also pulls, and without it they creased the
-cheek below the lid: fold angles AU 6 26.5 deg (23.2 with it, 18.0 with the clearance's
-ease of ``deform``), AU 7 19.4 (10.1; 13.4 at 3 mm; at 5 mm AU 6 24.2)."""
-
-
 def canthus_taper(
     x: np.ndarray, corner_x: tuple[float, float], taper: float | tuple[float, float]
 ) -> np.ndarray:
@@ -851,10 +843,6 @@ def build_eyelids(
         upper_raise[side], lower_raise[side] = rising_lid_weights(
             positions, centre, positions[corners], positions[up_ids], positions[low_ids]
         )
-        lower_raise[side] = muscle_math.smooth_fields(
-            positions, np.repeat(lower_raise[side][None, :, None], 3, axis=2),
-            LOWER_RAISE_SMOOTHING_SIGMA,
-        )[0, :, 0]
         # Elevation of each margin seen from the eye centre (up positive); the margins
         # meet at `meet` of the way up from the lower one.
         e_up = eye_polar(positions[up_ids], centre)[0].mean()

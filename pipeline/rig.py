@@ -630,18 +630,20 @@ IBUG_CANTHI = {0: (42, 45), 1: (36, 39)}
 CLOSE_CORNER_SOFTNESS = 0.15
 """Fraction of the fissure's height at the lid landmarks over which a closing lid's
 weight (``closing_lid_weights``) bends from the fissure's height into 0 past each corner,
-where the margins' parabolas meet at an angle: AU 43's fold angle at the lateral canthus
-was 24.8 deg at 0.05 and 20.2 at 0.1."""
+where the margins' parabolas meet at an angle: with exponent 1, AU 43's fold angle at
+the lateral canthus was 24.8 deg at 0.05, 20.2 at 0.1 and 19.1 at 0.15."""
 CLOSE_PROFILE_EXPONENT = 0.85
 """Exponent on that height ratio: the fissure is boxier than the parabolas through its
 six landmarks (the asset's margins run as ``(1 - s^2)^0.6-0.8`` across the fissure), so
-the ratio itself left dark pockets open at both corners of the closed eye. At 0.7 AU 43
-folded the lateral canthus (23.1 deg)."""
+the ratio itself leaves the corners of the closed eye more open. At 0.7 AU 43 folded the
+lateral canthus (23.1 deg). Even at 0.85 small wedges of sclera stay open at the corners:
+the closed eye hides 82 % of the neutral sclera, where the whole-lid turn hid 94 %."""
 CLOSE_MEDIAL_TAPER = 0.22
 """Fraction of the fissure's width over which the closing weight also fades to 0 at the
 medial corner, whose caruncle pocket has a 64 deg crease at rest that the lid's last
-0.4 mm of travel folded: AU 43 at 40 deg without the taper, 25.1 at 0.15, 23.6 at 0.18;
-the taper leaves a small dark wedge open there."""
+0.4 mm of travel folded: AU 43 at 40 deg without the taper, 25.1 at 0.15, 23.6 at 0.18
+and 19.2 at 0.22 (with exponent 0.75 the closed eye hid 87 % of the sclera at 0.1, 84 % at
+0.22)."""
 
 # Rising lid weights. A lid turns each skin vertex about the eye's x axis by angle * w:
 # in the eye's polar coordinates (x, r, elevation) that maps elevation e to e + angle * w,

@@ -686,17 +686,22 @@ at the medial end (32 deg, 21 now)."""
 
 
 def canthus_taper(
-    x: np.ndarray, corner_x: tuple[float, float], taper: float | tuple[float, float]
+    x: np.ndarray,
+    corner_x: tuple[float, float],
+    taper: float | tuple[float | None, float | None],
 ) -> np.ndarray:
     """``(V,)`` weight: smoothstep from 0 at either eye corner (head-space x, metres) to 1
     ``taper`` of the fissure's width inward (one fraction, or ``(medial, lateral)``, each
-    at most 0.5); 0 beyond the corners."""
+    at most 0.5); 0 beyond the corners. A side given as ``None`` is not faded at all."""
     medial, lateral = sorted(corner_x, key=abs)
     to_medial, to_lateral = (taper, taper) if np.isscalar(taper) else taper
     width = lateral - medial  # signed: the lateral corner is at larger |x|
-    return muscle_math.smoothstep((x - medial) / (to_medial * width)) * muscle_math.smoothstep(
-        (lateral - x) / (to_lateral * width)
-    )
+    weight = np.ones(np.shape(x))
+    if to_medial is not None:
+        weight = weight * muscle_math.smoothstep((x - medial) / (to_medial * width))
+    if to_lateral is not None:
+        weight = weight * muscle_math.smoothstep((lateral - x) / (to_lateral * width))
+    return weight
 
 
 def closing_lid_weights(
@@ -723,10 +728,9 @@ def closing_lid_weights(
     d = CLOSE_CORNER_SOFTNESS
     # C1: 0 up to -d, (u + d)^2 / 4d to +d, u beyond.
     clipped = np.where(u <= -d, 0.0, np.where(u >= d, u, (u + d) ** 2 / (4.0 * d)))
-    medial, lateral = sorted((float(corners[0, 0]), float(corners[1, 0])), key=abs)
     x = np.asarray(points, np.float64)[:, 0]
-    taper = muscle_math.smoothstep((x - medial) / (CLOSE_MEDIAL_TAPER * (lateral - medial)))
-    return clipped**CLOSE_PROFILE_EXPONENT * taper
+    corner_x = (float(corners[0, 0]), float(corners[1, 0]))
+    return clipped**CLOSE_PROFILE_EXPONENT * canthus_taper(x, corner_x, (CLOSE_MEDIAL_TAPER, None))
 
 
 def eye_polar(positions: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

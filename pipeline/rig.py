@@ -550,6 +550,44 @@ def build_muscles(
 MOUTH_FLOOR_BAND = 0.01
 """Metres over which the mouth cavity's weight goes from 0 (roof) to 1 (floor)."""
 
+COMMISSURE_JAW_SHARE = 0.43
+"""Fraction of the jaw's motion the commissures take (``commissure_jaw_weights``)."""
+COMMISSURE_RADIUS = 0.035
+"""Metres from each commissure's centre over which that share falls to 0."""
+COMMISSURE_DEPTH = 0.010
+"""Metres behind the commissure's surface point (iBUG 48/54) where the share's centre
+lies, inside the corner's pocket, whose inner faces it also carries."""
+COMMISSURE_MIDLINE = 0.016
+"""Metres off the midline over which the share fades in: the upper lip there hangs from
+the maxilla, and a share of 0.01 on the philtrum folded it at AU 27."""
+
+
+def commissure_jaw_weights(weights: np.ndarray, points: AssetPoints) -> np.ndarray:
+    """Jaw weights with a share of the jaw's motion added about each mouth corner.
+
+    The corner, where the fixed upper lip meets the lower one's falling share, otherwise
+    stays put while the lower lip right beside it drops: without the share the open jaw
+    folds the lower lip's meeting faces by the corner (AU 27: 31.3 deg, 3 flipped faces;
+    21.8 deg and none with it). The share ``COMMISSURE_JAW_SHARE * b`` joins the asset's
+    weights as ``1 - (1 - w)(1 - s)``, which keeps them in [0, 1] and a weight of 1 at 1;
+    ``b`` is ``1 - smoothstep(d / COMMISSURE_RADIUS)`` of the distance ``d`` to the nearer
+    commissure's centre, times ``smoothstep(|x| / COMMISSURE_MIDLINE)``. Unchanged
+    without iBUG-68.
+    """
+    ibug = points.landmarks.get("ibug68")
+    if not ibug or len(ibug) < 68:
+        return weights
+    p = points.positions.astype(np.float64)
+    bump = np.zeros(len(p))
+    for corner in (48, 54):
+        centre = p[int(ibug[corner])].copy()
+        centre[FORWARD_AXIS] -= COMMISSURE_DEPTH
+        distance = np.linalg.norm(p - centre, axis=1)
+        bump = np.maximum(bump, 1.0 - muscle_math.smoothstep(distance / COMMISSURE_RADIUS))
+    bump *= muscle_math.smoothstep(np.abs(p[:, 0]) / COMMISSURE_MIDLINE)
+    share = COMMISSURE_JAW_SHARE * bump
+    return (1.0 - (1.0 - weights) * (1.0 - share)).astype(np.float32)
+
 
 def _jaw_hinge(metadata: dict) -> tuple[np.ndarray, np.ndarray] | None:
     """Hinge point and axis from ``asset.json``: ``jaw_hinge: {point: [x, y, z], axis: [...]}``."""
@@ -592,6 +630,7 @@ def build_jaw(
         # The upper lip hangs from the maxilla: where the asset's jaw weights reach into
         # it along the closed-mouth line, the open jaw would drag it down past the lower lip.
         weights = weights * (1.0 - points.groups["lip_upper"].astype(np.float32))
+    weights = commissure_jaw_weights(weights, points)
     moving = []
     stomion = _stomion_y(points)
     for part in parts:

@@ -374,6 +374,29 @@ def test21_cotangent_laplacian_is_blind_to_triangulation_density():
     assert np.abs(laplacian(graph)[interior]).max() > 0.05
 
 
+def test23_eased_ramp_is_c1_with_its_stated_slope():
+    t = np.linspace(-0.1, 1.1, 24001)
+    ease = groups_mod.LIP_SHARE_EASE
+    r = groups_mod.eased_ramp(t, ease)
+    assert r[t <= 0].max() == 0.0 and r[t >= 1].min() == 1.0
+    slope = np.diff(r) / np.diff(t)
+    assert slope.min() >= 0.0
+    assert np.abs(np.diff(slope)).max() < 1e-3  # no jump in slope: C1
+    assert slope.max() == pytest.approx(2.0 / (1.0 + ease[1] - ease[0]), rel=1e-3)
+    # At the midline it bends less than smoothstep (3t^2 - 2t^3) does: its curvature
+    # there folded the lips' meeting faces at AU 27.
+    curvature = np.diff(slope[(t[1:] > 0.0) & (t[1:] < 0.1)]) / np.diff(t)[0]
+    assert curvature.max() < 0.7 * 6.0
+
+
+def test24_vertex_areas_share_out_the_surface():
+    p = np.array([[0, 0, 0], [2, 0, 0], [0, 1, 0], [2, 1, 0]], float)
+    f = np.array([[0, 1, 2], [1, 3, 2]])
+    a = mesh.vertex_areas(p, f)
+    np.testing.assert_allclose(a, [1 / 3, 2 / 3, 2 / 3, 1 / 3])
+    assert a.sum() == pytest.approx(2.0)
+
+
 def test22_jaw_group_is_stored_down_to_zero(groups):
     # The jaw turns its weights about a hinge up to 19 cm from the skin, where the 0.01
     # cut of MIN_WEIGHT was a 0.6 mm step: groups.UNCUT_GROUPS keep every weight above 0.

@@ -218,12 +218,16 @@ def test_jaw_rotates_lower_teeth_rigidly(face):
 
 
 def lip_order_violations(built, skin):
-    """Pairs (lower-lip vertex, upper-lip vertex within 1.5 mm in x) with the lower above."""
+    """Pairs (lower-lip vertex, upper-lip vertex within 1.5 mm of it in x and in depth, as
+    posed) with the lower above. Depth counts: at the commissure, which follows the jaw
+    part-way, the pocket's upper face 10 mm behind the corner drops below the corner's
+    outer point, without either lip crossing the other."""
     groups = rig.load_group_weights(built_asset(built), built.n_vertices)
     upper = np.flatnonzero(groups["lip_upper"] > 0.5)
     lower = np.flatnonzero(groups["lip_lower"] > 0.5)
-    near = (
-        np.abs(built.skin.positions[lower, None, 0] - built.skin.positions[None, upper, 0]) < 0.0015
+    rest = built.skin.positions
+    near = (np.abs(rest[lower, None, 0] - rest[None, upper, 0]) < 0.0015) & (
+        np.abs(skin[lower, None, 2] - skin[None, upper, 2]) < 0.0015
     )
     above = skin[lower, None, 1] > skin[None, upper, 1]
     return int((near & above).sum())

@@ -80,9 +80,8 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
 
 KNOWN_FAILURES: dict[str, str] = {
     "AU6": "0 flipped, fold 26.0 deg",
-    "AU27": "2 flipped, fold 33.9 deg",
 }
-"""Cases the rig of 2026-12-21 06:05 UTC failed by the fold angle, with what it measured
+"""Cases the rig of 2026-12-21 07:50 UTC failed by the fold angle, with what it measured
 then: strict xfails until the rig is fixed, so that a fixed case shows as XPASS and its
 entry goes. ``python tests/test_deform_smoothness.py --known-failures`` prints this dict
 for the rig as it is."""

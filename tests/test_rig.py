@@ -194,6 +194,27 @@ def test_closing_lid_meets_along_the_fissure_and_leaves_the_corners(head, side):
     assert slope[0] < 0.75 * slope[1]
 
 
+def test_commissures_take_a_share_of_the_jaw_and_the_philtrum_none(head):
+    """``commissure_jaw_weights`` on the real head: each mouth corner moves with a share of
+    the jaw near ``COMMISSURE_JAW_SHARE`` whatever the asset gave it, the share fades to
+    nothing on the midline and beyond ``COMMISSURE_RADIUS``, and a weight of 1 stays 1."""
+    p = head.skin.positions.astype(np.float64)
+    ibug = head.landmarks["ibug68"]
+    points = rig.AssetPoints(p, head.landmarks, {}, None, None)
+    for given in (0.0, 0.5, 1.0):
+        w = rig.commissure_jaw_weights(np.full(len(p), given, np.float32), points)
+        assert 0.0 <= w.min() and w.max() <= 1.0
+        corners = w[[ibug[48], ibug[54]]]
+        share = rig.COMMISSURE_JAW_SHARE
+        assert corners.min() > given + (1.0 - given) * 0.6 * share - 1e-6
+        assert corners.max() <= given + (1.0 - given) * share + 1e-6
+        far = np.min([np.linalg.norm(p - p[ibug[i]], axis=1) for i in (48, 54)], 0) > 0.05
+        assert np.abs(w[far] - given).max() < 1e-6
+        assert np.abs(w[np.abs(p[:, 0]) < 1e-4] - given).max() < 1e-4
+    # The rig's jaw weights are the asset's with the share: the corners follow the jaw.
+    assert head.jaw.skin_weights[[ibug[48], ibug[54]]].min() > 0.25
+
+
 def test_eyelids_without_lid_landmarks_use_the_lid_groups_and_the_configured_angles(tmp_path):
     """An asset without iBUG-68 points: the lid groups turn whole, closing and rising,
     by ``upper_angle``/``lower_angle``; without those angles the config is refused."""

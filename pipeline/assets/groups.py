@@ -138,12 +138,35 @@ def _jaw_weights(p: Array, hp: HeadParams) -> Array:
     # open mouth is an oval with closed corners, not a box with vertical walls. The taper
     # spans the whole half-width: from a fifth of it (until 2026-12) it was steeper, and
     # tilted the lips' meeting faces near the corner (AU 26 23 deg, AU 27 12 flipped faces).
+    # Its shape is ``eased_ramp``'s, which bends less at the midline: smoothstep's
+    # curvature there, 6 / a^2, folded the meeting faces on the midline by 33.9 deg at
+    # AU 27 (the ramp's is 3.7 / a^2: 21.8). The fade to the jaw's full weight below the lip
+    # spans 18 mm: over 12 mm it creased the lower lip's inner face 12 mm off the midline
+    # (23.3 deg at AU 27).
     a = hp.mouth_half_width + 0.0015
-    share = 1.0 - smoothstep(0.0, a, ax)
+    share = 1.0 - eased_ramp(ax / a, LIP_SHARE_EASE)
     mouth_line = sculpt.mouth_line_y(hp, x)
-    near_lips = smoothstep(mouth_line - 0.018, mouth_line - 0.006, y)
+    near_lips = smoothstep(mouth_line - 0.024, mouth_line - 0.006, y)
     w *= 1.0 - (1.0 - share) * near_lips * smoothstep(a + 0.024, a + 0.004, ax)
     return w.astype(np.float32)
+
+
+LIP_SHARE_EASE = (0.4, 0.75)
+"""Where (fractions of the mouth's half-width) the lower lip's falling share of the jaw's
+motion stops curving in and starts curving out (``eased_ramp``)."""
+
+
+def eased_ramp(t: Array, ease: tuple[float, float]) -> Array:
+    """0 to 1 over ``t`` in [0, 1] (clipped): quadratic up to ``ease[0]``, straight to
+    ``ease[1]``, quadratic to 1; C1, with zero slope at both ends and the constant slope
+    ``2 / (1 + ease[1] - ease[0])`` in between."""
+    t1, t2 = ease
+    t = np.clip(t, 0.0, 1.0)
+    slope = 2.0 / (1.0 + t2 - t1)
+    head = slope * t * t / (2.0 * t1)
+    middle = slope * (t - 0.5 * t1)
+    tail = 1.0 - slope * (1.0 - t) ** 2 / (2.0 * (1.0 - t2))
+    return np.where(t < t1, head, np.where(t < t2, middle, tail))
 
 
 def _jaw_border_y(z: Array) -> Array:
@@ -158,16 +181,19 @@ JAW_RELAX_DROP = 0.11
 
 
 def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Array:
-    """Jaw weights below and behind the mandible, replaced by a harmonic field on the mesh.
+    """Jaw weights below and behind the mandible, replaced by a biharmonic field on the mesh.
 
     The formula's falloff under the chin is about 2.5 cm of surface long, while the open
     jaw (22 deg) carries the chin's underside 3.6 cm back towards the throat: the skin
-    between folds over. A harmonic field spreads the same 1 -> 0 drop over the whole path
-    from the mandible to the lower neck (about 9 cm), and ``smoothstep`` of it joins the
-    fixed weights C1. Coincident vertices (UV seams) are welded for the solve. The
-    Laplacian is the cotangent one: the graph Laplacian's field followed the mesh's
-    density, and its 0.05 steps between neighbours 1 mm apart, carried 9 mm by the open
-    jaw, creased the skin below the ear (dihedral change 70 deg at AU 26; 44 now).
+    between folds over. A biharmonic field spreads the same 1 -> 0 drop over the whole
+    path from the mandible to the lower neck (about 9 cm), and joins the fixed weights C1
+    (it is solved with two rings of them fixed). Coincident vertices (UV seams) are welded
+    for the solve. The Laplacian is the cotangent one: the graph Laplacian's field
+    followed the mesh's density, and its 0.05 steps between neighbours 1 mm apart, carried
+    9 mm by the open jaw, creased the skin below the ear (dihedral change 70 deg at AU 26).
+    The harmonic field (with ``smoothstep`` for the C1 join, until 2026-12) kept kinks
+    where the neck's triangles are irregular, which the open jaw's 21 mm there folded by
+    24.6 deg (AU 27); the biharmonic one is smooth across them.
 
     Parameters
     ----------
@@ -181,7 +207,7 @@ def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Arr
     import scipy.sparse as sparse
     import scipy.sparse.linalg as sparse_linalg
 
-    from .mesh import cotangent_weights
+    from .mesh import cotangent_weights, vertex_areas
 
     p = np.asarray(positions, np.float64)
     y, z = p[:, 1], p[:, 2]
@@ -198,15 +224,18 @@ def relax_jaw(positions: Array, faces: Array, jaw: Array, hp: HeadParams) -> Arr
     n = int(weld.max()) + 1
     welded = np.zeros((n, 3))
     welded[weld] = p
-    weights = cotangent_weights(welded, weld[np.asarray(faces, np.int64)])
+    welded_faces = weld[np.asarray(faces, np.int64)]
+    weights = cotangent_weights(welded, welded_faces)
     laplacian = (sparse.diags(np.asarray(weights.sum(1)).ravel()) - weights).tocsr()
+    mass_inverse = sparse.diags(1.0 / vertex_areas(welded, welded_faces))
+    bilaplacian = (laplacian.T @ mass_inverse @ laplacian).tocsr()
     value = np.zeros(n)
     value[weld] = jaw
     is_free = np.zeros(n, bool)
     is_free[weld] = free
     fi, ki = np.flatnonzero(is_free), np.flatnonzero(~is_free)
-    h = sparse_linalg.spsolve(laplacian[fi][:, fi].tocsc(), -(laplacian[fi][:, ki] @ value[ki]))
-    value[fi] = smoothstep(0.0, 1.0, np.clip(h, 0.0, 1.0))
+    rhs = -(bilaplacian[fi][:, ki] @ value[ki])
+    value[fi] = np.clip(sparse_linalg.spsolve(bilaplacian[fi][:, fi].tocsc(), rhs), 0.0, 1.0)
     return value[weld].astype(np.float32)
 
 

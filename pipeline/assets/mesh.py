@@ -325,6 +325,13 @@ def vertex_adjacency(faces: Array, n_vertices: int) -> csr_matrix:
     return (adjacency + adjacency.T).tocsr()
 
 
+def vertex_areas(positions: Array, faces: Array) -> Array:
+    """``(V,)`` barycentric vertex areas (a third of each adjacent face's area): the lumped
+    mass matrix's diagonal."""
+    area = 0.5 * np.linalg.norm(face_normals(positions, faces, normalize=False), axis=1)
+    return np.bincount(np.asarray(faces).ravel(), np.repeat(area / 3.0, 3), len(positions))
+
+
 def cotangent_weights(positions: Array, faces: Array) -> csr_matrix:
     """Symmetric ``(V, V)`` matrix of the cotangent edge weights ``(cot a + cot b) / 2``
     (``a``, ``b``: the angles opposite the edge), each angle's term clipped at 0.

@@ -188,7 +188,8 @@ dihedral change of AU 4 from 56 to 30 deg, AU 9 from 36 to 26, AU 16 from 46 to 
 the anger apex from 56 to 41. The muscles that meet at the mouth corner use
 :data:`CORNER_SMOOTHING_SIGMA`, three with a thin feature near the insertion
 :data:`FINE_SMOOTHING_SIGMA`, two that still creased flat skin
-:data:`BROAD_SMOOTHING_SIGMA` and three more :data:`WIDE_SMOOTHING_SIGMA`."""
+:data:`BROAD_SMOOTHING_SIGMA`, two more :data:`WIDE_SMOOTHING_SIGMA` and the orbital
+orbicularis oculi :data:`ORBITAL_SMOOTHING_SIGMA`."""
 FINE_SMOOTHING_SIGMA = 0.0025
 """Metres: the Gaussian of the muscles whose fields cross a thin feature close to their
 insertion (mentalis under the lower lip, levator labii at the upper lip's red,
@@ -205,15 +206,20 @@ affine part does not explain): the corrugator between the brows (AU 4: 28 deg at
 20 at 6) and the nasalis on the nose's side (AU 9: 23 -> under 20). The insertion gain
 keeps each one's pull."""
 WIDE_SMOOTHING_SIGMA = 0.008
-"""Metres: the Gaussian of three muscles that still creased the skin at 6 mm.
+"""Metres: the Gaussian of two muscles that still creased the skin at 6 mm.
 The buccinator: its dimple beside the mouth corner creased one row of edges (AU 14: fold
 angle 30 deg; the contempt apex 27); at 8 mm it is a rounded hollow (9 deg; contempt
 11) and the corner moves as far. The depressor labii: at 4 mm it creased the lower lip
 (AU 16: 23 deg), at 6 mm the lip's lower border under the open smile (the happiness
-apex, 22.8 deg: AU 12 stretches the lip sideways while it pulls it down; 20.9 at 8 mm).
-The orbital orbicularis oculi: at 4 mm the cheek under the lower lid creased where its
-lift met the lid's (AU 6: 34 deg; 26.5 at 8 mm, and MediaPipe's aperture change 50 ->
-44 %)."""
+apex, 22.8 deg: AU 12 stretches the lip sideways while it pulls it down; 20.9 at 8 mm)."""
+ORBITAL_SMOOTHING_SIGMA = 0.016
+"""Metres: the orbital orbicularis oculi's Gaussian. Its lift of the cheek meets the rising
+lower lid's under the eye (AU 6), and the two creased the skin there: beside the nose
+where the lid's rise fades toward the medial corner, and below the lid where it fades
+with elevation. AU 6's fold angle: 34 deg at 4 mm (the rig of 2026-11), 26.0 at 8,
+23.5 at 12, 21.7 at 16; MediaPipe's eye-aperture change 43.8 % at 8 mm, 41.4 at 12 and
+41.0 at 16 (the benchmark's target is 40). Over 16 mm the cheek rises as one rounded
+mass, without the ridge that ran down from the inner corner at 8 mm."""
 
 FOREHEAD_SLIDE_SIGMA = 0.012
 """Metres: frontalis inner and outer slide along the forehead's normals averaged over
@@ -505,7 +511,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.58,
         pull=0.010,
         bulge=0.0035,
-        smoothing=WIDE_SMOOTHING_SIGMA,
+        smoothing=ORBITAL_SMOOTHING_SIGMA,
     ),
     # Nasalis pars alaris: from the maxilla beside the ala to the alar wing, which it
     # pulls out and back (the nostril flares, AU 38).

@@ -78,13 +78,11 @@ CASES = tuple(str(k) for k in FACE_AUS) + tuple(
     f"{mapping}:{emotion}" for mapping in facs.MAPPINGS for emotion in facs.EMOTIONS
 )
 
-KNOWN_FAILURES: dict[str, str] = {
-    "AU6": "0 flipped, fold 26.0 deg",
-}
-"""Cases the rig of 2026-12-21 07:50 UTC failed by the fold angle, with what it measured
-then: strict xfails until the rig is fixed, so that a fixed case shows as XPASS and its
-entry goes. ``python tests/test_deform_smoothness.py --known-failures`` prints this dict
-for the rig as it is."""
+KNOWN_FAILURES: dict[str, str] = {}
+"""Cases the rig fails by the fold angle, with what it measured then: strict xfails until
+the rig is fixed, so that a fixed case shows as XPASS and its entry goes. Empty since the
+rig of 2026-12-21 08:40 UTC (the last two were AU 27 and AU 6). ``python
+tests/test_deform_smoothness.py --known-failures`` prints this dict for the rig as it is."""
 
 
 @dataclass(frozen=True)

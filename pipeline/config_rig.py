@@ -219,9 +219,10 @@ where the lid's rise fades toward the medial corner, and below the lid where it 
 with elevation. AU 6's fold angle: 34 deg at 4 mm (the rig of 2026-11), 26.0 at 8,
 23.5 at 12, 21.7 at 16; MediaPipe's eye-aperture change 43.8 % at 8 mm, 41.4 at 12 and
 41.0 at 16 (the benchmark's target is 40). Over 16 mm the cheek rises as one rounded
-mass, without the ridge that ran down from the inner corner at 8 mm. It costs time: the
-Gaussian's 48 mm reach pairs 28 million vertices (7 million at 8 mm), and the rig build
-went from 4.8 to 12.3 s."""
+mass, without the ridge that ran down from the inner corner at 8 mm. Its 48 mm reach
+would pair 28 million vertices (7 million at 8 mm), so ``smooth_fields`` pools them
+(``muscles.POOLED_SIGMA_MIN``): the rig build takes 6.1 s, not 12.3 (4.8 at 8 mm), and
+MediaPipe's aperture change reads 40.0 %."""
 
 FOREHEAD_SLIDE_SIGMA = 0.012
 """Metres: frontalis inner and outer slide along the forehead's normals averaged over

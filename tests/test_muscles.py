@@ -238,3 +238,19 @@ def test_rig_unknown_group_in_muscle_names_the_muscle(tmp_path):
         AssetError, match=r"job.yaml:\d+:\d+: mechanisms.muscles.m: unknown vertex group 'nope'"
     ):
         rig.build(config.load(tmp_path / "job.yaml"))
+
+
+def test_wide_gaussians_pool_their_points_and_keep_the_exact_mean():
+    """From ``POOLED_SIGMA_MIN`` on, ``smooth_fields`` averages pooled cells; on a 2 mm
+    grid of a curved sheet its result stays within 1 % of the field's range of the exact
+    Gaussian mean (``gaussian_neighbours``), and far from equal to the unsmoothed field."""
+    x, y = np.meshgrid(np.arange(-0.06, 0.06, 0.002), np.arange(-0.05, 0.05, 0.002))
+    p = np.stack([x.ravel(), y.ravel(), 0.1 - 4.0 * x.ravel() ** 2], axis=1)
+    field = np.zeros((1, len(p), 3))
+    field[0, :, 1] = np.exp(-((p[:, 0] / 0.015) ** 2)) * (np.abs(p[:, 1]) < 0.02)
+    sigma = muscles.POOLED_SIGMA_MIN * 1.25
+    pooled = muscles.smooth_fields(p, field, sigma)[0, :, 1]
+    g = muscles.gaussian_neighbours(p, sigma)
+    exact = (g @ field[0, :, 1]) / np.asarray(g.sum(axis=1)).ravel()
+    assert np.abs(pooled - exact).max() < 0.01
+    assert np.abs(pooled - field[0, :, 1]).max() > 0.2

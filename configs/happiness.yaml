@@ -9,8 +9,10 @@ expression:
   poses:
     # The seed's section 1.2: "the mouth wide open, corners toward the ears ... the upper
     # lip straight over the bared upper teeth". Table 1.2's set (1, 6, 12, 14) has no AU
-    # that parts the lips, so the pose adds lips apart (25) over a slightly dropped jaw.
-    smile: {emotion: happiness, aus: {"25": 1.0, "26": 0.3}}
+    # that parts the lips or bares the teeth, so the pose adds lips apart (25) over a
+    # slightly dropped jaw, and the upper lip raised (10) off the upper teeth: with the
+    # jaw alone (26 at 0.3, no 10) the opening was a dark slit over the lower teeth.
+    smile: {emotion: happiness, aus: {"10": 0.4, "25": 1.0, "26": 0.15}}
   keyframes:
     - {time: 0.0, pose: neutral, curve: quadratic}   # seed eq. 1.3: slow start
     - {time: 1.0, pose: smile, curve: linear}        # hold the apex

@@ -414,7 +414,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         start=0.95,
         end=1.26,
         pull=0.004,
-        exclude=["lip_lower", "chin"],
+        exclude=["lip_lower", "chin", "jaw"],
     ),
     "inner_labii_nasi": _linear(
         _ref("ibug:42", (-0.005, -0.006, 0.0), depth=0.006),
@@ -424,7 +424,7 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.37,
         pull=0.005,
         slide=False,
-        exclude=["lip_lower", "chin"],
+        exclude=["lip_lower", "chin", "jaw"],
     ),
     "lateral_corrugator": _linear(
         _ref("ibug:22", (-0.004, -0.014, 0.0), depth=0.006),
@@ -443,7 +443,9 @@ _LEFT_MUSCLES: dict[str, dict] = {
         end=1.6,
         pull=0.0045,
         slide=False,
-        exclude=["lip_lower", "chin"],
+        # "jaw" too: its falloff reaches 24 mm past the upper lip, and the mentolabial
+        # sulcus lies between the lower lip's group and the chin's (AU 10 raised it 3.2 mm).
+        exclude=["lip_lower", "chin", "jaw"],
         smoothing=FINE_SMOOTHING_SIGMA,
     ),
     "depressor_labii": _linear(

@@ -407,3 +407,12 @@ def test22_jaw_group_is_stored_down_to_zero(groups):
     # The committed asset was built so; the seed's zones still select by the cut.
     assert (groups["jaw.weights"] < groups_mod.MIN_WEIGHT).sum() > 100
     assert groups["brow_left.weights"].min() > groups_mod.MIN_WEIGHT
+
+
+def test25_mouth_cavity_stays_inside_the_closed_head():
+    # Under the lower lip the skin curves back to the cavity's rim: a lip raiser that drew
+    # it back 0.2 mm showed the red wall through the skin. The walls keep their clearance.
+    cv, _, _ = read_obj(ASSET / "mouth_cavity.obj")
+    depth = -sculpt.head_sdf(cv.astype(np.float32), HeadParams(), mouth_open=False)
+    # Vertices sit on the marching-cubes surface, a fraction of its 0.5 mm step off.
+    assert depth.min() > sculpt.CAVITY_CLEARANCE - 0.0002, depth.min()

@@ -337,3 +337,20 @@ def test_mechanism_frames_are_independent_of_order(face):
 def test_apply_rejects_factors_of_another_rig(face):
     with pytest.raises(ValueError, match="channels"):
         deform.apply(face, np.zeros((1, 3), np.float32))
+
+
+@pytest.mark.parametrize("au, lip_rise_mm", [("10", 5.0), ("9", 2.0)])
+def test_upper_lip_raisers_leave_the_skin_under_the_lower_lip(head, au, lip_rise_mm):
+    # The levators' falloff reaches 24 mm past the upper lip; between the lower lip's group
+    # and the chin's, the mentolabial sulcus rose 3.2 mm at AU 10 while the lower lip stayed.
+    from pipeline import facs
+
+    p = head.skin.positions.astype(np.float64)
+    ibug = head.landmarks["ibug68"]
+    factors = facs.channel_factors({facs.parse_au(au): 1.0}, head.channel_names)
+    moved = deform.apply(head, factors[None]).skin[0] - p
+    assert moved[ibug[51], 1] > lip_rise_mm / 1000
+    sulcus = (np.abs(p[:, 0]) < 0.015) & (p[:, 1] < p[ibug[57], 1] - 0.004)
+    sulcus &= (p[:, 1] > p[ibug[8], 1] + 0.02) & (p[:, 2] > p[ibug[8], 2])
+    assert sulcus.sum() > 50
+    assert np.linalg.norm(moved[sulcus], axis=1).max() < 0.0006

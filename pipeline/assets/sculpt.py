@@ -277,7 +277,9 @@ def _ears(p: Array, hp: HeadParams) -> Array:
     return ear
 
 
-def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
+def head_sdf(
+    p: Array, hp: HeadParams, parts: dict | None = None, mouth_open: bool = True
+) -> Array:
     """Signed distance to the skin surface.
 
     Parameters
@@ -288,6 +290,9 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     parts : dict, optional
         If given, filled with component distances ``(N,) float32`` the texture painter uses
         to find regions (``lip_upper``, ``lip_lower``, ``nose``, ``ears``, ``brow``).
+    mouth_open : bool
+        Carve the slit between the lips and the pocket behind it (``mouth_opening``);
+        False gives the closed head, whose inside is flesh.
 
     Returns
     -------
@@ -361,7 +366,8 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None) -> Array:
     sulcus = capsule(p, (-0.012, my - 0.0190, 0.0955), (0.012, my - 0.0190, 0.0955), 0.0026)
     d = smax(d, -sulcus, 0.009)
 
-    d = smax(d, -mouth_opening(p, hp), 0.0006)
+    if mouth_open:
+        d = smax(d, -mouth_opening(p, hp), 0.0006)
     d = smax(d, -_nostrils(p), 0.0018)
 
     ears = _ears(p, hp)
@@ -427,7 +433,15 @@ def mouth_cavity_sdf(p: Array, hp: HeadParams) -> Array:
     cup = np.maximum(outer, -inner)
     front = p[:, 2] - (teeth_front_z(hp, np.clip(x, -0.03, 0.03)) + F32(0.0008 - 0.0015))
     cup = np.maximum(cup, front)
+    # Under the lower lip the skin of the mentolabial sulcus curves back to the rim's
+    # depth (0.2 mm from it): a lip raiser that drew that skin back 0.2 mm showed the
+    # red wall through it. Keep the cup CAVITY_CLEARANCE inside the closed head.
+    cup = np.maximum(cup, head_sdf(p, hp, mouth_open=False) + F32(CAVITY_CLEARANCE))
     return smin(cup, tongue_sdf(p, hp), 0.004).astype(F32)
+
+
+CAVITY_CLEARANCE = 0.0025
+"""Least depth of the mouth cavity's walls under the closed head's skin, metres."""
 
 
 def tongue_sdf(p: Array, hp: HeadParams) -> Array:

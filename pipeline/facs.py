@@ -47,7 +47,7 @@ AU side name                 region channels (weight)
  2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.5, brow_* 0.3
  4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6, depressor_supercilii_* 1
  5 L/R  Upper Lid Raiser     lids   eyelid_raise_* 1
- 6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 1, orbicularis_oculi_* 0.4
+ 6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 1, eyelid_close_* 0.15
  7 L/R  Lid Tightener        lids   eyelid_lower_raise_* 1, orbicularis_oculi_palpebral_* 0.35, orbicularis_oculi_* 0.15
  9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 1, levator_labii_* 0.35, depressor_supercilii_* 0.4
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
@@ -276,7 +276,8 @@ _CATALOGUE = (
         {"eyelid_raise": 1.0},
         "levator palpebrae superioris"),
     _au(6, "Cheek Raiser", "cheek", True,
-        {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 1.0, "orbicularis_oculi": 0.4},
+        {"orbicularis_oculi_orbital": 1.0, "eyelid_lower_raise": 1.0,
+         "eyelid_close": 0.15},
         "orbicularis oculi, pars orbitalis"),
     _au(7, "Lid Tightener", "lids", True,
         {"eyelid_lower_raise": 1.0, "orbicularis_oculi_palpebral": 0.35,

@@ -613,10 +613,13 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
     # The seed's table 1.2, disgust from its section 1.2.1; contempt is EMFACS's.
     "thesis": {
         # Brows straight up to the maximum, lids wide, a loose oval mouth (15, 16, 20 low:
-        # "without muscular tension"), the jaw dropped the whole of AU 26. AU 16 at 0.5:
+        # "without muscular tension"), the jaw dropped the whole of AU 26. 15 and 20 at
+        # 0.05 (were 0.15): their sideways pull widened the oval toward fear's stretched
+        # mouth. AU 5 stays at 0.8: at 1.0, under AU 1 + 2, the upper lid folds (24 deg,
+        # 4 flipped faces). AU 16 at 0.5:
         # since the mouth corners follow the open jaw part-way (rig.commissure_jaw_weights),
         # at 0.3 the opening narrowed to a thin lens toward them.
-        "surprise": {"1": 1.0, "2": 1.0, "5": 0.8, "15": 0.15, "16": 0.5, "20": 0.15,
+        "surprise": {"1": 1.0, "2": 1.0, "5": 0.8, "15": 0.05, "16": 0.5, "20": 0.05,
                      "26": 1.0},
         # Inner brows up and drawn together (1 > 2, with 4), wide lids, mouth slightly
         # open and stretched sideways. AU 5 at 0.9 (a 22.5 deg lid turn, the sclera still

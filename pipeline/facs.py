@@ -627,8 +627,10 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # skin under the brow (fold angle 23.9 deg, 20.9 at 0.9).
         "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 0.9, "15": 0.3, "20": 0.7, "26": 0.6},
         # Brows down and together, lids tight from below, upper lip raised; AU 2 and the
-        # jaw only at a trace (raised outer brows and an open jaw read as surprise).
-        "anger": {"2": 0.05, "4": 1.0, "7": 0.7, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
+        # jaw only at a trace (raised outer brows and an open jaw read as surprise). AU 7
+        # at 0.35 (was 0.7): the seed's angry eye is "wide open" under the lowered brow,
+        # and at 0.7 it narrowed to a squint.
+        "anger": {"2": 0.05, "4": 1.0, "7": 0.35, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
         # Corners up toward the ears, cheeks push the lower lids up; brows inactive (1 trace).
         # AU 6 at 0.7: at E its lower lid rises 20 degrees and leaves a slit.
         # Table 1.2 has no lips-part AU for the prose's open smile: configs/happiness.yaml

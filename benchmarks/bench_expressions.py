@@ -558,6 +558,8 @@ def main(argv=None) -> int:
                     "sampler noise moves dlib's points by several %% IOD at 16 spp")
     ap.add_argument("--seed", type=int, default=None, help="sampler seed (default: the config's)")
     ap.add_argument("--mapping", choices=("thesis", "emfacs", "both"), default="both")
+    ap.add_argument("--lighting", choices=config.LIGHTING, default=None,
+                    help="lighting preset of every render (default: the configs')")
     ap.add_argument("--emotions", action="store_true",
                     help="only render the emotion apexes and save them as JPGs in --out")
     ap.add_argument("--no-emotions", action="store_true", help="AUs only")
@@ -573,6 +575,8 @@ def main(argv=None) -> int:
 
     yaws = [float(y) for y in args.yaws.split(",")]
     overrides = {"resolution": (args.resolution, args.resolution), "spp": args.spp}
+    if args.lighting:
+        overrides["lighting"] = args.lighting
     mappings = ("thesis", "emfacs") if args.mapping == "both" else (args.mapping,)
     if args.emotions:
         keys = []
@@ -778,7 +782,7 @@ def main(argv=None) -> int:
     failed = [r["au"] for r in au_results if r["verdict"] == "FAIL"]
     summary = {
         "resolution": args.resolution, "spp": args.spp, "variant": stage.variant,
-        "yaws": yaws, "asset_hash": stage.rig.asset_hash,
+        "lighting": base_cfg.render.lighting, "yaws": yaws, "asset_hash": stage.rig.asset_hash,
         "neutral_face_found": {f"{y:+g}": v for y, v in found_neutral.items()},
         "neutral_iod_px": {f"{y:+g}": round(float(np.linalg.norm(p[36] - p[45])), 2)
                            for y, p in neutral_pts.items()},

@@ -49,7 +49,8 @@ AU side name                 region channels (weight)
  5 L/R  Upper Lid Raiser     lids   eyelid_raise_* 1
  6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 1, eyelid_close_* 0.15
  7 L/R  Lid Tightener        lids   eyelid_lower_raise_* 1, orbicularis_oculi_palpebral_* 0.35, orbicularis_oculi_* 0.15
- 9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 1, levator_labii_* 0.35, depressor_supercilii_* 0.4
+ 9 L/R  Nose Wrinkler        nose   nasalis_* 1, inner_labii_nasi_* 1, levator_labii_* 0.35, depressor_supercilii_* 0.4,
+                                    eyelid_lower_raise_* 0.5
 10 L/R  Upper Lip Raiser     mouth  levator_labii_* 1, labii_nasi_* 0.4
 11 L/R  Nasolabial Deepener  mouth  labii_nasi_* 0.5, zygomatic_major_* 0.25
 12 L/R  Lip Corner Puller    mouth  zygomatic_major_* 1, orbicularis_oris_marginal 0.25, mouth_corner_* 0.15
@@ -154,6 +155,7 @@ from __future__ import annotations
 import math
 import numbers
 import re
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -283,10 +285,11 @@ _CATALOGUE = (
         {"eyelid_lower_raise": 1.0, "orbicularis_oculi_palpebral": 0.35,
          "orbicularis_oculi": 0.15},
         "orbicularis oculi, pars palpebralis"),
-    # Nose and lower face.
+    # Nose and lower face. AU 9 also pushes the infraorbital triangle up, which narrows
+    # the eye from below (FACS): without it the nose wrinkled under staring eyes.
     _au(9, "Nose Wrinkler", "nose", True,
         {"nasalis": 1.0, "inner_labii_nasi": 1.0, "levator_labii": 0.35,
-         "depressor_supercilii": 0.4},
+         "depressor_supercilii": 0.4, "eyelid_lower_raise": 0.5},
         "levator labii superioris alaeque nasi"),
     _au(10, "Upper Lip Raiser", "mouth", True,
         {"levator_labii": 1.0, "labii_nasi": 0.4},
@@ -738,14 +741,21 @@ def catalogue_text() -> str:
     Returns
     -------
     text : str
-        One header line and one line per AU: number, side (``L/R`` bilateral or one
+        One header line and one row per AU: number, side (``L/R`` bilateral or one
         side, ``L|R`` one side only, ``-`` none), FACS name, region, channels with
-        weights (``name_*`` is the ``_left``/``_right`` pair).
+        weights (``name_*`` is the ``_left``/``_right`` pair). A row longer than
+        ``CATALOGUE_WIDTH`` goes on in the channel column of the next line.
     """
     lines = [f"{'AU':<2} {'side':<4} {'name':<20} {'region':<6} channels (weight)"]
     for au in ACTION_UNITS.values():
         side = "L|R" if au.needs_side else ("L/R" if au.is_lateral else "-")
-        lines.append(
-            f"{au.number:>2} {side:<4} {au.name:<20} {au.region:<6} {_channel_text(au.channels)}"
+        head = f"{au.number:>2} {side:<4} {au.name:<20} {au.region:<6} "
+        lines += textwrap.wrap(
+            _channel_text(au.channels), CATALOGUE_WIDTH, initial_indent=head,
+            subsequent_indent=" " * len(head), break_on_hyphens=False,
         )
     return "\n".join(lines)
+
+
+CATALOGUE_WIDTH = 120
+"""Characters per line of ``catalogue_text``."""

@@ -166,12 +166,13 @@ def test_zones_stand_in_only_for_missing_muscles():
 def test_catalogue_text_lists_every_au_and_is_the_docstring_table():
     text = facs.catalogue_text()
     lines = text.splitlines()
-    assert len(lines) == len(facs.AU_NUMBERS) + 1
-    for line, number in zip(lines[1:], facs.AU_NUMBERS, strict=True):
+    rows = [line for line in lines[1:] if line[:2].strip()]  # not a row's continuation
+    assert len(rows) == len(facs.AU_NUMBERS)
+    for line, number in zip(rows, facs.AU_NUMBERS, strict=True):
         assert line.split()[0] == str(number)
         assert facs.ACTION_UNITS[number].name in line
     assert all(line in facs.__doc__ for line in lines), "module docstring table is stale"
-    assert all(len(line) <= 120 for line in lines)
+    assert all(len(line) <= facs.CATALOGUE_WIDTH for line in lines)
 
 
 # --------------------------------------------------------------------------- keys

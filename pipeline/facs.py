@@ -649,8 +649,10 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
         "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 0.9, "7": 0.3, "20": 0.8, "26": 0.6},
-        # A glare (5 with 4) and tightly pressed lips: anger needs the mouth.
-        "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "23": 1.0},
+        # A glare (5 with 4) and tightly pressed lips: anger needs the mouth. The chin
+        # raiser at 0.3 (EMFACS's 4+5+7+17+23; the seed's "pressed lips with a bulging
+        # chin") tenses the mouth; at 0.5, on top of 23, the lower lip folds (22.1 deg).
+        "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "17": 0.3, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
         # EMFACS: R12A + R14A; raised so that it shows (see the module docstring). Both at
         # 1.0 fold the cheek 16-19 mm beside the corner (16 flipped faces); 0.9 + 0.7 do not.

@@ -434,7 +434,7 @@ def mouth_cavity_sdf(p: Array, hp: HeadParams) -> Array:
     front = p[:, 2] - (teeth_front_z(hp, np.clip(x, -0.03, 0.03)) + F32(0.0008 - 0.0015))
     cup = np.maximum(cup, front)
     # Under the lower lip the skin of the mentolabial sulcus curves back to the rim's
-    # depth (0.2 mm from it): a lip raiser that drew that skin back 0.2 mm showed the
+    # depth (0.03 mm under it): a lip raiser that drew that skin back showed the
     # red wall through it. Keep the cup CAVITY_CLEARANCE inside the closed head.
     cup = np.maximum(cup, head_sdf(p, hp, mouth_open=False) + F32(CAVITY_CLEARANCE))
     return smin(cup, tongue_sdf(p, hp), 0.004).astype(F32)

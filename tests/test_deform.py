@@ -8,7 +8,7 @@ from helpers import REPO, rng
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import config, deform, rig, timeline
+from pipeline import config, deform, facs, rig, timeline
 
 
 @pytest.fixture(scope="module")
@@ -343,8 +343,6 @@ def test_apply_rejects_factors_of_another_rig(face):
 def test_upper_lip_raisers_leave_the_skin_under_the_lower_lip(head, au, lip_rise_mm):
     # The levators' falloff reaches 24 mm past the upper lip; between the lower lip's group
     # and the chin's, the mentolabial sulcus rose 3.2 mm at AU 10 while the lower lip stayed.
-    from pipeline import facs
-
     p = head.skin.positions.astype(np.float64)
     ibug = head.landmarks["ibug68"]
     factors = facs.channel_factors({facs.parse_au(au): 1.0}, head.channel_names)

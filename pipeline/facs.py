@@ -641,8 +641,12 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "happiness": {"1": 0.05, "6": 0.7, "12": 1.0, "14": 0.25},
         # Inner brow corners up, corners down, lips tight.
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8, "23": 0.35},
-        # Inner brows down, squint, nose wrinkle, upper lip up to one side, chin up.
-        "disgust": {"4": 0.7, "44": 0.7, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.6},
+        # Inner brows down, squint, nose wrinkle, upper lip up to one side, chin up. AU 44
+        # at 0.35 (was 0.7): on top of AU 9's lower-lid raise, 0.7 shut the eyes, where the
+        # seed's eyes keep a "squinting gaze". AU 4 at 0.5 and 17 at 0.3 (were 0.7, 0.6):
+        # the seed lowers the brows "mainly at the inner corners" and pushes the lower lip
+        # up "slightly"; at 0.7 the brow gave anger's glare.
+        "disgust": {"4": 0.5, "44": 0.35, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.3},
     },
     "emfacs": {
         "happiness": {"6": 0.7, "12": 1.0},

@@ -134,7 +134,7 @@ emotion    thesis                                       emfacs
 =========  ===========================================  =================================
 surprise   1, 2, 5, 15, 16, 20, 26                      1 + 2 + 5B + 26
 fear       1, 2, 4, 5, 15, 20, 26                       1 + 2 + 4 + 5 + 7 + 20 + 26
-anger      2, 4, 7, 9, 10, 20, 26                       4 + 5 + 7 + 23
+anger      2, 4, 7, 9, 10, 20, 26                       4 + 5 + 7 + 17 + 23
 happiness  1, 6, 12, 14                                 6 + 12
 sadness    1, 4, 15, 23                                 1 + 4 + 15
 disgust    4, 44, 9, R10 > L10, 17 (section 1.2.1)      9 + 15 + 16
@@ -629,11 +629,15 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # bared above the iris): at E, stacked under AU 1's pull on the lid, it creased the
         # skin under the brow (fold angle 23.9 deg, 20.9 at 0.9).
         "fear": {"1": 1.0, "2": 0.6, "4": 0.5, "5": 0.9, "15": 0.3, "20": 0.7, "26": 0.6},
-        # Brows down and together, lids tight from below, upper lip raised; AU 2 and the
-        # jaw only at a trace (raised outer brows and an open jaw read as surprise). AU 7
-        # at 0.35 (was 0.7): the seed's angry eye is "wide open" under the lowered brow,
-        # and at 0.7 it narrowed to a squint.
-        "anger": {"2": 0.05, "4": 1.0, "7": 0.35, "9": 0.3, "10": 0.45, "20": 0.3, "26": 0.05},
+        # Brows down and together, lids tight from below; AU 2 only at a trace (raised
+        # outer brows read as surprise). AU 7 at 0.35: the seed's angry eye is "wide open"
+        # under the lowered brow, and at 0.7 it narrowed to a squint. The mouth is the
+        # seed's shouting variant, "open, the upper lip curled, the lower lip straight",
+        # which is what the table's 10 + 20 + 26 make (its plain anger's closed, pressed
+        # mouth needs 23 or 24, which the table lacks). With 26 at a trace (it was 0.05,
+        # 10 0.45, 20 0.3) the lips only bared the teeth in a half-closed grimace. 20
+        # stays at 0.5: at 0.6 the stretched corners read as a grin.
+        "anger": {"2": 0.05, "4": 1.0, "7": 0.35, "9": 0.2, "10": 0.6, "20": 0.5, "26": 0.5},
         # Corners up toward the ears, cheeks push the lower lids up; brows inactive (1 trace).
         # AU 6 at 0.7: at E its lower lid rises 20 degrees and leaves a slit.
         # Table 1.2 has no lips-part AU for the prose's open smile: configs/happiness.yaml

@@ -336,7 +336,10 @@ def test_presets_show_the_cues_that_make_them_read():
         assert fear["frontalis_inner_left"] >= fear["frontalis_outer_left"]
         assert fear["corrugator_left"] > 0 and fear["eyelid_raise_left"] >= 0.75
         anger = f("anger", mapping)
-        assert anger["corrugator_right"] == 1.0 and anger["jaw_open"] <= 0.1
+        assert anger["corrugator_right"] == 1.0
+        # An open jaw under the lowered brows reads as surprise unless the upper lip
+        # curls over the teeth (the seed's shouting anger).
+        assert anger["jaw_open"] <= 0.1 or anger["levator_labii_right"] >= 0.5
         mouth = [v for k, v in anger.items() if channel_region(k) == "mouth"]
         assert max(mouth) >= 0.5, "anger needs the mouth as well as the brows"
         happy = f("happiness", mapping)

@@ -416,3 +416,55 @@ def test25_mouth_cavity_stays_inside_the_closed_head():
     depth = -sculpt.head_sdf(cv.astype(np.float32), HeadParams(), mouth_open=False)
     # Vertices sit on the marching-cubes surface, a fraction of its 0.5 mm step off.
     assert depth.min() > sculpt.CAVITY_CLEARANCE - 0.0002, depth.min()
+
+
+def _grid(n: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """A flat ``n`` x ``n`` vertex grid in z = 0, two faces per cell, wound toward +z."""
+    xs, ys = np.meshgrid(np.arange(n, dtype=float), np.arange(n, dtype=float))
+    p = np.stack([xs.ravel(), ys.ravel(), np.zeros(n * n)], axis=1)
+    f = []
+    for j in range(n - 1):
+        for i in range(n - 1):
+            a, b, c, d = j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i
+            f += [(a, b, c), (a, c, d)]
+    return p, np.array(f)
+
+
+def _canonical(faces) -> list[tuple[int, ...]]:
+    return sorted(tuple(np.roll(t, -int(np.argmin(t))).tolist()) for t in np.asarray(faces))
+
+
+def test26_unfold_faces_drops_a_folded_valence_3_vertex():
+    p, f = _grid()
+    n = len(p)
+    p = np.vstack([p, p[[6, 7, 12]].mean(axis=0)])  # split face (6, 7, 12) at its centre
+    f = np.vstack(
+        [np.delete(f, f.tolist().index([6, 7, 12]), axis=0), [[6, 7, n], [7, 12, n], [12, 6, n]]]
+    )
+    assert len(mesh.folded_faces(p, f)) == 0
+    mid = p[[7, 12]].mean(axis=0)
+    p[n] = mid + 0.2 * (mid - p[n])  # pushed across edge 7-12: face (7, 12, n) turns over
+    assert mesh.folded_faces(p, f).tolist() == [len(f) - 2]
+    v2, f2 = mesh.unfold_faces(p, f)
+    np.testing.assert_array_equal(v2, p[:n])
+    assert _canonical(f2) == _canonical(_grid()[1])
+
+
+def test27_unfold_faces_flips_the_edge_a_vertex_crossed():
+    p, f = _grid()
+    mid = p[[7, 12]].mean(axis=0)  # vertex 6 (interior, valence 6) crosses the
+    p[6] = mid + 0.15 * (mid - p[6])  # edge 7-12 of its face (6, 7, 12)
+    folded = mesh.folded_faces(p, f)
+    assert len(folded) == 1
+    v2, f2 = mesh.unfold_faces(p, f)
+    np.testing.assert_array_equal(v2, p)
+    assert len(f2) == len(f) and len(mesh.folded_faces(v2, f2)) == 0
+    assert (mesh.face_normals(v2, f2)[:, 2] > 0).all()
+    assert len(mesh.nonmanifold_edges(f2)) == 0
+
+
+def test28_skin_has_no_folded_faces(skin):
+    # A face folded onto the far side of its neighbours turns its vertices' normals away
+    # from the surface: a dark speck in every render (one sat beside the right nostril).
+    v, f, _ = skin
+    assert len(mesh.folded_faces(v, f)) == 0

@@ -125,6 +125,9 @@ def build_skin(bp: BuildParams, t0: float, verbose: bool):
     lo_f = mesh.flip_slivers(lo_v, lo_f)
     lo_v, lo_f = mesh.clean(lo_v, lo_f)
     lo_v, lo_f = _fix_nonmanifold(lo_v, lo_f)
+    # Last: the steps above leave a few faces folded onto the far side of their
+    # neighbours, each a dark speck in the shading (one beside the right nostril).
+    lo_v, lo_f = mesh.unfold_faces(lo_v, lo_f)
     _log(f"decimated: {len(lo_v)} vertices, {len(lo_f)} faces", t0, verbose)
     stats = {"highres_vertices": int(len(hi_v)), "highres_faces": int(len(hi_f))}
     return lo_v, lo_f, stats

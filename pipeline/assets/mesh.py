@@ -381,6 +381,17 @@ FLIP_MAX_BEND_DEG = 15.0
 the quad is nearly flat, so the flip changes the triangulation, not the surface."""
 
 
+def directed_edge_faces(faces: Array) -> dict[tuple[int, int], int]:
+    """Map each directed edge ``(u, v)`` of a consistently wound mesh to its face."""
+    f = np.asarray(faces, np.int64)
+    face_of = {}
+    for k in range(3):
+        tails, heads = f[:, k].tolist(), f[:, (k + 1) % 3].tolist()
+        for face, (u, v) in enumerate(zip(tails, heads, strict=True)):
+            face_of[(u, v)] = face
+    return face_of
+
+
 def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
     """Flip the edges of sliver faces where that makes both triangles rounder.
 
@@ -407,11 +418,7 @@ def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
 
     for _ in range(passes):
         quality = face_quality(p, f)
-        face_of = {}  # directed edge -> the face that has it
-        for k in range(3):
-            tails, heads = f[:, k].tolist(), f[:, (k + 1) % 3].tolist()
-            for face, (u, v) in enumerate(zip(tails, heads, strict=True)):
-                face_of[(u, v)] = face
+        face_of = directed_edge_faces(f)
         touched: set[int] = set()
         flips = 0
         order = np.argsort(quality, kind="stable")
@@ -450,6 +457,102 @@ def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
         if flips == 0:
             break
     return f
+
+
+def folded_faces(positions: Array, faces: Array) -> Array:
+    """Indices of the faces whose normal points against the sum of their edge
+    neighbours' normals: fold-overs, a face flipped onto the far side of its
+    neighbours. A face without neighbours is not folded."""
+    f = np.asarray(faces, np.int64)
+    n = face_normals(np.asarray(positions, np.float64), f)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(len(f)), 3)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    e, owner = e[order], owner[order]
+    pair = np.flatnonzero((e[1:] == e[:-1]).all(axis=1))  # manifold edges: two faces each
+    a, b = owner[pair], owner[pair + 1]
+    around = np.zeros_like(n)
+    np.add.at(around, a, n[b])
+    np.add.at(around, b, n[a])
+    return np.flatnonzero(np.einsum("ij,ij->i", n, around) < 0.0)
+
+
+def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array, Array]:
+    """Repair the fold-overs quadric decimation leaves (:func:`folded_faces`).
+
+    A folded face with an interior vertex of valence 3 loses that vertex: its three
+    faces become the triangle of its ring, wound as they were. Otherwise each of the
+    face's edges is offered for a flip, ``a b`` of ``(a, b, c)`` and ``(b, a, d)``
+    becoming ``c d``, taken when ``c d`` is not an edge yet and both new faces point
+    along the normals around the old pair. Positions stay; vertices left without a
+    face are dropped, so indices may shift.
+
+    Returns
+    -------
+    positions : (V', 3), faces : (F', 3) uint32
+    """
+    p = np.asarray(positions, np.float64)
+    f = np.asarray(faces, np.int64).copy()
+
+    def normal(tri) -> Array:
+        n = np.cross(p[tri[1]] - p[tri[0]], p[tri[2]] - p[tri[0]])
+        return n / max(float(np.linalg.norm(n)), 1e-30)
+
+    for _ in range(passes):
+        folded = folded_faces(p, f)
+        if len(folded) == 0:
+            break
+        face_of = directed_edge_faces(f)
+        faces_at: dict[int, list[int]] = {}
+        for face, tri in enumerate(f.tolist()):
+            for x in tri:
+                faces_at.setdefault(x, []).append(face)
+        fn = face_normals(p, f)
+        keep = np.ones(len(f), bool)
+        touched: set[int] = set()
+        for f1 in folded.tolist():
+            if f1 in touched:
+                continue
+            tri = f[f1].tolist()
+            done = False
+            for x in tri:
+                ring = faces_at[x]
+                if len(ring) != 3 or touched.intersection(ring):
+                    continue
+                nxt = {}  # the edge opposite x in each ring face, wound as the face
+                for face in ring:
+                    t = f[face].tolist()
+                    k = t.index(x)
+                    nxt[t[(k + 1) % 3]] = t[(k + 2) % 3]
+                a = next(iter(nxt))
+                if len(nxt) != 3 or nxt.get(nxt.get(nxt[a])) != a:
+                    continue  # x lies on the boundary
+                f[ring[0]] = (a, nxt[a], nxt[nxt[a]])
+                keep[ring[1:]] = False
+                touched.update(ring)
+                done = True
+                break
+            for k in range(3 if not done else 0):
+                a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
+                f2 = face_of.get((b, a))
+                if f2 is None or f2 in touched:
+                    continue
+                other = f[f2].tolist()
+                d = other[(other.index(a) + 1) % 3]
+                if d == c or (c, d) in face_of or (d, c) in face_of:
+                    continue
+                around = sum(fn[g] for x in (a, b, c, d) for g in faces_at[x] if g not in (f1, f2))
+                new1, new2 = np.array([c, a, d]), np.array([d, b, c])
+                if normal(new1) @ around <= 0.0 or normal(new2) @ around <= 0.0:
+                    continue
+                f[f1], f[f2] = new1, new2
+                touched.update((f1, f2))
+                break
+        if not touched:
+            break
+        f = f[keep]
+    v, f, _ = remove_unreferenced(np.asarray(positions), f)
+    return v, f
 
 
 def relax_slivers(fn: SDF, positions: Array, faces: Array, iterations: int = 8) -> Array:

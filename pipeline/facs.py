@@ -44,7 +44,7 @@ this table is the code's):
 
 AU side name                 region channels (weight)
  1 L/R  Inner Brow Raiser    brow   frontalis_inner_* 1, secondary_frontalis_* 0.4, brow_inner 0.3
- 2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.5, brow_* 0.3
+ 2 L/R  Outer Brow Raiser    brow   frontalis_outer_* 1, frontalis_major_* 0.7, brow_* 0.3
  4 L/R  Brow Lowerer         brow   corrugator_* 1, lateral_corrugator_* 0.6, depressor_supercilii_* 1
  5 L/R  Upper Lid Raiser     lids   eyelid_raise_* 1
  6 L/R  Cheek Raiser         cheek  orbicularis_oculi_orbital_* 1, eyelid_lower_raise_* 1, eyelid_close_* 0.15
@@ -267,8 +267,10 @@ _CATALOGUE = (
     _au(1, "Inner Brow Raiser", "brow", True,
         {"frontalis_inner": 1.0, "secondary_frontalis": 0.4, "brow_inner": 0.3},
         "frontalis, pars medialis"),
+    # frontalis_major 0.7 (was 0.5): at 0.5 the outer brow rose 4.9 % IOD on the
+    # rebuilt skin, under the 5 % target; a stronger frontalis_outer folds the temple.
     _au(2, "Outer Brow Raiser", "brow", True,
-        {"frontalis_outer": 1.0, "frontalis_major": 0.5, "brow": 0.3},
+        {"frontalis_outer": 1.0, "frontalis_major": 0.7, "brow": 0.3},
         "frontalis, pars lateralis"),
     _au(4, "Brow Lowerer", "brow", True,
         {"corrugator": 1.0, "lateral_corrugator": 0.6, "depressor_supercilii": 1.0},

@@ -392,6 +392,24 @@ def directed_edge_faces(faces: Array) -> dict[tuple[int, int], int]:
     return face_of
 
 
+def _flip_quad(
+    faces: Array, face_of: dict, f1: int, k: int, touched: set[int]
+) -> tuple[int, int, int, int, int] | None:
+    """The flip of edge ``k`` of face ``f1``: edge ``a b`` of ``(a, b, c)`` and its
+    neighbour ``(b, a, d)`` (face ``f2``), as ``(a, b, c, d, f2)``; None when the edge is
+    on the boundary, ``f2`` is in ``touched`` or ``c d`` is already an edge."""
+    tri = faces[f1].tolist()
+    a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
+    f2 = face_of.get((b, a))
+    if f2 is None or f2 in touched:
+        return None
+    other = faces[f2].tolist()
+    d = other[(other.index(a) + 1) % 3]
+    if d == c or (c, d) in face_of or (d, c) in face_of:
+        return None
+    return a, b, c, d, f2
+
+
 def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
     """Flip the edges of sliver faces where that makes both triangles rounder.
 
@@ -428,14 +446,10 @@ def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
             tri = f[f1].tolist()
             lengths = [np.linalg.norm(p[tri[(k + 1) % 3]] - p[tri[k]]) for k in range(3)]
             for k in np.argsort(lengths, kind="stable")[::-1].tolist():
-                a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
-                f2 = face_of.get((b, a))
-                if f2 is None or f2 in touched:
+                quad = _flip_quad(f, face_of, f1, k, touched)
+                if quad is None:
                     continue
-                other = f[f2].tolist()
-                d = other[(other.index(a) + 1) % 3]
-                if d == c or (c, d) in face_of or (d, c) in face_of:
-                    continue
+                a, b, c, d, f2 = quad
                 n1, n2 = normal(f[f1]), normal(f[f2])
                 new1, new2 = np.array([c, a, d]), np.array([d, b, c])
                 m1, m2 = normal(new1), normal(new2)
@@ -533,14 +547,10 @@ def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array
                 done = True
                 break
             for k in range(3 if not done else 0):
-                a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
-                f2 = face_of.get((b, a))
-                if f2 is None or f2 in touched:
+                quad = _flip_quad(f, face_of, f1, k, touched)
+                if quad is None:
                     continue
-                other = f[f2].tolist()
-                d = other[(other.index(a) + 1) % 3]
-                if d == c or (c, d) in face_of or (d, c) in face_of:
-                    continue
+                a, b, c, d, f2 = quad
                 around = sum(fn[g] for x in (a, b, c, d) for g in faces_at[x] if g not in (f1, f2))
                 new1, new2 = np.array([c, a, d]), np.array([d, b, c])
                 if normal(new1) @ around <= 0.0 or normal(new2) @ around <= 0.0:

@@ -392,6 +392,17 @@ def directed_edge_faces(faces: Array) -> dict[tuple[int, int], int]:
     return face_of
 
 
+def _unlink(face_of: dict, tri) -> None:
+    a, b, c = (int(x) for x in tri)
+    for edge in ((a, b), (b, c), (c, a)):
+        face_of.pop(edge, None)
+
+
+def _link(face_of: dict, tri, face: int) -> None:
+    a, b, c = (int(x) for x in tri)
+    face_of[(a, b)] = face_of[(b, c)] = face_of[(c, a)] = face
+
+
 def _flip_quad(
     faces: Array, face_of: dict, f1: int, k: int, touched: set[int]
 ) -> tuple[int, int, int, int, int] | None:
@@ -460,11 +471,11 @@ def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
                 worst_new = face_quality(p, np.stack([new1, new2])).min()
                 if worst_new <= 1.2 * min(quality[f1], quality[f2]):
                     continue
+                _unlink(face_of, f[f1])
+                _unlink(face_of, f[f2])
                 f[f1], f[f2] = new1, new2
-                for u, v in ((a, b), (b, c), (c, a), (b, a), (a, d), (d, b)):
-                    face_of.pop((u, v), None)
-                for face, (x, y, z) in ((f1, new1.tolist()), (f2, new2.tolist())):
-                    face_of[(x, y)] = face_of[(y, z)] = face_of[(z, x)] = face
+                _link(face_of, new1, f1)
+                _link(face_of, new2, f2)
                 touched.update((f1, f2))
                 flips += 1
                 break
@@ -541,7 +552,10 @@ def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array
                 a = next(iter(nxt))
                 if len(nxt) != 3 or nxt.get(nxt.get(nxt[a])) != a:
                     continue  # x lies on the boundary
+                for face in ring:
+                    _unlink(face_of, f[face])
                 f[ring[0]] = (a, nxt[a], nxt[nxt[a]])
+                _link(face_of, f[ring[0]], ring[0])
                 keep[ring[1:]] = False
                 touched.update(ring)
                 done = True
@@ -555,7 +569,11 @@ def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array
                 new1, new2 = np.array([c, a, d]), np.array([d, b, c])
                 if normal(new1) @ around <= 0.0 or normal(new2) @ around <= 0.0:
                     continue
+                _unlink(face_of, f[f1])
+                _unlink(face_of, f[f2])
                 f[f1], f[f2] = new1, new2
+                _link(face_of, new1, f1)
+                _link(face_of, new2, f2)
                 touched.update((f1, f2))
                 break
         if not touched:

@@ -403,6 +403,16 @@ def _link(face_of: dict, tri, face: int) -> None:
     face_of[(a, b)] = face_of[(b, c)] = face_of[(c, a)] = face
 
 
+def _apply_flip(faces: Array, face_of: dict, pair, new, touched: set[int]) -> None:
+    """Replace faces ``pair`` by the triangles ``new`` in place, in ``face_of`` too."""
+    for face in pair:
+        _unlink(face_of, faces[face])
+    for face, tri in zip(pair, new, strict=True):
+        faces[face] = tri
+        _link(face_of, tri, face)
+    touched.update(pair)
+
+
 def _flip_quad(
     faces: Array, face_of: dict, f1: int, k: int, touched: set[int]
 ) -> tuple[int, int, int, int, int] | None:
@@ -471,12 +481,7 @@ def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
                 worst_new = face_quality(p, np.stack([new1, new2])).min()
                 if worst_new <= 1.2 * min(quality[f1], quality[f2]):
                     continue
-                _unlink(face_of, f[f1])
-                _unlink(face_of, f[f2])
-                f[f1], f[f2] = new1, new2
-                _link(face_of, new1, f1)
-                _link(face_of, new2, f2)
-                touched.update((f1, f2))
+                _apply_flip(f, face_of, (f1, f2), (new1, new2), touched)
                 flips += 1
                 break
         if flips == 0:
@@ -569,12 +574,7 @@ def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array
                 new1, new2 = np.array([c, a, d]), np.array([d, b, c])
                 if normal(new1) @ around <= 0.0 or normal(new2) @ around <= 0.0:
                     continue
-                _unlink(face_of, f[f1])
-                _unlink(face_of, f[f2])
-                f[f1], f[f2] = new1, new2
-                _link(face_of, new1, f1)
-                _link(face_of, new2, f2)
-                touched.update((f1, f2))
+                _apply_flip(f, face_of, (f1, f2), (new1, new2), touched)
                 break
         if not touched:
             break

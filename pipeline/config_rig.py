@@ -224,7 +224,7 @@ would pair 28 million vertices (7 million at 8 mm), so ``smooth_fields`` pools t
 (``muscles.POOLED_SIGMA_MIN``): the rig build takes 6.1 s, not 12.3 (4.8 at 8 mm), and
 MediaPipe's aperture change reads 40.0 %. These figures are for AU 6 with the whole
 orbicularis ring at 0.4; with ``eyelid_close`` at 0.15 instead (``facs``), 19.1 deg and
-51.8 %."""
+51.8 %, and 54.7 % on the skin without fold-overs (``mesh.unfold_faces``)."""
 
 FOREHEAD_SLIDE_SIGMA = 0.012
 """Metres: frontalis inner and outer slide along the forehead's normals averaged over

@@ -96,21 +96,6 @@ class Smoothness:
     max_dihedral_change_deg: float  # the plain figure, reported
 
 
-def interior_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Edges shared by exactly two faces: ``(E, 2)`` vertex pairs and ``(E, 2)`` face pairs."""
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    owner = np.tile(np.arange(len(faces)), 3)
-    key = np.sort(edges, axis=1)
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    key, owner = key[order], owner[order]
-    same = np.all(key[1:] == key[:-1], axis=1)
-    # An edge of three or more faces (non-manifold) would pair arbitrarily: leave it out.
-    before = np.r_[False, same[:-1]]
-    after = np.r_[same[1:], False]
-    pair = same & ~before & ~after
-    return key[:-1][pair], np.column_stack([owner[:-1][pair], owner[1:][pair]])
-
-
 def dihedral(normals: np.ndarray, face_pairs: np.ndarray) -> np.ndarray:
     """Angle (rad) between the normals of each face pair, ``(..., E)``."""
     dot = (normals[..., face_pairs[:, 0], :] * normals[..., face_pairs[:, 1], :]).sum(-1)
@@ -133,7 +118,7 @@ class FoldMeasure:
         self.rest = np.asarray(rest, np.float64)
         self.faces = np.asarray(faces, np.int64)
         self.regular = mesh.face_quality(self.rest, self.faces) >= MIN_QUALITY
-        edges, pairs = interior_edges(self.faces)
+        edges, pairs = mesh.interior_edges(self.faces)
         keep = self.regular[pairs].all(axis=1)
         self.edges, self.pairs = edges[keep], pairs[keep]
         self.normals = mesh.face_normals(self.rest, self.faces)

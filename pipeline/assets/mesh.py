@@ -255,6 +255,21 @@ def vertex_normals(positions: Array, faces: Array) -> Array:
     return out.astype(np.float32)
 
 
+def interior_edges(faces: Array) -> tuple[Array, Array]:
+    """Edges shared by exactly two faces: ``(E, 2)`` vertex pairs and ``(E, 2)`` face pairs."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    owner = np.tile(np.arange(len(faces)), 3)
+    key = np.sort(edges, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, owner = key[order], owner[order]
+    same = np.all(key[1:] == key[:-1], axis=1)
+    # An edge of three or more faces (non-manifold) would pair arbitrarily: leave it out.
+    before = np.r_[False, same[:-1]]
+    after = np.r_[same[1:], False]
+    pair = same & ~before & ~after
+    return key[:-1][pair], np.column_stack([owner[:-1][pair], owner[1:][pair]])
+
+
 def boundary_edges(faces: Array) -> Array:
     """Edges used by exactly one face, ``(B, 2)`` with the face's orientation."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]).astype(np.int64)
@@ -392,6 +407,12 @@ def directed_edge_faces(faces: Array) -> dict[tuple[int, int], int]:
     return face_of
 
 
+def _unit_normal(positions: Array, tri) -> Array:
+    """Unit normal of one face ``tri`` (float64 positions)."""
+    n = np.cross(positions[tri[1]] - positions[tri[0]], positions[tri[2]] - positions[tri[0]])
+    return n / max(float(np.linalg.norm(n)), 1e-30)
+
+
 def _unlink(face_of: dict, tri) -> None:
     a, b, c = (int(x) for x in tri)
     for edge in ((a, b), (b, c), (c, a)):
@@ -451,10 +472,6 @@ def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
     f = np.asarray(faces, np.int64).copy()
     cos_bend = np.cos(np.radians(FLIP_MAX_BEND_DEG))
 
-    def normal(tri) -> Array:
-        n = np.cross(p[tri[1]] - p[tri[0]], p[tri[2]] - p[tri[0]])
-        return n / max(float(np.linalg.norm(n)), 1e-30)
-
     for _ in range(passes):
         quality = face_quality(p, f)
         face_of = directed_edge_faces(f)
@@ -471,9 +488,9 @@ def flip_slivers(positions: Array, faces: Array, passes: int = 6) -> Array:
                 if quad is None:
                     continue
                 a, b, c, d, f2 = quad
-                n1, n2 = normal(f[f1]), normal(f[f2])
+                n1, n2 = _unit_normal(p, f[f1]), _unit_normal(p, f[f2])
                 new1, new2 = np.array([c, a, d]), np.array([d, b, c])
-                m1, m2 = normal(new1), normal(new2)
+                m1, m2 = _unit_normal(p, new1), _unit_normal(p, new2)
                 if n1 @ n2 < cos_bend or m1 @ m2 < cos_bend:
                     continue
                 if m1 @ (n1 + n2) <= 0.0 or m2 @ (n1 + n2) <= 0.0:
@@ -495,12 +512,8 @@ def folded_faces(positions: Array, faces: Array) -> Array:
     neighbours. A face without neighbours is not folded."""
     f = np.asarray(faces, np.int64)
     n = face_normals(np.asarray(positions, np.float64), f)
-    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    owner = np.tile(np.arange(len(f)), 3)
-    order = np.lexsort((e[:, 1], e[:, 0]))
-    e, owner = e[order], owner[order]
-    pair = np.flatnonzero((e[1:] == e[:-1]).all(axis=1))  # manifold edges: two faces each
-    a, b = owner[pair], owner[pair + 1]
+    _, pairs = interior_edges(f)
+    a, b = pairs[:, 0], pairs[:, 1]
     around = np.zeros_like(n)
     np.add.at(around, a, n[b])
     np.add.at(around, b, n[a])
@@ -524,10 +537,6 @@ def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array
     p = np.asarray(positions, np.float64)
     f = np.asarray(faces, np.int64).copy()
 
-    def normal(tri) -> Array:
-        n = np.cross(p[tri[1]] - p[tri[0]], p[tri[2]] - p[tri[0]])
-        return n / max(float(np.linalg.norm(n)), 1e-30)
-
     for _ in range(passes):
         folded = folded_faces(p, f)
         if len(folded) == 0:
@@ -544,7 +553,6 @@ def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array
             if f1 in touched:
                 continue
             tri = f[f1].tolist()
-            done = False
             for x in tri:
                 ring = faces_at[x]
                 if len(ring) != 3 or touched.intersection(ring):
@@ -563,19 +571,21 @@ def unfold_faces(positions: Array, faces: Array, passes: int = 4) -> tuple[Array
                 _link(face_of, f[ring[0]], ring[0])
                 keep[ring[1:]] = False
                 touched.update(ring)
-                done = True
                 break
-            for k in range(3 if not done else 0):
-                quad = _flip_quad(f, face_of, f1, k, touched)
-                if quad is None:
-                    continue
-                a, b, c, d, f2 = quad
-                around = sum(fn[g] for x in (a, b, c, d) for g in faces_at[x] if g not in (f1, f2))
-                new1, new2 = np.array([c, a, d]), np.array([d, b, c])
-                if normal(new1) @ around <= 0.0 or normal(new2) @ around <= 0.0:
-                    continue
-                _apply_flip(f, face_of, (f1, f2), (new1, new2), touched)
-                break
+            else:  # no valence-3 vertex to drop: flip an edge
+                for k in range(3):
+                    quad = _flip_quad(f, face_of, f1, k, touched)
+                    if quad is None:
+                        continue
+                    a, b, c, d, f2 = quad
+                    around = sum(
+                        fn[g] for x in (a, b, c, d) for g in faces_at[x] if g not in (f1, f2)
+                    )
+                    new1, new2 = np.array([c, a, d]), np.array([d, b, c])
+                    if _unit_normal(p, new1) @ around <= 0 or _unit_normal(p, new2) @ around <= 0:
+                        continue
+                    _apply_flip(f, face_of, (f1, f2), (new1, new2), touched)
+                    break
         if not touched:
             break
         f = f[keep]

@@ -262,7 +262,7 @@ def wireframe_texture(
         np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1), axis=0
     )
     for a, b in edges:
-        draw.line([tuple(pixels[a]), tuple(pixels[b])], fill=20, width=3)
+        draw.line([tuple(pixels[a]), tuple(pixels[b])], fill=20, width=2)
     grey = np.asarray(image, np.float32) / 255.0
     linear = np.where(grey <= 0.04045, grey / 12.92, ((grey + 0.055) / 1.055) ** 2.4)
     return np.repeat(linear[..., None], 3, axis=2).astype(np.float32)
@@ -271,9 +271,10 @@ def wireframe_texture(
 def _wireframe_bitmap(rig: Rig) -> Any:
     import mitsuba as mi
 
-    texture = wireframe_texture(rig.skin.faces, rig.skin.uvs)
-    # Mitsuba's bitmap puts row 0 at v = 0, the texture has v = 1 on top: flip rows.
-    return mi.Bitmap(np.ascontiguousarray(texture[::-1]))
+    # Row 0 on top, as in the albedo images: ``mesh`` hands Mitsuba v' = 1 - v, and
+    # Mitsuba's bitmap samples row 0 at v' = 0. (Flipping the rows here, as before, put
+    # the mouth slit's empty UV patch on the forehead.)
+    return mi.Bitmap(wireframe_texture(rig.skin.faces, rig.skin.uvs))
 
 
 def zone_colours(influence: np.ndarray) -> np.ndarray:

@@ -1,6 +1,8 @@
-"""Scene-building helpers that need no renderer: camera placement, colours, textures."""
+"""Scene-building helpers that need no render: camera placement, colours, textures."""
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -40,6 +42,34 @@ def test_wireframe_texture_draws_edges_in_uv_space():
     assert tex[int(0.9 * 64), 32, 0] < background
     assert tex[32, int(0.1 * 64), 0] < background
     assert tex[40, 20, 0] == pytest.approx(background)  # inside the triangle, off its edges
+
+
+def test_wireframe_bitmap_is_dark_on_the_edges_where_mitsuba_samples_them():
+    """Sampled as Mitsuba samples it, at the texcoords ``scene.mesh`` hands it, the
+    wireframe base colour is dark halfway along an edge and clay grey at the point
+    mirrored across v = 0.5 (a bitmap flipped upside down has it the other way round)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from pipeline.rig import MeshPart
+
+    mi.set_variant("llvm_ad_rgb")
+    faces = np.array([[0, 1, 2]], np.uint32)
+    uvs = np.float32([[0.1, 0.1], [0.9, 0.1], [0.1, 0.9]])  # an edge along v = 0.1
+    part = MeshPart("skin", "skin", np.float32([[0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces, uvs)
+    bsdf = scene.skin_bsdf(SimpleNamespace(skin=part), "wireframe")
+    shape = scene.mesh(mi, part, bsdf)
+    texcoords = np.array(mi.traverse(shape)["vertex_texcoords"]).reshape(-1, 2)
+    on_edge = 0.5 * (texcoords[0] + texcoords[1])
+    mirrored = np.array([on_edge[0], 1.0 - on_edge[1]])
+    texture = mi.load_dict(bsdf["base_color"])
+
+    def grey(uv) -> float:
+        si = dr.zeros(mi.SurfaceInteraction3f)
+        si.uv = mi.Point2f(*map(float, uv))
+        return float(np.array(texture.eval(si))[0].ravel()[0])
+
+    assert grey(on_edge) < 0.5 * grey(mirrored)
 
 
 def test_environment_map_is_brighter_above_and_has_key_lobe():

@@ -146,7 +146,7 @@ The thesis' disgust is its prose: inner brows lowered (AU 4), squinting eyes (AU
 to one side (R10 stronger than L10), the lower lip pushed up (AU 17). The thesis treats
 contempt only as the mild end of disgust (brows at rest, upper lip raised to one
 side), without AUs, so ``thesis`` contempt is the EMFACS one. EMFACS writes contempt
-as R12A + R14A; a trace does not show on a render, so the preset uses R12 0.9 + R14 0.7
+as R12A + R14A; a trace does not show on a render, so the preset uses R12 1.0 + R14 0.7
 (a smirk: one corner tightened into a dimple and slightly raised).
 """
 
@@ -664,9 +664,11 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # chin") tenses the mouth; at 0.5, on top of 23, the lower lip folds (22.1 deg).
         "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "17": 0.3, "23": 1.0},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
-        # EMFACS: R12A + R14A; raised so that it shows (see the module docstring). Both at
-        # 1.0 fold the cheek 16-19 mm beside the corner (16 flipped faces); 0.9 + 0.7 do not.
-        "contempt": {"R12": 0.9, "R14": 0.7},
+        # EMFACS: R12A + R14A; raised so that it shows (see the module docstring). R14 at
+        # 1.0 folds the cheek 17 mm beside the corner (6 flipped faces); with R14 at 0.7,
+        # R12 at 1.0 (was 0.9, while the skin folded at it) peaks at 17.8 deg and lifts
+        # the corner a little more, which is what is left of the smirk at +30 deg yaw.
+        "contempt": {"R12": 1.0, "R14": 0.7},
     },
 }
 """Emotion presets as written: mapping -> emotion -> AU key -> intensity (number or letter)."""

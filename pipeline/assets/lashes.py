@@ -19,16 +19,11 @@ Array = np.ndarray
 
 RINGS = 6
 """Rings of three vertices along a strand; a tip vertex closes it."""
-UPPER_COUNT = 160
-"""Upper lashes per eye (an adult has 90-160). With 110 strands of 0.17 mm the lash line
-read as sparse, pale hairs: at 256 px the lid margin had no dark edge, and the eye lost
-its outline."""
+UPPER_COUNT = 110
 LOWER_COUNT = 48
 UPPER_LENGTH = 0.0092
 LOWER_LENGTH = 0.0050
-ROOT_RADIUS = 0.000105
-"""Strand radius at the root (0.21 mm across: a lash is 0.06-0.12 mm, and the strands
-stand for the two to three rows a real lid carries)."""
+ROOT_RADIUS = 0.000085
 
 
 def triangle_frames(a: Array, b: Array, c: Array) -> Array:

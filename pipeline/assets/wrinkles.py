@@ -250,7 +250,12 @@ def lower_lid(p: Array, q: Array, a: Anchors) -> Array:
 
 def nose(p: Array, q: Array, a: Anchors) -> Array:
     """Transverse lines over the nasal root that run obliquely down the nose's sides
-    ("bunny lines"), the nose wrinkler's deepest folds (AU 9)."""
+    ("bunny lines"), the nose wrinkler's deepest folds (AU 9).
+
+    0.8 mm deep over 1.0 mm (were 0.5 over 0.7): the seed gives disgust "the deepest
+    wrinkling along the nose", and at 0.5 mm these were finer than the glabella's lines
+    and hardly showed at 256 px. The wider crease keeps the normal's tilt inside the
+    bound of the other layers' kind (offset 0.63, nasolabial 0.55)."""
     x, y = q[:, 0], q[:, 1]
     h = np.zeros(len(p))
     top = a.nasion[1] + 0.0015
@@ -261,8 +266,8 @@ def nose(p: Array, q: Array, a: Anchors) -> Array:
         along = np.clip(0.75 + 0.4 * _noise1(p[:, 0] + 0.1 * i, 0.005, seed + 2), 0.3, 1.0)
         sides = 0.45 + 0.55 * smoothstep(0.0015, 0.006, x)
         reach = 0.0135 - 0.0015 * i
-        amp = 0.0005 * (1.0 - 0.12 * i) * along * sides * smoothstep(reach + 0.003, reach, x)
-        h += amp * crease(y - centre, 0.0007)
+        amp = 0.0008 * (1.0 - 0.12 * i) * along * sides * smoothstep(reach + 0.003, reach, x)
+        h += amp * crease(y - centre, 0.0010)
     return h * smoothstep(a.eye_inner[0] - 0.001, a.eye_inner[0] - 0.004, x)
 
 

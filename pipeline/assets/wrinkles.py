@@ -254,8 +254,8 @@ def nose(p: Array, q: Array, a: Anchors) -> Array:
 
     0.8 mm deep over 1.0 mm (were 0.5 over 0.7): the seed gives disgust "the deepest
     wrinkling along the nose", and at 0.5 mm these were finer than the glabella's lines
-    and hardly showed at 256 px. The wider crease keeps the normal's tilt inside the
-    bound of the other layers' kind (offset 0.63, nasolabial 0.55)."""
+    and hardly showed at 256 px. The wider crease keeps the normal map's largest offset
+    at 0.63, under test_wrinkles' 0.7 (0.8 mm over 0.7 mm reached 0.86; nasolabial 0.55)."""
     x, y = q[:, 0], q[:, 1]
     h = np.zeros(len(p))
     top = a.nasion[1] + 0.0015

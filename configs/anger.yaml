@@ -3,7 +3,7 @@
 # The seed's own set (table 1.2: AU 2, 4, 7, 9, 10, 20, 26, mapping `thesis`) cannot press
 # the lips: its raised upper lip (10, 9) and stretched, dropped mouth (20, 26) make a
 # snarl, and its outer brow raiser (2) works against the lowered brows. So this config
-# takes EMFACS's anger (4 + 5 + 7 + 23), which shows the seed's description.
+# takes EMFACS's anger (4 + 5 + 7 + 17 + 24), which shows the seed's description.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml
 job: anger

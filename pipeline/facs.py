@@ -134,7 +134,7 @@ emotion    thesis                                       emfacs
 =========  ===========================================  =================================
 surprise   1, 2, 5, 15, 16, 20, 26                      1 + 2 + 5B + 26
 fear       1, 2, 4, 5, 15, 20, 26                       1 + 2 + 4 + 5 + 7 + 20 + 26
-anger      2, 4, 7, 9, 10, 20, 26                       4 + 5 + 7 + 17 + 23
+anger      2, 4, 7, 9, 10, 20, 26                       4 + 5 + 7 + 17 + 24
 happiness  1, 6, 12, 14                                 6 + 12
 sadness    1, 4, 15, 23                                 1 + 4 + 15
 disgust    4, 44, 9, R10 > L10, 17 (section 1.2.1)      9 + 15 + 16
@@ -659,10 +659,12 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
         "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 0.9, "7": 0.3, "20": 0.8, "26": 0.6},
-        # A glare (5 with 4) and tightly pressed lips: anger needs the mouth. The chin
-        # raiser at 0.3 (EMFACS's 4+5+7+17+23; the seed's "pressed lips with a bulging
-        # chin") tenses the mouth; at 0.5, on top of 23, the lower lip folds (22.1 deg).
-        "anger": {"4": 1.0, "5": 0.5, "7": 0.8, "17": 0.3, "23": 1.0},
+        # A glare (5 with 4) and lips pressed together: anger needs the mouth. EMFACS's
+        # 4+5+7+17+24 (the seed's "pressed lips with a bulging chin"): 24 presses the
+        # lips and, with 17, turns them down over a raised chin, where 23 only thinned
+        # them and the face read as stern or calm. 17 at 0.4 and 24 at 0.8: at 0.5 + 1.0
+        # the skin under the lower lip creases (32 deg, 10 mm below it).
+        "anger": {"4": 1.0, "5": 0.7, "7": 0.8, "17": 0.4, "24": 0.8},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
         # EMFACS: R12A + R14A; raised so that it shows (see the module docstring). R14 at
         # 1.0 folds the cheek 17 mm beside the corner (6 flipped faces); with R14 at 0.7,

@@ -293,7 +293,7 @@ EMFACS = {
     "sadness": {1, 4, 15},
     "surprise": {1, 2, 5, 26},
     "fear": {1, 2, 4, 5, 7, 20, 26},
-    "anger": {4, 5, 7, 17, 23},  # one of EMFACS's anger prototypes (4+5+7+17+23)
+    "anger": {4, 5, 7, 17, 24},  # one of EMFACS's anger prototypes (4+5+7+17+24)
     "disgust": {9, 15, 16},
 }
 

@@ -138,15 +138,16 @@ anger      2, 4, 7, 9, 10, 20, 26                       4 + 5 + 7 + 17 + 24
 happiness  1, 6, 12, 14                                 6 + 12
 sadness    1, 4, 15, 23                                 1 + 4 + 15
 disgust    4, 44, 9, R10 > L10, 17 (section 1.2.1)      9 + 15 + 16
-contempt   = emfacs (not in the thesis)                 R12 + R14 (one-sided)
+contempt   R12, R14 (emfacs), 41, 64 (section 1.2.1)   R12 + R14 (one-sided)
 =========  ===========================================  =================================
 
 The thesis' disgust is its prose: inner brows lowered (AU 4), squinting eyes (AU 44,
 "škúliaci pohľad"), the deepest wrinkles along the nose (AU 9), the upper lip raised
 to one side (R10 stronger than L10), the lower lip pushed up (AU 17). The thesis treats
-contempt only as the mild end of disgust (brows at rest, upper lip raised to one
-side), without AUs, so ``thesis`` contempt is the EMFACS one. EMFACS writes contempt
-as R12A + R14A; a trace does not show on a render, so the preset uses R12 1.0 + R14 0.7
+contempt as the mild end of disgust without a row of AUs; of its look it says only that
+the lids can be partly closed, the eyes looking down. So ``thesis`` contempt is the
+EMFACS smirk with those eyes (AU 41 lid droop, AU 64 eyes down). EMFACS writes contempt
+as R12A + R14A; a trace does not show on a render, so both presets use R12 1.0 + R14 0.7
 (a smirk: one corner tightened into a dimple and slightly raised).
 """
 
@@ -653,6 +654,11 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # the seed lowers the brows "mainly at the inner corners" and pushes the lower lip
         # up "slightly"; at 0.7 the brow gave anger's glare.
         "disgust": {"4": 0.5, "44": 0.35, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.3},
+        # EMFACS's smirk with the eyes of the seed's contempt (section 1.2.1: "the lids can
+        # be partly closed, the eyes looking down"): 41 at 0.35 lowers the upper lids to the
+        # iris' top third, 64 at 0.3 turns the eyes 6 deg down. The smirk alone, under open
+        # lids, read as a friendly half-smile.
+        "contempt": {"R12": 1.0, "R14": 0.7, "41": 0.35, "64": 0.3},
     },
     "emfacs": {
         "happiness": {"6": 0.7, "12": 1.0},
@@ -674,7 +680,6 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
     },
 }
 """Emotion presets as written: mapping -> emotion -> AU key -> intensity (number or letter)."""
-PRESETS["thesis"]["contempt"] = PRESETS["emfacs"]["contempt"]
 
 _EMOTION_AUS: dict[str, dict[str, dict[AUKey, float]]] = {
     mapping: {

@@ -323,7 +323,10 @@ def test_emfacs_surprise_has_5b_and_contempt_is_one_sided():
     assert facs.emotion_aus("surprise", "emfacs")[AUKey(5)] == facs.INTENSITY_LETTERS["B"]
     contempt = facs.emotion_aus("contempt", "emfacs")
     assert set(contempt) == {AUKey(12, "R"), AUKey(14, "R")}
-    assert facs.emotion_aus("contempt", "thesis") == contempt
+    # The thesis adds its contempt's eyes (lids partly closed, looking down) to the smirk.
+    thesis = facs.emotion_aus("contempt", "thesis")
+    assert set(thesis) == set(contempt) | {AUKey(41), AUKey(64)}
+    assert all(thesis[key] == contempt[key] for key in contempt)
 
 
 def test_presets_show_the_cues_that_make_them_read():

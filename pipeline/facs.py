@@ -655,9 +655,10 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # up "slightly"; at 0.7 the brow gave anger's glare.
         "disgust": {"4": 0.5, "44": 0.35, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.3},
         # EMFACS's smirk with the eyes of the seed's contempt (section 1.2.1: "the lids can
-        # be partly closed, the eyes looking down"): 41 at 0.35 lowers the upper lids to the
-        # iris' top third, 64 at 0.3 turns the eyes 6 deg down. The smirk alone, under open
-        # lids, read as a friendly half-smile.
+        # be partly closed, the eyes looking down"): 41 at 0.35 narrows the eye to 81 % of
+        # its neutral aperture (bench_expressions, yaw 0; the smirk alone 93 %), 64 at 0.3
+        # turns the eyes 6 deg down. The smirk alone, under open lids, read as a friendly
+        # half-smile.
         "contempt": {"R12": 1.0, "R14": 0.7, "41": 0.35, "64": 0.3},
     },
     "emfacs": {
@@ -666,7 +667,7 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
         "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 0.9, "7": 0.3, "20": 0.8, "26": 0.6},
         # A glare (5 with 4) and lips pressed together: anger needs the mouth. EMFACS's
-        # 4+5+7+17+24 (the seed's "pressed lips with a bulging chin"): 24 presses the
+        # 4+5+7+17+24 (the seed's "slightly pressed lips with a bulging chin"): 24 presses the
         # lips and, with 17, turns them down over a raised chin, where 23 only thinned
         # them and the face read as stern or calm. 17 at 0.4 and 24 at 0.8: at 0.5 + 1.0
         # the skin under the lower lip creases (32 deg, 10 mm below it).

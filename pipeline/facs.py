@@ -654,12 +654,6 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # the seed lowers the brows "mainly at the inner corners" and pushes the lower lip
         # up "slightly"; at 0.7 the brow gave anger's glare.
         "disgust": {"4": 0.5, "44": 0.35, "9": 1.0, "R10": 1.0, "L10": 0.6, "17": 0.3},
-        # EMFACS's smirk with the eyes of the seed's contempt (section 1.2.1: "the lids can
-        # be partly closed, the eyes looking down"): 41 at 0.35 narrows the eye to 81 % of
-        # its neutral aperture (bench_expressions, yaw 0; the smirk alone 93 %), 64 at 0.3
-        # turns the eyes 6 deg down. The smirk alone, under open lids, read as a friendly
-        # half-smile.
-        "contempt": {"R12": 1.0, "R14": 0.7, "41": 0.35, "64": 0.3},
     },
     "emfacs": {
         "happiness": {"6": 0.7, "12": 1.0},
@@ -681,6 +675,11 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
     },
 }
 """Emotion presets as written: mapping -> emotion -> AU key -> intensity (number or letter)."""
+# EMFACS's smirk with the eyes of the seed's contempt (section 1.2.1: "the lids can be partly
+# closed, the eyes looking down"): 41 at 0.35 narrows the eye to 81 % of its neutral
+# aperture (bench_expressions, yaw 0; the smirk alone 93 %), 64 at 0.3 turns the eyes 6 deg
+# down. The smirk alone, under open lids, read as a friendly half-smile.
+PRESETS["thesis"]["contempt"] = {**PRESETS["emfacs"]["contempt"], "41": 0.35, "64": 0.3}
 
 _EMOTION_AUS: dict[str, dict[str, dict[AUKey, float]]] = {
     mapping: {

@@ -2,14 +2,16 @@
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
         [--panel 256] [--spp 64] [--only modes,lighting,emotions,atlas,identities] [--out docs]
-        [--mode clay]
+        [--mode clay] [--lighting studio]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
 (three-point, studio, environment), each panel the config's apex at ``size`` x ``size``;
 ``docs/emotions.jpg``, the seven emotion configs' apexes (rows) at camera yaw -30, -15,
 0, 15 and 30 deg (columns); and ``docs/au_atlas.jpg``, ``configs/examples/au_atlas.yaml``
 (neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel
-(``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show);
+(``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show;
+``--lighting studio``: ``emotions_studio.jpg`` and ``au_atlas_studio.jpg``, the configs'
+own preset replaced);
 ``docs/identities.jpg``, 16 identities (``identity.from_seed(0..15)``) of the happiness
 config, each neutral and at its apex, at ``panel`` x ``panel``, and
 ``docs/identity_fields.jpg``, the base head and each shape field at -1 and +1 (clay).
@@ -79,6 +81,9 @@ def main() -> None:
     p.add_argument("--mode", default="textured", choices=config.MODES,
                    help="render mode of the emotions and atlas sheets; another than textured "
                    "writes emotions_<mode>.jpg and au_atlas_<mode>.jpg (clay shows folds)")
+    p.add_argument("--lighting", choices=config.LIGHTING,
+                   help="lighting preset of the emotions and atlas sheets instead of the configs' "
+                   "own; writes emotions_<preset>.jpg and au_atlas_<preset>.jpg")
     args = p.parse_args()
     wanted = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = sorted(set(wanted) - set(SHEETS))
@@ -108,10 +113,12 @@ def main() -> None:
             print(f"wrote {args.out / sheet}.jpg")
 
     overrides = {"resolution": (args.panel, args.panel), "spp": args.spp}
-    suffix = "" if args.mode == "textured" else f"_{args.mode}"
+    suffix = ("" if args.mode == "textured" else f"_{args.mode}") + (
+        f"_{args.lighting}" if args.lighting else "")
+    style = {"mode": args.mode, **({"lighting": args.lighting} if args.lighting else {})}
 
     def in_mode(cfg):
-        return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, mode=args.mode))
+        return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, **style))
 
     if "emotions" in wanted:
         images, captions, built, first = [], [], None, None
@@ -125,8 +132,8 @@ def main() -> None:
         media.write_contact_sheet(
             args.out / f"emotions{suffix}.jpg", images, captions, columns=len(YAWS),
             max_width=full_width(len(YAWS), args.panel),
-            title=f"emotion apexes x camera yaw, {args.mode}, {args.panel}x{args.panel}, "
-            f"{args.spp} spp",
+            title=f"emotion apexes x camera yaw, {args.mode}, {cfg.render.lighting} light, "
+            f"{args.panel}x{args.panel}, {args.spp} spp",
         )
         print(f"wrote {args.out / f'emotions{suffix}.jpg'}")
     if "atlas" in wanted:
@@ -138,8 +145,8 @@ def main() -> None:
         media.write_contact_sheet(
             args.out / f"au_atlas{suffix}.jpg", images, list(expr.emotions), columns=columns,
             max_width=full_width(columns, args.panel),
-            title=f"AU atlas: neutral, then each AU at E, {args.mode}, {args.panel}x{args.panel}, "
-            f"{args.spp} spp",
+            title=f"AU atlas: neutral, then each AU at E, {args.mode}, "
+            f"{cfg.render.lighting} light, {args.panel}x{args.panel}, {args.spp} spp",
         )
         print(f"wrote {args.out / f'au_atlas{suffix}.jpg'}")
     if "identities" in wanted:

@@ -133,7 +133,7 @@ and together with wide lids for fear). See ``PRESETS`` for the numbers.
 emotion    thesis                                       emfacs
 =========  ===========================================  =================================
 surprise   1, 2, 5, 15, 16, 20, 26                      1 + 2 + 5B + 26
-fear       1, 2, 4, 5, 15, 20, 26                       1 + 2 + 4 + 5 + 7 + 20 + 26
+fear       1, 2, 4, 5, 15, 20, 26                       1 + 2 + 4 + 5 + 7 + 20 + 25 + 26
 anger      2, 4, 7, 9, 10, 20, 26                       4 + 5 + 7 + 17 + 24
 happiness  1, 6, 12, 14                                 6 + 12
 sadness    1, 4, 15, 23                                 1 + 4 + 15
@@ -659,7 +659,11 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         "happiness": {"6": 0.7, "12": 1.0},
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8},
         "surprise": {"1": 1.0, "2": 1.0, "5": "B", "26": 1.0},
-        "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 0.9, "7": 0.3, "20": 0.8, "26": 0.6},
+        # EMFACS's 1+2+4+5+20+25 (with 7's tense lower lid): the lips part and stretch
+        # back over the teeth while the jaw drops only a little (26 at 0.3). With 20 at
+        # 0.8 and the jaw at 0.6 and no 25 the mouth was surprise's open oval.
+        "fear": {"1": 1.0, "2": 0.6, "4": 0.6, "5": 0.9, "7": 0.3, "20": 1.0, "25": 1.0,
+                 "26": 0.3},
         # A glare (5 with 4) and lips pressed together: anger needs the mouth. EMFACS's
         # 4+5+7+17+24 (the seed's "slightly pressed lips with a bulging chin"): 24 presses the
         # lips and, with 17, turns them down over a raised chin, where 23 only thinned

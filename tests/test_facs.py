@@ -292,7 +292,7 @@ EMFACS = {
     "happiness": {6, 12},
     "sadness": {1, 4, 15},
     "surprise": {1, 2, 5, 26},
-    "fear": {1, 2, 4, 5, 7, 20, 26},
+    "fear": {1, 2, 4, 5, 7, 20, 25, 26},
     "anger": {4, 5, 7, 17, 24},  # one of EMFACS's anger prototypes (4+5+7+17+24)
     "disgust": {9, 15, 16},
 }

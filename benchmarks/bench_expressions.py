@@ -46,7 +46,8 @@ Usage::
 
 Writes ``benchmarks/results/bench_expressions.json`` (``--json`` elsewhere) and, for
 the surface AUs (6, 9, 11, 14, 18, 22, 23, 24, 28), ``<out>/crop_AU<n>.png``: the
-region at neutral, at E, and their difference x4, at yaw 0. ``--emotions`` renders
+region at neutral, at E, and their difference x4, at yaw 0, and all of them on one
+sheet, ``<out>/surface_crops.jpg``. ``--emotions`` renders
 only the apexes and writes ``<out>/<mapping>_<emotion>_yaw<+yy>.jpg`` (for a judge;
 the issue's protocol is ``--emotions --spp 36 --no-denoise --seed 0`` and seeds 1, 2).
 Needs the ``bench`` extra (``pip install -e '.[bench]'``). Exit status 1 if an AU
@@ -73,7 +74,7 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline import camera, config, facs, labels, outputs, render, rig, runner  # noqa: E402
+from pipeline import camera, config, facs, labels, media, outputs, render, rig, runner  # noqa: E402
 
 YAWS = (-30.0, -15.0, 0.0, 15.0, 30.0)
 APEX_TIME = 1.0
@@ -481,8 +482,9 @@ def describe(p0: np.ndarray, p: np.ndarray) -> dict[str, float]:
 
 
 def crop_png(path: Path, neutral: np.ndarray, posed: np.ndarray, p0: np.ndarray, region: str,
-             label: str, scale: int = 3) -> None:
-    """Neutral, E and |E - neutral| x4 of a landmark region side by side, upscaled."""
+             label: str, scale: int = 3) -> np.ndarray:
+    """Neutral, E and |E - neutral| x4 of a landmark region side by side, upscaled;
+    written to ``path`` and returned ``(H, W, 3) uint8`` for the sheet of all crops."""
     from PIL import Image, ImageDraw
 
     pts = p0[list(REGIONS[region])]
@@ -508,6 +510,7 @@ def crop_png(path: Path, neutral: np.ndarray, posed: np.ndarray, p0: np.ndarray,
     buffer = io.BytesIO()
     sheet.save(buffer, format="PNG")
     outputs.write_bytes(path, buffer.getvalue())
+    return np.asarray(sheet)
 
 
 def overlay_png(path: Path, image: np.ndarray, points: np.ndarray, scale: int = 3) -> None:
@@ -680,6 +683,8 @@ def main(argv=None) -> int:
         return 100.0 * (count(shot) - count(neutral)) / max(count(neutral), 1)
 
     au_results = []
+    crops: list[np.ndarray] = []  # the surface AUs' crop strips, for surface_crops.jpg
+    crop_names: list[str] = []
     for i, key in enumerate(keys):
         measure = MEASURES[key.number]
         per_yaw = {}
@@ -726,9 +731,16 @@ def main(argv=None) -> int:
         })
         if key.number in SURFACE_AUS and 0.0 in neutral_pts:
             j = yaws.index(0.0)
-            crop_png(args.out / f"crop_AU{key.number}.png", au_images[0][j].rgb,
-                     au_images[1 + i][j].rgb,
-                     neutral_pts[0.0], CROP_REGION[key.number], f"{key} at E")
+            crops.append(crop_png(args.out / f"crop_AU{key.number}.png", au_images[0][j].rgb,
+                                  au_images[1 + i][j].rgb,
+                                  neutral_pts[0.0], CROP_REGION[key.number], f"{key} at E"))
+            crop_names.append(f"{key} {key.unit.name}")
+    if crops:
+        media.write_contact_sheet(
+            args.out / "surface_crops.jpg", crops, crop_names, columns=1,
+            max_width=1200,
+            title=f"surface AUs at yaw 0: neutral, at E, |diff| x4 "
+            f"({args.resolution}^2, {args.spp} spp)")
 
     noise = {}  # the largest |value| any measure gives the reseeded neutral, per yaw
     for j, yaw in enumerate(yaws):

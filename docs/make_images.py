@@ -1,13 +1,16 @@
 """Regenerate the sheets in docs/: render modes, lighting presets, emotions x yaws, AU atlas.
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
-        [--panel 256] [--spp 64] [--only modes,lighting,emotions,atlas,identities] [--out docs]
+        [--panel 256] [--spp 64] [--only modes,lighting,emotions,neutral,atlas,identities]
+        [--out docs]
         [--mode clay] [--lighting studio]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
 (three-point, studio, environment), each panel the config's apex at ``size`` x ``size``;
 ``docs/emotions.jpg``, the seven emotion configs' apexes (rows) at camera yaw -30, -15,
-0, 15 and 30 deg (columns); and ``docs/au_atlas.jpg``, ``configs/examples/au_atlas.yaml``
+0, 15 and 30 deg (columns); ``docs/neutral.jpg``, the neutral face (the happiness
+config's first frame) under each lighting preset (rows) at the same yaws; and
+``docs/au_atlas.jpg``, ``configs/examples/au_atlas.yaml``
 (neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel
 (``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show;
 ``--lighting studio``: ``emotions_studio.jpg`` and ``au_atlas_studio.jpg``, the configs'
@@ -33,7 +36,7 @@ from pipeline import config, facs, identity, jit, media, outputs, render, rig, r
 
 jit.prepare_llvm()
 
-SHEETS = ("modes", "lighting", "emotions", "atlas", "identities")
+SHEETS = ("modes", "lighting", "emotions", "neutral", "atlas", "identities")
 IDENTITY_SEEDS = range(16)
 YAWS = (-30, -15, 0, 15, 30)
 ATLAS_CONFIG = ROOT / "configs" / "examples" / "au_atlas.yaml"
@@ -113,8 +116,8 @@ def main() -> None:
             print(f"wrote {args.out / sheet}.jpg")
 
     overrides = {"resolution": (args.panel, args.panel), "spp": args.spp}
-    suffix = ("" if args.mode == "textured" else f"_{args.mode}") + (
-        f"_{args.lighting}" if args.lighting else "")
+    mode_suffix = "" if args.mode == "textured" else f"_{args.mode}"
+    suffix = mode_suffix + (f"_{args.lighting}" if args.lighting else "")
     style = {"mode": args.mode, **({"lighting": args.lighting} if args.lighting else {})}
 
     def in_mode(cfg):
@@ -136,6 +139,23 @@ def main() -> None:
             f"{args.panel}x{args.panel}, {args.spp} spp",
         )
         print(f"wrote {args.out / f'emotions{suffix}.jpg'}")
+    if "neutral" in wanted:
+        cfg = in_mode(config.load(ROOT / "configs" / "happiness.yaml", overrides))
+        built = rig.build(cfg)
+        if np.any(runner.job_expression(cfg, built).au_values[0]):
+            raise SystemExit(f"{cfg.source}: frame 1 is not the neutral face")
+        images, captions = [], []
+        for preset in config.LIGHTING:
+            settings = dataclasses.replace(cfg.render, lighting=preset)
+            images += render_frames(cfg, built, settings, variant, [0], YAWS)
+            captions += [f"neutral, {preset}, yaw {yaw:+d}" for yaw in YAWS]
+        media.write_contact_sheet(  # its rows are the presets: no --lighting suffix
+            args.out / f"neutral{mode_suffix}.jpg", images, captions, columns=len(YAWS),
+            max_width=full_width(len(YAWS), args.panel),
+            title=f"neutral x lighting preset x camera yaw, {args.mode}, "
+            f"{args.panel}x{args.panel}, {args.spp} spp",
+        )
+        print(f"wrote {args.out / f'neutral{mode_suffix}.jpg'}")
     if "atlas" in wanted:
         cfg = in_mode(config.load(ATLAS_CONFIG, overrides))
         built = rig.build(cfg)

@@ -646,7 +646,8 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # Table 1.2 has no lips-part AU for the prose's open smile: configs/happiness.yaml
         # adds 25 and 26 to its pose.
         "happiness": {"1": 0.05, "6": 0.7, "12": 1.0, "14": 0.25},
-        # Inner brow corners up, corners down, lips tight.
+        # Inner brow corners up, corners down, lips tight. Table 1.2 has no AU for the
+        # prose's "eyes slightly closed": configs/sadness.yaml adds 41 to its pose.
         "sadness": {"1": 1.0, "4": 0.6, "15": 0.8, "23": 0.35},
         # Inner brows down, squint, nose wrinkle, upper lip up to one side, chin up. AU 44
         # at 0.35 (was 0.7): on top of AU 9's lower-lid raise, 0.7 shut the eyes, where the

@@ -2,8 +2,7 @@
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
         [--panel 256] [--spp 64] [--only modes,lighting,emotions,neutral,atlas,identities]
-        [--out docs]
-        [--mode clay] [--lighting studio]
+        [--out docs] [--mode clay] [--lighting studio]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
 (three-point, studio, environment), each panel the config's apex at ``size`` x ``size``;
@@ -120,13 +119,13 @@ def main() -> None:
     suffix = mode_suffix + (f"_{args.lighting}" if args.lighting else "")
     style = {"mode": args.mode, **({"lighting": args.lighting} if args.lighting else {})}
 
-    def in_mode(cfg):
+    def styled(cfg):  # --mode and --lighting on a config's render settings
         return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, **style))
 
     if "emotions" in wanted:
         images, captions, built, first = [], [], None, None
         for emotion in facs.EMOTIONS:
-            cfg = in_mode(config.load(ROOT / "configs" / f"{emotion}.yaml", overrides))
+            cfg = styled(config.load(ROOT / "configs" / f"{emotion}.yaml", overrides))
             if built is None or (cfg.asset, cfg.zones, cfg.mechanisms) != first:
                 built, first = rig.build(cfg), (cfg.asset, cfg.zones, cfg.mechanisms)
             apex = runner.job_expression(cfg, built).apex_frame
@@ -140,7 +139,7 @@ def main() -> None:
         )
         print(f"wrote {args.out / f'emotions{suffix}.jpg'}")
     if "neutral" in wanted:
-        cfg = in_mode(config.load(ROOT / "configs" / "happiness.yaml", overrides))
+        cfg = styled(config.load(ROOT / "configs" / "happiness.yaml", overrides))
         built = rig.build(cfg)
         if np.any(runner.job_expression(cfg, built).au_values[0]):
             raise SystemExit(f"{cfg.source}: frame 1 is not the neutral face")
@@ -157,7 +156,7 @@ def main() -> None:
         )
         print(f"wrote {args.out / f'neutral{mode_suffix}.jpg'}")
     if "atlas" in wanted:
-        cfg = in_mode(config.load(ATLAS_CONFIG, overrides))
+        cfg = styled(config.load(ATLAS_CONFIG, overrides))
         built = rig.build(cfg)
         expr = runner.job_expression(cfg, built)
         images = render_frames(cfg, built, cfg.render, variant, range(cfg.n_frames))
@@ -170,7 +169,7 @@ def main() -> None:
         )
         print(f"wrote {args.out / f'au_atlas{suffix}.jpg'}")
     if "identities" in wanted:
-        cfg = in_mode(config.load(ROOT / "configs" / "happiness.yaml", overrides))
+        cfg = styled(config.load(ROOT / "configs" / "happiness.yaml", overrides))
         base = rig.build(cfg)
         images, captions = [], []
         for seed in IDENTITY_SEEDS:

@@ -10,7 +10,10 @@ job: anger
 expression:
   mapping: emfacs
   poses:
-    apex: {emotion: anger}
+    # The seed's anger row has AU 9; at 0.4 it bunches the skin at the nose root and
+    # deepens the furrows beside the nose, as the lowered, drawn-together brows do on a
+    # glaring face. EMFACS's prototype has no 9, so the pose adds it.
+    apex: {emotion: anger, aus: {"9": 0.4}}
   keyframes:
     - {time: 0.0, pose: neutral, curve: smoothstep}
     - {time: 1.0, pose: apex, curve: linear}

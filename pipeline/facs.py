@@ -669,8 +669,11 @@ PRESETS: dict[str, dict[str, dict[str, float | str]]] = {
         # 4+5+7+17+24 (the seed's "slightly pressed lips with a bulging chin"): 24 presses the
         # lips and, with 17, turns them down over a raised chin, where 23 only thinned
         # them and the face read as stern or calm. 17 at 0.4 and 24 at 0.8: at 0.5 + 1.0
-        # the skin under the lower lip creases (32 deg, 10 mm below it).
-        "anger": {"4": 1.0, "5": 0.7, "7": 0.8, "17": 0.4, "24": 0.8},
+        # the skin under the lower lip creases (32 deg, 10 mm below it; adding 23 does the
+        # same). AU 5 at 0.5 and 7 at 1.0 (were 0.7, 0.8): the seed's angry eye is wide
+        # but "the lowered lid keeps the sclera from showing above the iris"; at 0.7 the
+        # sclera showed there, which is fear's cue.
+        "anger": {"4": 1.0, "5": 0.5, "7": 1.0, "17": 0.4, "24": 0.8},
         "disgust": {"9": 1.0, "15": 0.5, "16": 0.4},
         # EMFACS: R12A + R14A; raised so that it shows (see the module docstring). R14 at
         # 1.0 folds the cheek 17 mm beside the corner (6 flipped faces); with R14 at 0.7,

@@ -13,7 +13,7 @@ config's first frame) under each lighting preset (rows) at the same yaws; and
 (neutral, then every Action Unit at E), both at ``panel`` x ``panel`` per panel
 (``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show;
 ``--lighting studio``: ``emotions_studio.jpg`` and ``au_atlas_studio.jpg``, the configs'
-own preset replaced);
+own preset replaced; both restyle the identities sheet the same way);
 ``docs/identities.jpg``, 16 identities (``identity.from_seed(0..15)``) of the happiness
 config, each neutral and at its apex, at ``panel`` x ``panel``, and
 ``docs/identity_fields.jpg``, the base head and each shape field at -1 and +1 (clay).
@@ -81,11 +81,13 @@ def main() -> None:
     p.add_argument("--only", default=",".join(SHEETS), help=f"comma-separated of {SHEETS}")
     p.add_argument("--out", type=Path, default=ROOT / "docs", help="folder for the sheets")
     p.add_argument("--mode", default="textured", choices=config.MODES,
-                   help="render mode of the emotions and atlas sheets; another than textured "
-                   "writes emotions_<mode>.jpg and au_atlas_<mode>.jpg (clay shows folds)")
+                   help="render mode of the emotions, atlas and identities sheets; another "
+                   "than textured writes emotions_<mode>.jpg, au_atlas_<mode>.jpg and "
+                   "identities_<mode>.jpg (clay shows folds)")
     p.add_argument("--lighting", choices=config.LIGHTING,
-                   help="lighting preset of the emotions and atlas sheets instead of the configs' "
-                   "own; writes emotions_<preset>.jpg and au_atlas_<preset>.jpg")
+                   help="lighting preset of the emotions, atlas and identities sheets instead "
+                   "of the configs' own; writes emotions_<preset>.jpg, au_atlas_<preset>.jpg "
+                   "and identities_<preset>.jpg")
     args = p.parse_args()
     wanted = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = sorted(set(wanted) - set(SHEETS))

@@ -196,6 +196,9 @@ class DatasetConfig:
     """Distinct identities (identity seeds 0 .. identities-1); 0 renders the base head."""
     mapping: str = facs.DEFAULT_MAPPING
     emotions: tuple[tuple[str, float], ...] = tuple((e, 1.0) for e in DATASET_EMOTIONS)
+    presets: tuple[tuple[str, str, tuple[tuple[str, float], ...]], ...] = ()
+    """``dataset.presets``: (emotion, mapping, AU table at full intensity) for the emotions
+    whose preset is not ``mapping``'s own (another mapping, AUs added)."""
     intensity: tuple[float, float] = (0.3, 1.0)
     au_jitter: float = 0.15
     """Each preset AU is scaled by a uniform factor in [1 - au_jitter, 1 + au_jitter]."""
@@ -216,6 +219,17 @@ class DatasetConfig:
     val_fraction: float = 0.1
     """Share of identities (of samples when identities < 2) in the validation split."""
     segmentation: bool = True
+
+    def emotion_preset(self, emotion: str) -> tuple[str, dict[str, float]]:
+        """The mapping and the AU table at full intensity (canonical keys) that samples of
+        ``emotion`` scale: its ``presets`` entry, else ``mapping``'s preset (none for
+        neutral)."""
+        for name, mapping, table in self.presets:
+            if name == emotion:
+                return mapping, dict(table)
+        if emotion == DATASET_NEUTRAL:
+            return self.mapping, {}
+        return self.mapping, {str(k): v for k, v in facs.emotion_aus(emotion, self.mapping).items()}
 
 
 @dataclass(frozen=True)
@@ -777,6 +791,15 @@ DATASET = _section(
         _num(0.0, 1e6),
         "sampling weight per emotion (neutral included)",
         "^(" + "|".join(DATASET_EMOTIONS) + ")$",
+    ),
+    presets=_entries(
+        _section(
+            "this emotion's preset: the mapping it comes from, plus AUs at full intensity",
+            mapping=_choice(facs.MAPPINGS, doc="default: dataset.mapping"),
+            aus=_POSE_FIELDS["aus"],
+        ),
+        "per emotion, another preset than the mapping's (as the emotion configs' poses)",
+        "^(" + "|".join(facs.EMOTIONS) + ")$",
     ),
     intensity=_range(0.0, 1.0, _D.intensity),
     au_jitter=_num(0.0, 1.0, _D.au_jitter, "AU scale spread around the preset"),
@@ -1709,6 +1732,23 @@ def _dataset(ck: _Checker, value: Any) -> DatasetConfig | None:
             ck.fail(path + ("emotions",), "at least one emotion needs a weight above 0")
         emotions = tuple(picked) or emotions
 
+    mapping = ck.get(DATASET, spec, "mapping", path) or _D.mapping
+    presets = []
+    preset_fields = fields["presets"].item
+    for name, entry in ck.mapping(spec.get("presets"), path + ("presets",)).items():
+        epath = path + ("presets", name)
+        entry = ck.mapping(entry, epath, keys_of(preset_fields))  # type: ignore[arg-type]
+        if ck.choice(name, epath, facs.EMOTIONS) is None:
+            continue
+        own = ck.get(preset_fields, entry, "mapping", epath) if "mapping" in entry else mapping  # type: ignore[arg-type]
+        table = {str(k): v for k, v in facs.emotion_aus(name, own or mapping).items()}
+        for raw_key, amount in ck.mapping(entry.get("aus"), epath + ("aus",)).items():
+            key = _au_key(ck, raw_key, epath + ("aus", raw_key))
+            value = _amount(ck, amount, epath + ("aus", raw_key)) if key is not None else None
+            if key is not None and value is not None:
+                table[str(key)] = value
+        presets.append((name, own or mapping, tuple(table.items())))
+
     def choices(raw: Any, item: Spec, where: Path_, default: tuple[str, ...]) -> tuple[str, ...]:
         if raw is None:
             return default
@@ -1727,8 +1767,9 @@ def _dataset(ck: _Checker, value: Any) -> DatasetConfig | None:
         samples=int(samples or 1),
         seed=int(value("seed")),
         identities=int(value("identities")),
-        mapping=value("mapping"),
+        mapping=mapping,
         emotions=emotions,
+        presets=tuple(presets),
         intensity=ranged(spec, top_ranges, "intensity", path),
         au_jitter=float(value("au_jitter")),
         au_dropout=float(value("au_dropout")),

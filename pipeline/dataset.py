@@ -22,10 +22,11 @@ subset, order or process: shards and workers split the indices freely (``plan``,
 by sample), identity, emotion (by weight), intensity, head yaw/pitch/roll, gaze
 yaw/pitch, camera distance/yaw/pitch, lighting preset, its rotation about the vertical
 axis and the render mode; and from the AU stream, per preset AU a scale in
-[1 - au_jitter, 1 + au_jitter] and whether it drops out. Expression AUs come
-from the mapping's emotion presets (``facs.PRESETS``), so AUs co-occur as the emotion's
-do; head pose and gaze become AUs 51-56 and 61-64 at the angles ``pipeline.headpose``
-gives a full contraction.
+[1 - au_jitter, 1 + au_jitter] and whether it drops out. Expression AUs come from the
+mapping's emotion presets (``facs.PRESETS``), or from ``dataset.presets`` where it gives
+an emotion another mapping or adds AUs, so AUs co-occur as the emotion's do; head pose
+and gaze become AUs 51-56 and 61-64 at the angles ``pipeline.headpose`` gives a full
+contraction.
 
 With two or more identities the split is by identity (validation faces are never seen
 in training): ``round(identities * val_fraction)`` of them, at least one when
@@ -186,15 +187,16 @@ def draw(ds: DatasetConfig, index: int, val: frozenset[int] = frozenset()) -> Sa
     intensity = _uniform(rng, ds.intensity)
     aus: dict[str, float] = {}
     if emotion != DATASET_NEUTRAL:
-        preset = facs.emotion_aus(emotion, ds.mapping, intensity)
+        _, table = ds.emotion_preset(emotion)
+        preset = {key: value * intensity for key, value in table.items()}
         for key, value in preset.items():
             scale = 1.0 + ds.au_jitter * (2.0 * au_rng.random() - 1.0)
             dropped = au_rng.random() < ds.au_dropout
             if not dropped:
-                aus[str(key)] = float(np.clip(value * scale, 0.0, 1.0))
+                aus[key] = float(np.clip(value * scale, 0.0, 1.0))
         if not aus and preset:  # never an emotion label on a neutral face
             key, value = max(preset.items(), key=lambda kv: kv[1])
-            aus[str(key)] = float(np.clip(value, 0.0, 1.0))
+            aus[key] = float(np.clip(value, 0.0, 1.0))
     else:
         intensity = 0.0
     head = (_uniform(rng, ds.head_yaw), _uniform(rng, ds.head_pitch), _uniform(rng, ds.head_roll))
@@ -429,7 +431,7 @@ def input_hash(config: JobConfig, sample: Sample, asset_hash: str, versions: dic
     for part in (
         asset_hash,
         repr(sample),
-        repr(_dataset(config).mapping),
+        repr(_dataset(config).emotion_preset(sample.emotion)[0]),
         repr((config.camera.fov, config.camera.target)),
         repr(config.render),
         repr((config.output.kinds, config.output.jpg_quality, config.output.exr_half)),
@@ -451,7 +453,7 @@ def _write_sample(
         done.au_keys,
         done.au_values,
         sample.emotion,
-        _dataset(config).mapping,
+        _dataset(config).emotion_preset(sample.emotion)[0],
         done.camera,
         done.pose,
         done.rig.landmarks,

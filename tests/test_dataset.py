@@ -106,6 +106,28 @@ def test_samples_respect_every_bound(tmp_path):
     assert np.ptp([s.head[0] for s in samples]) > 10
 
 
+def test_presets_give_an_emotion_another_mapping_and_added_aus(tmp_path):
+    body = BOUNDED.replace("anger: 0}", "anger: 1, sadness: 1}") + textwrap.indent(
+        "presets:\n  anger: {mapping: thesis, aus: {9: 0.4}}\n  sadness: {aus: {41: C}}\n",
+        "      ",
+    )
+    ds = load(tmp_path, body).dataset
+    mapping, anger = ds.emotion_preset("anger")
+    thesis = {str(k): v for k, v in facs.emotion_aus("anger", "thesis").items()}
+    assert mapping == "thesis" and anger == {**thesis, "AU9": 0.4}  # 9 overrides the table's
+    mapping, sadness = ds.emotion_preset("sadness")
+    emfacs = {str(k): v for k, v in facs.emotion_aus("sadness", "emfacs").items()}
+    assert mapping == "emfacs" and sadness == {**emfacs, "AU41": facs.INTENSITY_LETTERS["C"]}
+    assert ds.emotion_preset("fear")[0] == "emfacs" and ds.emotion_preset("neutral")[1] == {}
+    drawn = [s for s in dataset.plan(load(tmp_path, body)) if s.emotion == "sadness"]
+    assert len(drawn) > 20
+    for s in drawn:  # the added AU scales, jitters and drops out as the preset's do
+        for key, value in s.aus:
+            expected = sadness[key] * s.intensity
+            assert expected * 0.9 - 1e-9 <= value <= min(expected * 1.1, 1.0) + 1e-9
+    assert any(dict(s.aus).get("AU41", 0) > 0 for s in drawn)
+
+
 def test_split_is_by_identity(tmp_path):
     cfg = load(tmp_path, BOUNDED)
     samples = dataset.plan(cfg)
@@ -130,6 +152,10 @@ def test_fixed_ranges_give_fixed_values(tmp_path):
         ("modes: [claay]", "(did you mean 'clay'?)"),
         ("identitys: 3", "dataset.identitys: unknown key 'identitys' (did you mean 'identities'?)"),
         ("emotions: {happiness: 0}", "dataset.emotions: at least one emotion needs a weight"),
+        ("presets: {neutral: {}}", "dataset.presets.neutral: 'neutral' is not one of anger"),
+        ("presets: {anger: {mapping: facsgen}}", "dataset.presets.anger.mapping: 'facsgen'"),
+        ("presets: {anger: {aus: {99: 1}}}", "dataset.presets.anger.aus.99: unknown AU 99"),
+        ("presets: {sadness: {aus: {41: 2}}}", "dataset.presets.sadness.aus.41: 2 is out of"),
     ],
 )
 def test_bad_dataset_sections_are_one_line_errors_with_a_position(tmp_path, line, message):

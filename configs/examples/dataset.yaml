@@ -9,6 +9,10 @@ dataset:
   identities: 8                 # identity seeds 0..7; the split is by identity
   mapping: thesis
   emotions: {neutral: 1, happiness: 1, sadness: 1, surprise: 1, fear: 1, anger: 1, disgust: 1, contempt: 1}
+  presets:                      # the emotion configs' apex poses, so the labels read as they do
+    happiness: {aus: {"10": 0.4, "25": 1.0, "26": 0.15}}   # configs/happiness.yaml: the open smile
+    sadness: {aus: {"41": 0.35}}                           # configs/sadness.yaml: lids lowered
+    anger: {mapping: emfacs, aus: {"9": 0.4}}              # configs/anger.yaml
   intensity: [0.4, 1.0]
   au_jitter: 0.15
   au_dropout: 0.1

@@ -1497,6 +1497,17 @@ def _emotion_name(ck: _Checker, value: Any, path: Path_) -> str | None:
     return value
 
 
+def _au_amounts(ck: _Checker, value: Any, path: Path_) -> dict[str, float]:
+    """An ``aus:`` mapping checked: canonical AU key -> intensity; bad entries are problems."""
+    out: dict[str, float] = {}
+    for raw_key, amount in ck.mapping(value, path).items():
+        key = _au_key(ck, raw_key, path + (raw_key,))
+        number = _amount(ck, amount, path + (raw_key,)) if key is not None else None
+        if key is not None and number is not None:
+            out[str(key)] = number
+    return out
+
+
 def _pose(
     ck: _Checker, spec: dict[str, Any], path: Path_, channels: tuple[str, ...], mapping: str
 ) -> Pose:
@@ -1524,11 +1535,7 @@ def _pose(
         for key in ("intensity", "blend"):
             if key in spec:
                 ck.fail(path + (key,), f"'{key}' goes with 'emotion'")
-    for raw_key, amount in ck.mapping(spec.get("aus"), path + ("aus",)).items():
-        key = _au_key(ck, raw_key, path + ("aus", raw_key))
-        value = _amount(ck, amount, path + ("aus", raw_key)) if key is not None else None
-        if key is not None and value is not None:
-            aus[str(key)] = value
+    aus.update(_au_amounts(ck, spec.get("aus"), path + ("aus",)))
     values: dict[str, float] = {}
     for channel, amount in ck.mapping(spec.get("channels"), path + ("channels",), channels).items():
         number = ck.check(_UNIT, amount, path + ("channels", channel))
@@ -1740,14 +1747,12 @@ def _dataset(ck: _Checker, value: Any) -> DatasetConfig | None:
         entry = ck.mapping(entry, epath, keys_of(preset_fields))  # type: ignore[arg-type]
         if ck.choice(name, epath, facs.EMOTIONS) is None:
             continue
-        own = ck.get(preset_fields, entry, "mapping", epath) if "mapping" in entry else mapping  # type: ignore[arg-type]
-        table = {str(k): v for k, v in facs.emotion_aus(name, own or mapping).items()}
-        for raw_key, amount in ck.mapping(entry.get("aus"), epath + ("aus",)).items():
-            key = _au_key(ck, raw_key, epath + ("aus", raw_key))
-            value = _amount(ck, amount, epath + ("aus", raw_key)) if key is not None else None
-            if key is not None and value is not None:
-                table[str(key)] = value
-        presets.append((name, own or mapping, tuple(table.items())))
+        own = mapping
+        if "mapping" in entry:
+            own = ck.get(preset_fields, entry, "mapping", epath) or mapping  # type: ignore[arg-type]
+        table = {str(k): v for k, v in facs.emotion_aus(name, own).items()}
+        table.update(_au_amounts(ck, entry.get("aus"), epath + ("aus",)))
+        presets.append((name, own, tuple(table.items())))
 
     def choices(raw: Any, item: Spec, where: Path_, default: tuple[str, ...]) -> tuple[str, ...]:
         if raw is None:

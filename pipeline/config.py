@@ -197,8 +197,8 @@ class DatasetConfig:
     mapping: str = facs.DEFAULT_MAPPING
     emotions: tuple[tuple[str, float], ...] = tuple((e, 1.0) for e in DATASET_EMOTIONS)
     presets: tuple[tuple[str, str, tuple[tuple[str, float], ...]], ...] = ()
-    """``dataset.presets``: (emotion, mapping, AU table at full intensity) for the emotions
-    whose preset is not ``mapping``'s own (another mapping, AUs added)."""
+    """``dataset.presets``: (emotion, its mapping, the AUs added at full intensity) for the
+    emotions whose preset is not ``mapping``'s own."""
     intensity: tuple[float, float] = (0.3, 1.0)
     au_jitter: float = 0.15
     """Each preset AU is scaled by a uniform factor in [1 - au_jitter, 1 + au_jitter]."""
@@ -224,12 +224,14 @@ class DatasetConfig:
         """The mapping and the AU table at full intensity (canonical keys) that samples of
         ``emotion`` scale: its ``presets`` entry, else ``mapping``'s preset (none for
         neutral)."""
-        for name, mapping, table in self.presets:
+        mapping, added = self.mapping, {}
+        for name, own, aus in self.presets:
             if name == emotion:
-                return mapping, dict(table)
+                mapping, added = own, dict(aus)
         if emotion == DATASET_NEUTRAL:
-            return self.mapping, {}
-        return self.mapping, {str(k): v for k, v in facs.emotion_aus(emotion, self.mapping).items()}
+            return mapping, {}
+        table = {str(k): v for k, v in facs.emotion_aus(emotion, mapping).items()}
+        return mapping, {**table, **added}
 
 
 @dataclass(frozen=True)
@@ -1750,9 +1752,8 @@ def _dataset(ck: _Checker, value: Any) -> DatasetConfig | None:
         own = mapping
         if "mapping" in entry:
             own = ck.get(preset_fields, entry, "mapping", epath) or mapping  # type: ignore[arg-type]
-        table = {str(k): v for k, v in facs.emotion_aus(name, own).items()}
-        table.update(_au_amounts(ck, entry.get("aus"), epath + ("aus",)))
-        presets.append((name, own, tuple(table.items())))
+        added = _au_amounts(ck, entry.get("aus"), epath + ("aus",))
+        presets.append((name, own, tuple(added.items())))
 
     def choices(raw: Any, item: Spec, where: Path_, default: tuple[str, ...]) -> tuple[str, ...]:
         if raw is None:

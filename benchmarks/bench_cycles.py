@@ -80,7 +80,10 @@ def have_bpy() -> bool:
 
 def scene_inputs(config_path: str, resolution: int) -> dict:
     """Posed meshes, camera, lights and texture paths of the config's apex frame."""
-    from pipeline import camera, config, rig, runner, scene
+    from pipeline import config
+    from pipeline.face import rig
+    from pipeline.jobs import runner
+    from pipeline.render import camera, scene
 
     cfg = config.load(config_path, {"resolution": [resolution, resolution]})
     cfg = dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, max_depth=MITSUBA_DEPTH))
@@ -153,7 +156,7 @@ def mean_flip(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> flo
     """Mean LDR FLIP over ``mask`` of the images as sRGB over black."""
     import flip_evaluator
 
-    from pipeline.outputs import srgb_from_linear
+    from pipeline.outputs.writers import srgb_from_linear
 
     def ldr(rgba: np.ndarray) -> np.ndarray:
         return srgb_from_linear(rgba[..., :3]).astype(np.float32) / 255.0
@@ -223,7 +226,7 @@ class Mimika:
     """One scene (full or lambert) of Mimika's renderer, timed by spp."""
 
     def __init__(self, inputs: dict, full: bool):
-        from pipeline import render
+        from pipeline.render import render
 
         cfg = inputs["cfg"]
         self.inputs, self.full = inputs, full
@@ -235,7 +238,7 @@ class Mimika:
         if not full:
             import mitsuba as mi
 
-            from pipeline import scene
+            from pipeline.render import scene
 
             d = scene.scene_dict(mi, inputs["rig"], cfg.camera, cfg.render)
             for part in scene.rendered_parts(inputs["rig"], cfg.render):
@@ -263,7 +266,7 @@ class Mimika:
         # at 256^2), an error floor under every denoised frame.
         self.renderer.set_pose(self.skin, self.parts)
         self.renderer.params.update()
-        from pipeline import runner
+        from pipeline.jobs import runner
 
         self.expr = runner.job_expression(cfg, inputs["rig"])
 
@@ -273,7 +276,8 @@ class Mimika:
         ``moved`` the skin was moved and its upload and BVH rebuild count too."""
         import mitsuba as mi
 
-        from pipeline import runner, scene
+        from pipeline.jobs import runner
+        from pipeline.render import scene
 
         r = self.renderer
         r.spp, r.denoise = spp, denoise
@@ -366,7 +370,7 @@ def cycles_child(spec_path: str, runs_path: str, out_dir: str) -> None:
     import bpy
     from mathutils import Matrix
 
-    from pipeline import outputs
+    from pipeline.outputs import writers
 
     spec = json.loads(Path(spec_path).with_suffix(".json").read_text())
     arrays = np.load(Path(spec_path).with_suffix(".npz"))
@@ -550,7 +554,7 @@ def cycles_child(spec_path: str, runs_path: str, out_dir: str) -> None:
             settings.color_mode = "RGB"
             bpy.data.images["Render Result"].save_render(str(out / f"cycles_{k}.jpg"))
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-        channels = outputs.read_exr(target)
+        channels = writers.read_exr(target)
         if whole:  # multilayer: pick the combined pass
             names = {n.rsplit(".", 1)[-1]: n for n in channels if ".Combined." in n}
             rgba = np.stack([channels[names[c]] for c in "RGBA"], -1)
@@ -600,7 +604,7 @@ def race(config_path: str, resolution: int, reference_spp: int, quick: bool, avx
         mim.frame(4, False)  # warm-up: kernels compile here
         _, _, m_ref = mim.frame(reference_spp, False)
         c_ref = cyc[0]["rgba"]
-        from pipeline.outputs import write_jpg
+        from pipeline.outputs.writers import write_jpg
 
         for who, ref in (("cycles", c_ref), ("mimika", m_ref)):
             write_jpg(work / f"reference_{scene_name}_{who}.jpg", ref[..., :3])

@@ -8,7 +8,7 @@ ratio to a baseline measured in the same run::
 Uses the project head (``assets/head``) with ``mechanisms: {defaults: true}``; when
 that asset is absent it falls back to the toy face of ``tests/face_helpers.py`` and
 says so. The frame baseline renders one 256x256 16-spp frame with
-``pipeline.render.Renderer``.
+``pipeline.render.render.Renderer``.
 """
 
 from __future__ import annotations
@@ -31,7 +31,9 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline import config, deform, rig  # noqa: E402
+from pipeline import config  # noqa: E402
+from pipeline.deform import deform  # noqa: E402
+from pipeline.face import rig  # noqa: E402
 
 CONFIG = """\
 job: bench
@@ -94,7 +96,7 @@ def main() -> None:
         "deform drjit/numpy": drjit_s / numpy_s,
     }
     if not args.no_render:
-        from pipeline import render
+        from pipeline.render import render
 
         variant = render.select_variant("auto")
         renderer = render.Renderer(built, cfg.camera, cfg.render, variant)

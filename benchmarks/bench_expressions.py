@@ -74,7 +74,12 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline import camera, config, facs, labels, media, outputs, render, rig, runner  # noqa: E402
+from pipeline import config  # noqa: E402
+from pipeline.face import rig  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.motion import facs  # noqa: E402
+from pipeline.outputs import labels, media, writers  # noqa: E402
+from pipeline.render import camera, render  # noqa: E402
 
 YAWS = (-30.0, -15.0, 0.0, 15.0, 30.0)
 APEX_TIME = 1.0
@@ -112,8 +117,17 @@ REGIONS = {  # landmarks whose box (plus a margin) is a surface AU's crop
     "nasolabial": (2, 14, 29, 48, 54, 57),
     "mouth": (4, 12, 33, 57, 48, 54),
 }
-CROP_REGION = {6: "eye_cheek", 9: "nose", 11: "nasolabial", 14: "mouth", 18: "mouth",
-               22: "mouth", 23: "mouth", 24: "mouth", 28: "mouth"}
+CROP_REGION = {
+    6: "eye_cheek",
+    9: "nose",
+    11: "nasolabial",
+    14: "mouth",
+    18: "mouth",
+    22: "mouth",
+    23: "mouth",
+    24: "mouth",
+    28: "mouth",
+}
 
 
 # --------------------------------------------------------------------------- measures
@@ -145,8 +159,10 @@ def eye_box(p: np.ndarray, side: str) -> tuple[slice, slice]:
     pts = p[36:42] if side == "R" else p[42:48]
     lo, hi = pts.min(0), pts.max(0)
     w, h = hi - lo
-    return (slice(max(0, int(lo[1] - 0.8 * h)), int(hi[1] + 0.8 * h) + 1),
-            slice(max(0, int(lo[0] - 0.15 * w)), int(hi[0] + 0.15 * w) + 1))
+    return (
+        slice(max(0, int(lo[1] - 0.8 * h)), int(hi[1] + 0.8 * h) + 1),
+        slice(max(0, int(lo[0] - 0.15 * w)), int(hi[0] + 0.15 * w) + 1),
+    )
 
 
 def _gap(p: np.ndarray, pairs) -> float:
@@ -207,8 +223,9 @@ def _lip_height(p0, p, d):
 
 MEASURES: dict[int, Measure] = {
     1: _iod("inner brow up (21, 22)", IOD_TARGET, _single(lambda p0, p, d: _up(d, INNER_BROW))),
-    2: _iod("outer brow up (17, 18, 25, 26)", IOD_TARGET,
-            _single(lambda p0, p, d: _up(d, OUTER_BROW))),
+    2: _iod(
+        "outer brow up (17, 18, 25, 26)", IOD_TARGET, _single(lambda p0, p, d: _up(d, OUTER_BROW))
+    ),
     4: _iod("brows down and together (19-24; 20-23, 21-22)", IOD_TARGET, _brow_lowerer),
     5: _aperture("eye aperture up", APERTURE_TARGET, +1),
     6: _aperture("eye aperture down (cheek pushes the lower lid)", APERTURE_TARGET, -1),
@@ -227,8 +244,11 @@ MEASURES: dict[int, Measure] = {
     22: _iod("mouth narrower (48, 54 in)", None, _single(lambda p0, p, d: -_out(d, [CORNERS]))),
     23: _iod("mouth narrower (48, 54 in)", None, _single(lambda p0, p, d: -_out(d, [CORNERS]))),
     24: _iod("lips thinner (51-57 shorter)", None, _lip_height),
-    25: _iod("lips apart (61-67, 62-66, 63-65)", IOD_TARGET,
-             _single(lambda p0, p, d: _gap(p, INNER_LIP_PAIRS) - _gap(p0, INNER_LIP_PAIRS))),
+    25: _iod(
+        "lips apart (61-67, 62-66, 63-65)",
+        IOD_TARGET,
+        _single(lambda p0, p, d: _gap(p, INNER_LIP_PAIRS) - _gap(p0, INNER_LIP_PAIRS)),
+    ),
     26: _iod("jaw down (chin 7-9)", IOD_TARGET, _single(lambda p0, p, d: -_up(d, CHIN))),
     27: _iod("jaw down (chin 7-9)", IOD_TARGET, _single(lambda p0, p, d: -_up(d, CHIN))),
     28: _iod("lips thinner (51-57 shorter)", None, _lip_height),
@@ -242,9 +262,15 @@ MEASURES: dict[int, Measure] = {
 """FACS direction of each facial AU, as a landmark measure (positive = the FACS way)."""
 
 EMOTION_MEASURES = {  # the same measures, applied to an apex, to see what it does
-    "inner_brow_up": (1, None), "outer_brow_up": (2, None), "brows_down": (4, "down"),
-    "brows_together": (4, "together"), "aperture_%": (5, None), "corners_up": (12, "up"),
-    "corners_out": (12, "out"), "upper_lip_up": (10, None), "lips_apart": (25, None),
+    "inner_brow_up": (1, None),
+    "outer_brow_up": (2, None),
+    "brows_down": (4, "down"),
+    "brows_together": (4, "together"),
+    "aperture_%": (5, None),
+    "corners_up": (12, "up"),
+    "corners_out": (12, "out"),
+    "upper_lip_up": (10, None),
+    "lips_apart": (25, None),
     "jaw_down": (26, None),
 }
 
@@ -299,8 +325,7 @@ class Stage:
         self.backend = jit.backend(prefer_cuda=self.variant.startswith("cuda"))
         self.renderer = render.Renderer(self.rig, self.camera, cfg.render, self.variant)
 
-    def images(self, factors: np.ndarray, aus: list[dict[str, float]], yaws
-               ) -> list[list[Shot]]:
+    def images(self, factors: np.ndarray, aus: list[dict[str, float]], yaws) -> list[list[Shot]]:
         """Renders ``[pose][yaw]`` of ``(T, K)`` factors with their AU intensities ``aus``
         (which drive the wrinkle maps)."""
         posed = runner.pose_frames(self.rig, factors, self.backend)
@@ -311,7 +336,7 @@ class Stage:
             for yaw in yaws:
                 cam = dataclasses.replace(self.camera, yaw=float(yaw))
                 frame = self.renderer.frame(posed.skin[t], cam, parts, aus=aus[t])
-                rgb = outputs.display_from_linear(frame.composited(self.cfg.render.background))
+                rgb = writers.display_from_linear(frame.composited(self.cfg.render.background))
                 row.append(Shot(rgb, sclera_mask(frame)))
             out.append(row)
         return out
@@ -340,8 +365,9 @@ def apex_pose(cfg: config.JobConfig, the_rig: rig.Rig) -> tuple[np.ndarray, dict
     """``(K,)`` factors and the AU intensities of the config's frame at ``APEX_TIME``."""
     expr = runner.job_expression(cfg, the_rig)
     frame = min(round(APEX_TIME * cfg.fps), cfg.n_frames - 1)
-    return expr.factors[frame], dict(zip(expr.au_keys, map(float, expr.au_values[frame]),
-                                         strict=True))
+    return expr.factors[frame], dict(
+        zip(expr.au_keys, map(float, expr.au_values[frame]), strict=True)
+    )
 
 
 def same_rig(a: config.JobConfig, b: config.JobConfig) -> bool:
@@ -398,23 +424,85 @@ class Detector:
                 for dy in BOX_JITTER["shift"]:
                     x, y = cx + dx * half_w, cy + dy * half_h
                     jittered = self._dlib.rectangle(
-                        round(x - scale * half_w), round(y - scale * half_h),
-                        round(x + scale * half_w), round(y + scale * half_h))
+                        round(x - scale * half_w),
+                        round(y - scale * half_h),
+                        round(x + scale * half_w),
+                        round(y + scale * half_h),
+                    )
                     shape = self.predict(image, jittered)
                     points.append([[shape.part(i).x, shape.part(i).y] for i in range(68)])
         return np.mean(np.array(points, np.float64), axis=0)
 
 
 MP_IBUG68 = (
-    (127,), (234,), (93,), (132, 58), (58, 172), (136,), (150,), (176,), (152,), (400,),
-    (379,), (365,), (397, 288), (361,), (323,), (454,), (356,),  # 0-16 jaw line
-    (70,), (63,), (105,), (66,), (107,), (336,), (296,), (334,), (293,), (300,),  # brows
-    (168, 6), (197, 195), (5,), (4,), (75,), (97,), (2,), (326,), (305,),  # 27-35 nose
-    (33,), (160,), (158,), (133,), (153,), (144,),  # 36-41 the subject's right eye
-    (362,), (385,), (387,), (263,), (373,), (380,),  # 42-47 left eye
-    (61,), (39,), (37,), (0,), (267,), (269,), (291,), (321,), (314,), (17,), (84,),
+    (127,),
+    (234,),
+    (93,),
+    (132, 58),
+    (58, 172),
+    (136,),
+    (150,),
+    (176,),
+    (152,),
+    (400,),
+    (379,),
+    (365,),
+    (397, 288),
+    (361,),
+    (323,),
+    (454,),
+    (356,),  # 0-16 jaw line
+    (70,),
+    (63,),
+    (105,),
+    (66,),
+    (107,),
+    (336,),
+    (296,),
+    (334,),
+    (293,),
+    (300,),  # brows
+    (168, 6),
+    (197, 195),
+    (5,),
+    (4,),
+    (75,),
+    (97,),
+    (2,),
+    (326,),
+    (305,),  # 27-35 nose
+    (33,),
+    (160,),
+    (158,),
+    (133,),
+    (153,),
+    (144,),  # 36-41 the subject's right eye
+    (362,),
+    (385,),
+    (387,),
+    (263,),
+    (373,),
+    (380,),  # 42-47 left eye
+    (61,),
+    (39,),
+    (37,),
+    (0,),
+    (267,),
+    (269,),
+    (291,),
+    (321,),
+    (314,),
+    (17,),
+    (84,),
     (91,),  # 48-59 outer lips
-    (78,), (82,), (13,), (312,), (308,), (317,), (14,), (87,),  # 60-67 inner lips
+    (78,),
+    (82,),
+    (13,),
+    (312,),
+    (308,),
+    (317,),
+    (14,),
+    (87,),  # 60-67 inner lips
 )
 """For each iBUG 68 point, the MediaPipe Face Mesh points whose mean stands for it (the
 correspondence in common use, e.g. github.com/PeizhiYan/Mediapipe_2_Dlib_Landmarks);
@@ -445,8 +533,12 @@ class MediaPipeDetector:
             for i, image in enumerate(images):
                 paths.append(str(Path(tmp) / f"{i:05d}.png"))
                 Image.fromarray(image).save(paths[-1])
-            run = subprocess.run([str(self.python), str(MEDIAPIPE_SCRIPT), *paths],
-                                 capture_output=True, text=True, check=False)
+            run = subprocess.run(
+                [str(self.python), str(MEDIAPIPE_SCRIPT), *paths],
+                capture_output=True,
+                text=True,
+                check=False,
+            )
             if run.returncode != 0:
                 raise RuntimeError(f"{MEDIAPIPE_SCRIPT.name}: {run.stderr.strip()[-500:]}")
             found = json.loads(run.stdout)
@@ -481,8 +573,15 @@ def describe(p0: np.ndarray, p: np.ndarray) -> dict[str, float]:
 # --------------------------------------------------------------------------- outputs
 
 
-def crop_png(path: Path, neutral: np.ndarray, posed: np.ndarray, p0: np.ndarray, region: str,
-             label: str, scale: int = 3) -> np.ndarray:
+def crop_png(
+    path: Path,
+    neutral: np.ndarray,
+    posed: np.ndarray,
+    p0: np.ndarray,
+    region: str,
+    label: str,
+    scale: int = 3,
+) -> np.ndarray:
     """Neutral, E and |E - neutral| x4 of a landmark region side by side, upscaled;
     written to ``path`` and returned ``(H, W, 3) uint8`` for the sheet of all crops."""
     from PIL import Image, ImageDraw
@@ -495,8 +594,10 @@ def crop_png(path: Path, neutral: np.ndarray, posed: np.ndarray, p0: np.ndarray,
     x1, y1 = int(min(w, hi[0] + margin)), int(min(h, hi[1] + margin))
     a, b = neutral[y0:y1, x0:x1], posed[y0:y1, x0:x1]
     diff = np.clip(4 * np.abs(a.astype(np.int16) - b.astype(np.int16)), 0, 255).astype(np.uint8)
-    panels = [Image.fromarray(x).resize(((x1 - x0) * scale, (y1 - y0) * scale), Image.LANCZOS)
-              for x in (a, b, diff)]
+    panels = [
+        Image.fromarray(x).resize(((x1 - x0) * scale, (y1 - y0) * scale), Image.LANCZOS)
+        for x in (a, b, diff)
+    ]
     bar = 16
     sheet = Image.new("RGB", (sum(p.width for p in panels), panels[0].height + bar), "white")
     draw = ImageDraw.Draw(sheet)
@@ -509,7 +610,7 @@ def crop_png(path: Path, neutral: np.ndarray, posed: np.ndarray, p0: np.ndarray,
 
     buffer = io.BytesIO()
     sheet.save(buffer, format="PNG")
-    outputs.write_bytes(path, buffer.getvalue())
+    writers.write_bytes(path, buffer.getvalue())
     return np.asarray(sheet)
 
 
@@ -527,7 +628,7 @@ def overlay_png(path: Path, image: np.ndarray, points: np.ndarray, scale: int = 
         draw.text((x + 3, y - 4), str(i), fill=(0, 0, 255))
     buffer = io.BytesIO()
     big.save(buffer, format="PNG")
-    outputs.write_bytes(path, buffer.getvalue())
+    writers.write_bytes(path, buffer.getvalue())
 
 
 def write_jpg(path: Path, image: np.ndarray) -> None:
@@ -538,7 +639,7 @@ def write_jpg(path: Path, image: np.ndarray) -> None:
 
     buffer = io.BytesIO()
     Image.fromarray(image).save(buffer, format="JPEG", quality=95)
-    outputs.write_bytes(path, buffer.getvalue())
+    writers.write_bytes(path, buffer.getvalue())
 
 
 # --------------------------------------------------------------------------- main
@@ -552,28 +653,53 @@ def _median(values):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--aus", default=None, help="comma-separated AU keys (default: all facial)")
-    ap.add_argument("--yaws", default=",".join(f"{y:g}" for y in YAWS),
-                    help="comma-separated degrees; write --yaws=-15,15 when the first is negative")
+    ap.add_argument(
+        "--yaws",
+        default=",".join(f"{y:g}" for y in YAWS),
+        help="comma-separated degrees; write --yaws=-15,15 when the first is negative",
+    )
     ap.add_argument("--resolution", type=int, default=256)
     ap.add_argument("--spp", type=int, default=16)
-    ap.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=True,
-                    help="denoise the renders (OIDN, as render.denoise); the default, since "
-                    "sampler noise moves dlib's points by several %% IOD at 16 spp")
+    ap.add_argument(
+        "--denoise",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="denoise the renders (OIDN, as render.denoise); the default, since "
+        "sampler noise moves dlib's points by several %% IOD at 16 spp",
+    )
     ap.add_argument("--seed", type=int, default=None, help="sampler seed (default: the config's)")
     ap.add_argument("--mapping", choices=("thesis", "emfacs", "both"), default="both")
-    ap.add_argument("--lighting", choices=config.LIGHTING, default=None,
-                    help="lighting preset of every render (default: the configs')")
-    ap.add_argument("--emotions", action="store_true",
-                    help="only render the emotion apexes and save them as JPGs in --out")
+    ap.add_argument(
+        "--lighting",
+        choices=config.LIGHTING,
+        default=None,
+        help="lighting preset of every render (default: the configs')",
+    )
+    ap.add_argument(
+        "--emotions",
+        action="store_true",
+        help="only render the emotion apexes and save them as JPGs in --out",
+    )
     ap.add_argument("--no-emotions", action="store_true", help="AUs only")
-    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "expressions",
-                    help="folder for crops (and the --emotions JPGs)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "benchmarks" / "results" / "expressions",
+        help="folder for crops (and the --emotions JPGs)",
+    )
     ap.add_argument("--json", type=Path, default=RESULTS)
-    ap.add_argument("--mediapipe", action=argparse.BooleanOptionalAction, default=True,
-                    help="also measure with MediaPipe Face Mesh (needs .venv-mediapipe: "
-                    "bash benchmarks/setup_mediapipe.sh); it gives the lid AUs' verdict")
-    ap.add_argument("--overlays", action="store_true",
-                    help="also write <out>/landmarks/<pose>_yaw<+yy>.png with dlib's points")
+    ap.add_argument(
+        "--mediapipe",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also measure with MediaPipe Face Mesh (needs .venv-mediapipe: "
+        "bash benchmarks/setup_mediapipe.sh); it gives the lid AUs' verdict",
+    )
+    ap.add_argument(
+        "--overlays",
+        action="store_true",
+        help="also write <out>/landmarks/<pose>_yaw<+yy>.png with dlib's points",
+    )
     args = ap.parse_args(argv)
 
     yaws = [float(y) for y in args.yaws.split(",")]
@@ -601,11 +727,13 @@ def main(argv=None) -> int:
             for emotion in facs.EMOTIONS:
                 cfg = with_render(
                     load_config(ROOT / "configs" / f"{emotion}.yaml", overrides, mapping),
-                    args.denoise, args.seed,
+                    args.denoise,
+                    args.seed,
                 )
                 if cfg.mapping != mapping:
-                    raise SystemExit(f"configs/{emotion}.yaml: mapping {cfg.mapping}, "
-                                     f"not {mapping}")
+                    raise SystemExit(
+                        f"configs/{emotion}.yaml: mapping {cfg.mapping}, not {mapping}"
+                    )
                 owner = next((s for s in stages if same_rig(s.cfg, cfg)), None)
                 if owner is None:  # an emotion config with its own zones or muscles
                     owner = Stage(cfg)
@@ -619,8 +747,9 @@ def main(argv=None) -> int:
     au_images = stage.images(factors, [{}] + [{str(k): 1.0} for k in keys], yaws)  # [0]: neutral
     emo_images = [owner.images(f[None], [aus], yaws)[0] for _, _, owner, f, aus in emotion_rows]
     for owner in stages[1:]:  # its own neutral, for its own emotions
-        owner.neutral = owner.images(np.zeros((1, len(owner.rig.channel_names)), np.float32),
-                                     [{}], yaws)[0]
+        owner.neutral = owner.images(
+            np.zeros((1, len(owner.rig.channel_names)), np.float32), [{}], yaws
+        )[0]
     reseeded = None
     if not args.emotions:  # the instrument's noise: neutral with another sampler seed
         stage.renderer.seed += 1
@@ -636,8 +765,10 @@ def main(argv=None) -> int:
                 write_jpg(args.out / f"{mapping}_{emotion}_yaw{int(yaw):+03d}.jpg", shot.rgb)
         for yaw, shot in zip(yaws, au_images[0], strict=True):
             write_jpg(args.out / f"neutral_yaw{int(yaw):+03d}.jpg", shot.rgb)
-        print(f"wrote {len(emotion_rows) * len(yaws) + len(yaws)} JPGs to {args.out} "
-              f"({n_renders} renders in {t_render:.1f} s, {stage.variant})")
+        print(
+            f"wrote {len(emotion_rows) * len(yaws) + len(yaws)} JPGs to {args.out} "
+            f"({n_renders} renders in {t_render:.1f} s, {stage.variant})"
+        )
         return 0
 
     t0 = time.perf_counter()
@@ -645,13 +776,14 @@ def main(argv=None) -> int:
     mp_det = MediaPipeDetector()
     use_mp = args.mediapipe and mp_det.available
     if args.mediapipe and not use_mp:
-        print(f"MediaPipe: no {mp_det.python} (bash benchmarks/setup_mediapipe.sh); "
-              "the lid AUs are judged by dlib")
+        print(
+            f"MediaPipe: no {mp_det.python} (bash benchmarks/setup_mediapipe.sh); "
+            "the lid AUs are judged by dlib"
+        )
     mp_points = {}  # id(Shot) -> (68, 2) or None
     if use_mp:
         shots = [shot for row in au_images for shot in row] + list(reseeded)
-        for shot, points in zip(shots, mp_det.landmarks([shot.rgb for shot in shots]),
-                                strict=True):
+        for shot, points in zip(shots, mp_det.landmarks([shot.rgb for shot in shots]), strict=True):
             mp_points[id(shot)] = points
 
     def mp_measure(number, neutral, posed):
@@ -659,6 +791,7 @@ def main(argv=None) -> int:
         if q0 is None or q is None:
             return None
         return round(measure_pose(number, q0, q)[0], 2)
+
     boxes, neutral_pts, found_neutral, eye_boxes = {}, {}, {}, {}
     for j, yaw in enumerate(yaws):
         box = det.box(au_images[0][j].rgb)
@@ -668,8 +801,11 @@ def main(argv=None) -> int:
             neutral_pts[yaw] = det.landmarks(au_images[0][j].rgb, box)
             eye_boxes[yaw] = {side: eye_box(neutral_pts[yaw], side) for side in LID_PAIRS}
             if args.overlays:
-                overlay_png(args.out / "landmarks" / f"neutral_yaw{int(yaw):+03d}.png",
-                            au_images[0][j].rgb, neutral_pts[yaw])
+                overlay_png(
+                    args.out / "landmarks" / f"neutral_yaw{int(yaw):+03d}.png",
+                    au_images[0][j].rgb,
+                    neutral_pts[yaw],
+                )
 
     def fit(image, yaw):
         if yaw not in boxes:
@@ -678,8 +814,10 @@ def main(argv=None) -> int:
 
     def sclera_change(shot, neutral, yaw, sides="RL"):
         """% change of the sclera pixels inside the neutral eye boxes."""
+
         def count(s):
             return sum(int(s.sclera[eye_boxes[yaw][side]].sum()) for side in sides)
+
         return 100.0 * (count(shot) - count(neutral)) / max(count(neutral), 1)
 
     au_results = []
@@ -692,16 +830,21 @@ def main(argv=None) -> int:
             p, found = fit(au_images[1 + i][j].rgb, yaw)
             mp_value = mp_measure(key.number, au_images[0][j], au_images[1 + i][j])
             if p is None:
-                per_yaw[f"{yaw:+g}"] = {"value": None, "face_found": False,
-                                        "mediapipe": mp_value}
+                per_yaw[f"{yaw:+g}"] = {"value": None, "face_found": False, "mediapipe": mp_value}
                 continue
             if args.overlays:
-                overlay_png(args.out / "landmarks" / f"{key}_yaw{int(yaw):+03d}.png",
-                            au_images[1 + i][j].rgb, p)
+                overlay_png(
+                    args.out / "landmarks" / f"{key}_yaw{int(yaw):+03d}.png",
+                    au_images[1 + i][j].rgb,
+                    p,
+                )
             value, parts = measure_pose(key.number, neutral_pts[yaw], p)
-            per_yaw[f"{yaw:+g}"] = {"value": round(value, 2), "face_found": found,
-                                    "mediapipe": mp_value,
-                                    **{k: round(v, 2) for k, v in parts.items()}}
+            per_yaw[f"{yaw:+g}"] = {
+                "value": round(value, 2),
+                "face_found": found,
+                "mediapipe": mp_value,
+                **{k: round(v, 2) for k, v in parts.items()},
+            }
             if measure.unit == "aperture":
                 change = sclera_change(au_images[1 + i][j], au_images[0][j], yaw, measure.sides)
                 per_yaw[f"{yaw:+g}"]["sclera"] = round(measure.sign * change, 2)
@@ -719,28 +862,48 @@ def main(argv=None) -> int:
             sclera_med = _median([r.get("sclera") for r in per_yaw.values()])
             if measure.target is not None and sclera_med is not None:
                 sclera_verdict = "PASS" if sclera_med >= measure.target else "FAIL"
-        au_results.append({
-            "au": str(key), "name": key.unit.name, "measure": measure.what, "unit": measure.unit,
-            "target": measure.target, "median": None if med is None else round(med, 2),
-            "min": None if med is None else round(min(v for v in values if v is not None), 2),
-            "verdict": verdict, "verdict_by": verdict_by, "dlib_verdict": dlib_verdict,
-            "mediapipe_median": None if mp_med is None else round(mp_med, 2),
-            "mediapipe_verdict": mp_verdict, "yaws": per_yaw,
-            "sclera_median": None if sclera_med is None else round(sclera_med, 2),
-            "sclera_verdict": sclera_verdict,
-        })
+        au_results.append(
+            {
+                "au": str(key),
+                "name": key.unit.name,
+                "measure": measure.what,
+                "unit": measure.unit,
+                "target": measure.target,
+                "median": None if med is None else round(med, 2),
+                "min": None if med is None else round(min(v for v in values if v is not None), 2),
+                "verdict": verdict,
+                "verdict_by": verdict_by,
+                "dlib_verdict": dlib_verdict,
+                "mediapipe_median": None if mp_med is None else round(mp_med, 2),
+                "mediapipe_verdict": mp_verdict,
+                "yaws": per_yaw,
+                "sclera_median": None if sclera_med is None else round(sclera_med, 2),
+                "sclera_verdict": sclera_verdict,
+            }
+        )
         if key.number in SURFACE_AUS and 0.0 in neutral_pts:
             j = yaws.index(0.0)
-            crops.append(crop_png(args.out / f"crop_AU{key.number}.png", au_images[0][j].rgb,
-                                  au_images[1 + i][j].rgb,
-                                  neutral_pts[0.0], CROP_REGION[key.number], f"{key} at E"))
+            crops.append(
+                crop_png(
+                    args.out / f"crop_AU{key.number}.png",
+                    au_images[0][j].rgb,
+                    au_images[1 + i][j].rgb,
+                    neutral_pts[0.0],
+                    CROP_REGION[key.number],
+                    f"{key} at E",
+                )
+            )
             crop_names.append(f"{key} {key.unit.name}")
     if crops:
         media.write_contact_sheet(
-            args.out / "surface_crops.jpg", crops, crop_names, columns=1,
+            args.out / "surface_crops.jpg",
+            crops,
+            crop_names,
+            columns=1,
             max_width=1200,
             title=f"surface AUs at yaw 0: neutral, at E, |diff| x4 "
-            f"({args.resolution}^2, {args.spp} spp)")
+            f"({args.resolution}^2, {args.spp} spp)",
+        )
 
     noise = {}  # the largest |value| any measure gives the reseeded neutral, per yaw
     for j, yaw in enumerate(yaws):
@@ -774,71 +937,109 @@ def main(argv=None) -> int:
             if own_neutral is not None and yaw in boxes:
                 ref, ref_shot = det.landmarks(own_neutral[j].rgb, boxes[yaw]), own_neutral[j]
             if args.overlays and p is not None:
-                overlay_png(args.out / "landmarks" / f"{mapping}_{emotion}_yaw{int(yaw):+03d}.png",
-                            row[j].rgb, p)
+                overlay_png(
+                    args.out / "landmarks" / f"{mapping}_{emotion}_yaw{int(yaw):+03d}.png",
+                    row[j].rgb,
+                    p,
+                )
             per_yaw[f"{yaw:+g}"] = (
-                {"face_found": found, **describe(ref, p),
-                 "sclera_%": round(sclera_change(row[j], ref_shot, yaw), 2)}
-                if p is not None else {"face_found": False}
+                {
+                    "face_found": found,
+                    **describe(ref, p),
+                    "sclera_%": round(sclera_change(row[j], ref_shot, yaw), 2),
+                }
+                if p is not None
+                else {"face_found": False}
             )
         emotion_results.append({"mapping": mapping, "emotion": emotion, "yaws": per_yaw})
     t_detect = time.perf_counter() - t0
 
     print_tables(au_results, emotion_results, yaws)
-    print("\nnoise floor (neutral with another sampler seed, largest |measure|): " + "; ".join(
-        f"{y}: {v['iod_percent']:.1f} %IOD, {v['aperture_percent']:.1f} %ap, "
-        f"{v['sclera_percent']:.1f} %sclera"
-        + (f"; MediaPipe {v['mediapipe_iod_percent']:.1f} %IOD, "
-           f"{v['mediapipe_aperture_percent']:.1f} %ap" if "mediapipe_iod_percent" in v else "")
-        for y, v in noise.items()))
+    print(
+        "\nnoise floor (neutral with another sampler seed, largest |measure|): "
+        + "; ".join(
+            f"{y}: {v['iod_percent']:.1f} %IOD, {v['aperture_percent']:.1f} %ap, "
+            f"{v['sclera_percent']:.1f} %sclera"
+            + (
+                f"; MediaPipe {v['mediapipe_iod_percent']:.1f} %IOD, "
+                f"{v['mediapipe_aperture_percent']:.1f} %ap"
+                if "mediapipe_iod_percent" in v
+                else ""
+            )
+            for y, v in noise.items()
+        )
+    )
     failed = [r["au"] for r in au_results if r["verdict"] == "FAIL"]
     summary = {
-        "resolution": args.resolution, "spp": args.spp, "variant": stage.variant,
-        "lighting": base_cfg.render.lighting, "yaws": yaws, "asset_hash": stage.rig.asset_hash,
+        "resolution": args.resolution,
+        "spp": args.spp,
+        "variant": stage.variant,
+        "lighting": base_cfg.render.lighting,
+        "yaws": yaws,
+        "asset_hash": stage.rig.asset_hash,
         "neutral_face_found": {f"{y:+g}": v for y, v in found_neutral.items()},
-        "neutral_iod_px": {f"{y:+g}": round(float(np.linalg.norm(p[36] - p[45])), 2)
-                           for y, p in neutral_pts.items()},
+        "neutral_iod_px": {
+            f"{y:+g}": round(float(np.linalg.norm(p[36] - p[45])), 2)
+            for y, p in neutral_pts.items()
+        },
         "neutral_aperture_px": {f"{y:+g}": round(aperture(p), 2) for y, p in neutral_pts.items()},
-        "seconds": {"rig_and_scene": round(t_rig, 2), "render": round(t_render, 2),
-                    "renders": n_renders, "detect_and_measure": round(t_detect, 2)},
+        "seconds": {
+            "rig_and_scene": round(t_rig, 2),
+            "render": round(t_render, 2),
+            "renders": n_renders,
+            "detect_and_measure": round(t_detect, 2),
+        },
         "targets": {"iod_percent": IOD_TARGET, "aperture_percent": APERTURE_TARGET},
         "mediapipe": use_mp,
-        "noise_floor": noise, "aus": au_results, "emotions": emotion_results,
+        "noise_floor": noise,
+        "aus": au_results,
+        "emotions": emotion_results,
         "failed": failed,
     }
-    outputs.write_json(args.json, summary)
-    print(f"\n{n_renders} renders in {t_render:.1f} s ({stage.variant}, {args.resolution}^2, "
-          f"{args.spp} spp), detection {t_detect:.1f} s; neutral face found: "
-          + ", ".join(f"{y:+g}:{'y' if v else 'n'}" for y, v in found_neutral.items()))
-    print(f"wrote {args.json}" + (f" and crops in {args.out}" if any(
-        k.number in SURFACE_AUS for k in keys) else ""))
+    writers.write_json(args.json, summary)
+    print(
+        f"\n{n_renders} renders in {t_render:.1f} s ({stage.variant}, {args.resolution}^2, "
+        f"{args.spp} spp), detection {t_detect:.1f} s; neutral face found: "
+        + ", ".join(f"{y:+g}:{'y' if v else 'n'}" for y, v in found_neutral.items())
+    )
+    print(
+        f"wrote {args.json}"
+        + (f" and crops in {args.out}" if any(k.number in SURFACE_AUS for k in keys) else "")
+    )
     if keys:
         n_targeted = sum(r["verdict"] is not None for r in au_results)
-        print(f"{n_targeted - len(failed)} of {n_targeted} targeted AUs pass"
-              + (f"; failing: {', '.join(failed)}" if failed else ""))
+        print(
+            f"{n_targeted - len(failed)} of {n_targeted} targeted AUs pass"
+            + (f"; failing: {', '.join(failed)}" if failed else "")
+        )
     return 1 if failed else 0
 
 
 def print_tables(au_results: list[dict], emotion_results: list[dict], yaws) -> None:
     """The per-AU table (value per yaw, median, min, verdict; for the lids also the sclera
     measure's median and verdict) and the apex table at yaw 0."""
+
     def cell(v):
         return f"{v:7.1f}" if v is not None else "      -"
 
     if au_results:
         head = "".join(f"{f'{y:+g}':>7}" for y in yaws)
-        print(f"{'AU':<5} {'name':<20} {'unit':<4}{head} {'median':>7} {'min':>7} "
-              f"{'target':>6}  dlib     {'MP':>7} MP       {'sclera':>7} sclera   measure")
+        print(
+            f"{'AU':<5} {'name':<20} {'unit':<4}{head} {'median':>7} {'min':>7} "
+            f"{'target':>6}  dlib     {'MP':>7} MP       {'sclera':>7} sclera   measure"
+        )
         print(f"{'':<30}(dlib per yaw; MP: MediaPipe's median; the lids' verdict is MP's)")
         for r in au_results:
             unit = "%IOD" if r["unit"] == "iod" else "%ap"
             vals = "".join(cell(v["value"]) for v in r["yaws"].values())
             target = f"{r['target']:6.0f}" if r["target"] is not None else "     -"
             sclera = cell(r.get("sclera_median"))
-            print(f"{r['au']:<5} {r['name'][:20]:<20} {unit:<4}{vals} {cell(r['median'])} "
-                  f"{cell(r['min'])} {target}  {r['dlib_verdict'] or '  -  ':<7}  "
-                  f"{cell(r['mediapipe_median'])} {r['mediapipe_verdict'] or '  -  ':<7}  "
-                  f"{sclera} {r.get('sclera_verdict') or '  -  ':<7}  {r['measure']}")
+            print(
+                f"{r['au']:<5} {r['name'][:20]:<20} {unit:<4}{vals} {cell(r['median'])} "
+                f"{cell(r['min'])} {target}  {r['dlib_verdict'] or '  -  ':<7}  "
+                f"{cell(r['mediapipe_median'])} {r['mediapipe_verdict'] or '  -  ':<7}  "
+                f"{sclera} {r.get('sclera_verdict') or '  -  ':<7}  {r['measure']}"
+            )
     if emotion_results:
         y0 = "+0" if 0.0 in yaws else f"{yaws[0]:+g}"
         cols = [*EMOTION_MEASURES, "sclera_%"]

@@ -25,7 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline import config, identity, rig  # noqa: E402
+from pipeline import config  # noqa: E402
+from pipeline.face import identity, rig
 
 
 def seconds(function, *args):

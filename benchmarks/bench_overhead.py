@@ -36,7 +36,10 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline import config, render, rig, runner, scene  # noqa: E402
+from pipeline import config  # noqa: E402
+from pipeline.face import rig  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.render import render, scene  # noqa: E402
 
 
 def new_kernels(history: list[dict], seen: set[int]) -> int:

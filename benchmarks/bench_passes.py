@@ -33,7 +33,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from pipeline import config, jit, render, rig, runner, scene  # noqa: E402
+from pipeline import config, jit  # noqa: E402
+from pipeline.face import rig  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.render import render, scene  # noqa: E402
 
 jit.prepare_llvm()
 

@@ -39,7 +39,8 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline import config, executors, runner  # noqa: E402
+from pipeline import config  # noqa: E402
+from pipeline.jobs import ray_executor, runner  # noqa: E402
 
 RUNS = (("plain", None), ("ray x1", (1, 2)), ("ray x2", (2, 1)), ("plain", None))
 """(name, (workers, CPUs per worker) or None for the in-process executor), in run order;
@@ -95,7 +96,7 @@ def measure(config_path: str, resolution: int, spp: int, frames: int) -> dict:
             out = Path(tempfile.mkdtemp(prefix="bench_ray_"))
             executor = None
             if workers is not None:
-                executor = executors.RayExecutor(workers=workers[0], worker_cpus=workers[1])
+                executor = ray_executor.RayExecutor(workers=workers[0], worker_cpus=workers[1])
             row = _run(_job(config_path, resolution, spp, frames, out), executor)
             rows.append({"run": name, **row})
     finally:

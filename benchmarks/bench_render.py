@@ -28,8 +28,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline import config, jit, render, rig, runner  # noqa: E402
+from pipeline import config, jit  # noqa: E402
 from pipeline.config import QUALITY_PRESETS, QUALITY_TARGETS  # noqa: E402
+from pipeline.face import rig
+from pipeline.jobs import runner
+from pipeline.render import render
 
 jit.prepare_llvm()
 
@@ -124,8 +127,10 @@ def main() -> None:
         verdict = "meets" if error <= target else "MISSES"
         out["cases"][f"preset {preset}"].update(target=target, rmse_corrected=error)
         if not args.json:
-            print(f"preset {preset}: rmse {error:.4f} after removing the reference's own noise "
-                  f"({reference_noise:.4f}; measured {measured:.4f}) {verdict} its target {target}")
+            print(
+                f"preset {preset}: rmse {error:.4f} after removing the reference's own noise "
+                f"({reference_noise:.4f}; measured {measured:.4f}) {verdict} its target {target}"
+            )
     if args.json:
         print(json.dumps(out, indent=2))
 
@@ -134,7 +139,7 @@ def _with_mitsuba_defaults(current, cfg, built, variant):
     """The same scene with Mitsuba's default sampler, filter and unlimited path depth."""
     import mitsuba as mi
 
-    from pipeline import scene
+    from pipeline.render import scene
 
     d = scene.scene_dict(mi, built, cfg.camera, dataclasses.replace(cfg.render, max_depth=-1))
     d["sensor"]["sampler"] = {"type": "independent", "sample_count": 64}

@@ -34,7 +34,10 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline import config, render, rig, runner  # noqa: E402
+from pipeline import config  # noqa: E402
+from pipeline.face import rig  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.render import render  # noqa: E402
 
 RESOLUTIONS = (128, 256, 512, 1024)
 THREADS = (1, 2)

@@ -25,7 +25,7 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline import serve  # noqa: E402
+from pipeline.app import serve  # noqa: E402
 
 
 def sweep(studio: serve.Studio, messages: list[dict]) -> dict[str, list[float]]:

@@ -27,8 +27,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline import camera as pipeline_camera  # noqa: E402
-from pipeline import config, facs, jit, outputs, render, rig, runner, wrinkles  # noqa: E402
+from pipeline import config, jit  # noqa: E402
+from pipeline.face import rig
+from pipeline.jobs import runner
+from pipeline.motion import facs
+from pipeline.outputs import writers
+from pipeline.render import camera as pipeline_camera  # noqa: E402
+from pipeline.render import render, wrinkles
 
 jit.prepare_llvm()
 
@@ -56,7 +61,7 @@ def pose(built, aus: dict[str, float]):
 def image(renderer, cfg, built, aus: dict[str, float], creased: bool) -> np.ndarray:
     skin, parts = pose(built, aus)
     frame = renderer.frame(skin, parts=parts, aus=aus if creased else None)
-    return outputs.display_from_linear(frame.composited(cfg.render.background))
+    return writers.display_from_linear(frame.composited(cfg.render.background))
 
 
 def crop_box(built, cam, landmarks: list[int], half: float, lift: float) -> tuple[int, int, int]:

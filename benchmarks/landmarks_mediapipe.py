@@ -26,7 +26,9 @@ def main(paths: list[str]) -> int:
     from PIL import Image
 
     mesh = mp.solutions.face_mesh.FaceMesh(
-        static_image_mode=True, refine_landmarks=True, max_num_faces=1,
+        static_image_mode=True,
+        refine_landmarks=True,
+        max_num_faces=1,
         min_detection_confidence=0.3,
     )
     found = {}

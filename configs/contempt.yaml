@@ -1,6 +1,6 @@
 # yaml-language-server: $schema=mimika.schema.json
 # Contempt: EMFACS's one-sided smirk (R12 + R14) with the eyes of the seed's contempt, lids
-# partly closed and looking down (AU 41, 64); the thesis has no table row, see pipeline/facs.py.
+# partly closed and looking down (AU 41, 64); the thesis has no table row, see pipeline/motion/facs.py.
 # Neutral -> apex -> neutral over 24 frames; the apex is held for 0.3 s.
 extends: base.yaml
 job: contempt

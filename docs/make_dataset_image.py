@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from pipeline import media, segmentation
+from pipeline.outputs import media
+from pipeline.render import segmentation
 
 PICKED = (1, 3, 5, 7, 10, 14, 19, 22)
 

@@ -31,7 +31,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pipeline import config, facs, identity, jit, media, outputs, render, rig, runner  # noqa: E402
+from pipeline import config, jit  # noqa: E402
+from pipeline.face import identity, rig  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.motion import facs  # noqa: E402
+from pipeline.outputs import media, writers  # noqa: E402
+from pipeline.render import render  # noqa: E402
 
 jit.prepare_llvm()
 
@@ -58,7 +63,7 @@ def render_frames(cfg, built, settings, variant, indices, yaws=(None,)) -> list[
         for yaw in yaws:
             camera = cfg.camera if yaw is None else dataclasses.replace(cfg.camera, yaw=float(yaw))
             frame = renderer.frame(poses.skin[k], camera, parts, aus=frame_aus(expr, index))
-            images.append(outputs.display_from_linear(frame.composited(settings.background)))
+            images.append(writers.display_from_linear(frame.composited(settings.background)))
     return images
 
 
@@ -80,14 +85,21 @@ def main() -> None:
     p.add_argument("--spp", type=int, default=64)
     p.add_argument("--only", default=",".join(SHEETS), help=f"comma-separated of {SHEETS}")
     p.add_argument("--out", type=Path, default=ROOT / "docs", help="folder for the sheets")
-    p.add_argument("--mode", default="textured", choices=config.MODES,
-                   help="render mode of the emotions, atlas and identities sheets; another "
-                   "than textured writes emotions_<mode>.jpg, au_atlas_<mode>.jpg and "
-                   "identities_<mode>.jpg (clay shows folds)")
-    p.add_argument("--lighting", choices=config.LIGHTING,
-                   help="lighting preset of the emotions, atlas and identities sheets instead "
-                   "of the configs' own; writes emotions_<preset>.jpg, au_atlas_<preset>.jpg "
-                   "and identities_<preset>.jpg")
+    p.add_argument(
+        "--mode",
+        default="textured",
+        choices=config.MODES,
+        help="render mode of the emotions, atlas and identities sheets; another "
+        "than textured writes emotions_<mode>.jpg, au_atlas_<mode>.jpg and "
+        "identities_<mode>.jpg (clay shows folds)",
+    )
+    p.add_argument(
+        "--lighting",
+        choices=config.LIGHTING,
+        help="lighting preset of the emotions, atlas and identities sheets instead "
+        "of the configs' own; writes emotions_<preset>.jpg, au_atlas_<preset>.jpg "
+        "and identities_<preset>.jpg",
+    )
     args = p.parse_args()
     wanted = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = sorted(set(wanted) - set(SHEETS))
@@ -110,8 +122,11 @@ def main() -> None:
                 for key, value in panels
             ]
             media.write_contact_sheet(
-                args.out / f"{sheet}.jpg", images, [value for _, value in panels],
-                columns=len(images), max_width=len(images) * args.size,
+                args.out / f"{sheet}.jpg",
+                images,
+                [value for _, value in panels],
+                columns=len(images),
+                max_width=len(images) * args.size,
                 title=f"{cfg.job} apex, {args.size}x{args.size}, {args.spp} spp, {variant}",
             )
             print(f"wrote {args.out / sheet}.jpg")
@@ -134,7 +149,10 @@ def main() -> None:
             images += render_frames(cfg, built, cfg.render, variant, [apex], YAWS)
             captions += [f"{emotion} ({cfg.mapping}), yaw {yaw:+d}" for yaw in YAWS]
         media.write_contact_sheet(
-            args.out / f"emotions{suffix}.jpg", images, captions, columns=len(YAWS),
+            args.out / f"emotions{suffix}.jpg",
+            images,
+            captions,
+            columns=len(YAWS),
             max_width=full_width(len(YAWS), args.panel),
             title=f"emotion apexes x camera yaw, {args.mode}, {cfg.render.lighting} light, "
             f"{args.panel}x{args.panel}, {args.spp} spp",
@@ -151,7 +169,10 @@ def main() -> None:
             images += render_frames(cfg, built, settings, variant, [0], YAWS)
             captions += [f"neutral, {preset}, yaw {yaw:+d}" for yaw in YAWS]
         media.write_contact_sheet(  # its rows are the presets: no --lighting suffix
-            args.out / f"neutral{mode_suffix}.jpg", images, captions, columns=len(YAWS),
+            args.out / f"neutral{mode_suffix}.jpg",
+            images,
+            captions,
+            columns=len(YAWS),
             max_width=full_width(len(YAWS), args.panel),
             title=f"neutral x lighting preset x camera yaw, {args.mode}, "
             f"{args.panel}x{args.panel}, {args.spp} spp",
@@ -164,7 +185,10 @@ def main() -> None:
         images = render_frames(cfg, built, cfg.render, variant, range(cfg.n_frames))
         columns = 8
         media.write_contact_sheet(
-            args.out / f"au_atlas{suffix}.jpg", images, list(expr.emotions), columns=columns,
+            args.out / f"au_atlas{suffix}.jpg",
+            images,
+            list(expr.emotions),
+            columns=columns,
             max_width=full_width(columns, args.panel),
             title=f"AU atlas: neutral, then each AU at E, {args.mode}, "
             f"{cfg.render.lighting} light, {args.panel}x{args.panel}, {args.spp} spp",
@@ -181,7 +205,10 @@ def main() -> None:
             images += render_frames(cfg, built, cfg.render, variant, [0, apex])
             captions += [f"seed {seed} neutral", f"melanin {person.melanin:.2f} happy"]
         media.write_contact_sheet(
-            args.out / f"identities{suffix}.jpg", images, captions, columns=8,
+            args.out / f"identities{suffix}.jpg",
+            images,
+            captions,
+            columns=8,
             max_width=full_width(8, args.panel),
             title=f"16 identities (identity.from_seed 0-15), neutral and happiness apex, "
             f"{args.mode}, {args.panel}x{args.panel}, {args.spp} spp",
@@ -198,7 +225,10 @@ def main() -> None:
             for _, person in cases
         ]
         media.write_contact_sheet(
-            args.out / "identity_fields.jpg", images, [name for name, _ in cases], columns=7,
+            args.out / "identity_fields.jpg",
+            images,
+            [name for name, _ in cases],
+            columns=7,
             max_width=full_width(7, args.panel),
             title=f"identity shape fields at -1 and +1 (age at 1), neutral, clay, "
             f"{args.panel}x{args.panel}, {args.spp} spp",

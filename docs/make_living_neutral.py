@@ -4,7 +4,7 @@
 
 Every frame of the job (4 s at 12 fps, seed 3) in one sheet, in order, so that the
 blinks (about 0.25-0.6 s and 2.8-3.0 s), the gaze shifts and the head sway of
-``pipeline.life`` can be followed frame by frame. The job itself goes to
+``pipeline.motion.life`` can be followed frame by frame. The job itself goes to
 ``outputs/living_neutral/``.
 """
 
@@ -19,7 +19,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pipeline import config, jit, media, outputs, runner  # noqa: E402
+from pipeline import config, jit  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.outputs import media, writers  # noqa: E402
 
 CONFIG = ROOT / "configs" / "examples" / "living_neutral.yaml"
 COLUMNS = 8
@@ -44,7 +46,7 @@ def main() -> None:
 
     images, captions = [], []
     for index in range(job.n_frames):
-        frame = summary.job_dir / "frames" / outputs.frame_name(job.job, index, "jpg")
+        frame = summary.job_dir / "frames" / writers.frame_name(job.job, index, "jpg")
         images.append(np.asarray(Image.open(frame).convert("RGB")))
         aus = summary.expression.au_values[index]
         blink = float(aus[summary.expression.au_keys.index("AU45")])

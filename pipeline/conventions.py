@@ -38,7 +38,5 @@ FORWARD_AXIS = 2
 POSITION_DTYPE = np.float32
 FACE_DTYPE = np.uint32
 
-head_from_blender = np.array(
-    [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]], dtype=np.float64
-)
+head_from_blender = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]], dtype=np.float64)
 """Rotation taking Blender's Z-up, face-toward--Y coordinates to head space."""

@@ -17,7 +17,8 @@ DEMO_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "happiness.yaml"
 def head():
     """The real head's rig as every emotion config builds it (``configs/happiness.yaml``),
     built once for the session: its arrays are read-only."""
-    from pipeline import config, rig
+    from pipeline import config
+    from pipeline.face import rig
 
     return rig.build(config.load(DEMO_CONFIG))
 

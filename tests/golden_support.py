@@ -16,7 +16,11 @@ from pathlib import Path
 import numpy as np
 from helpers import REPO
 
-from pipeline import config, outputs, render, rig, runner
+from pipeline import config
+from pipeline.face import rig
+from pipeline.jobs import runner
+from pipeline.outputs import writers
+from pipeline.render import render
 
 GOLDEN = REPO / "tests" / "golden"
 FAILURES = REPO / "outputs" / "test-failures"
@@ -99,7 +103,7 @@ def render_case(case: Case, perturbation: Perturbation | None = None) -> np.ndar
         renderer.params.update()
     skin, parts = pose_of(built, factors)
     frame = renderer.frame(skin, parts=parts, aus=aus)
-    return outputs.display_from_linear(frame.composited(cfg.render.background))
+    return writers.display_from_linear(frame.composited(cfg.render.background))
 
 
 def versions() -> dict[str, str]:
@@ -151,4 +155,3 @@ def write_failure(name: str, test: np.ndarray, golden: np.ndarray) -> Path:
         FAILURES / f"{name}.diff.png"
     )
     return FAILURES / f"{name}.diff.png"
-

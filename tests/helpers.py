@@ -139,7 +139,7 @@ def start_long_job(
         tmp_path, TOY_CONFIG.format(**toy).replace("frames: 5", f"frames: {frames}")
     )
     job = Path(toy["root"]) / "toy"
-    args = [sys.executable, "-m", "pipeline.cli", str(path), "--quiet",
+    args = [sys.executable, "-m", "pipeline.app.cli", str(path), "--quiet",
             "--resolution", size, "--spp", str(spp)]  # fmt: skip
     process = subprocess.Popen(args, cwd=REPO, stderr=subprocess.PIPE, text=text)
     deadline = time.monotonic() + 120

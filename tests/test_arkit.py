@@ -1,4 +1,4 @@
-"""ARKit blendshapes <-> AUs (pipeline/arkit.py) and the ``--export-arkit`` CSV.
+"""ARKit blendshapes <-> AUs (pipeline/motion/arkit.py) and the ``--export-arkit`` CSV.
 
 The Live Link Face layout is the one Epic's app records; the header below is copied from
 the recordings that open-source importers read (``nmfisher/blender_livelinkface``'s
@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline import arkit, facs, importers
-from pipeline.timeline import frame_times
+from pipeline.motion import arkit, facs, importers
+from pipeline.motion.timeline import frame_times
 
 RECORDED_HEADER = (
     "Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,EyeLookInLeft,EyeLookOutLeft,"
@@ -176,7 +176,7 @@ def test_head_angles_are_the_rendered_ones():
 
 
 def test_cli_export_arkit_with_dry_run_writes_only_the_csv(tmp_path):
-    from pipeline import cli
+    from pipeline.app import cli
 
     job = tmp_path / "job.yaml"
     job.write_text(

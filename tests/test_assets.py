@@ -305,7 +305,7 @@ def test17_teeth_and_mouth_are_textured(meta):
 
 
 def test18_lashes_rest_on_the_lid_margins(skin, meta):
-    from pipeline import attach
+    from pipeline.face import attach
 
     v = skin[0]
     parts = {p["name"]: p for p in meta["parts"]}

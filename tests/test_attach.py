@@ -1,4 +1,4 @@
-"""Parts bound to the skin (``pipeline.attach``): the math on a toy triangle, the asset's
+"""Parts bound to the skin (``pipeline.face.attach``): the math on a toy triangle, the asset's
 lashes at rest and on a closing lid."""
 
 from __future__ import annotations
@@ -7,9 +7,12 @@ import numpy as np
 import pytest
 from helpers import REPO
 
-from pipeline import attach, config, facs, rig, runner
+from pipeline import config
 from pipeline.assets import build, lashes
 from pipeline.errors import AssetError
+from pipeline.face import attach, rig
+from pipeline.jobs import runner
+from pipeline.motion import facs
 
 
 def toy_binding(offsets: np.ndarray, bary=(0.2, 0.3, 0.5)) -> attach.SkinBinding:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline import camera
 from pipeline.config import CameraConfig
+from pipeline.render import camera
 
 
 def test_target_projects_to_image_centre_and_axes_are_image_axes():

@@ -19,7 +19,9 @@ from helpers import (
     write_config,
 )
 
-from pipeline import cli, config, outputs
+from pipeline import config
+from pipeline.app import cli
+from pipeline.outputs import writers
 
 
 @pytest.fixture
@@ -29,7 +31,7 @@ def toy(tmp_path: Path) -> dict[str, str]:
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", *args],
+        [sys.executable, "-m", "pipeline.app.cli", *args],
         capture_output=True,
         text=True,
         cwd=REPO,
@@ -54,9 +56,9 @@ def test_cli_happiness_two_frames_end_to_end(tmp_path):
     assert result.returncode == 0, result.stderr
     job = tmp_path / "happiness"
     for index in (0, 11):
-        assert (job / "frames" / outputs.frame_name("happiness", index, "jpg")).stat().st_size > 500
-        assert (job / "exr" / outputs.frame_name("happiness", index, "exr")).is_file()
-        assert (job / "meshes" / outputs.frame_name("happiness", index, "ply")).is_file()
+        assert (job / "frames" / writers.frame_name("happiness", index, "jpg")).stat().st_size > 500
+        assert (job / "exr" / writers.frame_name("happiness", index, "exr")).is_file()
+        assert (job / "meshes" / writers.frame_name("happiness", index, "ply")).is_file()
     assert not (job / "frames" / "happiness.0002.jpg").exists()
     manifest = json.loads((job / "manifest.json").read_text())
     assert manifest["resolution"] == [64, 64] and manifest["spp"] == 4
@@ -64,7 +66,7 @@ def test_cli_happiness_two_frames_end_to_end(tmp_path):
     assert {"mitsuba", "drjit", "mimika"} <= set(manifest["versions"])
     assert [f["frame"] for f in manifest["frames"]] == [1, 12]
     assert all(f["seconds"]["render"] > 0 for f in manifest["frames"])
-    channels = outputs.read_exr(job / "exr" / "happiness.0012.exr")
+    channels = writers.read_exr(job / "exr" / "happiness.0012.exr")
     assert {"R", "G", "B", "A", "depth.Z", "normal.X", "normal.Y", "normal.Z"} <= set(channels)
     assert channels["R"].shape == (64, 64)
 
@@ -153,7 +155,7 @@ def test_cli_help_explains_every_option():
 
 
 def test_cli_twelve_frame_job_writes_sequence_video_sheet_and_labels(tmp_path, toy):
-    from pipeline import media
+    from pipeline.outputs import media
 
     text = (
         TOY_CONFIG.format(**toy)

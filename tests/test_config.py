@@ -182,7 +182,7 @@ def test_config_bad_letter_or_emotion(tmp_path, toy, bad, needle):
 
 
 def facs_value(emotion: str, mapping: str, au: str) -> float:
-    from pipeline import facs
+    from pipeline.motion import facs
 
     return {str(k): v for k, v in facs.emotion_aus(emotion, mapping).items()}[au]
 
@@ -367,7 +367,7 @@ def test_config_hostile_input_is_one_short_line_per_problem(tmp_path, name):
 
 
 def test_config_rig_time_mistake_exits_as_a_config_error(tmp_path, toy, capsys):
-    from pipeline import cli
+    from pipeline.app import cli
 
     text = TOY_CONFIG.format(**toy)
     text = text.replace("  brow: {shape: rectangle,", "  brow: {group: nowhere, shape: rectangle,")

@@ -29,8 +29,9 @@ from helpers import HEAD_ASSET, REPO
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipeline import config, importers
+from pipeline import config
 from pipeline.errors import ConfigError
+from pipeline.motion import importers
 
 SHIPPED = sorted((REPO / "configs").glob("*.yaml")) + sorted(
     (REPO / "configs" / "examples").glob("*.yaml")
@@ -362,7 +363,7 @@ def test_cli_refuses_hostile_configs_with_exit_2(tmp_path, name):
     path.write_text(CLI_CASES[name].format(base=REPO / "configs" / "base.yaml"))
     (tmp_path / "deep.facs").write_text("[" * 100_000 + "]" * 100_000)
     done = subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", str(path), "--dry-run", "--quiet"],
+        [sys.executable, "-m", "pipeline.app.cli", str(path), "--dry-run", "--quiet"],
         capture_output=True,
         text=True,
         timeout=120,

@@ -8,7 +8,8 @@ import logging
 import pytest
 from helpers import make_toy_asset, write_config
 
-from pipeline import cli, jit
+from pipeline import jit
+from pipeline.app import cli
 
 
 @pytest.fixture

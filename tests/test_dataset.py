@@ -11,8 +11,13 @@ import numpy as np
 import pytest
 from helpers import REPO
 
-from pipeline import config, dataset, facs, headpose, outputs, runner, segmentation
+from pipeline import config
+from pipeline.deform import headpose
 from pipeline.errors import ConfigError
+from pipeline.jobs import dataset, runner
+from pipeline.motion import facs
+from pipeline.outputs import writers
+from pipeline.render import segmentation
 
 BOUNDED = """
     dataset:
@@ -190,7 +195,7 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
         assert r["head_pose"]["yaw"] == pytest.approx(s.head[0], abs=1e-6)
         assert len(r["landmarks"]["ibug68"]["points2d"]) == 68
         ids = segmentation.read_png(job / r["files"]["segmentation"])
-        exr = outputs.read_exr(job / r["files"]["exr"])
+        exr = writers.read_exr(job / r["files"]["exr"])
         alpha = np.asarray(exr["A"], np.float32)
         assert ids.shape == alpha.shape == (48, 48)
         assert (ids[alpha > 0] != 0).all() and (ids[alpha == 0] == 0).all()

@@ -8,7 +8,10 @@ from helpers import REPO, rng
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import config, deform, facs, rig, timeline
+from pipeline import config
+from pipeline.deform import deform
+from pipeline.face import rig
+from pipeline.motion import facs, timeline
 
 
 @pytest.fixture(scope="module")

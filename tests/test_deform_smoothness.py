@@ -41,8 +41,12 @@ from pipeline import jit
 
 jit.prepare_llvm()  # as conftest.py does, for the script mode
 
-from pipeline import config, deform, facs, rig, runner  # noqa: E402
+from pipeline import config  # noqa: E402
 from pipeline.assets import mesh  # noqa: E402
+from pipeline.deform import deform  # noqa: E402
+from pipeline.face import rig  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.motion import facs  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -136,8 +140,12 @@ class FoldMeasure:
         count = np.asarray(ring.sum(axis=1))[:, :, None]
         qp = (ring @ (q[:, :, None] * p[:, None, :]).reshape(-1, 9)).reshape(-1, 3, 3)
         sum_p, sum_q = ring @ p, ring @ q
-        moments = (qp - q[:, :, None] * sum_p[:, None, :] - sum_q[:, :, None] * p[:, None, :]
-                   + count * q[:, :, None] * p[:, None, :])
+        moments = (
+            qp
+            - q[:, :, None] * sum_p[:, None, :]
+            - sum_q[:, :, None] * p[:, None, :]
+            + count * q[:, :, None] * p[:, None, :]
+        )
         return moments + NORMAL_ARM**2 * posed_normals[:, :, None] * self.rest_normals[:, None, :]
 
     def __call__(self, posed: np.ndarray) -> Smoothness:
@@ -148,8 +156,9 @@ class FoldMeasure:
         edge_map = 0.5 * (affine[self.edges[:, 0]] + affine[self.edges[:, 1]])
         # Normals map by the inverse transpose.
         cotransform = np.linalg.inv(edge_map).transpose(0, 2, 1)
-        mapped = [np.einsum("eij,ej->ei", cotransform, self.normals[self.pairs[:, k]])
-                  for k in (0, 1)]
+        mapped = [
+            np.einsum("eij,ej->ei", cotransform, self.normals[self.pairs[:, k]]) for k in (0, 1)
+        ]
         mapped = [m / np.linalg.norm(m, axis=1, keepdims=True) for m in mapped]
         expected = np.arccos(np.clip((mapped[0] * mapped[1]).sum(1), -1.0, 1.0))
         n = mesh.face_normals(posed, self.faces)
@@ -160,8 +169,10 @@ class FoldMeasure:
         mid = 1000.0 * self.rest[self.edges[worst]].mean(0)
         return Smoothness(
             int((((n * self.normals).sum(-1) < FLIP_DOT) & self.regular).sum()),
-            float(fold[worst]), tuple(int(round(c)) for c in mid),
-            int((fold > MAX_FOLD_DEG).sum()), float(change.max()),
+            float(fold[worst]),
+            tuple(int(round(c)) for c in mid),
+            int((fold > MAX_FOLD_DEG).sum()),
+            float(change.max()),
         )
 
 
@@ -250,15 +261,23 @@ def calibration_poses(the_rig: rig.Rig) -> dict[str, tuple[np.ndarray, bool]]:
             g = np.exp(-(r**2) / (2 * sigma**2))
             for way, d in directions.items():
                 out[f"{name}: slide {way} {amplitude * 1e3:g} mm g({sigma * 1e3:g} mm)"] = (
-                    p + amplitude * g * np.asarray(d, np.float64), True)
+                    p + amplitude * g * np.asarray(d, np.float64),
+                    True,
+                )
         out[f"{name}: cone up 8 mm over 12 mm"] = (
-            p + 0.008 * np.clip(1.0 - r / 0.012, 0.0, 1.0) * np.array([0.0, 1.0, 0.0]), False)
+            p + 0.008 * np.clip(1.0 - r / 0.012, 0.0, 1.0) * np.array([0.0, 1.0, 0.0]),
+            False,
+        )
         out[f"{name}: cone out 4 mm over 6 mm"] = (
-            p + 0.004 * np.clip(1.0 - r / 0.006, 0.0, 1.0) * normals, False)
+            p + 0.004 * np.clip(1.0 - r / 0.006, 0.0, 1.0) * normals,
+            False,
+        )
         out[f"{name}: step 0.5 mm out"] = (p + 0.0005 * (r < 0.010) * normals, False)
         if name == "forehead":  # a bulge out of a flat patch
             out[f"{name}: bump 5 mm out g(10 mm)"] = (
-                p + 0.005 * np.exp(-(r**2) / (2 * 0.010**2)) * normals, True)
+                p + 0.005 * np.exp(-(r**2) / (2 * 0.010**2)) * normals,
+                True,
+            )
     dent = p.copy()
     dent[int(np.argmax(p[:, 2])), 2] -= 0.005  # the nose tip pushed 5 mm in
     out["nose tip dent 5 mm"] = (dent, False)
@@ -316,13 +335,17 @@ def main() -> None:
                 print(f'    "{case}": "{r.flipped} flipped, fold {r.max_fold_deg:.1f} deg",')
         print("}")
         return
-    print(f"{'case':<20} {'flipped':>7} {'max fold':>8} {'edges>lim':>9} {'max ddihedral':>13}  "
-          f"{'worst fold mm':<15} verdict  nearest named landmark")
+    print(
+        f"{'case':<20} {'flipped':>7} {'max fold':>8} {'edges>lim':>9} {'max ddihedral':>13}  "
+        f"{'worst fold mm':<15} verdict  nearest named landmark"
+    )
     for case, r in found.items():
         ok = r.flipped == 0 and r.max_fold_deg <= MAX_FOLD_DEG
-        print(f"{case:<20} {r.flipped:>7} {r.max_fold_deg:>8.1f} {r.edges_over_limit:>9} "
-              f"{r.max_dihedral_change_deg:>13.1f}  {str(r.worst_edge_mm):<15} "
-              f"{'ok' if ok else 'FAIL':<4}  near {nearest_landmark(the_rig, r.worst_edge_mm)}")
+        print(
+            f"{case:<20} {r.flipped:>7} {r.max_fold_deg:>8.1f} {r.edges_over_limit:>9} "
+            f"{r.max_dihedral_change_deg:>13.1f}  {str(r.worst_edge_mm):<15} "
+            f"{'ok' if ok else 'FAIL':<4}  near {nearest_landmark(the_rig, r.worst_edge_mm)}"
+        )
 
 
 if __name__ == "__main__":

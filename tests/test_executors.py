@@ -10,7 +10,9 @@ from pathlib import Path
 import pytest
 from helpers import DATASET_CONFIG, REPO, TOY_CONFIG, job_files, make_toy_asset, write_config
 
-from pipeline import cli, config, executors, runner
+from pipeline import config
+from pipeline.app import cli
+from pipeline.jobs import ray_executor, runner
 
 ray = pytest.importorskip(
     "ray", reason="ray is not installed (pip install -e '.[distributed]' runs these tests)"
@@ -87,7 +89,7 @@ def test_a_killed_worker_has_its_frames_retried_and_the_job_completes(cluster, j
 
         return tick
 
-    executor = executors.RayExecutor(workers=2, worker_cpus=1)
+    executor = ray_executor.RayExecutor(workers=2, worker_cpus=1)
     summary = runner.run(cfg, progress=progress, log=lambda m: None, executor=executor)
     assert killed and len(seen) == 3  # Ray restarted the killed worker, which went on
     assert sorted(summary.rendered) == list(range(FRAMES))

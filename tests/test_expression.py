@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline import expression, facs
 from pipeline.config import Keyframe, Pose
+from pipeline.motion import expression, facs
 
 
 def test_au_tracks_interpolate_and_map_through_the_facs_matrix():

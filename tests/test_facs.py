@@ -9,24 +9,55 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import facs
-from pipeline.facs import AUKey
+from pipeline.motion import facs
+from pipeline.motion.facs import AUKey
 
 # The rig's channel names, as fixed with the rig engineer (subject's left = +X = _left).
 PAIRED = [
-    "zygomatic_major", "angular_depressor", "frontalis_inner", "frontalis_major",
-    "frontalis_outer", "labii_nasi", "inner_labii_nasi", "lateral_corrugator",
-    "secondary_frontalis", "levator_labii", "depressor_labii", "risorius", "buccinator",
-    "nasalis", "corrugator", "depressor_supercilii", "orbicularis_oculi_orbital",
-    "orbicularis_oculi_palpebral", "orbicularis_oculi", "eyelid_close", "eyelid_raise",
-    "eyelid_lower_raise", "dilator_naris",
-    "brow", "mouth_corner",  # seed zones brow_left/right, mouth_corner_left/right
+    "zygomatic_major",
+    "angular_depressor",
+    "frontalis_inner",
+    "frontalis_major",
+    "frontalis_outer",
+    "labii_nasi",
+    "inner_labii_nasi",
+    "lateral_corrugator",
+    "secondary_frontalis",
+    "levator_labii",
+    "depressor_labii",
+    "risorius",
+    "buccinator",
+    "nasalis",
+    "corrugator",
+    "depressor_supercilii",
+    "orbicularis_oculi_orbital",
+    "orbicularis_oculi_palpebral",
+    "orbicularis_oculi",
+    "eyelid_close",
+    "eyelid_raise",
+    "eyelid_lower_raise",
+    "dilator_naris",
+    "brow",
+    "mouth_corner",  # seed zones brow_left/right, mouth_corner_left/right
 ]
 MIDLINE = [
-    "mentalis", "orbicularis_oris", "orbicularis_oris_marginal", "jaw_open", "brow_inner",
-    "head_turn_left", "head_turn_right", "head_up", "head_down",
-    "head_tilt_left", "head_tilt_right", "head_forward", "head_back",
-    "eyes_left", "eyes_right", "eyes_up", "eyes_down",
+    "mentalis",
+    "orbicularis_oris",
+    "orbicularis_oris_marginal",
+    "jaw_open",
+    "brow_inner",
+    "head_turn_left",
+    "head_turn_right",
+    "head_up",
+    "head_down",
+    "head_tilt_left",
+    "head_tilt_right",
+    "head_forward",
+    "head_back",
+    "eyes_left",
+    "eyes_right",
+    "eyes_up",
+    "eyes_down",
 ]
 RIG_CHANNELS = [f"{b}_{s}" for b in PAIRED for s in ("left", "right")] + MIDLINE
 ZONES = ["brow_left", "brow_right", "brow_inner", "mouth_corner_left", "mouth_corner_right"]
@@ -34,19 +65,47 @@ ZONES = ["brow_left", "brow_right", "brow_inner", "mouth_corner_left", "mouth_co
 # Anatomical region of each channel (by its name without the side).
 CHANNEL_REGION = {
     **dict.fromkeys(
-        ["frontalis_inner", "frontalis_major", "frontalis_outer", "secondary_frontalis",
-         "corrugator", "lateral_corrugator", "depressor_supercilii", "brow", "brow_inner"],
-        "brow"),
+        [
+            "frontalis_inner",
+            "frontalis_major",
+            "frontalis_outer",
+            "secondary_frontalis",
+            "corrugator",
+            "lateral_corrugator",
+            "depressor_supercilii",
+            "brow",
+            "brow_inner",
+        ],
+        "brow",
+    ),
     **dict.fromkeys(
-        ["orbicularis_oculi", "orbicularis_oculi_palpebral", "eyelid_close", "eyelid_raise",
-         "eyelid_lower_raise"],
-        "lids"),
+        [
+            "orbicularis_oculi",
+            "orbicularis_oculi_palpebral",
+            "eyelid_close",
+            "eyelid_raise",
+            "eyelid_lower_raise",
+        ],
+        "lids",
+    ),
     "orbicularis_oculi_orbital": "cheek",
     **dict.fromkeys(["nasalis", "inner_labii_nasi", "dilator_naris"], "nose"),
     **dict.fromkeys(
-        ["zygomatic_major", "angular_depressor", "labii_nasi", "levator_labii",
-         "depressor_labii", "risorius", "buccinator", "mentalis", "orbicularis_oris",
-         "orbicularis_oris_marginal", "mouth_corner"], "mouth"),
+        [
+            "zygomatic_major",
+            "angular_depressor",
+            "labii_nasi",
+            "levator_labii",
+            "depressor_labii",
+            "risorius",
+            "buccinator",
+            "mentalis",
+            "orbicularis_oris",
+            "orbicularis_oris_marginal",
+            "mouth_corner",
+        ],
+        "mouth",
+    ),
     "jaw_open": "jaw",
 }
 # An AU may drive channels of these regions: the jaw AUs (25-27) also part the lips, the
@@ -90,8 +149,33 @@ def all_keys() -> list[AUKey]:
 
 
 def test_catalogue_has_the_requested_aus():
-    facial = {1, 2, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 20, 22, 23, 24, 25, 26,
-              27, 28, 38}
+    facial = {
+        1,
+        2,
+        4,
+        5,
+        6,
+        7,
+        9,
+        10,
+        11,
+        12,
+        13,
+        14,
+        15,
+        16,
+        17,
+        18,
+        20,
+        22,
+        23,
+        24,
+        25,
+        26,
+        27,
+        28,
+        38,
+    }
     lids = {41, 42, 43, 44, 45, 46}
     head = set(range(51, 59))
     gaze = set(range(61, 65))
@@ -258,8 +342,13 @@ def test_channel_factors_clip_and_drop_unknown_channels():
 
 
 def test_zones_only_rig_responds_to_au_1_2_12():
-    f = dict(zip(ZONES, facs.channel_factors({AUKey(1): 1.0, AUKey(2): 1.0, AUKey(12): 1.0},
-                                             ZONES), strict=True))
+    f = dict(
+        zip(
+            ZONES,
+            facs.channel_factors({AUKey(1): 1.0, AUKey(2): 1.0, AUKey(12): 1.0}, ZONES),
+            strict=True,
+        )
+    )
     assert all(v > 0 for v in f.values())
     smile = facs.channel_factors(facs.emotion_aus("happiness"), ZONES)
     assert smile[ZONES.index("mouth_corner_left")] > 0

@@ -16,7 +16,7 @@ import pytest
 from helpers import REPO
 from PIL import Image
 
-from pipeline import config_rig
+from pipeline.config import mechanisms
 
 META = gs.load_meta()
 APEX = next(c for c in gs.CASES if c.name == "happiness_apex")
@@ -34,8 +34,11 @@ def golden() -> np.ndarray:
 def caught(image: np.ndarray, golden: np.ndarray) -> tuple[bool, dict]:
     found = gs.metrics(image, golden)
     limits = META["thresholds"]
-    ok = (found["psnr"] >= limits["psnr_min"] and found["flip"] <= limits["flip_max"]
-          and found["tile"] <= limits["tile_max"])
+    ok = (
+        found["psnr"] >= limits["psnr_min"]
+        and found["flip"] <= limits["flip_max"]
+        and found["tile"] <= limits["tile_max"]
+    )
     return not ok, found
 
 
@@ -51,7 +54,7 @@ def test_contraction_factor_plus_ten_percent_is_caught(golden):
 
 
 def test_muscle_attachment_moved_two_mm_is_caught(golden, tmp_path: Path):
-    spec = config_rig.default_muscle_specs()["zygomatic_major_left"]
+    spec = mechanisms.default_muscle_specs()["zygomatic_major_left"]
     attachment = spec["attachment"]
     if not isinstance(attachment, dict):
         attachment = {"at": attachment}

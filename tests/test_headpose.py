@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from helpers import make_toy_asset, write_config
 
-from pipeline import config, deform, headpose, rig
+from pipeline import config
+from pipeline.deform import deform, headpose
+from pipeline.face import rig
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from helpers import REPO, write_config
 
-from pipeline import config, identity, rig
+from pipeline import config
 from pipeline.assets.mesh import face_normals
 from pipeline.errors import ConfigError
+from pipeline.face import identity, rig
 
 HAPPINESS = REPO / "configs" / "happiness.yaml"
 
@@ -130,7 +131,7 @@ def test_identity_moves_eyes_lids_and_lashes_together(head):
     # Lashes are re-posed on the moved skin through their bindings.
     lashes = {p.name: p for p in built.parts}["lashes_left"]
     binding = {b.name: b for b in built.bindings}["lashes_left"]
-    from pipeline import attach
+    from pipeline.face import attach
 
     np.testing.assert_allclose(
         lashes.positions, attach.pose(binding, built.skin.positions[None])[0], atol=1e-7
@@ -227,7 +228,7 @@ def test_config_identity_errors_have_positions(tmp_path):
 
 
 def test_identity_rig_renders_its_albedo(head):
-    from pipeline import render, scene
+    from pipeline.render import render, scene
 
     dark = identity.apply(head, person(melanin=0.4))
     assert "bitmap" in scene.skin_bsdf(dark)["bsdf"]["base_color"] or "bitmap" in str(

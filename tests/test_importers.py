@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline import importers
-from pipeline.importers import AUTrack, TrackFileError, resample
-from pipeline.timeline import frame_times
+from pipeline.motion import importers
+from pipeline.motion.importers import AUTrack, TrackFileError, resample
+from pipeline.motion.timeline import frame_times
 
 DATA = Path(__file__).resolve().parent / "data"
 RIG_AUS = {1, 2, 4, 5, 6, 7, 12, 15, 25, 26, 43, 45}

@@ -8,7 +8,8 @@ import sys
 import pytest
 from helpers import REPO, make_toy_asset, write_config
 
-from pipeline import cli, jit
+from pipeline import jit
+from pipeline.app import cli
 from pipeline.errors import RenderError
 
 LOADER_MESSAGE = "libatomic.so.1: cannot open shared object file: No such file or directory"

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 from helpers import make_toy_asset, write_config
 
-from pipeline import cli, labels
+from pipeline.app import cli
+from pipeline.outputs import labels
 
 
 def reproject(points3d: np.ndarray, cam: dict) -> np.ndarray:
@@ -58,13 +59,28 @@ def test_mouth_corner_labels_sit_on_the_rendered_mouth_corners(tmp_path: Path):
     at its labelled depth, inside the rendered mask of its mouth-corner zone."""
     from helpers import REPO
 
-    from pipeline import outputs
+    from pipeline.outputs import writers
 
     config = REPO / "configs" / "happiness.yaml"
-    assert cli.main([str(config), "--quiet", "--frames", "12", "--resolution", "160x160",
-                     "--spp", "4", "--output", str(tmp_path)]) == 0
+    assert (
+        cli.main(
+            [
+                str(config),
+                "--quiet",
+                "--frames",
+                "12",
+                "--resolution",
+                "160x160",
+                "--spp",
+                "4",
+                "--output",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     label = json.loads((tmp_path / "happiness" / "labels.jsonl").read_text().splitlines()[0])
-    exr = outputs.read_exr(tmp_path / "happiness" / "exr" / "happiness.0012.exr")
+    exr = writers.read_exr(tmp_path / "happiness" / "exr" / "happiness.0012.exr")
     named = label["landmarks"]["named"]
     cam = label["camera"]
     for side in ("left", "right"):
@@ -75,10 +91,11 @@ def test_mouth_corner_labels_sit_on_the_rendered_mouth_corners(tmp_path: Path):
         assert named["visible"][k]
         col, row = int(x), int(y)
         z = (point3d - np.asarray(cam["world_from_camera"])[:3, 3]) @ np.asarray(
-            cam["world_from_camera"])[:3, 2]
-        window = exr["depth.Z"][row - 1:row + 2, col - 1:col + 2]
+            cam["world_from_camera"]
+        )[:3, 2]
+        window = exr["depth.Z"][row - 1 : row + 2, col - 1 : col + 2]
         assert np.abs(window - z).min() < 0.003, (side, window, z)
-        mask = exr[f"mask.mouth_corner_{side}"][row - 2:row + 3, col - 2:col + 3]
+        mask = exr[f"mask.mouth_corner_{side}"][row - 2 : row + 3, col - 2 : col + 3]
         assert mask.max() > 0.2, side
         # Subject's left is the image's right.
         assert (x > cam["cx"]) == (side == "left")

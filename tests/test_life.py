@@ -1,4 +1,4 @@
-"""A face that lives (pipeline/life.py): rates and durations against the figures its
+"""A face that lives (pipeline/motion/life.py): rates and durations against the figures its
 docstring cites, determinism by seed, parts switched off one by one, and the config key."""
 
 from __future__ import annotations
@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline import config, facs, life
+from pipeline import config
 from pipeline.config import LifeConfig
-from pipeline.expression import evaluate
-from pipeline.timeline import frame_times
+from pipeline.motion import facs, life
+from pipeline.motion.expression import evaluate
+from pipeline.motion.timeline import frame_times
 
 CHANNELS = ("eyelid_close_left", "eyelid_close_right", "jaw_open", "head_turn_left", "eyes_up")
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipeline import media
 from pipeline.errors import OutputError
+from pipeline.outputs import media
 
 
 def synthetic_frames(n: int, height: int, width: int) -> list[np.ndarray]:

@@ -1,4 +1,4 @@
-"""Muscle bases (pipeline.muscles) and the mechanisms' config and rig build."""
+"""Muscle bases (pipeline.face.muscles) and the mechanisms' config and rig build."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ from face_helpers import face_config, make_face_asset
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import config, config_rig, muscles, rig
+from pipeline import config
+from pipeline.config import mechanisms
 from pipeline.errors import AssetError, ConfigError
+from pipeline.face import muscles, rig
 
 A = np.array([0.0, 0.0, 0.0])
 I = np.array([0.0, -0.05, 0.0])  # noqa: E741 - the seed's name for the insertion
@@ -141,15 +143,15 @@ def test_default_channels_are_the_parsed_default_set(tmp_path):
     asset = make_face_asset(tmp_path / "a")
     (tmp_path / "job.yaml").write_text(face_config(asset, tmp_path))
     cfg = config.load(tmp_path / "job.yaml")
-    pose_channels = config_rig.HEAD_CHANNELS + config_rig.GAZE_CHANNELS
-    assert config_rig.channel_names(cfg.mechanisms) == config_rig.DEFAULT_CHANNELS + pose_channels
-    assert len(set(config_rig.DEFAULT_CHANNELS)) == len(config_rig.DEFAULT_CHANNELS)
-    classic = [f"{m}_{s}" for m in config_rig.PAIRED_MUSCLES[:9] for s in ("left", "right")]
-    assert set(classic) <= set(config_rig.DEFAULT_CHANNELS) and len(classic) == 18
+    pose_channels = mechanisms.HEAD_CHANNELS + mechanisms.GAZE_CHANNELS
+    assert mechanisms.channel_names(cfg.mechanisms) == mechanisms.DEFAULT_CHANNELS + pose_channels
+    assert len(set(mechanisms.DEFAULT_CHANNELS)) == len(mechanisms.DEFAULT_CHANNELS)
+    classic = [f"{m}_{s}" for m in mechanisms.PAIRED_MUSCLES[:9] for s in ("left", "right")]
+    assert set(classic) <= set(mechanisms.DEFAULT_CHANNELS) and len(classic) == 18
 
 
 def test_ibug_mirror_table_is_an_involution():
-    mirror = config_rig.IBUG_MIRROR
+    mirror = mechanisms.IBUG_MIRROR
     assert len(mirror) == 68
     assert all(mirror[mirror[i]] == i for i in range(68))
     assert mirror[54] == 48 and mirror[45] == 36 and mirror[8] == 8
@@ -184,7 +186,7 @@ def test_slide_smoothing_is_a_muscle_key_with_a_range(tmp_path):
     (tmp_path / "job.yaml").write_text(text)
     by_name = {m.name: m for m in config.load(tmp_path / "job.yaml").mechanisms.muscles}
     assert by_name["frontalis_outer_left"].slide_smoothing == 0.0
-    assert by_name["frontalis_outer_right"].slide_smoothing == config_rig.FOREHEAD_SLIDE_SIGMA
+    assert by_name["frontalis_outer_right"].slide_smoothing == mechanisms.FOREHEAD_SLIDE_SIGMA
     assert by_name["frontalis_major_right"].slide_smoothing == 0.0
     assert by_name["zygomatic_major_left"].slide_smoothing == 0.0
     mech = "{defaults: true, muscles: {frontalis_major_left: {slide_smoothing: 0.5}}}"
@@ -208,8 +210,8 @@ def test_mechanism_overrides_and_drops(tmp_path):
     assert by_name["zygomatic_major_left"].pull == 0.02
     assert by_name["zygomatic_major_right"].pull == 0.017
     assert "risorius_right" not in by_name and mech.eyelids is None
-    n_pose = len(config_rig.HEAD_CHANNELS + config_rig.GAZE_CHANNELS)
-    assert config_rig.channel_names(mech)[-1 - n_pose] == "jaw_open"
+    n_pose = len(mechanisms.HEAD_CHANNELS + mechanisms.GAZE_CHANNELS)
+    assert mechanisms.channel_names(mech)[-1 - n_pose] == "jaw_open"
 
 
 def test_mechanism_errors_have_positions(tmp_path):

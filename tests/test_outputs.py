@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from helpers import rng
 
-from pipeline import outputs
 from pipeline.errors import OutputError
+from pipeline.outputs import writers
 
 
 def test_exr_round_trip_has_every_channel(tmp_path):
@@ -17,9 +17,9 @@ def test_exr_round_trip_has_every_channel(tmp_path):
     depth = r.random((h, w)).astype(np.float32)
     depth[0, 0] = np.inf
     path = tmp_path / "f.exr"
-    outputs.write_exr(path, outputs.exr_channels(rgba, albedo, normal, depth, half=True))
-    back = outputs.read_exr(path)
-    assert set(back) == set(outputs.EXR_LAYERS)
+    writers.write_exr(path, writers.exr_channels(rgba, albedo, normal, depth, half=True))
+    back = writers.read_exr(path)
+    assert set(back) == set(writers.EXR_LAYERS)
     assert back["R"].dtype == np.float16 and back["depth.Z"].dtype == np.float32
     np.testing.assert_allclose(back["G"], rgba[..., 1], atol=1e-3)
     np.testing.assert_array_equal(back["depth.Z"], depth)
@@ -27,58 +27,58 @@ def test_exr_round_trip_has_every_channel(tmp_path):
 
 
 def test_srgb_transfer_endpoints_and_midpoint():
-    out = outputs.srgb_from_linear(np.array([0.0, 0.0031308, 0.21586, 1.0, 2.0]))
+    out = writers.srgb_from_linear(np.array([0.0, 0.0031308, 0.21586, 1.0, 2.0]))
     np.testing.assert_array_equal(out, [0, 10, 128, 255, 255])
 
 
 def test_display_transform_is_srgb_below_the_knee_and_rolls_highlights_off_smoothly():
-    k = outputs.HIGHLIGHT_KNEE
+    k = writers.HIGHLIGHT_KNEE
     below = np.linspace(0.0, k, 50)
     np.testing.assert_array_equal(
-        outputs.display_from_linear(below), outputs.srgb_from_linear(below)
+        writers.display_from_linear(below), writers.srgb_from_linear(below)
     )
     x = np.linspace(k, 4.0, 2000)
-    out = outputs.display_from_linear(x).astype(int)
+    out = writers.display_from_linear(x).astype(int)
     assert np.all(np.diff(out) >= 0)  # monotone
     assert out[x <= 1.7].max() < 254 and out[-1] == 255  # 1.7: the studio preset's skin
     # C1 at the knee: the slope just above it is the identity's 1 (a kinked curve such
     # as k + (x - k) / 2 would give 0.5), and it falls off toward 1 above.
     h = 1e-6
-    slope = (outputs.roll_off_highlights(k + h) - outputs.roll_off_highlights(k)) / h
+    slope = (writers.roll_off_highlights(k + h) - writers.roll_off_highlights(k)) / h
     assert abs(slope - 1.0) < 1e-4
-    assert 0.99 < outputs.roll_off_highlights(3.0) < 1.0
+    assert 0.99 < writers.roll_off_highlights(3.0) < 1.0
 
 
 def test_jpg_is_deterministic():
     image = rng().random((16, 16, 3)).astype(np.float32)
-    assert outputs.jpg_bytes(image) == outputs.jpg_bytes(image)
+    assert writers.jpg_bytes(image) == writers.jpg_bytes(image)
 
 
 def test_inside_refuses_escape(tmp_path):
-    assert outputs.inside(tmp_path, "job", "a.jpg") == (tmp_path / "job" / "a.jpg").resolve()
+    assert writers.inside(tmp_path, "job", "a.jpg") == (tmp_path / "job" / "a.jpg").resolve()
     with pytest.raises(OutputError, match="outside the output folder"):
-        outputs.inside(tmp_path, "..", "elsewhere")
+        writers.inside(tmp_path, "..", "elsewhere")
 
 
 def test_failed_write_leaves_old_file_and_no_temp(tmp_path):
     path = tmp_path / "x.json"
-    outputs.write_json(path, {"a": 1})
+    writers.write_json(path, {"a": 1})
 
     def broken(tmp):
         tmp.write_bytes(b"partial")
         raise OSError(28, "No space left on device")
 
     with pytest.raises(OutputError, match="disk full"):
-        outputs.atomic_write(path, broken)
+        writers.atomic_write(path, broken)
     assert path.read_text().strip().startswith("{") and len(list(tmp_path.iterdir())) == 1
 
 
 def test_job_lock_refuses_second_holder(tmp_path):
-    with outputs.job_lock(tmp_path):
+    with writers.job_lock(tmp_path):
         with pytest.raises(OutputError, match="another run-pipeline process"):
-            with outputs.job_lock(tmp_path):
+            with writers.job_lock(tmp_path):
                 pass
-    with outputs.job_lock(tmp_path):  # released again
+    with writers.job_lock(tmp_path):  # released again
         pass
 
 
@@ -97,7 +97,7 @@ def test_background_writer_keeps_order_bounds_queue_and_reraises():
 
         return run
 
-    writer = outputs.BackgroundWriter(depth=2, on_done=done.append)
+    writer = writers.BackgroundWriter(depth=2, on_done=done.append)
     writer.submit(job(0))
     writer.submit(job(1))
     # The queue is full: a third submit must wait for job 0, which waits for the gate.
@@ -111,7 +111,7 @@ def test_background_writer_keeps_order_bounds_queue_and_reraises():
     def fail():
         raise OutputError("disk full")
 
-    writer = outputs.BackgroundWriter(depth=2)
+    writer = writers.BackgroundWriter(depth=2)
     writer.submit(fail)
     with pytest.raises(OutputError, match="disk full"):
         writer.close()

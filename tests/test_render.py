@@ -10,8 +10,12 @@ import numpy as np
 import pytest
 from helpers import REPO, make_toy_asset, write_config
 
-from pipeline import config, deform, expression, render, rig
+from pipeline import config
+from pipeline.deform import deform
 from pipeline.errors import RenderError
+from pipeline.face import rig
+from pipeline.motion import expression
+from pipeline.render import render
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +97,7 @@ def test_denoise_brings_low_spp_closer_to_reference(toy):
         .frame(built.skin.positions)
         .rgba[..., :3]
     )
-    # 1 spp: with every light sampled at each vertex (pipeline.integrator) the toy's 4-spp
+    # 1 spp: with every light sampled at each vertex (pipeline.render.integrator) the toy's 4-spp
     # frame is already within OIDN's own error at 48^2 (RMSE 0.016 noisy, 0.019 denoised;
     # 1 spp: 0.064 and 0.034).
     noisy_cfg = dataclasses.replace(settings, spp=1)
@@ -153,12 +157,13 @@ def _dilate(mask: np.ndarray, radius: int) -> np.ndarray:
 
 
 def test_exr_of_cli_run_reopens_with_documented_channels(tmp_path: Path, toy):
-    from pipeline import cli, outputs
+    from pipeline.app import cli
+    from pipeline.outputs import writers
 
     cfg, _ = toy
     assert cli.main([cfg.source, "--quiet", "--frames", "2", "--output", str(tmp_path)]) == 0
-    channels = outputs.read_exr(tmp_path / "toy" / "exr" / "toy.0002.exr")
-    expected = {*outputs.EXR_LAYERS, "mask.brow", "mask.corner"}
+    channels = writers.read_exr(tmp_path / "toy" / "exr" / "toy.0002.exr")
+    expected = {*writers.EXR_LAYERS, "mask.brow", "mask.corner"}
     assert set(channels) == expected
 
 

@@ -7,7 +7,10 @@ from pathlib import Path
 import drjit as dr
 import numpy as np
 
-from pipeline import config, render, rig, runner
+from pipeline import config
+from pipeline.face import rig
+from pipeline.jobs import runner
+from pipeline.render import render
 
 REPO = Path(__file__).resolve().parents[1]
 

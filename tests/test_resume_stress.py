@@ -14,7 +14,7 @@ from pathlib import Path
 from helpers import REPO, done_states, make_toy_asset, start_long_job
 from PIL import Image
 
-from pipeline import outputs
+from pipeline.outputs import writers
 
 FRAMES = 100
 KILLS = 12
@@ -31,7 +31,7 @@ def assert_complete(job: Path) -> int:
             with Image.open(path) as image:
                 image.load()  # a truncated JPG raises here
         elif path.suffix == ".exr":
-            assert outputs.read_exr(path)["R"].shape == (32, 32), path
+            assert writers.read_exr(path)["R"].shape == (32, 32), path
         elif path.suffix == ".json":
             json.loads(path.read_text())
         elif path.suffix == ".jsonl":

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from helpers import make_toy_asset, write_config
 
-from pipeline import config, rig
+from pipeline import config
 from pipeline.config import ZoneConfig
-from pipeline.config_rig import GAZE_CHANNELS, HEAD_CHANNELS
+from pipeline.config.mechanisms import GAZE_CHANNELS, HEAD_CHANNELS
 from pipeline.errors import AssetError
+from pipeline.face import rig
 
 
 def grid(n: int = 21) -> np.ndarray:

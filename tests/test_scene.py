@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from helpers import REPO
 
-from pipeline import camera, scene
 from pipeline.config import CameraConfig
+from pipeline.render import camera, scene
 
 
 def test_camera_origin_front_and_yaw_toward_subject_left():
@@ -51,7 +51,7 @@ def test_wireframe_bitmap_is_dark_on_the_edges_where_mitsuba_samples_them():
     import drjit as dr
     import mitsuba as mi
 
-    from pipeline.rig import MeshPart
+    from pipeline.face.rig import MeshPart
 
     mi.set_variant("llvm_ad_rgb")
     faces = np.array([[0, 1, 2]], np.uint32)
@@ -95,7 +95,8 @@ def test_cornea_only_rendered_when_paths_are_long_enough(tmp_path):
 
     from helpers import make_toy_asset, write_config
 
-    from pipeline import config, rig
+    from pipeline import config
+    from pipeline.face import rig
 
     cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root="o"))
     built = rig.build(cfg)
@@ -112,7 +113,8 @@ def test_part_materials_by_role(tmp_path):
 
     from helpers import make_toy_asset, write_config
 
-    from pipeline import config, rig
+    from pipeline import config
+    from pipeline.face import rig
 
     cfg = config.load(write_config(tmp_path, asset=str(make_toy_asset(tmp_path / "a")), root="o"))
     built = rig.build(cfg)
@@ -132,21 +134,21 @@ def test_part_materials_by_role(tmp_path):
 
 
 @pytest.mark.parametrize("lighting", ["three-point", "studio", "environment"])
-def test_lighting_presets_keep_the_real_heads_skin_off_white_in_the_display_image(
-    head, lighting
-):
+def test_lighting_presets_keep_the_real_heads_skin_off_white_in_the_display_image(head, lighting):
     """Under every preset the display image keeps the lit skin's shading: at most 2 % of
     the frontal head's pixels reach 254 in red (the channel skin reflects most; a plain
     sRGB clip put 30 % there under three-point and 44 % under studio), and the face is
     not underexposed (median red at least 128)."""
-    from pipeline import config, outputs, render
+    from pipeline import config
+    from pipeline.outputs import writers
+    from pipeline.render import render
 
     settings = {"resolution": (96, 96), "spp": 16, "lighting": lighting, "denoise": False}
     cfg = config.load(REPO / "configs" / "happiness.yaml", settings)
     renderer = render.Renderer(head, cfg.camera, cfg.render, render.select_variant("llvm"))
     frame = renderer.frame(head.skin.positions)
     head = frame.rgba[..., 3] > 0.99
-    red = outputs.display_from_linear(frame.rgba[..., :3])[..., 0][head]
+    red = writers.display_from_linear(frame.rgba[..., :3])[..., 0][head]
     assert red.size > 0.3 * 96 * 96
     assert (red >= 254).mean() <= 0.02, f"{lighting}: {(red >= 254).mean():.1%} at white"
     assert np.median(red) >= 128, f"{lighting}: median red {np.median(red)}"

@@ -32,7 +32,7 @@ def test_committed_schema_is_the_emitted_one():
 
 def test_print_schema_flag_prints_it():
     done = subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", "--print-schema"],
+        [sys.executable, "-m", "pipeline.app.cli", "--print-schema"],
         capture_output=True,
         text=True,
         check=True,

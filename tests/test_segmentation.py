@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 from helpers import REPO
 
-from pipeline import config, render, rig, runner, segmentation
+from pipeline import config
+from pipeline.face import rig
+from pipeline.jobs import runner
+from pipeline.render import render, segmentation
 
 
 def test_class_table_is_face_synthetics_compatible():

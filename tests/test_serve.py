@@ -21,7 +21,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from pipeline import config, serve
+from pipeline import config
+from pipeline.app import serve
 from pipeline.errors import ConfigError, OutputError
 
 aiohttp = pytest.importorskip("aiohttp")
@@ -276,7 +277,7 @@ def test_saved_yaml_extends_the_start_and_the_cli_renders_the_live_image(studio,
     assert saved.n_frames == 1 and saved.camera.yaw == 15.0
     assert (path.parent / text.split("extends: ")[1].split("\n")[0]).resolve() == studio.path
     result = subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", str(path), "--output", str(tmp_path), "--quiet"],
+        [sys.executable, "-m", "pipeline.app.cli", str(path), "--output", str(tmp_path), "--quiet"],
         capture_output=True, text=True, cwd=REPO, timeout=300,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -289,7 +290,7 @@ def test_cli_serve_reports_a_bad_config_in_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("job: x\nexpression: {keyframes: [{time: 0, pose: nope}]}\n")
     result = subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", "serve", str(bad), "--port", "0"],
+        [sys.executable, "-m", "pipeline.app.cli", "serve", str(bad), "--port", "0"],
         capture_output=True, text=True, cwd=REPO, timeout=120,
     )  # fmt: skip
     assert result.returncode == 2

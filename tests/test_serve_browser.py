@@ -20,7 +20,8 @@ import pytest
 from helpers import REPO
 from PIL import Image
 
-from pipeline import config, facs
+from pipeline import config
+from pipeline.motion import facs
 
 CHROMIUM = os.environ.get("MIMIKA_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
 SCREENSHOT = os.environ.get("MIMIKA_SERVE_SCREENSHOT")
@@ -42,7 +43,7 @@ def start_server(tmp_path: Path) -> tuple[subprocess.Popen, str]:
         [
             sys.executable,
             "-m",
-            "pipeline.cli",
+            "pipeline.app.cli",
             "serve",
             "configs/happiness.yaml",
             "--port",
@@ -166,7 +167,7 @@ def test_slider_changes_the_face_and_the_saved_yaml_renders_the_same_image(tmp_p
         [
             sys.executable,
             "-m",
-            "pipeline.cli",
+            "pipeline.app.cli",
             str(saved),
             "--output",
             str(tmp_path / "cli"),

@@ -8,8 +8,10 @@ from pathlib import Path
 import pytest
 from helpers import DATASET_CONFIG, REPO, TOY_CONFIG, job_files, make_toy_asset, write_config
 
-from pipeline import cli, outputs, shards
+from pipeline.app import cli
 from pipeline.errors import OutputError
+from pipeline.jobs import shards
+from pipeline.outputs import writers
 
 
 @pytest.fixture
@@ -53,9 +55,9 @@ def test_shard_locks(tmp_path):
             with shards.lock(job, one):
                 pass
         with pytest.raises(OutputError, match="another run-pipeline process"):
-            with outputs.job_lock(job):  # an unsharded run or finalize waits for the shards
+            with writers.job_lock(job):  # an unsharded run or finalize waits for the shards
                 pass
-    with outputs.job_lock(job):
+    with writers.job_lock(job):
         with pytest.raises(OutputError, match="unsharded run or finalize"):
             with shards.lock(job, two):
                 pass

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline import timeline
 from pipeline.config import Keyframe, Pose
+from pipeline.motion import timeline
 
 
 def keys(values, curve, times=None):
@@ -22,7 +22,7 @@ def test_curve_hits_keys_and_stays_between_neighbours(curve):
     out = timeline.factors(keys(values, curve), ["c"], 41, fps)[:, 0]
     np.testing.assert_allclose(out[::10], values, atol=1e-7)
     for k in range(4):
-        seg = out[k * 10:(k + 1) * 10 + 1]
+        seg = out[k * 10 : (k + 1) * 10 + 1]
         lo, hi = min(values[k], values[k + 1]), max(values[k], values[k + 1])
         assert seg.min() >= lo - 1e-7 and seg.max() <= hi + 1e-7
 

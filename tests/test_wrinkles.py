@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 from helpers import HEAD_ASSET, REPO
 
-from pipeline import camera, config, render, rig, wrinkles
+from pipeline import config
 from pipeline.assets import bake, uv
 from pipeline.assets import wrinkles as bake_wrinkles
+from pipeline.face import rig
+from pipeline.render import camera, render, wrinkles
 
 pytestmark = pytest.mark.skipif(
     not (HEAD_ASSET / bake_wrinkles.FILE).is_file(), reason="the head asset has no wrinkle maps"

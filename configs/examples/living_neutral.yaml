@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../mimika.schema.json
-# A neutral face that lives (pipeline/life.py): spontaneous blinks (~17 a minute,
+# A neutral face that lives (pipeline/motion/life.py): spontaneous blinks (~17 a minute,
 # 100-400 ms), gaze shifts with micro-saccades, a small head sway and a breathing
 # rhythm in the jaw. Deterministic by seed; set a part to false to switch it off.
 # `life` goes on top of any expression (keyframes, envelopes or `from:`).

@@ -479,7 +479,7 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             ),
             wrinkles.FILE: (
                 "expression wrinkle layers, offsets to skin_normal's red/green per texel "
-                "(pipeline/assets/wrinkles.py; blended per frame by pipeline/wrinkles.py)"
+                "(pipeline/assets/wrinkles.py; blended per frame by pipeline/render/wrinkles.py)"
             ),
             "eye_albedo.png": (
                 "sRGB lat-long: rows = polar angle from the eye's +Z gaze axis (top row = "
@@ -539,7 +539,7 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
         },
         "part_weights": "part_weights.npz: <part>.jaw -> float32 per part vertex",
         "bindings": (
-            "bindings.npz: parts posed on the skin (lashes, pipeline.attach): "
+            "bindings.npz: parts posed on the skin (lashes, pipeline.face.attach): "
             "<part>.skin_vertices (Vp, 3) uint32 skin triangle, <part>.bary (Vp, 3) float32 "
             "root barycentrics, <part>.offset (Vp, 3) float32 offset in the triangle frame "
             "(e1 along the first edge, e2 = n x e1, n the face normal)"

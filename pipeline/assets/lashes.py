@@ -3,7 +3,7 @@
 Each strand is a triangular tube (three vertices per ring) that narrows to a point.
 Its vertices are bound to one skin triangle near its root: the build stores, per lash
 vertex, the triangle's three skin vertices, the root's barycentric coordinates and the
-vertex's offset in the triangle's frame (``pipeline.attach``), so the lashes follow
+vertex's offset in the triangle's frame (``pipeline.face.attach``), so the lashes follow
 every lid motion of the rig, rotation included, and the head pose.
 """
 
@@ -28,7 +28,7 @@ ROOT_RADIUS = 0.000085
 
 def triangle_frames(a: Array, b: Array, c: Array) -> Array:
     """Orthonormal frames ``(..., 3, 3)`` (columns: edge ab, in-plane normal, face normal)
-    of triangles with corners ``a, b, c (..., 3)``; ``pipeline.attach`` mirrors it."""
+    of triangles with corners ``a, b, c (..., 3)``; ``pipeline.face.attach`` mirrors it."""
     e1 = b - a
     e1 = e1 / np.linalg.norm(e1, axis=-1, keepdims=True)
     n = np.cross(b - a, c - a)

@@ -277,9 +277,7 @@ def _ears(p: Array, hp: HeadParams) -> Array:
     return ear
 
 
-def head_sdf(
-    p: Array, hp: HeadParams, parts: dict | None = None, mouth_open: bool = True
-) -> Array:
+def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None, mouth_open: bool = True) -> Array:
     """Signed distance to the skin surface.
 
     Parameters

@@ -4,7 +4,7 @@
 ``landmarks.json`` and the size of ``skin_normal.png`` and writes ``wrinkles.npz`` only; the
 full build runs the same step after writing those files, so both give the same bytes.
 
-Each layer of :data:`pipeline.wrinkles.LAYERS` is a height field in metres (negative = into
+Each layer of :data:`pipeline.render.wrinkles.LAYERS` is a height field in metres (negative = into
 the skin) painted as a function of the rest-pose surface point and placed by the asset's
 landmarks, so it follows a re-sculpted head. A crease is a narrow valley with the skin
 bunched into soft shoulders on both sides (:func:`crease`); lines wander, taper and vary in
@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.wrinkles import LAYERS
+from pipeline.render.wrinkles import LAYERS
 
 from . import bake, mesh, uv
 from .noise import _hash, value_noise

@@ -1,0 +1,1 @@
+"""Contraction factors -> posed meshes, with Dr.Jit, always from rest."""

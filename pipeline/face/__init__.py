@@ -1,0 +1,1 @@
+"""The head as a rig: rest mesh, zones, muscles, bound parts, identity."""

@@ -1,0 +1,1 @@
+"""Arrays -> files: images, EXR, video, sheets, labels, all written atomically."""

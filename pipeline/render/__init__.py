@@ -1,0 +1,1 @@
+"""Posed meshes -> pixels with Mitsuba 3: camera, scene, renderer, passes."""

@@ -12,10 +12,9 @@ import pytest
 from helpers import REPO
 
 from pipeline import config
-from pipeline.deform import headpose
 from pipeline.errors import ConfigError
 from pipeline.jobs import dataset, runner
-from pipeline.motion import facs
+from pipeline.motion import channels, facs
 from pipeline.outputs import writers
 from pipeline.render import segmentation
 
@@ -50,14 +49,14 @@ def test_limits_are_the_head_pose_and_gaze_angles():
         {
             k: math.degrees(v)
             for k, v in {
-                "yaw": headpose.HEAD_TURN,
-                "pitch": headpose.HEAD_NOD,
-                "roll": headpose.HEAD_TILT,
+                "yaw": channels.HEAD_TURN,
+                "pitch": channels.HEAD_NOD,
+                "roll": channels.HEAD_TILT,
             }.items()
         }
     )
     assert config.DATASET_GAZE_LIMITS == pytest.approx(
-        {"yaw": math.degrees(headpose.GAZE_SIDE), "pitch": math.degrees(headpose.GAZE_VERTICAL)}
+        {"yaw": math.degrees(channels.GAZE_SIDE), "pitch": math.degrees(channels.GAZE_VERTICAL)}
     )
 
 

@@ -12,6 +12,7 @@ from pipeline import config
 from pipeline.config import mechanisms
 from pipeline.errors import AssetError, ConfigError
 from pipeline.face import muscles, rig
+from pipeline.motion import channels
 
 A = np.array([0.0, 0.0, 0.0])
 I = np.array([0.0, -0.05, 0.0])  # noqa: E741 - the seed's name for the insertion
@@ -143,11 +144,11 @@ def test_default_channels_are_the_parsed_default_set(tmp_path):
     asset = make_face_asset(tmp_path / "a")
     (tmp_path / "job.yaml").write_text(face_config(asset, tmp_path))
     cfg = config.load(tmp_path / "job.yaml")
-    pose_channels = mechanisms.HEAD_CHANNELS + mechanisms.GAZE_CHANNELS
-    assert mechanisms.channel_names(cfg.mechanisms) == mechanisms.DEFAULT_CHANNELS + pose_channels
-    assert len(set(mechanisms.DEFAULT_CHANNELS)) == len(mechanisms.DEFAULT_CHANNELS)
-    classic = [f"{m}_{s}" for m in mechanisms.PAIRED_MUSCLES[:9] for s in ("left", "right")]
-    assert set(classic) <= set(mechanisms.DEFAULT_CHANNELS) and len(classic) == 18
+    pose_channels = channels.HEAD_CHANNELS + channels.GAZE_CHANNELS
+    assert mechanisms.channel_names(cfg.mechanisms) == channels.DEFAULT_CHANNELS + pose_channels
+    assert len(set(channels.DEFAULT_CHANNELS)) == len(channels.DEFAULT_CHANNELS)
+    classic = [f"{m}_{s}" for m in channels.PAIRED_MUSCLES[:9] for s in ("left", "right")]
+    assert set(classic) <= set(channels.DEFAULT_CHANNELS) and len(classic) == 18
 
 
 def test_ibug_mirror_table_is_an_involution():
@@ -210,7 +211,7 @@ def test_mechanism_overrides_and_drops(tmp_path):
     assert by_name["zygomatic_major_left"].pull == 0.02
     assert by_name["zygomatic_major_right"].pull == 0.017
     assert "risorius_right" not in by_name and mech.eyelids is None
-    n_pose = len(mechanisms.HEAD_CHANNELS + mechanisms.GAZE_CHANNELS)
+    n_pose = len(channels.HEAD_CHANNELS + channels.GAZE_CHANNELS)
     assert mechanisms.channel_names(mech)[-1 - n_pose] == "jaw_open"
 
 

@@ -8,9 +8,9 @@ from helpers import make_toy_asset, write_config
 
 from pipeline import config
 from pipeline.config import ZoneConfig
-from pipeline.config.mechanisms import GAZE_CHANNELS, HEAD_CHANNELS
 from pipeline.errors import AssetError
 from pipeline.face import rig
+from pipeline.motion.channels import GAZE_CHANNELS, HEAD_CHANNELS
 
 
 def grid(n: int = 21) -> np.ndarray:

@@ -26,20 +26,21 @@ A frame with all of these at 0 returns the input arrays unchanged.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from pipeline.config.mechanisms import GAZE_CHANNELS, HEAD_CHANNELS
 from pipeline.deform.deform import Poses
 from pipeline.face.rig import Rig
+from pipeline.motion.channels import (
+    GAZE_CHANNELS,
+    GAZE_SIDE,
+    GAZE_VERTICAL,
+    HEAD_CHANNELS,
+    HEAD_NOD,
+    HEAD_SHIFT,
+    HEAD_TILT,
+    HEAD_TURN,
+)
 
-HEAD_TURN = math.radians(30.0)
-HEAD_NOD = math.radians(25.0)
-HEAD_TILT = math.radians(20.0)
-HEAD_SHIFT = 0.02
-GAZE_SIDE = math.radians(25.0)
-GAZE_VERTICAL = math.radians(20.0)
 NECK_PIVOT = np.array([0.0, -0.10, -0.03])
 """Head-space point the head turns about: the top of the neck, behind the jaw."""
 EYE_ROLES = ("eye", "cornea")

@@ -249,13 +249,13 @@ def from_aus(au_keys: Sequence[str], au_values: np.ndarray) -> np.ndarray:
 
 def head_angles(au_keys: Sequence[str], au_values: np.ndarray) -> np.ndarray:
     """Head yaw, pitch, roll ``(T, 3)`` radians (``HEAD_AUS`` signs) from AUs 51-56,
-    at the angles ``pipeline.deform.headpose`` renders."""
-    from pipeline.deform import headpose
+    at the angles of ``pipeline.motion.channels``."""
+    from pipeline.motion import channels
 
     values = np.asarray(au_values, np.float64).reshape(-1, len(au_keys))
     column = {str(k).upper().removeprefix("AU"): values[:, i] for i, k in enumerate(au_keys)}
     zero = np.zeros(len(values))
-    limits = (headpose.HEAD_TURN, headpose.HEAD_NOD, headpose.HEAD_TILT)
+    limits = (channels.HEAD_TURN, channels.HEAD_NOD, channels.HEAD_TILT)
     return np.stack(
         [
             limit * (column.get(str(plus), zero) - column.get(str(minus), zero))

@@ -162,7 +162,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.config import mechanisms
+from pipeline.motion import channels
 
 REGIONS = ("brow", "lids", "cheek", "nose", "mouth", "jaw", "head", "eyes")
 """Anatomical regions an AU belongs to (FACS upper face, lower face, head and eyes)."""
@@ -172,7 +172,7 @@ SIDES = ("L", "R")
 
 SIDE_SUFFIX = {"L": "_left", "R": "_right"}
 
-PAIRED_CHANNELS = mechanisms.PAIRED_MUSCLES + (
+PAIRED_CHANNELS = channels.PAIRED_MUSCLES + (
     "orbicularis_oculi",
     "eyelid_close",
     "eyelid_raise",
@@ -181,17 +181,17 @@ PAIRED_CHANNELS = mechanisms.PAIRED_MUSCLES + (
     "mouth_corner",
 )
 """Channels that come as ``<name>_left`` and ``<name>_right``: the rig's paired linear
-muscles (``mechanisms.PAIRED_MUSCLES``, the one list of them), the orbicularis oculi
+muscles (``channels.PAIRED_MUSCLES``, the one list of them), the orbicularis oculi
 sphincters, the eyelids, and the seed's brow and mouth-corner zones."""
 
 MIDLINE_CHANNELS = (
     "mentalis",
     "orbicularis_oris",
     "orbicularis_oris_marginal",
-    mechanisms.JAW_CHANNEL,
+    channels.JAW_CHANNEL,
     "brow_inner",
-    *mechanisms.HEAD_CHANNELS,
-    *mechanisms.GAZE_CHANNELS,
+    *channels.HEAD_CHANNELS,
+    *channels.GAZE_CHANNELS,
 )
 """Channels without a side: midline muscles, the jaw, the inner-brow zone, head and gaze."""
 

@@ -915,10 +915,10 @@ def _arkit_track(
         warnings.append(f"{spelled.get(name, name)}: {arkit.UNMAPPED[name]}, ignored")
     columns = arkit.to_aus(weights)
     if head is not None:
-        from pipeline.deform import headpose
+        from pipeline.motion import channels
 
-        limits = dict(zip(("HeadYaw", "HeadPitch", "HeadRoll"), (headpose.HEAD_TURN,
-                      headpose.HEAD_NOD, headpose.HEAD_TILT), strict=True))  # fmt: skip
+        limits = dict(zip(("HeadYaw", "HeadPitch", "HeadRoll"), (channels.HEAD_TURN,
+                      channels.HEAD_NOD, channels.HEAD_TILT), strict=True))  # fmt: skip
         for name, plus, minus in arkit.HEAD_AUS:
             if name not in head:
                 warnings.append(f"{name}: no such column, AUs {plus}/{minus} left out")
@@ -1007,7 +1007,7 @@ def load_live_link_csv(
         Map HeadYaw/HeadPitch/HeadRoll to AUs 51-56.
     full_angle_deg : float, optional
         Head angle, degrees, that gives intensity 1.0; None: the angles
-        ``pipeline.deform.headpose`` renders at 1.0 (turn 30, nod 25, tilt 20), so the
+        ``pipeline.motion.channels`` gives at 1.0 (turn 30, nod 25, tilt 20), so the
         rendered head turns as far as the recorded one.
     source_fps : float, optional
         Frame rate of the timecode's frame field (default ``LIVE_LINK_FPS``).

@@ -34,7 +34,7 @@ breathing   AU 26 (jaw) and AU 38 (nostrils). ``BREATHS_PER_MIN`` drawn in
             breathing deepens), both in phase with the breath.
 ==========  ===================================================================
 
-Head and gaze angles convert to AUs at ``pipeline.deform.headpose``'s angles (AU 51 at 1.0
+Head and gaze angles convert to AUs at ``pipeline.motion.channels``' angles (AU 51 at 1.0
 turns the head 30 degrees, AU 61 the eyes 25).
 """
 
@@ -46,8 +46,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pipeline.config import LifeConfig
-from pipeline.deform import headpose
-from pipeline.motion import facs, timeline
+from pipeline.motion import channels, facs, timeline
 from pipeline.motion.expression import Expression, _au_order
 
 BLINKS_PER_MIN = 17.0
@@ -182,13 +181,13 @@ def curves(life: LifeConfig, n_frames: int, fps: float) -> dict[str, np.ndarray]
         out["AU45"] = blinks(times, life.seed)
     if life.gaze:
         look = gaze(times, life.seed)
-        out |= _signed("AU61", "AU62", look[:, 0] / math.degrees(headpose.GAZE_SIDE))
-        out |= _signed("AU63", "AU64", look[:, 1] / math.degrees(headpose.GAZE_VERTICAL))
+        out |= _signed("AU61", "AU62", look[:, 0] / math.degrees(channels.GAZE_SIDE))
+        out |= _signed("AU63", "AU64", look[:, 1] / math.degrees(channels.GAZE_VERTICAL))
     if life.sway:
         head = sway(times, life.seed)
-        out |= _signed("AU51", "AU52", head[:, 0] / math.degrees(headpose.HEAD_TURN))
-        out |= _signed("AU53", "AU54", head[:, 1] / math.degrees(headpose.HEAD_NOD))
-        out |= _signed("AU55", "AU56", head[:, 2] / math.degrees(headpose.HEAD_TILT))
+        out |= _signed("AU51", "AU52", head[:, 0] / math.degrees(channels.HEAD_TURN))
+        out |= _signed("AU53", "AU54", head[:, 1] / math.degrees(channels.HEAD_NOD))
+        out |= _signed("AU55", "AU56", head[:, 2] / math.degrees(channels.HEAD_TILT))
     if life.breathing:
         depth = breathing(times, life.seed)
         out["AU26"] = BREATH_JAW * depth

@@ -70,7 +70,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pipeline import jit  # noqa: E402
+from pipeline import files, jit  # noqa: E402
 
 jit.prepare_llvm()
 
@@ -610,7 +610,7 @@ def crop_png(
 
     buffer = io.BytesIO()
     sheet.save(buffer, format="PNG")
-    writers.write_bytes(path, buffer.getvalue())
+    files.write_bytes(path, buffer.getvalue())
     return np.asarray(sheet)
 
 
@@ -628,7 +628,7 @@ def overlay_png(path: Path, image: np.ndarray, points: np.ndarray, scale: int = 
         draw.text((x + 3, y - 4), str(i), fill=(0, 0, 255))
     buffer = io.BytesIO()
     big.save(buffer, format="PNG")
-    writers.write_bytes(path, buffer.getvalue())
+    files.write_bytes(path, buffer.getvalue())
 
 
 def write_jpg(path: Path, image: np.ndarray) -> None:
@@ -639,7 +639,7 @@ def write_jpg(path: Path, image: np.ndarray) -> None:
 
     buffer = io.BytesIO()
     Image.fromarray(image).save(buffer, format="JPEG", quality=95)
-    writers.write_bytes(path, buffer.getvalue())
+    files.write_bytes(path, buffer.getvalue())
 
 
 # --------------------------------------------------------------------------- main
@@ -996,7 +996,7 @@ def main(argv=None) -> int:
         "emotions": emotion_results,
         "failed": failed,
     }
-    writers.write_json(args.json, summary)
+    files.write_json(args.json, summary)
     print(
         f"\n{n_renders} renders in {t_render:.1f} s ({stage.variant}, {args.resolution}^2, "
         f"{args.spp} spp), detection {t_detect:.1f} s; neutral face found: "

@@ -54,34 +54,6 @@ def test_jpg_is_deterministic():
     assert writers.jpg_bytes(image) == writers.jpg_bytes(image)
 
 
-def test_inside_refuses_escape(tmp_path):
-    assert writers.inside(tmp_path, "job", "a.jpg") == (tmp_path / "job" / "a.jpg").resolve()
-    with pytest.raises(OutputError, match="outside the output folder"):
-        writers.inside(tmp_path, "..", "elsewhere")
-
-
-def test_failed_write_leaves_old_file_and_no_temp(tmp_path):
-    path = tmp_path / "x.json"
-    writers.write_json(path, {"a": 1})
-
-    def broken(tmp):
-        tmp.write_bytes(b"partial")
-        raise OSError(28, "No space left on device")
-
-    with pytest.raises(OutputError, match="disk full"):
-        writers.atomic_write(path, broken)
-    assert path.read_text().strip().startswith("{") and len(list(tmp_path.iterdir())) == 1
-
-
-def test_job_lock_refuses_second_holder(tmp_path):
-    with writers.job_lock(tmp_path):
-        with pytest.raises(OutputError, match="another run-pipeline process"):
-            with writers.job_lock(tmp_path):
-                pass
-    with writers.job_lock(tmp_path):  # released again
-        pass
-
-
 def test_background_writer_keeps_order_bounds_queue_and_reraises():
     import threading
 

@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 from helpers import DATASET_CONFIG, REPO, TOY_CONFIG, job_files, make_toy_asset, write_config
 
+from pipeline import files
 from pipeline.app import cli
 from pipeline.errors import OutputError
 from pipeline.jobs import shards
-from pipeline.outputs import writers
 
 
 @pytest.fixture
@@ -55,9 +55,9 @@ def test_shard_locks(tmp_path):
             with shards.lock(job, one):
                 pass
         with pytest.raises(OutputError, match="another run-pipeline process"):
-            with writers.job_lock(job):  # an unsharded run or finalize waits for the shards
+            with files.job_lock(job):  # an unsharded run or finalize waits for the shards
                 pass
-    with writers.job_lock(job):
+    with files.job_lock(job):
         with pytest.raises(OutputError, match="unsharded run or finalize"):
             with shards.lock(job, two):
                 pass

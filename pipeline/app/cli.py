@@ -289,13 +289,13 @@ def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
 def _export_arkit(cfg, summary) -> None:
     """``--export-arkit``: the run's AUs as blendshape weights, ``<job>.arkit.csv``."""
     from pipeline.motion import arkit, timeline
-    from pipeline.outputs import writers
+    from pipeline import files
 
     expr = summary.expression
     if expr is None:  # a data set samples a face per image: no timeline to export
         LOG.warning(f"{cfg.job}: --export-arkit: a dataset job has no timeline, nothing written")
         return
-    path = writers.inside(summary.job_dir, f"{cfg.job}.arkit.csv")
+    path = files.inside(summary.job_dir, f"{cfg.job}.arkit.csv")
     times = timeline.frame_times(len(expr.au_values), cfg.fps)
     arkit.write_live_link_csv(path, times, expr.au_keys, expr.au_values)
     LOG.info(f"{cfg.job}: ARKit blendshapes of {len(times)} frame(s) -> {path}")

@@ -74,6 +74,7 @@ import yaml
 from pipeline import config
 from pipeline.errors import ConfigError, MimikaError, OutputError, excerpt
 from pipeline.motion import facs
+from pipeline.files import inside, write_bytes, write_json
 from pipeline.outputs import writers
 
 LOG = logging.getLogger("pipeline")
@@ -280,7 +281,7 @@ class Studio:
         self.variant = pipeline_render.select_variant(self.base.render.variant)
         self.rig = rig.build(self.base)
         self.backend = jit.backend(prefer_cuda=self.variant.startswith("cuda"))
-        self.job_dir = writers.inside(Path(self.base.output.root), self.base.job)
+        self.job_dir = inside(Path(self.base.output.root), self.base.job)
         expr = runner.job_expression(self.base, self.rig)
         direct = timeline.factors(
             self.base.keyframes, self.rig.channel_names, self.base.n_frames, self.base.fps
@@ -442,7 +443,7 @@ class Studio:
     # ---- files
 
     def live_dir(self) -> Path:
-        return writers.inside(self.job_dir, "live")
+        return inside(self.job_dir, "live")
 
     def _next_name(self) -> str:
         """``<job>-live-NNNN``, the first number no file in ``live/`` uses yet."""
@@ -464,13 +465,13 @@ class Studio:
             name = self._next_name()
             files = {ext: f"live/{name}.{ext}" for ext in ("jpg", "exr", "json")}
             frame, job = live.frame, live.config
-            writers.write_bytes(writers.inside(self.job_dir, files["jpg"]), live.jpeg)
+            write_bytes(inside(self.job_dir, files["jpg"]), live.jpeg)
             channels = writers.exr_channels(
                 frame.rgba, frame.albedo, frame.normal, frame.depth, job.output.exr_half, {}
             )
-            writers.write_exr(writers.inside(self.job_dir, files["exr"]), channels)
+            writers.write_exr(inside(self.job_dir, files["exr"]), channels)
             label = {**live.label, "pose": request.pose, "source": str(self.path)}
-            writers.write_json(writers.inside(self.job_dir, files["json"]), label)
+            write_json(inside(self.job_dir, files["json"]), label)
         return files
 
     def save_yaml(self, request: Request) -> tuple[Path, str]:
@@ -479,9 +480,9 @@ class Studio:
         validator before it is reported. Returns its path and text."""
         with self._lock:
             name = self._next_name()
-            path = writers.inside(self.live_dir(), f"{name}.yaml")
+            path = inside(self.live_dir(), f"{name}.yaml")
             text = self.yaml_text(request, name, path.parent)
-            writers.write_bytes(path, text.encode())
+            write_bytes(path, text.encode())
         try:
             config.load(path, self.overrides)
         except ConfigError as exc:  # a bug here, never the user's: keep no broken file

@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline import files
 from pipeline.config import (
     DATASET_GAZE_LIMITS,
     DATASET_HEAD_LIMITS,
@@ -419,14 +420,14 @@ def _by_identity(samples: Sequence[Sample]) -> list[list[Sample]]:
 
 def sample_files(config: JobConfig, index: int) -> dict[str, str]:
     """Files (relative to the job folder) that sample ``index`` produces."""
-    files = {}
+    names = {}
     if "jpg" in config.output.kinds:
-        files["jpg"] = f"frames/{sample_name(config.job, index, 'jpg')}"
+        names["jpg"] = f"frames/{sample_name(config.job, index, 'jpg')}"
     if "exr" in config.output.kinds:
-        files["exr"] = f"exr/{sample_name(config.job, index, 'exr')}"
+        names["exr"] = f"exr/{sample_name(config.job, index, 'exr')}"
     if _dataset(config).segmentation:
-        files["segmentation"] = f"segmentation/{sample_name(config.job, index, 'png')}"
-    return files
+        names["segmentation"] = f"segmentation/{sample_name(config.job, index, 'png')}"
+    return names
 
 
 def input_hash(config: JobConfig, sample: Sample, asset_hash: str, versions: dict) -> str:
@@ -466,26 +467,26 @@ def _write_sample(
     label.pop("time")
     label.update(sample.to_json())
     t0 = time.perf_counter()
-    files = sample_files(config, sample.index)
-    label["files"] = files
+    names = sample_files(config, sample.index)
+    label["files"] = names
     if done.class_ids is not None:
         label["segmentation"] = segmentation.counts(done.class_ids)
     seg_layers = None
-    if "exr" in files and done.coverage is not None and done.class_ids is not None:
+    if "exr" in names and done.coverage is not None and done.class_ids is not None:
         seg_layers = segmentation.exr_layers(done.coverage, done.class_ids, config.output.exr_half)
-    runner.write_images(config, job_dir, files, frame, seg_layers)
-    if "segmentation" in files and done.class_ids is not None:
-        writers.write_bytes(
-            writers.inside(job_dir, files["segmentation"]),
+    runner.write_images(config, job_dir, names, frame, seg_layers)
+    if "segmentation" in names and done.class_ids is not None:
+        files.write_bytes(
+            files.inside(job_dir, names["segmentation"]),
             segmentation.png_bytes(done.class_ids),
         )
     timings = dict(done.timings, write=time.perf_counter() - t0)
-    writers.write_json(
+    files.write_json(
         state_path(job_dir, sample.index),
         {
             "sample": sample.index + 1,
             "input_hash": hash_,
-            "files": files,
+            "files": names,
             "seconds": timings,
             "label": label,
         },
@@ -494,7 +495,7 @@ def _write_sample(
 
 
 def _is_done(config: JobConfig, job_dir: Path, index: int, hash_: str) -> bool:
-    state = writers.read_state(state_path(job_dir, index))
+    state = files.read_state(state_path(job_dir, index))
     if state is None or state.get("input_hash") != hash_:
         return False
     return all((job_dir / rel).is_file() for rel in sample_files(config, index).values())
@@ -540,7 +541,7 @@ def render_samples(
 def _states(config: JobConfig, job_dir: Path) -> list[dict[str, Any]]:
     states = []
     for index in range(_dataset(config).samples):
-        state = writers.read_state(state_path(job_dir, index))
+        state = files.read_state(state_path(job_dir, index))
         if state is not None:
             states.append(state)
     return states
@@ -624,14 +625,14 @@ def finalize(
     states = _states(config, job_dir)
     records = [s["label"] for s in states]
     lines = [json.dumps(r, sort_keys=True) for r in records]
-    writers.write_bytes(job_dir / "labels.jsonl", ("\n".join(lines) + "\n").encode())
+    files.write_bytes(job_dir / "labels.jsonl", ("\n".join(lines) + "\n").encode())
     for split in ("train", "val"):
-        files = [r["files"] for r in records if r["split"] == split]
-        paths = [f.get("jpg") or f.get("exr") or "" for f in files]
-        writers.write_bytes(job_dir / f"{split}.txt", "".join(p + "\n" for p in paths).encode())
-    writers.write_json(job_dir / "dataset.json", datasheet(config, records))
+        names = [r["files"] for r in records if r["split"] == split]
+        paths = [f.get("jpg") or f.get("exr") or "" for f in names]
+        files.write_bytes(job_dir / f"{split}.txt", "".join(p + "\n" for p in paths).encode())
+    files.write_json(job_dir / "dataset.json", datasheet(config, records))
     width, height = config.render.resolution
-    writers.write_json(
+    files.write_json(
         job_dir / "manifest.json",
         {
             "job": config.job,
@@ -693,16 +694,16 @@ def check(config: JobConfig, job_dir: Path) -> list[str]:
             for (lo, hi), v in zip(ranges, values, strict=True):
                 if not lo <= v <= hi:
                     problems.append(f"{where}: {v} is outside [{lo}, {hi}]")
-        files = record.get("files", {})
-        for rel in files.values():
+        names = record.get("files", {})
+        for rel in names.values():
             if not (job_dir / rel).is_file():
                 problems.append(f"{where}: {rel} is missing")
-        if "segmentation" in files and (job_dir / files["segmentation"]).is_file():
-            ids = segmentation.read_png(job_dir / files["segmentation"])
+        if "segmentation" in names and (job_dir / names["segmentation"]).is_file():
+            ids = segmentation.read_png(job_dir / names["segmentation"])
             if not set(np.unique(ids).tolist()) <= known:
-                problems.append(f"{where}: unknown class ids in {files['segmentation']}")
-            if "exr" in files and (job_dir / files["exr"]).is_file():
-                alpha = np.asarray(writers.read_exr(job_dir / files["exr"])["A"], np.float32)
+                problems.append(f"{where}: unknown class ids in {names['segmentation']}")
+            if "exr" in names and (job_dir / names["exr"]).is_file():
+                alpha = np.asarray(writers.read_exr(job_dir / names["exr"])["A"], np.float32)
                 if ((alpha > 0) != (ids > 0)).any():
                     problems.append(f"{where}: segmentation and alpha disagree")
         if len(record.get("landmarks", {}).get("ibug68", {}).get("points2d", [])) != 68:
@@ -768,7 +769,7 @@ def run(
     """Render the selected samples (``config.frame_indices``) under the job lock, then
     ``finalize``; the data-set counterpart of ``runner.run``."""
     started = time.perf_counter()
-    job_dir = writers.inside(Path(config.output.root), config.job)
+    job_dir = files.inside(Path(config.output.root), config.job)
     indices = list(config.frame_indices)
     if dry_run:
         from pipeline.render import render
@@ -782,8 +783,8 @@ def run(
             f"{config.render.spp} spp, variant {variant}; output {job_dir}"
         )
         return runner.RunSummary(job_dir=job_dir, variant=variant)
-    with writers.job_lock(job_dir):
-        stale = writers.remove_stale_temporaries(job_dir)
+    with files.job_lock(job_dir):
+        stale = files.remove_stale_temporaries(job_dir)
         if stale:
             log(f"{config.job}: removed {len(stale)} partial file(s) of an interrupted run")
         renderer = SampleRenderer(config, log)

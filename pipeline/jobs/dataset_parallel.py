@@ -15,10 +15,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from pipeline import files
 from pipeline.errors import OutputError
 from pipeline.face import rig
 from pipeline.jobs import runner, shards
-from pipeline.outputs import writers
 
 if TYPE_CHECKING:
     from pipeline.config import JobConfig
@@ -54,7 +54,7 @@ def run_dataset(
     from pipeline.render import render
 
     started = time.perf_counter()
-    job_dir = writers.inside(Path(config.output.root), config.job)
+    job_dir = files.inside(Path(config.output.root), config.job)
     selected = shards.select(config.frame_indices, shard)
     variant = render.select_variant(config.render.variant)
     summary = runner.RunSummary(job_dir=job_dir, variant=variant)
@@ -69,9 +69,9 @@ def run_dataset(
     seconds = summary.seconds
     if executor is not None:
         executor.start(config)  # its workers build their scenes while this process checks
-    with shards.lock(job_dir, shard) if shard else writers.job_lock(job_dir):
+    with shards.lock(job_dir, shard) if shard else files.job_lock(job_dir):
         if shard is None:  # no other process writes the job now
-            writers.remove_stale_temporaries(job_dir)
+            files.remove_stale_temporaries(job_dir)
         if executor is None:
             samples = dataset.SampleRenderer(config, log)
             tick = progress(len(selected)) if progress else None
@@ -117,15 +117,15 @@ def finalize_dataset(
     from pipeline.jobs import dataset
     from pipeline.render import render
 
-    job_dir = writers.inside(Path(config.output.root), config.job)
-    with writers.job_lock(job_dir):
+    job_dir = files.inside(Path(config.output.root), config.job)
+    with files.job_lock(job_dir):
         missing = pending(config, job_dir, config.frame_indices) if check else []
         if missing:
             raise OutputError(
                 f"{job_dir}: {len(missing)} of {len(config.frame_indices)} sample(s) not "
                 f"rendered yet (first: sample {missing[0] + 1}); run the missing shards first"
             )
-        writers.remove_stale_temporaries(job_dir)
+        files.remove_stale_temporaries(job_dir)
         variant, seconds = shards.merged_manifests(job_dir, config)
         dataset.finalize(
             config, job_dir, variant or render.select_variant(config.render.variant), seconds, log

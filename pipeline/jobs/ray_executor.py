@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from pipeline import files
 from pipeline.errors import RenderError
 from pipeline.outputs import writers
 
@@ -330,7 +331,7 @@ class RayExecutor:
                 for index, blobs, timings in results:
                     t0 = time.perf_counter()
                     for name, data in blobs:  # the state record is last
-                        writers.write_bytes(writers.inside(job_dir, name), data)
+                        files.write_bytes(files.inside(job_dir, name), data)
                     add_seconds({**timings, "ray_write": time.perf_counter() - t0})
                     written.append(index)
                     if tick:

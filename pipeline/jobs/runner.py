@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline import __version__, jit
+from pipeline import __version__, files, jit
 from pipeline.config import CameraConfig, JobConfig
 from pipeline.deform import deform, headpose
 from pipeline.errors import OutputError
@@ -127,21 +127,21 @@ def frame_input_hash(
 
 def frame_files(config: JobConfig, index: int) -> dict[str, str]:
     """Files (relative to the job folder) that frame ``index`` produces."""
-    files = {}
+    names = {}
     if "jpg" in config.output.kinds:
-        files["jpg"] = f"frames/{writers.frame_name(config.job, index, 'jpg')}"
+        names["jpg"] = f"frames/{writers.frame_name(config.job, index, 'jpg')}"
     if "exr" in config.output.kinds:
-        files["exr"] = f"exr/{writers.frame_name(config.job, index, 'exr')}"
+        names["exr"] = f"exr/{writers.frame_name(config.job, index, 'exr')}"
     if config.output.export_meshes:
-        files["ply"] = f"meshes/{writers.frame_name(config.job, index, 'ply')}"
-    return files
+        names["ply"] = f"meshes/{writers.frame_name(config.job, index, 'ply')}"
+    return names
 
 
-def _is_done(job_dir: Path, index: int, input_hash: str, files: dict[str, str]) -> bool:
-    state = writers.read_state(job_dir / "state" / f"{index + 1:04d}.json")
+def _is_done(job_dir: Path, index: int, input_hash: str, names: dict[str, str]) -> bool:
+    state = files.read_state(job_dir / "state" / f"{index + 1:04d}.json")
     if state is None or state.get("input_hash") != input_hash:
         return False
-    return all((job_dir / rel).is_file() for rel in files.values())
+    return all((job_dir / rel).is_file() for rel in names.values())
 
 
 def _split_done(
@@ -183,7 +183,7 @@ def plan(config: JobConfig, log: Callable[[str], None] = lambda message: None) -
         i: frame_input_hash(config, i, the_rig.asset_hash, expr, versions)
         for i in config.frame_indices
     }
-    job_dir = writers.inside(Path(config.output.root), config.job)
+    job_dir = files.inside(Path(config.output.root), config.job)
     return Plan(config, the_rig, expr, job_dir, versions, hashes)
 
 
@@ -273,9 +273,9 @@ def run(
         )
         return summary
 
-    with shards.lock(job_dir, shard) if shard else writers.job_lock(job_dir):
+    with shards.lock(job_dir, shard) if shard else files.job_lock(job_dir):
         # Other shards may be writing temporaries now; finalize removes a dead one's.
-        stale = [] if shard else writers.remove_stale_temporaries(job_dir)
+        stale = [] if shard else files.remove_stale_temporaries(job_dir)
         if stale:
             log(f"{config.job}: removed {len(stale)} partial file(s) of an interrupted run")
         todo, summary.skipped = _split_done(config, job_dir, hashes, selected)
@@ -377,14 +377,14 @@ def finalize(
         return dataset_parallel.finalize_dataset(config, log)
     prepared = prepared or plan(config, log)
     config, job_dir = prepared.config, prepared.job_dir
-    with writers.job_lock(job_dir):
+    with files.job_lock(job_dir):
         missing = _missing(prepared)
         if missing:
             raise OutputError(
                 f"{job_dir}: {len(missing)} of {len(config.frame_indices)} frame(s) not "
                 f"rendered yet (first: frame {missing[0] + 1}); run the missing shards first"
             )
-        writers.remove_stale_temporaries(job_dir)
+        files.remove_stale_temporaries(job_dir)
         variant, seconds = shards.merged_manifests(job_dir, config)
         if not variant:  # frames rendered without --shard
             from pipeline.render import render
@@ -449,24 +449,24 @@ def _write_previews(config: JobConfig, job_dir: Path, log: Callable[[str], None]
 def write_images(
     config: JobConfig,
     job_dir: Path,
-    files: dict[str, str],
+    names: dict[str, str],
     frame: render.Frame,
     extra_channels: dict[str, np.ndarray] | None = None,
 ) -> None:
     """Write the JPG and the EXR (with ``extra_channels`` beside the standard layers) that
-    ``files`` names."""
-    if "jpg" in files:
+    ``names`` lists."""
+    if "jpg" in names:
         writers.write_jpg(
-            writers.inside(job_dir, files["jpg"]),
+            files.inside(job_dir, names["jpg"]),
             frame.composited(config.render.background),
             config.output.jpg_quality,
         )
-    if "exr" in files:
+    if "exr" in names:
         channels = writers.exr_channels(
             frame.rgba, frame.albedo, frame.normal, frame.depth, config.output.exr_half, frame.masks
         )
         channels.update(extra_channels or {})
-        writers.write_exr(writers.inside(job_dir, files["exr"]), channels)
+        writers.write_exr(files.inside(job_dir, names["exr"]), channels)
 
 
 def _write_frame(
@@ -497,19 +497,19 @@ def _write_frame(
         frame.depth,
     )
     t0 = time.perf_counter()
-    files = frame_files(config, index)
-    write_images(config, job_dir, files, frame)
-    if "ply" in files:
-        writers.write_ply(writers.inside(job_dir, files["ply"]), pose, the_rig.skin.faces)
+    names = frame_files(config, index)
+    write_images(config, job_dir, names, frame)
+    if "ply" in names:
+        writers.write_ply(files.inside(job_dir, names["ply"]), pose, the_rig.skin.faces)
     write_s = time.perf_counter() - t0
     timings = dict(frame.timings, deform=deform_s, write=write_s)
-    writers.write_json(
+    files.write_json(
         job_dir / "state" / f"{index + 1:04d}.json",
         {
             "frame": index + 1,
             "time": index / config.fps,
             "input_hash": input_hash,
-            "files": files,
+            "files": names,
             "factors": dict(
                 zip(the_rig.channel_names, map(float, expr.factors[index]), strict=True)
             ),
@@ -524,13 +524,13 @@ def _write_manifest(config, job_dir, the_rig, variant, versions, seconds) -> Non
     """Manifest and labels.jsonl from every finished frame's state (this run's and earlier)."""
     frames, lines = [], []
     for index in range(config.n_frames):
-        state = writers.read_state(job_dir / "state" / f"{index + 1:04d}.json")
+        state = files.read_state(job_dir / "state" / f"{index + 1:04d}.json")
         if state is not None:
             lines.append(json.dumps(state.pop("label"), sort_keys=True))
             frames.append(state)
-    writers.write_bytes(job_dir / "labels.jsonl", ("\n".join(lines) + "\n").encode())
+    files.write_bytes(job_dir / "labels.jsonl", ("\n".join(lines) + "\n").encode())
     width, height = config.render.resolution
-    writers.write_json(
+    files.write_json(
         job_dir / "manifest.json",
         {
             "job": config.job,

@@ -13,7 +13,6 @@ sheet, preview) come from ``finalize``, which the shard that completes the job r
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import platform
 import re
 from collections.abc import Iterator, Sequence
@@ -21,8 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pipeline.errors import OutputError
-from pipeline.outputs import writers
+from pipeline import files
 
 if TYPE_CHECKING:
     from pipeline.config import JobConfig
@@ -77,41 +75,18 @@ def manifest_path(job_dir: Path, shard: Shard) -> Path:
     return job_dir / SHARD_FOLDER / f"{shard.name}.json"
 
 
-def _flock(path: Path, mode: int, busy: str):
-    handle = open(path, "w")
-    try:
-        fcntl.flock(handle, mode | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.close()
-        raise OutputError(busy) from None
-    return handle
-
-
 @contextlib.contextmanager
 def lock(job_dir: Path, shard: Shard) -> Iterator[None]:
     """Hold the job lock shared and the shard's own lock exclusively.
 
     Raises ``OutputError`` when the same shard is running elsewhere, or when an unsharded
-    run or ``finalize`` holds the job (``writers.job_lock``).
+    run or ``finalize`` holds the job (``files.job_lock``).
     """
-    (job_dir / SHARD_FOLDER).mkdir(parents=True, exist_ok=True)
-    job = _flock(
-        job_dir / ".lock",
-        fcntl.LOCK_SH,
-        f"{job_dir}: an unsharded run or finalize is writing this job",
-    )
-    try:
-        own = _flock(
-            job_dir / SHARD_FOLDER / f"{shard.name}.lock",
-            fcntl.LOCK_EX,
-            f"{job_dir}: shard {shard} is already running",
-        )
-        try:
+    busy = f"{job_dir}: an unsharded run or finalize is writing this job"
+    with files.locked(job_dir / files.LOCK_NAME, busy, shared=True):
+        own = job_dir / SHARD_FOLDER / f"{shard.name}.lock"
+        with files.locked(own, f"{job_dir}: shard {shard} is already running"):
             yield
-        finally:
-            own.close()
-    finally:
-        job.close()
 
 
 def write_manifest(
@@ -123,7 +98,7 @@ def write_manifest(
     executor: str,
 ) -> None:
     """``shards/<i>-of-<n>.json``: what this shard rendered, where, with what, how long."""
-    writers.write_json(
+    files.write_json(
         manifest_path(job_dir, shard),
         {
             "job": config.job,
@@ -147,7 +122,7 @@ def merged_manifests(job_dir: Path, config: JobConfig) -> tuple[str, dict[str, f
     seconds: dict[str, float] = {}
     variants = set()
     for path in sorted((job_dir / SHARD_FOLDER).glob("*.json")):
-        record = writers.read_state(path) or {}
+        record = files.read_state(path) or {}
         if record.get("config_hash") != config.config_hash:
             continue
         variants.add(record.get("variant", ""))

@@ -311,8 +311,8 @@ def write_live_link_csv(
     path: Path, times: np.ndarray, au_keys: Sequence[str], au_values: np.ndarray
 ) -> None:
     """Write the blendshape weights and head angles of AU intensities ``(T, A)`` at
-    ``times`` as a Live Link Face-style CSV, atomically (``writers.write_bytes``)."""
-    from pipeline.outputs import writers
+    ``times`` as a Live Link Face-style CSV, atomically (``files.write_bytes``)."""
+    from pipeline import files
 
     text = live_link_csv(times, from_aus(au_keys, au_values), head_angles(au_keys, au_values))
-    writers.write_bytes(path, text.encode())
+    files.write_bytes(path, text.encode())

@@ -1,7 +1,7 @@
 """Preview video and contact sheet from rendered frames; takes sRGB arrays, never renderer objects.
 
 Input frames are ``(H, W, 3) uint8`` sRGB, row 0 on top (``writers.display_from_linear``
-makes them from linear colour). Both writers go through ``writers.atomic_write``,
+makes them from linear colour). Both writers go through ``files.atomic_write``,
 so a killed job never leaves a half-written file under the final name::
 
     outputs: [jpg, mp4, sheet]    # preview.mp4 (H.264) and sheet.jpg beside frames/
@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import files
 from pipeline.errors import OutputError
-from pipeline.outputs import writers
 
 BACKGROUND = (24, 24, 24)
 """Contact sheet background, sRGB: dark so renders on light backgrounds stand out."""
@@ -161,7 +161,7 @@ def write_preview_mp4(
     first = _check_frame(first, None, 0)
     stream = itertools.chain([first], iterator)
     try:
-        writers.atomic_write(path, lambda tmp: _encode_mp4(tmp, stream, first.shape, fps, crf))
+        files.atomic_write(path, lambda tmp: _encode_mp4(tmp, stream, first.shape, fps, crf))
     except OutputError as exc:
         message = str(exc)
         raise OutputError(
@@ -408,4 +408,4 @@ def write_contact_sheet(
     sheet = contact_sheet(images, captions, columns=columns, max_width=max_width, title=title)
     buffer = io.BytesIO()
     Image.fromarray(sheet, "RGB").save(buffer, format="JPEG", quality=quality)
-    writers.write_bytes(Path(path), buffer.getvalue())
+    files.write_bytes(Path(path), buffer.getvalue())

@@ -13,88 +13,27 @@ Layout under ``<root>/<job>/`` (file numbers are 1-based, frame indices 0-based)
                             is done when this file matches (resume skips it)
     manifest.json           config hash, versions, variant, resolution, spp, timings
 
-Every file is written to a temporary name in its folder and renamed into place,
-so a killed job never leaves a half-written frame behind.
+Every file goes through ``pipeline.files.atomic_write``, so a killed job never leaves a
+half-written frame behind.
 """
 
 from __future__ import annotations
 
 import collections
-import contextlib
-import errno
-import fcntl
 import io
-import json
-import os
-import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pipeline.errors import OutputError
+from pipeline.files import atomic_write, write_bytes
 
 
 def frame_name(job: str, index: int, ext: str) -> str:
     """``<job>.0001.<ext>`` for 0-based frame ``index``."""
     return f"{job}.{index + 1:04d}.{ext}"
-
-
-def inside(root: Path, *parts: str) -> Path:
-    """``root/parts...``, refusing anything that would resolve outside ``root``."""
-    root = Path(root).resolve()
-    path = root.joinpath(*parts).resolve()
-    if not path.is_relative_to(root):
-        raise OutputError(f"{path}: refusing to write outside the output folder {root}")
-    return path
-
-
-def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Run ``write(tmp)`` on a temporary file beside ``path``, then rename it into place.
-
-    Raises ``OutputError`` on any OS error (disk full included); the temporary
-    file is removed and an existing ``path`` is left untouched.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        write(tmp)
-        with open(tmp, "rb") as handle:
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        reason = "disk full" if exc.errno == errno.ENOSPC else exc.strerror or str(exc)
-        raise OutputError(f"{path}: cannot write: {reason}") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def remove_stale_temporaries(job_dir: Path) -> list[Path]:
-    """Delete the temporary files a killed run left behind (``atomic_write`` names them
-    ``.<stem>.<random><suffix>`` beside their target); call with the job lock held."""
-    removed = []
-    for folder in (
-        [job_dir, *(p for p in job_dir.iterdir() if p.is_dir())] if job_dir.is_dir() else []
-    ):
-        for path in folder.glob(".*"):
-            if path.is_file() and path.name != ".lock":
-                path.unlink(missing_ok=True)
-                removed.append(path)
-    return removed
-
-
-def write_bytes(path: Path, data: bytes) -> None:
-    atomic_write(path, lambda tmp: tmp.write_bytes(data))
-
-
-def write_json(path: Path, data: Any) -> None:
-    write_bytes(path, (json.dumps(data, indent=2, sort_keys=True) + "\n").encode())
 
 
 def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
@@ -209,31 +148,6 @@ def write_ply(path: Path, positions: np.ndarray, faces: np.ndarray) -> None:
 
     mesh = trimesh.Trimesh(positions, faces, process=False)
     write_bytes(path, mesh.export(file_type="ply"))
-
-
-def read_state(path: Path) -> dict[str, Any] | None:
-    """A frame's state record, or None if absent or unreadable (then the frame reruns)."""
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-
-
-@contextlib.contextmanager
-def job_lock(job_dir: Path) -> Iterator[None]:
-    """Hold an exclusive lock on the job folder; a second process is refused."""
-    job_dir.mkdir(parents=True, exist_ok=True)
-    handle = open(job_dir / ".lock", "w")
-    try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise OutputError(
-                f"{job_dir}: another run-pipeline process is writing this job"
-            ) from None
-        yield
-    finally:
-        handle.close()
 
 
 class BackgroundWriter:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.motion import arkit, facs, importers
+from pipeline.motion import arkit, facs, importers, livelink
 from pipeline.motion.timeline import frame_times
 
 RECORDED_HEADER = (
@@ -146,20 +146,20 @@ def test_timecode_formats_frames_and_sub_frames(seconds, fps, text):
 def test_timecode_round_trips_through_the_reader(tmp_path):
     seconds = np.random.default_rng(3).uniform(0, 86000, 50)
     for s in seconds:
-        back = importers._timecode_seconds(tmp_path, 1, arkit.timecode(float(s)), 60.0)
+        back = livelink.timecode_seconds(tmp_path, 1, arkit.timecode(float(s)), 60.0)
         assert back == pytest.approx(s, abs=1e-3 / 60 + 1e-9)
 
 
-def test_written_csv_reads_back_as_the_same_aus(tmp_path):
+def test_exported_csv_reads_back_as_the_same_aus(tmp_path):
     times = frame_times(13, 12.0)
     keys = ("AU1", "L12", "R12", "AU26", "AU45", "L43", "AU51", "AU54", "AU61")
     rng = np.random.default_rng(1)
     values = rng.uniform(0, 1, (13, len(keys)))
     values[:, keys.index("AU26")] *= 0.5  # jawOpen stays below 0.5: AU 26 alone
     values[:, [keys.index("AU45"), keys.index("L43")]] *= 0.5  # eyeBlinkLeft, their sum: <= 1
-    path = tmp_path / "job" / "take.csv"
-    arkit.write_live_link_csv(path, times, keys, values)
-    text = path.read_text()
+    text = arkit.export_csv(times, keys, values)
+    path = tmp_path / "take.csv"
+    path.write_text(text)
     assert text.splitlines()[0] == RECORDED_HEADER
     assert text.splitlines()[1].startswith("00:00:00:00.000,61,")
     track = importers.load_track(path, head_pose=True)
@@ -167,7 +167,6 @@ def test_written_csv_reads_back_as_the_same_aus(tmp_path):
     np.testing.assert_allclose(track.times, times, atol=1e-6)
     for j, key in enumerate(keys):
         np.testing.assert_allclose(track.column(key.removeprefix("AU")), values[:, j], atol=2e-6)
-    assert not [p for p in path.parent.iterdir() if p.name.startswith(".")]  # atomic: no temp
 
 
 def test_head_angles_are_the_rendered_ones():

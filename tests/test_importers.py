@@ -1,4 +1,5 @@
-"""Expression importers: FACSHuman .facs/.fani, OpenFace CSV, and resampling to frames.
+"""Expression importers: FACSHuman .facs/.fani, OpenFace, Live Link Face and MediaPipe
+files, the dispatch by suffix and header, and resampling to frames.
 
 Expected values are worked out by hand from the numbers in ``tests/data/``; the
 comments quote the cells they come from.
@@ -15,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.motion import importers
-from pipeline.motion.importers import AUTrack, TrackFileError, resample
+from pipeline.motion import facshuman, importers, openface, tracks
 from pipeline.motion.timeline import frame_times
+from pipeline.motion.tracks import AUTrack, TrackFileError, resample
 
 DATA = Path(__file__).resolve().parent / "data"
 RIG_AUS = {1, 2, 4, 5, 6, 7, 12, 15, 25, 26, 43, 45}
@@ -41,12 +42,12 @@ def write(tmp_path: Path, name: str, text: str) -> Path:
 
 
 def test_key_parse_round_trips_normalised_keys():
-    assert importers.parse_key("L12") == (12, "L")
-    assert importers.parse_key("51") == (51, "")
-    assert importers.au_key(43, "R") == "R43"
+    assert tracks.parse_key("L12") == (12, "L")
+    assert tracks.parse_key("51") == (51, "")
+    assert tracks.au_key(43, "R") == "R43"
     for bad in ("012", "AU12", "12_a", "65", "0", "l12"):
         with pytest.raises(ValueError):
-            importers.parse_key(bad)
+            tracks.parse_key(bad)
 
 
 def test_track_rejects_bad_shapes_and_ranges():
@@ -67,7 +68,7 @@ def test_track_rejects_bad_shapes_and_ranges():
 
 
 def test_facs_maps_plain_sided_alternative_and_descriptive_targets():
-    track = importers.load_facs(DATA / "smile.facs")
+    track = facshuman.load_facs(DATA / "smile.facs")
     assert track.times.tolist() == [0.0]
     assert track.keys == ("4", "6", "12", "L12", "19", "25", "26", "R43")
     expected = {
@@ -88,7 +89,7 @@ def test_facs_maps_plain_sided_alternative_and_descriptive_targets():
 
 
 def test_facs_warns_about_targets_the_rig_does_not_model():
-    track = importers.load_facs(DATA / "smile.facs", modelled=RIG_AUS - {26})
+    track = facshuman.load_facs(DATA / "smile.facs", modelled=RIG_AUS - {26})
     assert track.keys == ("4", "6", "12", "L12", "25", "R43")
     assert "26_tongue_out: not modelled, ignored" in track.warnings
     assert "19_tongue_show: not modelled, ignored" in track.warnings
@@ -96,14 +97,14 @@ def test_facs_warns_about_targets_the_rig_does_not_model():
 
 
 def test_facs_clips_weights_and_rejects_non_numbers(tmp_path):
-    track = importers.load_facs(write(tmp_path, "a.facs", '{"12": 1.3, "1": -0.2}'))
+    track = facshuman.load_facs(write(tmp_path, "a.facs", '{"12": 1.3, "1": -0.2}'))
     assert values_by_key(track) == {"1": 0.0, "12": 1.0}
     assert "12: 1.3 outside [0, 1], clipped" in track.warnings
     path = write(tmp_path, "b.facs", '{\n  "6": 0.5,\n  "12": "high"\n}\n')
     with pytest.raises(
         TrackFileError, match=rf"^{re.escape(str(path))}:3: 12: weight must be a number"
     ):
-        importers.load_facs(path)
+        facshuman.load_facs(path)
 
 
 @pytest.mark.parametrize(
@@ -117,7 +118,7 @@ def test_facs_clips_weights_and_rejects_non_numbers(tmp_path):
 def test_facs_malformed_file_names_path_and_line(tmp_path, text, line):
     path = write(tmp_path, "bad.facs", text)
     with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:{line}:"):
-        importers.load_facs(path)
+        facshuman.load_facs(path)
 
 
 # --------------------------------------------------------------------------- .fani
@@ -125,7 +126,7 @@ def test_facs_malformed_file_names_path_and_line(tmp_path, text, line):
 
 def test_fani_piecewise_shape_is_exact_at_breakpoints_and_midpoints():
     # AU45, one event on a 2 s clip: 0 at 0.2 s, 1 over 0.3-0.4 s, 0 at 0.5 s.
-    track = importers.load_fani(DATA / "blink_smile.fani", clip_seconds=2.0)
+    track = facshuman.load_fani(DATA / "blink_smile.fani", clip_seconds=2.0)
     assert track.keys == ("12", "45")
     assert track.warnings == ()
     for t, value in [(0.0, 0), (0.2, 0), (0.25, 0.5), (0.3, 1), (0.35, 1), (0.4, 1),
@@ -136,7 +137,7 @@ def test_fani_piecewise_shape_is_exact_at_breakpoints_and_midpoints():
 def test_fani_overlapping_events_are_averaged():
     # AU12 event 0: 0 at 0 s -> 0.8 over 0.5-1.2 s -> 0.2 at 1.8 s.
     # AU12 event 1: 0.2 at 1.0 s -> 0.6 over 1.2-1.4 s -> 0.4 at 2.0 s (the clip end).
-    track = importers.load_fani(DATA / "blink_smile.fani", clip_seconds=2.0)
+    track = facshuman.load_fani(DATA / "blink_smile.fani", clip_seconds=2.0)
 
     def e0_late(t: float) -> float:  # event 0 after its apex
         return 0.8 - (t - 1.2) / 0.6 * 0.6
@@ -172,7 +173,7 @@ def test_fani_merged_alternatives_keep_the_crossing_exact(tmp_path):
                    apex_intensity_stop=0.0, intensity_stop=0.0)  # fmt: skip
     data = {"12_a": {"0": rising}, "12_b": {"0": falling}, "26_tongue_out": "not events"}
     path = write(tmp_path, "alt.fani", json.dumps(data))
-    track = importers.load_fani(path, clip_seconds=1.0, modelled=RIG_AUS - {26})
+    track = facshuman.load_fani(path, clip_seconds=1.0, modelled=RIG_AUS - {26})
     assert track.keys == ("12",)
     assert "26_tongue_out: not modelled, ignored" in track.warnings
     # max(t, 1 - t): a V with its kink at 0.5 s, which the corners alone would miss.
@@ -216,7 +217,7 @@ def test_fani_malformed_event_names_path_line_and_event(tmp_path, event, reason)
     text = '{\n  "45": {\n    "blink": ' + json.dumps(event) + "\n  }\n}\n"
     path = write(tmp_path, "bad.fani", text)
     with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:3: 45\.blink.*{reason}"):
-        importers.load_fani(path, clip_seconds=2.0)
+        facshuman.load_fani(path, clip_seconds=2.0)
 
 
 # --------------------------------------------------------------------------- OpenFace
@@ -233,7 +234,7 @@ AU12_2_1 = {  # (row, timestamp, AU12_r cell) from openface_2.1.csv, row = data 
 
 
 def test_openface_2_1_padded_dialect_reads_intensities_over_five():
-    track = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    track = openface.load_openface_csv(DATA / "openface_2.1.csv")
     assert track.source.startswith("OpenFace CSV (padded)")
     assert len(track.times) == 30
     assert track.keys == tuple(str(n) for n in (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17,
@@ -252,7 +253,7 @@ def test_openface_2_1_padded_dialect_reads_intensities_over_five():
 def test_openface_skipped_rows_are_interpolated():
     # Lines 12-13 (rows 10, 11) have success 0 and zeros; line 17 (row 15) has
     # confidence 0.55 and 4.90 everywhere. None of that may reach the track.
-    track = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    track = openface.load_openface_csv(DATA / "openface_2.1.csv")
     assert "3 of 30 rows skipped (success == 0 or confidence < 0.8):" in track.warnings[0]
     au12 = track.column("12")
     t9, t12 = AU12_2_1[9][0], AU12_2_1[12][0]
@@ -262,13 +263,13 @@ def test_openface_skipped_rows_are_interpolated():
     assert au12[15] == pytest.approx((2.10 + 2.40) / 2 / 5, abs=1e-6)  # 0.500 s is mid-way
     assert track.column("45")[15] == 0.0
     # With a lower threshold the low-confidence garbage row is used as it stands.
-    lax = importers.load_openface_csv(DATA / "openface_2.1.csv", min_confidence=0.5)
+    lax = openface.load_openface_csv(DATA / "openface_2.1.csv", min_confidence=0.5)
     assert lax.column("12")[15] == pytest.approx(4.90 / 5)
 
 
 def test_openface_resampled_to_24_fps_follows_the_smile_ramp():
     # AU12_r = 0.15 * frame at 30 fps until 3.5, i.e. AU12 = 0.9 * t until t = 0.78 s.
-    track = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    track = openface.load_openface_csv(DATA / "openface_2.1.csv")
     times = frame_times(24, 24.0)
     values = resample(track, times)
     assert values.shape == (24, len(track.keys)) and values.dtype == np.float32
@@ -283,9 +284,9 @@ def test_openface_resampled_to_24_fps_follows_the_smile_ramp():
 
 
 def test_openface_2_2_unpadded_and_old_without_face_id_read_the_same():
-    new = importers.load_openface_csv(DATA / "openface_2.2.csv")
-    old = importers.load_openface_csv(DATA / "openface_old.csv")
-    padded = importers.load_openface_csv(DATA / "openface_2.1.csv")
+    new = openface.load_openface_csv(DATA / "openface_2.2.csv")
+    old = openface.load_openface_csv(DATA / "openface_old.csv")
+    padded = openface.load_openface_csv(DATA / "openface_2.1.csv")
     assert new.source.startswith("OpenFace CSV (unpadded)")
     assert old.source.startswith("OpenFace CSV (padded, no face_id)")
     assert new.keys == old.keys == padded.keys
@@ -298,17 +299,17 @@ def test_openface_2_2_unpadded_and_old_without_face_id_read_the_same():
 
 
 def test_openface_facsvatar_csv_is_detected_as_unit_scale():
-    track = importers.load_openface_csv(DATA / "facsvatar.csv")
+    track = openface.load_openface_csv(DATA / "facsvatar.csv")
     assert "intensity scale: auto-detected 0-1 (largest AU_r value 0.69)" in track.warnings
     assert "28" not in track.keys  # FACSvatar drops the _c columns
     assert track.column("12")[8] == pytest.approx(0.24)  # line 10: 1.20 / 5 stored as 0.24
-    forced = importers.load_openface_csv(DATA / "facsvatar.csv", scale="0-5")
+    forced = openface.load_openface_csv(DATA / "facsvatar.csv", scale="0-5")
     assert forced.column("12")[8] == pytest.approx(0.24 / 5)
     assert not any(w.startswith("intensity scale") for w in forced.warnings)
 
 
 def test_openface_head_pose_signs_follow_the_documented_convention():
-    track = importers.load_openface_csv(
+    track = openface.load_openface_csv(
         DATA / "openface_2.1.csv", head_pose=True, modelled=RIG_AUS | set(range(51, 65))
     )
     first, last = values_by_key(track, 0), values_by_key(track, 29)
@@ -336,8 +337,9 @@ def test_openface_head_pose_signs_follow_the_documented_convention():
 
 
 def test_openface_head_pose_scale_clips_at_full_angle():
-    track = importers.load_openface_csv(DATA / "openface_2.1.csv", head_pose=True,
-                                        full_angle_deg=10.0, full_gaze_deg=5.0)  # fmt: skip
+    track = openface.load_openface_csv(
+        DATA / "openface_2.1.csv", head_pose=True, full_angle_deg=10.0, full_gaze_deg=5.0
+    )
     last = values_by_key(track, 29)
     assert last["52"] == 1.0  # 13.75 deg > 10 deg
     assert last["61"] == 1.0  # 12.5 deg > 5 deg
@@ -353,13 +355,29 @@ def test_openface_unmodelled_aus_and_second_face_are_warned(tmp_path):
     other = [line.replace("0.00,", "4.00,") for line in other]
     interleaved = [lines[0]] + [row for pair in zip(lines[1:], other, strict=True) for row in pair]
     path = write(tmp_path, "two_faces.csv", "\n".join(interleaved) + "\n")
-    track = importers.load_openface_csv(path, modelled=RIG_AUS)
+    track = openface.load_openface_csv(path, modelled=RIG_AUS)
     assert "2 faces (face_id 0, 1): using face_id 0" in track.warnings
     assert "AU28: not modelled, ignored" in track.warnings
     assert "AU09: not modelled, ignored" in track.warnings
     assert "9" not in track.keys and "28" not in track.keys
-    single = importers.load_openface_csv(DATA / "openface_2.2.csv", modelled=RIG_AUS)
+    single = openface.load_openface_csv(DATA / "openface_2.2.csv", modelled=RIG_AUS)
     np.testing.assert_array_equal(track.values, single.values)
+
+
+@pytest.mark.parametrize("name", ["openface_2.1.csv", "openface_2.2.csv"])
+def test_openface_quoted_cells_may_hold_commas(tmp_path, name):
+    # A spreadsheet's re-save quotes cells: a column name with a comma in it, numbers in
+    # quotes, after OpenFace's ", " (2.1) or "," (2.2) separator.
+    rows = (DATA / name).read_text().splitlines()
+    sep = ", " if name == "openface_2.1.csv" else ","
+    quoted = [rows[0].replace("timestamp", '"timestamp"') + sep + '"note, free text"']
+    quoted += [sep.join(['"' + c + '"' for c in row.split(sep)] + ['"1.5"']) for row in rows[1:]]
+    track = openface.load_openface_csv(write(tmp_path, name, "\n".join(quoted) + "\n"))
+    plain = openface.load_openface_csv(DATA / name)
+    assert track.source.split(")")[0] == plain.source.split(")")[0]
+    assert track.keys == plain.keys and track.warnings == plain.warnings
+    np.testing.assert_array_equal(track.values, plain.values)
+    np.testing.assert_array_equal(track.times, plain.times)
 
 
 @pytest.mark.parametrize(
@@ -388,7 +406,7 @@ def test_openface_malformed_file_names_path_and_line(tmp_path, edit, line, reaso
     edit(rows)
     path = write(tmp_path, "bad.csv", "\n".join(rows) + "\n")
     with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:{line}: .*{reason}"):
-        importers.load_openface_csv(path)
+        openface.load_openface_csv(path)
 
 
 # --------------------------------------------------------------------------- dispatch
@@ -444,14 +462,14 @@ def test_hostile_files_give_one_short_positioned_line(tmp_path, name):
 
 
 def test_hostile_target_names_are_cut_in_warnings(tmp_path):
-    track = importers.load_facs(write(tmp_path, "x.facs", '{"' + "x" * 1_000_000 + '": 1}'))
+    track = facshuman.load_facs(write(tmp_path, "x.facs", '{"' + "x" * 1_000_000 + '": 1}'))
     assert all(len(w) < 200 for w in track.warnings) and "unknown target name" in track.warnings[0]
 
 
 def test_oversized_import_is_refused_before_parsing(tmp_path, monkeypatch):
-    monkeypatch.setattr(importers, "MAX_JSON_BYTES", 100)
+    monkeypatch.setattr(facshuman, "MAX_JSON_BYTES", 100)
     with pytest.raises(TrackFileError, match=r"x.facs:1: larger than 0 MiB"):
-        importers.load_facs(write(tmp_path, "x.facs", '{"12": 0.5}' + " " * 100))
+        facshuman.load_facs(write(tmp_path, "x.facs", '{"12": 0.5}' + " " * 100))
 
 
 def test_fani_with_many_overlapping_events_matches_a_scalar_merge(tmp_path):
@@ -461,14 +479,14 @@ def test_fani_with_many_overlapping_events_matches_a_scalar_merge(tmp_path):
     for i in range(40):
         t = np.sort(r.uniform(0, 1, 4)).round(3)
         levels = r.uniform(0, 1, 4).round(3)
-        events[str(i)] = dict(zip(importers._FANI_FIELDS, [*t, *levels], strict=True))
-    track = importers.load_fani(write(tmp_path, "x.fani", json.dumps({"12": events})), 2.0)
+        events[str(i)] = dict(zip(facshuman.FANI_FIELDS, [*t, *levels], strict=True))
+    track = facshuman.load_fani(write(tmp_path, "x.fani", json.dumps({"12": events})), 2.0)
 
     def rule(t: float) -> float:  # mean over events active on [start, stop) of their value
         active = []
         for e in events.values():
-            times = 2.0 * np.array([e[f] for f in importers._FANI_FIELDS[:4]])
-            levels = [e[f] for f in importers._FANI_FIELDS[4:]]
+            times = 2.0 * np.array([e[f] for f in facshuman.FANI_FIELDS[:4]])
+            levels = [e[f] for f in facshuman.FANI_FIELDS[4:]]
             if times[0] <= t < times[3]:
                 active.append(np.interp(t, times, levels))
         return float(np.mean(active)) if active else 0.0
@@ -569,6 +587,16 @@ def test_live_link_face_unknown_columns_are_warned_once_by_name(tmp_path):
     assert clipped.warnings == (
         "EyeBlinkLeft: 1 weight(s) outside [0, 1] clipped (first at line 2: 1.2)",
     )
+
+
+def test_live_link_face_quoted_cells_may_hold_commas(tmp_path):
+    header = 'Timecode,BlendShapeCount,"EyeBlinkLeft", JawOpen,"My, Curve"'
+    track = importers.load_track(
+        live_link(tmp_path, '"1:00:00:00",61,"0.5",0.2,"3,5"', header=header)
+    )
+    assert track.warnings == ("unknown columns ignored: My, Curve",)
+    expected = {"45": 0.0, "L43": 0.5, "R43": 0.0, "26": 0.4, "27": 0.0}  # jawOpen 0.2
+    assert values_by_key(track) == pytest.approx(expected)
 
 
 def test_live_link_face_head_signs_follow_arkit_axes(tmp_path):

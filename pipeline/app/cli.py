@@ -297,7 +297,7 @@ def _export_arkit(cfg, summary) -> None:
         return
     path = files.inside(summary.job_dir, f"{cfg.job}.arkit.csv")
     times = timeline.frame_times(len(expr.au_values), cfg.fps)
-    arkit.write_live_link_csv(path, times, expr.au_keys, expr.au_values)
+    files.write_bytes(path, arkit.export_csv(times, expr.au_keys, expr.au_values).encode())
     LOG.info(f"{cfg.job}: ARKit blendshapes of {len(times)} frame(s) -> {path}")
 
 

@@ -1,11 +1,12 @@
-"""ARKit's 52 face blendshapes <-> Mimika's Action Units, and Live Link Face CSV export.
+"""ARKit's 52 face blendshapes <-> Mimika's Action Units, and Live Link Face CSV text.
 
 Apple's ARKit (``ARFaceAnchor.BlendShapeLocation``), Epic's Live Link Face app (which
 records ARKit's coefficients) and Google's MediaPipe FaceLandmarker (the same names,
 less ``tongueOut``, plus ``_neutral``) describe a face as 52 weights in [0, 1].
-``to_aus`` turns such weights into AU intensities, ``from_aus`` turns AU intensities
-back into weights. Left and right are the subject's own, as in ARKit (and in Mimika:
-``L`` is +X, ``pipeline.conventions``).
+``to_aus`` turns such weights into AU intensities (``curves_track``: an importer's
+curves into an ``AUTrack``), ``from_aus`` turns AU intensities back into weights, and
+``export_csv`` writes them as Live Link Face does. Left and right are the subject's
+own, as in ARKit (and in Mimika: ``L`` is +X, ``pipeline.conventions``).
 
 The table (``EXPORT``): each blendshape is a weighted sum of AU intensities on its side,
 ``weight = clip(sum(c * AU))``, and the import inverts it:
@@ -54,12 +55,14 @@ Mimika's head space) become AUs 51-56: +yaw turns the face to the subject's left
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from pipeline.motion import facs
+from pipeline.motion import channels, facs
+from pipeline.motion.tracks import AUTrack, TrackFileError, key_order, parse_key
 
 ARKIT_NAMES: tuple[str, ...] = (
     # Left eye, right eye (ARFaceAnchor.BlendShapeLocation, Apple's documented order).
@@ -215,6 +218,110 @@ def to_aus(weights: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
+ARKIT_BY_LOWER = {name.lower(): name for name in ARKIT_NAMES}
+"""ARKit name by its lower-case spelling (files capitalise the names their own way)."""
+HEAD_BY_LOWER = {name.lower(): name for name in HEAD_COLUMNS}
+"""Live Link Face rotation column by its lower-case spelling."""
+
+
+@dataclass(frozen=True)
+class Curves:
+    """Blendshape curves (and head angles) as an importer read them from one file."""
+
+    times: np.ndarray
+    """(N,) float64 seconds, increasing."""
+    lines: Sequence[int]
+    """Each row's line in the file, for messages."""
+    weights: dict[str, np.ndarray]
+    """ARKit name -> (N,) weights, nominally in [0, 1]."""
+    spelled: dict[str, str]
+    """ARKit or head column name -> the file's spelling of it, for messages."""
+    head: dict[str, np.ndarray] | None = None
+    """``HEAD_AUS`` column name -> (N,) radians, or None to leave AUs 51-56 out."""
+
+
+def _checked_weights(path: Path, curves: Curves, warnings: list[str]) -> None:
+    """A weight that is not finite is an error; one outside [0, 1] or one of an
+    ``UNMAPPED`` shape that moves is warned about."""
+    for key, column in curves.weights.items():
+        name = curves.spelled.get(key, key)
+        bad = np.flatnonzero(~np.isfinite(column))
+        if len(bad):
+            raise TrackFileError(f"{path}:{curves.lines[bad[0]]}: {name}: weight is not finite")
+        outside = (column < 0.0) | (column > 1.0)
+        if outside.any():
+            first = int(np.flatnonzero(outside)[0])
+            warnings.append(
+                f"{name}: {int(outside.sum())} weight(s) outside [0, 1] clipped"
+                f" (first at line {curves.lines[first]}: {column[first]:g})"
+            )
+    for name, column in curves.weights.items():
+        if name in UNMAPPED and np.any(column > 0):
+            warnings.append(f"{curves.spelled.get(name, name)}: {UNMAPPED[name]}, ignored")
+
+
+def _head_aus(
+    path: Path, curves: Curves, full_angle_deg: float | None, warnings: list[str]
+) -> dict[str, np.ndarray]:
+    """AU key -> (N,) intensity of the head AUs 51-56 from ``curves.head``'s angles."""
+    limits = {
+        "HeadYaw": channels.HEAD_TURN,
+        "HeadPitch": channels.HEAD_NOD,
+        "HeadRoll": channels.HEAD_TILT,
+    }
+    out: dict[str, np.ndarray] = {}
+    head = curves.head or {}
+    for name, plus, minus in HEAD_AUS:
+        if name not in head:
+            warnings.append(f"{name}: no such column, AUs {plus}/{minus} left out")
+            continue
+        bad = np.flatnonzero(~np.isfinite(head[name]))
+        if len(bad):
+            raise TrackFileError(f"{path}:{curves.lines[bad[0]]}: {name}: angle is not finite")
+        full = limits[name] if full_angle_deg is None else math.radians(full_angle_deg)
+        out[str(plus)] = head[name] / full
+        out[str(minus)] = -head[name] / full
+    return out
+
+
+def curves_track(
+    path: Path,
+    curves: Curves,
+    modelled: Collection[int],
+    warnings: list[str],
+    source: str,
+    full_angle_deg: float | None = None,
+) -> AUTrack:
+    """An importer's blendshape curves -> an AU track (``to_aus``).
+
+    ``modelled`` are the AU numbers to keep (others are warned about), ``warnings`` the
+    importer's so far, ``source`` the track's. Head angles (``curves.head``) become AUs
+    51-56, ``full_angle_deg`` giving intensity 1 (None: ``pipeline.motion.channels``'s
+    angles at 1.0, so the rendered head turns as far as the recorded one).
+    """
+    _checked_weights(path, curves, warnings)
+    columns = to_aus(curves.weights)
+    if curves.head is not None:
+        columns.update(_head_aus(path, curves, full_angle_deg, warnings))
+    keys = []
+    for key in sorted(columns, key=key_order):
+        number = parse_key(key)[0]
+        if number not in modelled:
+            warnings.append(f"AU {number} (from the blendshapes): not modelled, ignored")
+            continue
+        keys.append(key)
+    if not keys:
+        raise TrackFileError(f"{path}:1: no blendshape column that maps to an AU")
+    values = np.stack([np.clip(columns[k], 0.0, 1.0) for k in keys], axis=1)
+    return AUTrack(
+        times=curves.times,
+        keys=tuple(keys),
+        values=values.astype(np.float32),
+        warnings=tuple(dict.fromkeys(warnings)),
+        source=source,
+    )
+
+
 def from_aus(au_keys: Sequence[str], au_values: np.ndarray) -> np.ndarray:
     """Blendshape weights ``(T, 52)`` in ``ARKIT_NAMES`` order from AU intensities.
 
@@ -250,8 +357,6 @@ def from_aus(au_keys: Sequence[str], au_values: np.ndarray) -> np.ndarray:
 def head_angles(au_keys: Sequence[str], au_values: np.ndarray) -> np.ndarray:
     """Head yaw, pitch, roll ``(T, 3)`` radians (``HEAD_AUS`` signs) from AUs 51-56,
     at the angles of ``pipeline.motion.channels``."""
-    from pipeline.motion import channels
-
     values = np.asarray(au_values, np.float64).reshape(-1, len(au_keys))
     column = {str(k).upper().removeprefix("AU"): values[:, i] for i, k in enumerate(au_keys)}
     zero = np.zeros(len(values))
@@ -307,12 +412,7 @@ def live_link_csv(
     return "\n".join(lines) + "\n"
 
 
-def write_live_link_csv(
-    path: Path, times: np.ndarray, au_keys: Sequence[str], au_values: np.ndarray
-) -> None:
-    """Write the blendshape weights and head angles of AU intensities ``(T, A)`` at
-    ``times`` as a Live Link Face-style CSV, atomically (``files.write_bytes``)."""
-    from pipeline import files
-
-    text = live_link_csv(times, from_aus(au_keys, au_values), head_angles(au_keys, au_values))
-    files.write_bytes(path, text.encode())
+def export_csv(times: np.ndarray, au_keys: Sequence[str], au_values: np.ndarray) -> str:
+    """The Live Link Face-style CSV (``live_link_csv``) of AU intensities ``(T, A)`` at
+    ``times``: their blendshape weights (``from_aus``) and head angles (``head_angles``)."""
+    return live_link_csv(times, from_aus(au_keys, au_values), head_angles(au_keys, au_values))

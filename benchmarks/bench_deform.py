@@ -1,6 +1,6 @@
 """Deformation speed: Dr.Jit ``deform.apply`` vs its numpy twin, and its share of a frame.
 
-Plain script (STYLE.md "Benchmarks"): warm up, median of N, one line per case with a
+Plain script: warm up, median of N, one line per case with a
 ratio to a baseline measured in the same run::
 
     .venv/bin/python benchmarks/bench_deform.py [--frames 100] [--repeats 5] [--json]

@@ -1,6 +1,6 @@
 """Pipeline overhead: a whole ``runner.run`` against the ``mi.render`` calls inside it.
 
-Plain script, one process, ratios only (STYLE.md "Benchmarks")::
+Plain script, one process, ratios only::
 
     .venv/bin/python benchmarks/bench_overhead.py [--config configs/happiness.yaml]
         [--spp 16 64] [--resolution 512] [--json]

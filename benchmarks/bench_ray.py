@@ -1,6 +1,6 @@
 """Images per second: the plain executor against Ray with 1 and 2 local workers.
 
-Plain script, one process, ratios only (STYLE.md "Benchmarks")::
+Plain script, one process, ratios only::
 
     .venv/bin/python benchmarks/bench_ray.py [--config configs/happiness.yaml]
         [--resolution 256] [--spp 16] [--frames 24] [--json]

@@ -32,7 +32,7 @@ for entry in $SYSTEM_LIBS; do
     fi
 done
 
-# Dr.Jit rejects libLLVM 14 and crashes inside libLLVM 15 (see DESIGN.md): need >= 16.
+# Dr.Jit rejects libLLVM 14 and crashes inside libLLVM 15: need >= 16.
 # (ls fails when one of the globs matches nothing; under pipefail that must not count.)
 has_llvm() {
     { ls /usr/lib/*-linux-gnu/libLLVM*.so* /usr/lib/llvm-*/lib/libLLVM*.so* 2>/dev/null || true; } \

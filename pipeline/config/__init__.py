@@ -150,7 +150,7 @@ QUALITY_TARGETS = {"preview": 0.02, "final": 0.01}
 
 @dataclass(frozen=True)
 class RenderConfig:
-    """Film, sampler and integrator settings; see DESIGN.md "Sampling efficiency"."""
+    """Film, sampler and integrator settings (docs/usage.md, "Quality presets")."""
 
     resolution: tuple[int, int] = (512, 512)
     spp: int = 16

@@ -126,7 +126,7 @@ Emotions
 --------
 Two mappings, ``thesis`` (default: the seed's table 1.2 and its section 1.2.1) and
 ``emfacs`` (the EMFACS prototypes). Intensities are chosen so that the apex reads
-(DESIGN.md: full-range brows, the mouth as well as the brows for anger, inner brows up
+(full-range brows, the mouth as well as the brows for anger, inner brows up
 and together with wide lids for fear). See ``PRESETS`` for the numbers.
 
 =========  ===========================================  =================================

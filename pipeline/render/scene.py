@@ -17,8 +17,6 @@ Lighting presets (positions in head space, metres; radiance linear RGB):
 three-point    key: 0.45 m^2 soft box above-front, to the subject's right;
                fill: weak, low front-left; rim: behind the subject's left side
 studio         one large soft box straight ahead-above plus a weak wrap from below
-=============  =================================================================
-
 environment    a procedural equirectangular sky (``environment_map``): warm key
                region above-front-right, cool fill, dark floor
 =============  =================================================================

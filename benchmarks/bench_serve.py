@@ -25,7 +25,7 @@ from pipeline import jit  # noqa: E402
 
 jit.prepare_llvm()
 
-from pipeline.app import serve  # noqa: E402
+from pipeline.app import console, serve  # noqa: E402
 
 
 def sweep(studio: serve.Studio, messages: list[dict]) -> dict[str, list[float]]:
@@ -45,12 +45,14 @@ def sweep(studio: serve.Studio, messages: list[dict]) -> dict[str, list[float]]:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--config", default=str(REPO / "configs" / "happiness.yaml"))
-    p.add_argument("--resolution", default="256x256")
+    p.add_argument("--resolution", type=console.resolution, default=(256, 256), metavar="WxH")
     p.add_argument("--steps", type=int, default=12)
     args = p.parse_args()
-    width, height = (int(v) for v in args.resolution.split("x"))
+    width, height = args.resolution
     started = time.perf_counter()
-    studio = serve.Studio(args.config, (width, height), output=str(REPO / "outputs"))
+    studio = serve.Studio(
+        serve.starting_config(args.config, args.resolution, str(REPO / "outputs"))
+    )
     serve.warm_up(studio)
     print(f"start-up (rig, scene, warm-up renders): {time.perf_counter() - started:.1f} s")
     steps = args.steps

@@ -1,4 +1,4 @@
-"""Example client of the ``run-pipeline serve`` websocket API (pipeline/app/serve.py).
+"""Example client of the ``run-pipeline serve`` websocket API (docs/live.md).
 
 Start a server (``run-pipeline serve configs/happiness.yaml``), then::
 
@@ -56,7 +56,7 @@ async def talk(url: str, message: dict, out: Path) -> int:
 def main() -> int:
     p = argparse.ArgumentParser(description="Send one message to run-pipeline serve.")
     p.add_argument("message", nargs="?", default='{"aus": {"12": 0.8, "L4": "C"}}',
-                   help="a JSON message (see pipeline/app/serve.py)")  # fmt: skip
+                   help="a JSON message (see docs/live.md)")  # fmt: skip
     p.add_argument("--url", default="ws://127.0.0.1:8750/ws")
     p.add_argument("--action", choices=("render", "snapshot", "save"), default="render")
     p.add_argument("--out", type=Path, default=Path("."), help="folder for live.jpg/live.json")

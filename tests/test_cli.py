@@ -140,8 +140,16 @@ def test_cli_missing_config_and_bad_frames(tmp_path, toy, capsys):
     assert "--frames '9': '9' is outside 1-5" in capsys.readouterr().err
 
 
-def test_cli_help_explains_every_option():
-    text = cli.parser().format_help()
+def help_text(capsys, *argv: str) -> str:
+    with pytest.raises(SystemExit) as stopped:
+        cli.main([*argv, "--help"])
+    assert stopped.value.code == 0
+    return " ".join(capsys.readouterr().out.split())
+
+
+def test_cli_help_explains_every_option_and_names_the_subcommands(capsys):
+    text = help_text(capsys)
+    assert text.startswith("usage: run-pipeline [-h]")
     for option in (
         "--output",
         "--frames",
@@ -150,8 +158,31 @@ def test_cli_help_explains_every_option():
         "--variant",
         "--export-meshes",
         "--dry-run",
+        "--list-aus",
+        "--print-schema",
     ):
         assert option in text
+    assert "run-pipeline serve CONFIG" in text and "run-pipeline finalize CONFIG" in text
+
+
+def test_cli_subcommands_have_their_own_help_and_usage_errors(capsys):
+    serve = help_text(capsys, "serve")
+    assert serve.startswith("usage: run-pipeline serve [-h]")
+    assert "--port PORT port (default 8750; 0 picks a free one)" in serve
+    assert "live image size (default 256x256)" in serve and "--frames" not in serve
+    finalize = help_text(capsys, "finalize")
+    assert finalize.startswith("usage: run-pipeline finalize [-h]")
+    assert "--shard I/N" in finalize and "--host" not in finalize
+    for argv, message in (
+        (["serve", "x.yaml", "--port", "70000"], "--port 70000 is not a port number"),
+        (["serve", "x.yaml", "--frames", "1"], "unrecognized arguments: --frames 1"),
+        (["finalize", "x.yaml", "--workers", "2"], "--workers needs --executor ray"),
+    ):
+        with pytest.raises(SystemExit) as stopped:
+            cli.main(argv)
+        assert stopped.value.code == 2
+        err = capsys.readouterr().err
+        assert f"run-pipeline {argv[0]}: error: {message}" in err, err
 
 
 def test_cli_twelve_frame_job_writes_sequence_video_sheet_and_labels(tmp_path, toy):

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import REPO, make_toy_asset, write_config
+from helpers import REPO, TOY_CONFIG, make_toy_asset, write_config
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from PIL import Image
@@ -36,7 +36,7 @@ def studio(tmp_path_factory) -> serve.Studio:
     folder = tmp_path_factory.mktemp("serve")
     asset = make_toy_asset(folder / "asset")
     path = write_config(folder, asset=str(asset), root=str(folder / "out"))
-    return serve.Studio(path, SIZE)
+    return serve.Studio(serve.starting_config(path, SIZE))
 
 
 def problems(call) -> list[str]:
@@ -259,7 +259,7 @@ def test_a_live_folder_that_leads_outside_the_root_is_refused(tmp_path):
     outside.mkdir()
     (tmp_path / "out" / "toy").mkdir(parents=True)
     (tmp_path / "out" / "toy" / "live").symlink_to(outside)
-    local = serve.Studio(path, SIZE)
+    local = serve.Studio(serve.starting_config(path, SIZE))
     request = local.request({"channels": {"brow": 0.2}})
     with pytest.raises(OutputError, match="outside the output folder"):
         local.snapshot(request)
@@ -295,6 +295,16 @@ def test_cli_serve_reports_a_bad_config_in_one_line(tmp_path):
     )  # fmt: skip
     assert result.returncode == 2
     assert f"{bad}:2:42: expression.keyframes[0].pose: unknown pose 'nope'" in result.stderr
+
+
+def test_serve_ends_with_the_clis_exit_codes(tmp_path, capsys):
+    asset = make_toy_asset(tmp_path / "asset")
+    text = TOY_CONFIG.format(asset=asset, root=tmp_path / "out")
+    path = write_config(tmp_path, text.replace("x: [-0.04, 0.04]", "x: [0.9, 0.95]"))
+    # Found when the rig is built, but the config is what to fix: 2, as run-pipeline says.
+    assert serve.main(str(path), host="127.0.0.1", port=0, resolution=SIZE) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "zone 'brow' selects no vertex" in err[0], err
 
 
 def test_the_example_client_gets_the_jpeg_and_the_label(studio, tmp_path, capsys):

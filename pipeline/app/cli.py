@@ -1,37 +1,33 @@
-"""``run-pipeline``: argument parsing, progress display, one-line errors and exit codes.
-
-Exit codes: 0 success, 2 config error, 3 asset error, 4 render error,
-5 output error, 130 interrupted (Ctrl-C or SIGTERM; finished frames stay valid, a re-run
-resumes), 1 anything unexpected (the traceback only with ``--debug``).
+"""``run-pipeline``: the command line (a job, ``serve`` and ``finalize``) and the progress
+display. What each error prints and the exit codes are ``console``'s.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import logging
 import os
 import signal
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Iterator, Sequence
 
 from pipeline import __version__
-from pipeline.errors import ConfigError, MimikaError, exit_code
+from pipeline.app.console import LOG, exit_status, resolution, route_log, say
 
-EXIT_INTERRUPTED = 130
-LOG = logging.getLogger("pipeline")
-"""The pipeline's logger; Mitsuba's log arrives as its child ``pipeline.mitsuba``."""
 PLAIN_PROGRESS_SECONDS = 10.0
 """Without a terminal, a progress line at most this often (and one for the last frame)."""
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH such as 512x512, got {text!r}") from None
-    return width, height
+COMMANDS = {
+    "serve": "author an expression live in the browser (see --help there)",
+    "finalize": "write the manifest, labels and previews of a job whose shards (--shard) "
+    "are all rendered; pass the shards' options",
+}
+"""Subcommands and what they do; any other first argument is a job's config."""
+HELP_COLUMNS = 78
+"""Width of the main help's description and command table (argparse wraps the rest)."""
+SERVE_PORT = 8750
+SERVE_RESOLUTION = (256, 256)
 
 
 def _positive(text: str) -> int:
@@ -54,18 +50,65 @@ def _shard(text: str):
 
 
 def parser() -> argparse.ArgumentParser:
-    from pipeline import config  # stdlib only at import: --help stays fast
-
+    """``run-pipeline CONFIG [options]``: render a job (the subcommands are ``commands``)."""
     p = argparse.ArgumentParser(
         prog="run-pipeline",
-        description="Render a facial-expression job: deform the head with Dr.Jit, render each "
-        "frame with Mitsuba 3, write JPG + EXR frames and a manifest under OUTPUT/<job>/.",
-        epilog="Re-running a job skips frames whose inputs did not change. "
-        "Example: run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256. "
-        "Live authoring in the browser: run-pipeline serve CONFIG (see --help there). "
-        "run-pipeline finalize CONFIG [options] writes the manifest, labels and previews of "
-        "a job whose shards (--shard) are all rendered; pass the shards' options.",
+        description=textwrap.fill(
+            "Render a facial-expression job: deform the head with Dr.Jit, render each frame "
+            "with Mitsuba 3, write JPG + EXR frames and a manifest under OUTPUT/<job>/.",
+            HELP_COLUMNS,
+        ),
+        epilog=_epilog(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,  # the epilog's columns
     )
+    _job_arguments(p)
+    return p
+
+
+def _epilog() -> str:
+    """The subcommands, one a row, then how re-runs behave and an example."""
+    rows = []
+    for name, summary in COMMANDS.items():
+        usage = f"  run-pipeline {name} CONFIG [options]"
+        lines = textwrap.wrap(summary, HELP_COLUMNS - 42)
+        rows += [f"{usage:42}{lines[0]}", *(" " * 42 + line for line in lines[1:])]
+    return "\n".join(
+        [
+            "commands:",
+            *rows,
+            "",
+            "Re-running a job skips frames whose inputs did not change. Example:",
+            "  run-pipeline configs/happiness.yaml --frames 1-4 --resolution 256x256",
+        ]
+    )
+
+
+def commands() -> argparse.ArgumentParser:
+    """``run-pipeline serve ...`` and ``run-pipeline finalize ...``, as subparsers; each
+    sets ``parser`` to its own parser (for its usage errors)."""
+    p = argparse.ArgumentParser(prog="run-pipeline")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    serve = sub.add_parser(
+        "serve",
+        help=COMMANDS["serve"],
+        description="Author an expression live: a local web page with AU sliders, emotion "
+        "presets, the seed's zones and keys, camera and lighting; the websocket /ws is "
+        "also an API (see docs/live.md).",
+    )
+    _serve_arguments(serve)
+    finalize = sub.add_parser(
+        "finalize",
+        help=COMMANDS["finalize"],
+        description=COMMANDS["finalize"].capitalize() + ".",
+    )
+    _job_arguments(finalize)
+    for command in (serve, finalize):
+        command.set_defaults(parser=command)
+    return p
+
+
+def _job_arguments(p: argparse.ArgumentParser) -> None:
+    """A job's config and options: ``run-pipeline``'s and ``run-pipeline finalize``'s."""
     p.add_argument("config", nargs="?", help="job config (YAML), e.g. configs/happiness.yaml")
     p.add_argument(
         "--list-aus",
@@ -77,6 +120,17 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="print the config's JSON Schema (for editors: yaml-language-server) and exit",
     )
+    _render_arguments(p)
+    _output_arguments(p)
+    _executor_arguments(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    p.add_argument("--version", action="version", version=f"mimika {__version__}")
+
+
+def _render_arguments(p: argparse.ArgumentParser) -> None:
+    from pipeline import config  # stdlib only at import: --help stays fast
+
     p.add_argument(
         "--output",
         metavar="DIR",
@@ -90,7 +144,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--resolution",
         metavar="WxH",
-        type=_resolution,
+        type=resolution,
         help="image size in pixels, e.g. 256x256 (default: render.resolution)",
     )
     p.add_argument(
@@ -125,6 +179,9 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="denoise each frame with Intel Open Image Denoise (albedo + normal guided)",
     )
+
+
+def _output_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--export-meshes",
         action="store_true",
@@ -141,6 +198,9 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="validate the config, build the rig, print the plan; render nothing",
     )
+
+
+def _executor_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--shard",
         metavar="I/N",
@@ -172,10 +232,34 @@ def parser() -> argparse.ArgumentParser:
         metavar="N",
         help="CPUs, and render threads, per Ray worker (default: 2)",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _serve_arguments(p: argparse.ArgumentParser) -> None:
+    from pipeline import config
+
+    width, height = SERVE_RESOLUTION
+    p.add_argument("config", help="starting config (YAML), e.g. configs/happiness.yaml")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument(
+        "--port",
+        type=int,
+        default=SERVE_PORT,
+        help=f"port (default {SERVE_PORT}; 0 picks a free one)",
+    )
+    p.add_argument(
+        "--resolution",
+        type=resolution,
+        default=SERVE_RESOLUTION,
+        metavar="WxH",
+        help=f"live image size (default {width}x{height})",
+    )
+    p.add_argument(
+        "--output",
+        metavar="DIR",
+        help="output root; files go to DIR/<job>/live/ (default: the config's)",
+    )
+    p.add_argument("--variant", choices=config.VARIANTS, help="Mitsuba/Dr.Jit backend")
     p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
-    p.add_argument("--version", action="version", version=f"mimika {__version__}")
-    return p
 
 
 def _overrides(args: argparse.Namespace) -> dict:
@@ -186,29 +270,6 @@ def _overrides(args: argparse.Namespace) -> dict:
     if args.export_meshes:
         out["export_meshes"] = True
     return out
-
-
-class _ConsoleHandler(logging.Handler):
-    """Each record as one ``run-pipeline: ...`` line on stderr, written above a live
-    progress bar (tqdm clears and redraws it) instead of into it."""
-
-    PREFIX = {logging.DEBUG: "debug: ", logging.WARNING: "warning: ", logging.ERROR: "error: "}
-
-    def emit(self, record: logging.LogRecord) -> None:
-        try:
-            from tqdm import tqdm
-
-            prefix = self.PREFIX.get(record.levelno, "")
-            tqdm.write(f"run-pipeline: {prefix}{record.getMessage()}", file=sys.stderr)
-        except Exception:
-            self.handleError(record)
-
-
-def _console(debug: bool) -> None:
-    """Route the pipeline's log (and, once loaded, Mitsuba's) to stderr, one line each."""
-    LOG.handlers[:] = [_ConsoleHandler()]  # main() may run several times in one process
-    LOG.setLevel(logging.DEBUG if debug else logging.INFO)
-    LOG.propagate = False
 
 
 def _terminal_columns() -> int:
@@ -288,8 +349,8 @@ def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
 
 def _export_arkit(cfg, summary) -> None:
     """``--export-arkit``: the run's AUs as blendshape weights, ``<job>.arkit.csv``."""
-    from pipeline.motion import arkit, timeline
     from pipeline import files
+    from pipeline.motion import arkit, timeline
 
     expr = summary.expression
     if expr is None:  # a data set samples a face per image: no timeline to export
@@ -318,24 +379,47 @@ def _executor(cli: argparse.ArgumentParser, args: argparse.Namespace):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``run-pipeline ...``; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["serve"]:  # `run-pipeline serve CONFIG`: live authoring (pipeline/app/serve.py)
-        from pipeline.app import serve
+    if argv[:1] and argv[0] in COMMANDS:
+        args, unknown = commands().parse_known_args(argv)
+        cli = args.parser
+        if unknown:  # said as the subcommand's error, with its usage
+            cli.error(f"unrecognized arguments: {' '.join(unknown)}")
+    else:
+        cli = parser()
+        args = cli.parse_args(argv)
+        args.command = None
+    if args.command == "serve":
+        return _serve(cli, args)
+    return _job(cli, args)
 
-        return serve.main(argv[1:])
-    finalizing = argv[:1] == ["finalize"]  # `run-pipeline finalize CONFIG [options]`
-    cli = parser()
-    if finalizing:
-        argv, cli.prog = argv[1:], "run-pipeline finalize"
-    args = cli.parse_args(argv)
+
+def _serve(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``run-pipeline serve``: live authoring (``pipeline/app/serve.py``)."""
+    if not 0 <= args.port <= 65535:
+        cli.error(f"--port {args.port} is not a port number")
+    from pipeline.app import serve
+
+    return serve.main(
+        args.config,
+        host=args.host,
+        port=args.port,
+        resolution=args.resolution,
+        output=args.output,
+        variant=args.variant,
+        debug=args.debug,
+    )
+
+
+def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """A job (``run-pipeline CONFIG``) or its finalizing (``run-pipeline finalize``)."""
     executor = _executor(cli, args)
     if args.list_aus:
         from pipeline.motion import facs
 
-        try:
+        with contextlib.suppress(BrokenPipeError):  # e.g. piped into head
             print(facs.catalogue_text())
-        except BrokenPipeError:  # e.g. piped into head
-            pass
         return 0
     if args.print_schema:
         import json
@@ -351,7 +435,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from pipeline import jit
 
     jit.prepare_llvm()
-    _console(args.debug)
+    route_log(args.debug)
     started = time.perf_counter()
     cfg = None
     try:
@@ -359,58 +443,43 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name in jit.NATIVE_MODULES:  # a bare root lacks their shared libraries: one line
             jit.import_native(name)
         jit.route_mitsuba_log(debug=args.debug)
-        from pipeline.jobs import runner
+        if args.command == "finalize":
+            from pipeline.jobs import runner
 
-        if finalizing:
             runner.finalize(cfg, log=LOG.info)
             return 0
-        with _stop_on_interrupt() as stop_requested:
-            summary = runner.run(
-                cfg,
-                dry_run=args.dry_run,
-                progress=_progress_factory(args.quiet),
-                log=LOG.info,
-                stop_requested=stop_requested,
-                shard=args.shard,
-                executor=executor,
-            )
-        if args.export_arkit:
-            _export_arkit(cfg, summary)
-    except KeyboardInterrupt:
-        print(
-            "run-pipeline: interrupted; finished frames are kept, run again to resume",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
-    except ConfigError as exc:
-        for problem in exc.problems:
-            print(f"run-pipeline: {problem}", file=sys.stderr)
-        return exc.exit_code
-    except MimikaError as exc:
-        if args.debug:
-            raise
-        print(f"run-pipeline: {exc}", file=sys.stderr)
-        return exit_code(exc, cfg.files if cfg is not None else ())
-    except Exception as exc:  # a bug or a library failure: one line unless --debug
-        if args.debug:
-            raise
-        print(
-            f"run-pipeline: unexpected {type(exc).__name__}: {exc} (use --debug for details)",
-            file=sys.stderr,
-        )
-        return 1
+        summary = _run(cfg, args, executor)
+    except (KeyboardInterrupt, Exception) as exc:
+        return exit_status(exc, args.debug, cfg.files if cfg is not None else ())
     finally:
         if executor is not None:  # Ray workers of a run that failed before it rendered
             executor.close()
     if not args.dry_run:
-        elapsed = time.perf_counter() - started
-        print(
-            f"run-pipeline: {cfg.job}: rendered {len(summary.rendered)} frame(s), skipped "
-            f"{len(summary.skipped)} already done, in {elapsed:.1f} s ({summary.variant}) "
-            f"-> {summary.job_dir}",
-            file=sys.stderr,
+        say(
+            f"{cfg.job}: rendered {len(summary.rendered)} frame(s), skipped "
+            f"{len(summary.skipped)} already done, in {time.perf_counter() - started:.1f} s "
+            f"({summary.variant}) -> {summary.job_dir}"
         )
     return 0
+
+
+def _run(cfg, args: argparse.Namespace, executor):
+    """Render the job the arguments ask for; returns the runner's summary."""
+    from pipeline.jobs import runner
+
+    with _stop_on_interrupt() as stop_requested:
+        summary = runner.run(
+            cfg,
+            dry_run=args.dry_run,
+            progress=_progress_factory(args.quiet),
+            log=LOG.info,
+            stop_requested=stop_requested,
+            shard=args.shard,
+            executor=executor,
+        )
+    if args.export_arkit:
+        _export_arkit(cfg, summary)
+    return summary
 
 
 if __name__ == "__main__":

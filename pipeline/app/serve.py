@@ -1,55 +1,12 @@
 """``run-pipeline serve CONFIG``: author an expression live in the browser.
 
-A local web app (aiohttp) on 127.0.0.1: the page at ``/`` has AU sliders by region with
-L/R, emotion presets with intensity and blend, the seed's five zones (keys Q/A, W/S,
-E/D, R/F, T/G raise and lower them, P saves the frame, X resets), head pose and gaze
-AUs, a scrubber over the config's frames, camera yaw/pitch/distance, lighting and
-render mode. It talks to the server over one websocket, ``/ws``, which is also the API.
-
-The websocket API
------------------
-Send a JSON object (text frame); every key is optional::
-
-    {"id": 7,                                   # echoed in the replies
-     "action": "render",                        # render (default) | snapshot | save
-     "emotion": "happiness", "intensity": 0.8,  # a config pose's keys:
-     "blend": {"with": "surprise", "weight": 0.3},
-     "aus": {"12": 0.8, "L4": "C"},
-     "channels": {"brow_left": 0.3},            # zones and mechanism channels
-     "frame": 12,                               # start from the config's frame (1-based)
-     "camera": {"yaw": 20, "pitch": 5, "distance": 0.6, "fov": 22, "target": [0, 0, 0]},
-     "lighting": "studio", "mode": "clay"}
-
-A message describes the whole frame: what it leaves out is the config's (its camera,
-lighting and mode) or neutral (the pose). ``frame`` takes that frame's AUs and channels
-from the config's keyframes, and ``aus``/``channels`` then override them (``emotion``
-does not go with ``frame``). Replies are JSON text frames:
-
-- ``{"type": "frame", "id", "stage": "quick"|"preview", "jpeg": <base64>, "label": {...},
-  "pose": {...}, "seconds": {...}}``: the quick image (``QUICK_SPP``), then, unless a newer
-  message came in meanwhile, the refined one (the ``preview`` quality preset: 16 spp +
-  denoising). ``label`` is the frame's label as in ``labels.jsonl``; ``pose`` the pose the
-  frame shows, as a config writes it (explicit AUs and channels).
-- ``{"type": "saved", "id", "files": {...}}`` for ``snapshot``: JPG, EXR and label JSON
-  of the refined frame, under ``<output root>/<job>/live/``.
-- ``{"type": "yaml", "id", "path", "text"}`` for ``save``: a config that ``extends:`` the
-  starting one and renders this frame with ``run-pipeline``, written beside them.
-- ``{"type": "error", "id", "errors": ["message: aus.99: ..."]}``: the message broke a
-  rule; nothing was rendered and the connection stays open.
-
-A newer render message cancels an older one that has not started, and a result that a
-newer message made stale is not sent. Snapshots and saves are never dropped.
-
-Safety: the server binds 127.0.0.1 unless told otherwise, refuses requests whose ``Host``
-is not the server's own (DNS rebinding) and websocket handshakes from any other
-``Origin``. Every message goes through the config validator (``config.validate``) as
-part of a config built from the starting one; a message names no path, and every file
-the server writes is under ``<output root>/<job>/live/``.
+A local aiohttp app: the page at ``/`` and the websocket ``/ws`` it talks to, which is also
+the API (docs/live.md). Each message is validated as a config built from the starting one,
+then rendered progressively by one thread: a quick stage, then the refined one.
 """
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import base64
 import copy
@@ -57,10 +14,8 @@ import dataclasses
 import difflib
 import itertools
 import json
-import logging
 import os
 import re
-import sys
 import threading
 import time
 from collections import deque
@@ -72,15 +27,12 @@ from typing import Any
 import yaml
 
 from pipeline import config
+from pipeline.app.console import LOG, exit_status, route_log, say
 from pipeline.errors import ConfigError, MimikaError, OutputError, excerpt
-from pipeline.motion import facs
 from pipeline.files import inside, write_bytes, write_json
+from pipeline.motion import facs
 from pipeline.outputs import writers
 
-LOG = logging.getLogger("pipeline")
-
-DEFAULT_PORT = 8750
-DEFAULT_RESOLUTION = (256, 256)
 QUICK_SPP = 4
 """Samples of the first image after a change: ~0.3 s at 256x256 on 2 cores."""
 PREVIEW = config.QUALITY_PRESETS["preview"]
@@ -239,35 +191,44 @@ class Request:
     render: dict[str, Any]
 
 
+def starting_config(
+    path: str | os.PathLike[str],
+    resolution: tuple[int, int],
+    output: str | None = None,
+    variant: str | None = None,
+) -> config.JobConfig:
+    """The config a studio starts from, rendered at ``resolution``; ``output`` and
+    ``variant`` replace the config's output root and backend when given."""
+    overrides: dict[str, Any] = {"resolution": tuple(resolution)}
+    if output:
+        overrides["output"] = output
+    if variant:
+        overrides["variant"] = variant
+    return config.load(path, overrides)
+
+
 class Studio:
-    """The starting config, its rig and the renderers (one per lighting and mode, each
-    built once): turns messages into live configs and those into frames and files.
+    """The starting config (``base``, as ``starting_config`` loads it), its rig and the
+    renderers (one per lighting and mode, each built once): turns messages into live
+    configs and those into frames and files.
 
     Rendering methods must all be called from one thread (``Worker``'s).
     """
 
-    def __init__(
-        self,
-        config_path: str | os.PathLike[str],
-        resolution: tuple[int, int] = DEFAULT_RESOLUTION,
-        output: str | None = None,
-        variant: str | None = None,
-    ):
+    def __init__(self, base: config.JobConfig):
         from pipeline import jit
         from pipeline.face import rig
         from pipeline.jobs import runner
         from pipeline.motion import timeline
         from pipeline.render import render as pipeline_render
 
-        self.path = Path(config_path).resolve()
-        self.overrides: dict[str, Any] = {"output": output} if output else {}
-        overrides = {**self.overrides, "resolution": tuple(resolution)}
-        if variant:
-            overrides["variant"] = variant
-        self.base = config.load(config_path, overrides)
+        self.path = Path(base.source).resolve()
+        self.base = base
+        # Messages and saved configs write into the starting config's output root.
+        self.overrides: dict[str, Any] = {"output": base.output.root}
         # The merged YAML of the starting config: each message is validated as this
         # config with the message's pose, camera and render keys written into it.
-        self.data, self.marks = config._load_file(Path(config_path))
+        self.data, self.marks = config._load_file(Path(base.source))
         expr_data = self.data.get("expression") or {}
         for key in ("from", "atlas", "envelopes"):
             if key in expr_data:
@@ -422,16 +383,18 @@ class Studio:
         frame_camera = camera.at_frame(job.camera, 0, 1)
         frame = renderer.render_passes(posed.skin[0], frame_camera, parts, aus=aus).finish()
         label = labels.frame_label(
-            0,
-            0.0,
-            expr.au_keys,
-            expr.au_values[0],
-            expr.emotions[0],
-            job.mapping,
-            camera.build(frame_camera, job.render.resolution),
-            posed.skin[0],
-            self.rig.landmarks,
-            frame.depth,
+            labels.LabelInput(
+                index=0,
+                time=0.0,
+                au_keys=expr.au_keys,
+                au_values=expr.au_values[0],
+                emotion=expr.emotions[0],
+                mapping=job.mapping,
+                camera=camera.build(frame_camera, job.render.resolution),
+                pose=posed.skin[0],
+                landmarks=self.rig.landmarks,
+                depth=frame.depth,
+            )
         )
         jpeg = writers.jpg_bytes(frame.composited(job.render.background), job.output.jpg_quality)
         seconds = {"pose": posed_s, **frame.timings, "total": time.perf_counter() - started}
@@ -825,83 +788,46 @@ def warm_up(studio: Studio) -> None:
             studio.render(studio.request(message), stage)
 
 
-def parser() -> argparse.ArgumentParser:
-    from pipeline.app.cli import _resolution
-
-    p = argparse.ArgumentParser(
-        prog="run-pipeline serve",
-        description="Author an expression live: a local web page with AU sliders, emotion "
-        "presets, the seed's zones and keys, camera and lighting; the websocket /ws is "
-        "also an API (see pipeline/app/serve.py).",
-    )
-    p.add_argument("config", help="starting config (YAML), e.g. configs/happiness.yaml")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
-    p.add_argument(
-        "--port",
-        type=int,
-        default=DEFAULT_PORT,
-        help=f"port (default {DEFAULT_PORT}; 0 picks a free one)",
-    )
-    p.add_argument(
-        "--resolution",
-        type=_resolution,
-        default=DEFAULT_RESOLUTION,
-        metavar="WxH",
-        help="live image size (default 256x256)",
-    )
-    p.add_argument(
-        "--output",
-        metavar="DIR",
-        help="output root; files go to DIR/<job>/live/ (default: the config's)",
-    )
-    p.add_argument("--variant", choices=config.VARIANTS, help="Mitsuba/Dr.Jit backend")
-    p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
-    return p
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``run-pipeline serve ...``; returns the exit code."""
+def main(
+    config_path: str,
+    *,
+    host: str,
+    port: int,
+    resolution: tuple[int, int],
+    output: str | None = None,
+    variant: str | None = None,
+    debug: bool = False,
+) -> int:
+    """``run-pipeline serve``: serve ``config_path`` on ``host:port`` until Ctrl-C;
+    returns the exit code (``console.exit_status``'s)."""
     from pipeline import jit
-    from pipeline.app import cli
 
-    args = parser().parse_args(argv)
-    if not 0 <= args.port <= 65535:
-        parser().error(f"--port {args.port} is not a port number")
     try:
         import aiohttp  # noqa: F401
     except ImportError:
-        print("run-pipeline: serve needs aiohttp: pip install 'mimika[serve]'", file=sys.stderr)
+        say("serve needs aiohttp: pip install 'mimika[serve]'")
         return 1
     jit.prepare_llvm()
-    cli._console(args.debug)
+    route_log(debug)
+    base = None
     try:
         started = time.perf_counter()
-        studio = Studio(args.config, args.resolution, args.output, args.variant)
-        jit.route_mitsuba_log(debug=args.debug)
+        base = starting_config(config_path, resolution, output, variant)
+        studio = Studio(base)
+        jit.route_mitsuba_log(debug=debug)
         warm_up(studio)
         LOG.info(
             f"serve: {studio.base.job} ready in {time.perf_counter() - started:.1f} s "
             f"({studio.variant}); files go to {studio.live_dir()}"
         )
-
-        def ready(url: str) -> None:
-            print(f"run-pipeline: serving {url} (Ctrl-C stops)", file=sys.stderr, flush=True)
-
-        asyncio.run(serve(studio, args.host, args.port, ready))
-    except KeyboardInterrupt:
+        asyncio.run(serve(studio, host, port, lambda url: say(f"serving {url} (Ctrl-C stops)")))
+    except KeyboardInterrupt:  # how the server is stopped
         return 0
-    except ConfigError as exc:
-        for problem in exc.problems:
-            print(f"run-pipeline: {problem}", file=sys.stderr)
-        return exc.exit_code
-    except MimikaError as exc:
-        if args.debug:
-            raise
-        print(f"run-pipeline: {exc}", file=sys.stderr)
-        return exc.exit_code
     except OSError as exc:  # the port is taken, say
-        if args.debug:
+        if debug:
             raise
-        print(f"run-pipeline: serve: {exc}", file=sys.stderr)
+        say(f"serve: {exc}")
         return 1
+    except Exception as exc:
+        return exit_status(exc, debug, base.files if base is not None else ())
     return 0

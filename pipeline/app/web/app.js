@@ -1,5 +1,5 @@
 // Mimika live authoring page: builds the controls from /api/info, keeps the whole frame's
-// state here and sends all of it on every change over /ws (the API in pipeline/app/serve.py).
+// state here and sends all of it on every change over /ws (the API in docs/live.md).
 "use strict";
 
 const $ = (id) => document.getElementById(id);

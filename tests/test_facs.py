@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -247,7 +248,7 @@ def test_zones_stand_in_only_for_missing_muscles():
     assert not any(f > 0 for name, f in zip(RIG_CHANNELS, factors, strict=True) if name in ZONES)
 
 
-def test_catalogue_text_lists_every_au_and_is_the_docstring_table():
+def test_catalogue_text_lists_every_au_and_is_the_docs_table():
     text = facs.catalogue_text()
     lines = text.splitlines()
     rows = [line for line in lines[1:] if line[:2].strip()]  # not a row's continuation
@@ -255,8 +256,23 @@ def test_catalogue_text_lists_every_au_and_is_the_docstring_table():
     for line, number in zip(rows, facs.AU_NUMBERS, strict=True):
         assert line.split()[0] == str(number)
         assert facs.ACTION_UNITS[number].name in line
-    assert all(line in facs.__doc__ for line in lines), "module docstring table is stale"
     assert all(len(line) <= facs.CATALOGUE_WIDTH for line in lines)
+    # docs/facs.md's table holds the same rows, one line each (continuations joined).
+    printed: list[list[str]] = []
+    for line in lines[1:]:
+        if line[:2].strip():
+            printed.append([line[:2], line[3:7], line[8:28], line[29:35], line[36:]])
+        else:
+            printed[-1][4] += " " + line.strip()
+    printed = [[cell.strip() for cell in row] for row in printed]
+    page = (Path(__file__).resolve().parents[1] / "docs" / "facs.md").read_text()
+    section = page.split("## The catalogue\n")[1].split("\n#")[0]
+    table = [
+        [cell.strip().replace("\\|", "|").replace("`", "") for cell in line.split(" | ")]
+        for line in (line.strip("| ") for line in section.splitlines() if line.startswith("| "))
+    ]
+    assert table[0] == ["AU", "side", "name", "region", "channels (weight)"]
+    assert table[1:] == printed, "docs/facs.md's catalogue table is stale"
 
 
 # --------------------------------------------------------------------------- keys

@@ -1,8 +1,11 @@
 """Mimika: declarative batch renderer of human facial expressions.
 
-Stages (one module each, data flows one way; only ``runner.py`` wires them):
-``config`` -> ``rig`` -> ``expression``/``timeline`` -> ``deform`` -> ``headpose`` ->
-``scene``/``render`` -> ``labels``/``outputs``.
+The subpackages follow the data, each importing only those before it:
+``motion`` (AUs, tracks, keyframes) -> ``config`` (the validated job) -> ``face`` (the
+rig) -> ``deform`` (posed meshes) -> ``render`` (pixels) -> ``outputs`` (files) ->
+``jobs`` (the modes that wire the stages) -> ``app`` (command line, live page).
+``assets`` builds the head offline; ``errors``, ``conventions``, ``files`` and ``jit``
+are shared by all.
 """
 
 __version__ = "0.1.0"

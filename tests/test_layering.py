@@ -168,7 +168,9 @@ def test_rooms_leave_out_heavy_packages(room_name):
 def test_only_the_renderer_imports_mitsuba():
     edges, third = graph()
     users = {m for m in edges if "mitsuba" in third[m]}
-    assert users <= {"pipeline.render.scene", "pipeline.render.render"}, sorted(users)
+    # assets.preview renders the asset builder's self-check images, outside any job.
+    allowed = {"pipeline.render.scene", "pipeline.render.render", "pipeline.assets.preview"}
+    assert users <= allowed, sorted(users)
 
 
 def test_a_planted_cycle_is_found():

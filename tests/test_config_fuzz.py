@@ -50,7 +50,7 @@ FUZZ = settings(
 
 def _seed(path: Path, out: Path) -> dict[str, Any]:
     """A shipped config merged through its ``extends``, with paths made absolute."""
-    data, _ = config._load_file(path)
+    data, _ = config.load_file(path)
     data["head"] = {"asset": str(HEAD_ASSET)}
     data["outputs"] = {**(data.get("outputs") or {}), "root": str(out)}
     return data
@@ -218,12 +218,12 @@ def test_fuzz_mutated_configs_validate_or_fail_in_one_line(tmp_path_factory, dat
     path = _write(tmp_path, mutant)
     cfg = _check(path)
     if cfg is not None:
-        parsed, _ = config._load_file(path)
+        parsed, _ = config.load_file(path)
         errors = [e.message[:200] for e in SCHEMA.iter_errors(parsed)]
         assert not errors, f"the validator accepts what the schema refuses: {errors}"
         assert must_fail is None, f"accepted although {must_fail}"
     elif must_fail is not None:
-        parsed, _ = config._load_file(path)
+        parsed, _ = config.load_file(path)
         assert not SCHEMA.is_valid(parsed), f"the schema accepts {must_fail}"
 
 
@@ -244,7 +244,7 @@ def test_fuzz_truncated_and_corrupted_files(tmp_path_factory, data):
     path = tmp_path / "mutant.yaml"
     path.write_bytes(raw)
     if _check(path) is not None:
-        parsed, _ = config._load_file(path)
+        parsed, _ = config.load_file(path)
         assert SCHEMA.is_valid(parsed), "the validator accepts what the schema refuses"
 
 

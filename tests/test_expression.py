@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.config import Keyframe, Pose
 from pipeline.motion import expression, facs
+from pipeline.motion.records import Keyframe, Pose
 
 
 def test_au_tracks_interpolate_and_map_through_the_facs_matrix():
@@ -43,7 +43,7 @@ def test_factors_are_clipped_to_unit_range():
 
 
 def test_envelopes_lay_over_keyframes():
-    from pipeline.config import Envelope
+    from pipeline.motion.records import Envelope
 
     keys = [Keyframe(0.0, Pose(aus={"AU12": 0.3}), None, "step")]
     env = (Envelope("AU12", 1.0, 2.0, 3.0, 4.0, 1.0), Envelope("AU1", 0.0, 0.0, 1.0, 2.0, 0.5))

@@ -10,6 +10,7 @@ from helpers import REPO, write_config
 
 from pipeline import config
 from pipeline.assets.mesh import face_normals
+from pipeline.config.person import Identity
 from pipeline.errors import ConfigError
 from pipeline.face import identity, rig
 
@@ -36,7 +37,7 @@ def test_identity_same_seed_gives_identical_vertices(head):
 
 def test_identity_base_is_the_asset_head(head):
     assert identity.apply(head, identity.BASE) is head
-    assert config.load(HAPPINESS).identity == identity.BASE
+    assert identity.resolve(config.load(HAPPINESS).identity) == identity.BASE
     skin, *_ = rig.load_asset(config.load(HAPPINESS).asset)
     assert np.array_equal(head.skin.positions, skin.positions)
     assert head.images == {} and head.colours == {}
@@ -209,9 +210,10 @@ def test_from_seed_covers_the_ranges():
 def test_config_identity_seed_and_explicit_fields(tmp_path):
     text = "job: a\nexpression: {keyframes: [{time: 0, pose: neutral}]}\n"
     cfg = config.load(write_config(tmp_path, text + "head: {identity: {seed: 7, melanin: 0.3}}\n"))
-    assert cfg.identity == dataclasses.replace(identity.from_seed(7), melanin=0.3)
+    assert cfg.identity == Identity(seed=7, fields=(("melanin", 0.3),))
+    assert identity.resolve(cfg.identity) == dataclasses.replace(identity.from_seed(7), melanin=0.3)
     cfg = config.load(write_config(tmp_path, text + "head: {identity: {jaw_width: 0.5}}\n"))
-    assert cfg.identity == person(jaw_width=0.5)
+    assert identity.resolve(cfg.identity) == person(jaw_width=0.5)
 
 
 def test_config_identity_errors_have_positions(tmp_path):

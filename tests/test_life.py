@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from pipeline import config
-from pipeline.config import LifeConfig
 from pipeline.motion import facs, life
 from pipeline.motion.expression import evaluate
+from pipeline.motion.records import LifeConfig
 from pipeline.motion.timeline import frame_times
 
 CHANNELS = ("eyelid_close_left", "eyelid_close_right", "jaw_open", "head_turn_left", "eyes_up")

@@ -46,8 +46,8 @@ def test_shipped_config_names_the_schema_and_satisfies_it(path):
     assert first.startswith(config.SCHEMA_HEADER), first
     assert (path.parent / first.removeprefix(config.SCHEMA_HEADER)).resolve() == config.SCHEMA_FILE
     validator = jsonschema.Draft202012Validator(config.json_schema())
-    own, _ = config._load_with_marks(path.read_text(), str(path))  # the file as an editor sees it
-    merged, _ = config._load_file(path)  # and with what it extends
+    own, _ = config.load_with_marks(path.read_text(), str(path))  # the file as an editor sees it
+    merged, _ = config.load_file(path)  # and with what it extends
     for data in (own, merged):
         errors = [
             f"{list(e.absolute_path)}: {e.message[:120]}" for e in validator.iter_errors(data)
@@ -69,7 +69,7 @@ def test_shipped_config_names_the_schema_and_satisfies_it(path):
 def test_schema_and_validator_both_refuse(tmp_path, edit):
     import yaml
 
-    data, _ = config._load_file(REPO / "configs" / "happiness.yaml")
+    data, _ = config.load_file(REPO / "configs" / "happiness.yaml")
     data["head"] = {"asset": str(REPO / "assets" / "head")}
     data.setdefault("camera", {})
     data.setdefault("timeline", {})

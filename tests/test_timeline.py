@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.config import Keyframe, Pose
 from pipeline.motion import timeline
+from pipeline.motion.records import Keyframe, Pose
 
 
 def keys(values, curve, times=None):

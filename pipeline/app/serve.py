@@ -228,7 +228,7 @@ class Studio:
         self.overrides: dict[str, Any] = {"output": base.output.root}
         # The merged YAML of the starting config: each message is validated as this
         # config with the message's pose, camera and render keys written into it.
-        self.data, self.marks = config._load_file(Path(base.source))
+        self.data, self.marks = config.load_file(Path(base.source))
         expr_data = self.data.get("expression") or {}
         for key in ("from", "atlas", "envelopes"):
             if key in expr_data:

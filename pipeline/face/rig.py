@@ -1112,7 +1112,7 @@ def build(config: JobConfig) -> Rig:
         bindings=attach.load(config.asset, {p.name: len(p.positions) for p in parts}, n_vertices),
     )
     # The zones, muscles and bases are built on the base head; a person is offsets on it.
-    return identity.apply(base, config.identity)
+    return identity.apply(base, identity.resolve(config.identity))
 
 
 def _edge_distance(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:

@@ -78,11 +78,8 @@ def job_expression(
             config.keyframes, the_rig.channel_names, config.n_frames, config.fps, config.envelopes
         )
         return life.apply(expr, config.life, the_rig.channel_names, config.fps)
-    from pipeline.motion import facs, importers
-
-    track = importers.load_track(
-        config.expression_source.path, modelled=facs.AU_NUMBERS, **config.expression_source.options
-    )
+    track = config.expression_source.track  # read once, when the config was checked
+    assert track is not None, "a validated config holds its source's track"
     for warning in track.warnings:
         log(f"{config.expression_source.where}: {warning}")
     expr = expression.from_track(

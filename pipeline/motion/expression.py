@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.config import Envelope, Keyframe
 from pipeline.motion import facs, importers, timeline
+from pipeline.motion.records import Envelope, Keyframe
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """A face that lives: blinks, gaze shifts, head sway and breathing over any expression.
 
-Takes an ``Expression`` and ``expression.life`` (``config.LifeConfig``); gives the same
+Takes an ``Expression`` and ``expression.life`` (``records.LifeConfig``); gives the same
 expression with AU curves added, so the labels show them and the factors move the rig:
 ``AU' = clip(AU + life)``, ``factors' = clip(factors + (AU' - AU) @ au_matrix)``.
 Every part is drawn from its own random stream, ``numpy.random.default_rng((seed,
@@ -45,9 +45,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pipeline.config import LifeConfig
 from pipeline.motion import channels, facs, timeline
 from pipeline.motion.expression import Expression, _au_order
+from pipeline.motion.records import LifeConfig
 
 BLINKS_PER_MIN = 17.0
 BLINK_GAP = 0.4

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from pipeline.config import Keyframe
+from pipeline.motion.records import Keyframe
 
 
 def linear(f: np.ndarray) -> np.ndarray:

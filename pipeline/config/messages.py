@@ -1,0 +1,45 @@
+"""How a config problem reads: where the value was written (``file:line:col``), its key
+path, what it was, and the closest allowed word."""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any
+
+from pipeline.errors import EXCERPT_CHARS, excerpt
+
+KeyPath = tuple[str | int, ...]
+"""A value's place in the config: mapping keys and list indices from the root."""
+Mark = tuple[str, int, int]
+"""Where a value was written: (file, line, column), 1-based."""
+
+
+def dotted(path: KeyPath) -> str:
+    """``expression.keyframes[2].time``; ``<root>`` for the empty path."""
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "<root>"
+
+
+def where(source: str, marks: dict[KeyPath, Mark], path: KeyPath) -> str:
+    """``file:line:col: key.path`` of the nearest written ancestor of ``path``."""
+    probe = path
+    while probe not in marks and probe:
+        probe = probe[:-1]
+    file, line, col = marks.get(probe, (source, 1, 1))
+    return f"{file}:{line}:{col}: {dotted(path)}"
+
+
+def kind(value: Any) -> str:
+    """What a wrong value is, for ``expected ..., got <kind>``."""
+    return {dict: "a mapping", list: "a list", str: "a string", type(None): "nothing"}.get(
+        type(value), f"{type(value).__name__} {excerpt(value)}"
+    )
+
+
+def hint(value: Any, options: Any) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``options``, or ``""``."""
+    text = str(value)[:EXCERPT_CHARS] if isinstance(value, str | int | float) else ""
+    close = difflib.get_close_matches(text, [str(o) for o in options], n=1) if text else []
+    return f" (did you mean '{close[0]}'?)" if close else ""

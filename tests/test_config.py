@@ -381,3 +381,56 @@ def test_config_thousands_of_problems_print_as_fifty_lines_and_a_count(tmp_path)
     found = problems_of(tmp_path, body)
     assert len(found) == 51 and found[-1].endswith(": 4950 more problem(s) not shown")
     assert re.match(rf"^{re.escape(str(tmp_path))}/job.yaml:\d+:\d+: 4950 more", found[-1])
+
+
+def test_config_defaults_are_the_records_own(tmp_path, toy):
+    """A section left out is its record's defaults: the specs take them from the records."""
+    text = TOY_CONFIG.format(**toy).replace(
+        "camera: {fov: 30, distance: 0.6, target: [0.0, 0.0, 0.0]}\n", ""
+    )
+    text = text.replace("render: {resolution: [32, 32], spp: 4}\n", "")
+    cfg = config.load(write_config(tmp_path, text))
+    assert cfg.camera == config.CameraConfig()
+    assert cfg.render == config.RenderConfig()
+    assert cfg.output == config.OutputConfig(root=toy["root"])
+    assert cfg.keyframes[2].curve == config.Keyframe.curve
+    body = "job: d\ndataset: {samples: 3}\n"
+    assert config.load(write_config(tmp_path, body)).dataset == config.DatasetConfig(samples=3)
+
+
+@pytest.mark.parametrize(
+    "section, bad, message",
+    [
+        ("render", "{background: [0.1, 0.2]}", "render.background: expected linear [r, g, b]"),
+        ("render", "{resolution: [32, 4]}", "render.resolution[1]: 4 is out of range [8, 16384]"),
+        ("camera", "{target: 1}", "camera.target: expected [x, y, z] in metres"),
+        ("outputs", "{kinds: []}", "outputs.kinds: expected a list of writers from jpg, exr"),
+        ("dataset", "{samples: 2, head: {yaw: [5, -5]}}", "dataset.head.yaw: lo 5 must not exceed"),
+        ("dataset", "{samples: 2, modes: clay}", "dataset.modes: expected a non-empty list of"),
+    ],
+)
+def test_config_lists_are_checked_by_their_specs(tmp_path, toy, section, bad, message):
+    text = TOY_CONFIG.format(**toy) + f"{section}: {bad}\n"
+    text = re.sub(rf"^{section}: .*\n(?=.*^{section}: )", "", text, flags=re.M | re.S)
+    (problem,) = problems_of(tmp_path, text)
+    assert message in problem, problem
+
+
+def test_config_keeps_the_imported_track(tmp_path, toy):
+    """``expression.from`` is read once, during validation; the config holds the track."""
+    source = helpers.REPO / "tests" / "data" / "smile.facs"
+    text = TOY_CONFIG.format(**toy).split("expression:")[0] + (
+        f"expression: {{from: {source}}}\ntimeline: {{fps: 4, frames: 5}}\n"
+    )
+    cfg = config.load(write_config(tmp_path, text))
+    assert cfg.expression_source is not None and cfg.expression_source.track is not None
+    assert cfg.expression_source.track.keys
+
+
+def test_config_unknown_importer_option_is_a_problem(tmp_path, toy):
+    source = helpers.REPO / "tests" / "data" / "live_link_face.csv"
+    text = TOY_CONFIG.format(**toy).split("expression:")[0] + (
+        f"expression: {{from: {source}, options: {{aus: [1]}}}}\ntimeline: {{frames: 5}}\n"
+    )
+    found = problems_of(tmp_path, text)
+    assert any("expression.options.aus: unknown key 'aus'" in p for p in found), found

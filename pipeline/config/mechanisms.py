@@ -1,6 +1,6 @@
 """The ``mechanisms:`` section of a job config: muscles, jaw and eyelids.
 
-Parsed with the same checker as the rest of ``config.py`` (positions in every
+Parsed with the same checker as the rest of the config (positions in every
 message); no numpy here either. Each mechanism contributes contraction channels
 (``channel_names``) that poses and keyframes may set, next to the zones.
 
@@ -571,7 +571,7 @@ PRESETS = ("default", "none")
 
 
 def parse(ck: Any, value: Any, path: tuple) -> MechanismsConfig:
-    """Validate the section at ``path`` with checker ``ck`` (``config._Checker``).
+    """Validate the section at ``path`` with checker ``ck`` (a ``checker.Checker``).
 
     Every problem is reported through ``ck.fail`` with its position; the returned
     config leaves out the parts that failed.

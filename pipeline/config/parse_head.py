@@ -19,16 +19,19 @@ HEAD = (CONFIG.fields or {})["head"]
 def head(ck: Checker, value: Any, base_dir: Path) -> tuple[str, Identity]:
     """``head``: the asset folder (the packaged head without ``asset``) and the person."""
     spec = ck.section(HEAD, value, ("head",))
-    if "asset" not in spec:
-        return str(default_head()), identity(ck, spec.get("identity"), ("head", "identity"))
-    path: KeyPath = ("head", "asset")
-    asset = ""
-    resolved = ck.path(spec["asset"], path, ck.folder(path, base_dir))
-    if resolved is not None:
-        if not is_file(resolved / "asset.json"):
-            ck.fail(path, f"no head asset at {excerpt(str(resolved))} (asset.json missing)")
-        asset = str(resolved)
+    asset = _asset(ck, spec["asset"], base_dir) if "asset" in spec else str(default_head())
     return asset, identity(ck, spec.get("identity"), ("head", "identity"))
+
+
+def _asset(ck: Checker, value: Any, base_dir: Path) -> str:
+    """``head.asset``: a folder holding ``asset.json`` ("" and a problem if not)."""
+    path: KeyPath = ("head", "asset")
+    resolved = ck.path(value, path, ck.folder(path, base_dir))
+    if resolved is None:
+        return ""
+    if not is_file(resolved / "asset.json"):
+        ck.fail(path, f"no head asset at {excerpt(str(resolved))} (asset.json missing)")
+    return str(resolved)
 
 
 def identity(ck: Checker, value: Any, path: KeyPath) -> Identity:

@@ -53,6 +53,7 @@ MAX_COORD = 10.0
 MAX_SAMPLES = 1_000_000
 """Most samples one data set may have; shard larger ones into several jobs."""
 MAX_SEED = 2**31 - 1
+"""Largest seed of any random stream (a signed 32-bit integer)."""
 
 NAME = Spec("name", "letters, digits, '_', '-', '.' (not first); it becomes a file name")
 PATH = Spec("text", "a path, relative to the file that writes it")

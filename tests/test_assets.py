@@ -16,8 +16,9 @@ from scipy.spatial import cKDTree
 
 from pipeline.assets import groups as groups_mod
 from pipeline.assets import mesh, sculpt, textures, uv
-from pipeline.assets.build import FILES, save_npz
+from pipeline.assets.build import FILES
 from pipeline.assets.noise import value_noise
+from pipeline.assets.npz import save_npz
 from pipeline.assets.params import HeadParams
 from pipeline.assets.preview import read_obj
 

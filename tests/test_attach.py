@@ -8,7 +8,7 @@ import pytest
 from helpers import REPO
 
 from pipeline import config
-from pipeline.assets import build, lashes
+from pipeline.assets import lashes, npz
 from pipeline.errors import AssetError
 from pipeline.face import attach, rig
 from pipeline.jobs import runner
@@ -58,13 +58,13 @@ def test_load_rejects_bindings_that_do_not_fit(tmp_path):
         "p.bary": np.zeros((4, 3), np.float32),
         "p.offset": np.zeros((4, 3), np.float32),
     }
-    build.save_npz(tmp_path / attach.FILE, good)
+    npz.save_npz(tmp_path / attach.FILE, good)
     assert attach.load(tmp_path, {"p": 4}, 10)[0].name == "p"
     with pytest.raises(AssetError, match="unknown part 'p'"):
         attach.load(tmp_path, {}, 10)
     with pytest.raises(AssetError, match=r"\(5, 3\)"):
         attach.load(tmp_path, {"p": 5}, 10)
-    build.save_npz(tmp_path / attach.FILE, {**good, "p.skin_vertices": np.full((4, 3), 10)})
+    npz.save_npz(tmp_path / attach.FILE, {**good, "p.skin_vertices": np.full((4, 3), 10)})
     with pytest.raises(AssetError, match="out of range"):
         attach.load(tmp_path, {"p": 4}, 10)
     assert attach.load(tmp_path / "none", {}, 10) == ()

@@ -8,10 +8,8 @@ bytes on the same platform and library versions.
 
 from __future__ import annotations
 
-import io
 import json
 import time
-import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,6 +17,7 @@ import numpy as np
 from PIL import Image
 
 from . import bake, groups, lashes, mesh, sculpt, textures, uv, wrinkles
+from .npz import save_npz
 from .params import FORMAT_VERSION, BuildParams, HeadParams
 
 Array = np.ndarray
@@ -316,19 +315,6 @@ def bake_normal_map(ts, p, nrm, positions, faces, uvs, bp: BuildParams) -> Array
     return textures.encode_normals(img)
 
 
-def save_npz(path: Path, arrays: dict[str, Array]) -> None:
-    """``np.savez``-compatible archive without time stamps (byte-reproducible)."""
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
-        for name in sorted(arrays):
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            b = io.BytesIO()
-            np.lib.format.write_array(b, np.ascontiguousarray(arrays[name]), allow_pickle=False)
-            z.writestr(info, b.getvalue())
-    Path(path).write_bytes(buf.getvalue())
-
-
 def _png(path: Path, img: Array) -> None:
     Image.fromarray(img).save(path, optimize=True)
 
@@ -420,9 +406,54 @@ def _cavity_jaw(v: Array, hp: HeadParams) -> Array:
     return smoothstep(hp.mouth_y + 0.004, hp.mouth_y - 0.004, v[:, 1]).astype(np.float32)
 
 
-def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
-    hp = bp.head
-    named = lms["named"]
+TEXTURES = {
+    "skin_albedo": "skin_albedo.png",
+    "skin_normal": "skin_normal.png",
+    "skin_roughness": "skin_roughness.png",
+    "eye_albedo": "eye_albedo.png",
+    "teeth_albedo": "teeth_albedo.png",
+    "mouth_albedo": "mouth_albedo.png",
+    "skin_wrinkles": wrinkles.FILE,
+}
+"""``asset.json``'s ``textures``: texture name -> file."""
+
+TEXTURE_ENCODING = {
+    "skin_albedo.png": "sRGB 8-bit",
+    "skin_roughness.png": "linear 8-bit grayscale, roughness = value / 255",
+    "skin_normal.png": (
+        "tangent space, linear 8-bit, n = 2 * rgb / 255 - 1; s = dp/du (Mitsuba's "
+        "frame), t = n x s = +v (OpenGL, green up); load with raw: true"
+    ),
+    wrinkles.FILE: (
+        "expression wrinkle layers, offsets to skin_normal's red/green per texel "
+        "(pipeline/assets/wrinkles.py; blended per frame by pipeline/render/wrinkles.py)"
+    ),
+    "eye_albedo.png": (
+        "sRGB lat-long: rows = polar angle from the eye's +Z gaze axis (top row = "
+        "pupil), columns = azimuth atan2(y, x)"
+    ),
+    "teeth_albedo.png": (
+        "sRGB, enamel and gums of both tooth rows; the parts' UVs are a cylinder "
+        "projection about a vertical axis behind the incisors (u = azimuth, v = height)"
+    ),
+    "mouth_albedo.png": "sRGB, tongue and cavity walls; UVs as for the teeth",
+}
+"""``asset.json``'s ``texture_encoding``: how each texture file encodes its values."""
+
+NOTES = {
+    "cornea": (
+        "closed lens over the iris for a dielectric (ior 1.376); with path max_depth 3 "
+        "a dielectric blocks direct light to the iris behind it, so leave it out or "
+        "raise max_depth (the preview leaves it out and uses a glossy eyeball)"
+    ),
+    "lips": "separate surfaces meeting at the closed-mouth line (a ~1.6 mm slit)",
+    "jaw": "skin group 'jaw' + part_weights.npz; teeth_lower moves rigidly with it",
+}
+"""``asset.json``'s ``notes`` on the parts."""
+
+
+def _part_entries(v: Array, f: Array, parts: dict) -> list[dict]:
+    """``asset.json``'s ``parts``: the skin, then every other part with its role and sizes."""
     roles = {r: r for r in ("eye", "cornea", "teeth", "mouth", "lashes")}
     plist = [
         {
@@ -450,47 +481,12 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
         if role in ("eye", "teeth", "mouth"):
             entry["textures"] = {"albedo": f"{role}_albedo.png"}
         plist.append(entry)
+    return plist
+
+
+def _geometry(hp: HeadParams, v: Array, named: dict) -> dict:
+    """``asset.json``'s eyes, jaw hinge, mouth and eye corners and head height."""
     return {
-        "format_version": FORMAT_VERSION,
-        "generator": "python -m pipeline.assets build",
-        "units": "metres",
-        "axes": "head space: +Y up, +Z out of the face, +X subject's left (pipeline.conventions)",
-        "uv_convention": (
-            "OBJ: v = 0 is the image's bottom row. Mitsuba bitmaps put the PNG's top row at "
-            "v = 0, so meshes built from numpy need v' = 1 - v (Mitsuba's OBJ loader flips "
-            "itself)."
-        ),
-        "parts": plist,
-        "textures": {
-            "skin_albedo": "skin_albedo.png",
-            "skin_normal": "skin_normal.png",
-            "skin_roughness": "skin_roughness.png",
-            "eye_albedo": "eye_albedo.png",
-            "teeth_albedo": "teeth_albedo.png",
-            "mouth_albedo": "mouth_albedo.png",
-            "skin_wrinkles": wrinkles.FILE,
-        },
-        "texture_encoding": {
-            "skin_albedo.png": "sRGB 8-bit",
-            "skin_roughness.png": "linear 8-bit grayscale, roughness = value / 255",
-            "skin_normal.png": (
-                "tangent space, linear 8-bit, n = 2 * rgb / 255 - 1; s = dp/du (Mitsuba's "
-                "frame), t = n x s = +v (OpenGL, green up); load with raw: true"
-            ),
-            wrinkles.FILE: (
-                "expression wrinkle layers, offsets to skin_normal's red/green per texel "
-                "(pipeline/assets/wrinkles.py; blended per frame by pipeline/render/wrinkles.py)"
-            ),
-            "eye_albedo.png": (
-                "sRGB lat-long: rows = polar angle from the eye's +Z gaze axis (top row = "
-                "pupil), columns = azimuth atan2(y, x)"
-            ),
-            "teeth_albedo.png": (
-                "sRGB, enamel and gums of both tooth rows; the parts' UVs are a cylinder "
-                "projection about a vertical axis behind the incisors (u = azimuth, v = height)"
-            ),
-            "mouth_albedo.png": "sRGB, tongue and cavity walls; UVs as for the teeth",
-        },
         "eyes": {
             tag: {
                 "centre": _r(hp.eye_centre(side)),
@@ -519,17 +515,28 @@ def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
             for k in ("inner_left", "outer_left", "inner_right", "outer_right")
         },
         "head_height": round(float(v[:, 1].max() - v[named["menton"], 1]), 6),
+    }
+
+
+def _metadata(bp: BuildParams, v, f, parts, lms, stats) -> dict:
+    """The content of ``asset.json``."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "generator": "python -m pipeline.assets build",
+        "units": "metres",
+        "axes": "head space: +Y up, +Z out of the face, +X subject's left (pipeline.conventions)",
+        "uv_convention": (
+            "OBJ: v = 0 is the image's bottom row. Mitsuba bitmaps put the PNG's top row at "
+            "v = 0, so meshes built from numpy need v' = 1 - v (Mitsuba's OBJ loader flips "
+            "itself)."
+        ),
+        "parts": _part_entries(v, f, parts),
+        "textures": dict(TEXTURES),
+        "texture_encoding": dict(TEXTURE_ENCODING),
+        **_geometry(bp.head, v, lms["named"]),
         "nominal_head_height": 0.23,
         "skin_openings": "one boundary loop: the mouth, behind the lips (cavity part covers it)",
-        "notes": {
-            "cornea": (
-                "closed lens over the iris for a dielectric (ior 1.376); with path max_depth 3 "
-                "a dielectric blocks direct light to the iris behind it, so leave it out or "
-                "raise max_depth (the preview leaves it out and uses a glossy eyeball)"
-            ),
-            "lips": "separate surfaces meeting at the closed-mouth line (a ~1.6 mm slit)",
-            "jaw": "skin group 'jaw' + part_weights.npz; teeth_lower moves rigidly with it",
-        },
+        "notes": dict(NOTES),
         "groups": {
             "file": "groups.npz",
             "layout": "name -> uint32 sorted vertex indices; name.weights -> float32 in [0, 1]",

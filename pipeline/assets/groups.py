@@ -357,19 +357,23 @@ def _jaw_contour(p: Array, n: Array, count: int = 17) -> Array:
     return dense[np.clip(pick, 0, len(dense) - 1)].astype(np.int64)
 
 
-def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:
-    """iBUG 300-W 68-point indices plus named points.
+def _lid_y(hp: HeadParams, dx: float, upper: bool) -> float:
+    """Height of a lid landmark ``dx`` from the eye centre: just on the lid, off its margin."""
+    return float(sculpt.lid_margin(hp, np.float32(dx), upper)) + (0.0004 if upper else -0.0003)
 
-    iBUG's "right" is the subject's right (x < 0), which appears on the image's left.
-    """
-    p = positions.astype(np.float32)
-    n = normals.astype(np.float32)
-    jaw = _jaw_contour(p, n)
+
+def _brow_points(p: Array, n: Array, hp: HeadParams) -> tuple[Array, Array]:
+    """iBUG 17..21 (right brow, outer to inner) and 22..26 (left brow, inner to outer)."""
     s = np.array([1.0, 0.78, 0.56, 0.34, 0.10])
     bx, by = brow_curve(hp, s)
     by = by + 0.0015
-    brow_r = _snap_front(p, n, np.stack([-bx, by], 1))  # 17..21: outer → inner
-    brow_l = _snap_front(p, n, np.stack([bx[::-1], by[::-1]], 1))  # 22..26: inner → outer
+    brow_r = _snap_front(p, n, np.stack([-bx, by], 1))
+    brow_l = _snap_front(p, n, np.stack([bx[::-1], by[::-1]], 1))
+    return brow_r, brow_l
+
+
+def _nose_points(p: Array, n: Array, hp: HeadParams) -> tuple[Array, int, Array]:
+    """iBUG 27..29 (bridge), 30 (tip) and 31..35 (nostrils, right to left)."""
     nose_tip = int(np.flatnonzero(np.abs(p[:, 0]) < 0.01)[np.argmax(p[np.abs(p[:, 0]) < 0.01, 2])])
     bridge = _snap_front(p, n, [(0.0, hp.nasion[1]), (0.0, -0.0070), (0.0, -0.0185)])
     nostrils = _snap_front(
@@ -385,41 +389,46 @@ def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:
         nz=-0.9,
         zmin=0.09,
     )
-    eyes = []
-    for side in (-1, 1):
-        cx = side * hp.eye_x
-        lat, med = hp.fissure_lateral, hp.fissure_medial
-        # Order per iBUG: right eye 36 outer, 37-38 upper, 39 inner, 40-41 lower;
-        # left eye 42 inner, 43-44 upper, 45 outer, 46-47 lower.
-        if side < 0:
-            dxs = [
-                (lat, None),
-                (0.4 * lat, True),
-                (-0.4 * med, True),
-                (-med, None),
-                (-0.4 * med, False),
-                (0.4 * lat, False),
-            ]
+    return bridge, nose_tip, nostrils
+
+
+def _eye_points(p: Array, n: Array, hp: HeadParams, side: int) -> Array:
+    """iBUG 36..41 (``side`` -1: the right eye) or 42..47 (``side`` +1: the left eye)."""
+    cx = side * hp.eye_x
+    lat, med = hp.fissure_lateral, hp.fissure_medial
+    # Order per iBUG: right eye 36 outer, 37-38 upper, 39 inner, 40-41 lower;
+    # left eye 42 inner, 43-44 upper, 45 outer, 46-47 lower.
+    if side < 0:
+        dxs = [
+            (lat, None),
+            (0.4 * lat, True),
+            (-0.4 * med, True),
+            (-med, None),
+            (-0.4 * med, False),
+            (0.4 * lat, False),
+        ]
+    else:
+        dxs = [
+            (-med, None),
+            (-0.4 * med, True),
+            (0.4 * lat, True),
+            (lat, None),
+            (0.4 * lat, False),
+            (-0.4 * med, False),
+        ]
+    pts = []
+    for dx, upper in dxs:
+        if upper is None:
+            yy = hp.canthus_lateral_y if dx > 0 else hp.canthus_medial_y
+            dx = dx - np.sign(dx) * 0.0008
         else:
-            dxs = [
-                (-med, None),
-                (-0.4 * med, True),
-                (0.4 * lat, True),
-                (lat, None),
-                (0.4 * lat, False),
-                (-0.4 * med, False),
-            ]
-        pts = []
-        for dx, upper in dxs:
-            if upper is None:
-                yy = hp.canthus_lateral_y if dx > 0 else hp.canthus_medial_y
-                dx = dx - np.sign(dx) * 0.0008
-            else:
-                yy = float(sculpt.lid_margin(hp, np.float32(dx), upper)) + (
-                    0.0004 if upper else -0.0003
-                )
-            pts.append((cx + side * dx, yy))
-        eyes.append(_snap_front(p, n, pts, zmin=hp.eye_z))
+            yy = _lid_y(hp, dx, upper)
+        pts.append((cx + side * dx, yy))
+    return _snap_front(p, n, pts, zmin=hp.eye_z)
+
+
+def _lip_points(p: Array, n: Array, hp: HeadParams) -> tuple[Array, Array]:
+    """iBUG 48..59 (outer lip contour) and 60..67 (inner)."""
     mw = hp.mouth_half_width
     ox = np.array([-mw, -0.0150, -0.0058, 0.0, 0.0058, 0.0150, mw])
     outer_up = np.stack([ox, upper_lip_border(hp, ox) - 0.0004], 1)
@@ -436,13 +445,18 @@ def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:
     jx = np.array([0.010, 0.0, -0.010])
     inner_lo = np.stack([jx, sculpt.mouth_line_y(hp, jx) - hp.slit_half - 0.0003], 1)
     inner = _snap_front(p, n, np.concatenate([inner_up, inner_lo]), zmin=0.08)
-    ibug = np.concatenate(
-        [jaw, brow_r, brow_l, bridge, [nose_tip], nostrils, eyes[0], eyes[1], outer, inner]
-    ).astype(int)
-    assert len(ibug) == 68
+    return outer, inner
+
+
+def _named_points(p: Array, n: Array, hp: HeadParams, ibug: Array) -> dict[str, int]:
+    """The named points: most are iBUG points, plus the chin (pogonion) and mid-lid points."""
     chin_pts = np.flatnonzero((np.abs(p[:, 0]) < 0.004) & (p[:, 1] < -0.085) & (p[:, 1] > -0.105))
     pogonion = int(chin_pts[np.argmax(p[chin_pts, 2])])
-    named = {
+
+    def mid_lid(side: int, upper: bool) -> int:
+        return int(_snap_front(p, n, [(side * hp.eye_x, _lid_y(hp, 0.0, upper))], zmin=hp.eye_z)[0])
+
+    return {
         "mouth_corner_left": int(ibug[54]),
         "mouth_corner_right": int(ibug[48]),
         "nose_tip": int(ibug[30]),
@@ -460,41 +474,31 @@ def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:
         "eye_outer_left": int(ibug[45]),
         "eye_inner_right": int(ibug[39]),
         "eye_outer_right": int(ibug[36]),
-        "upper_lid_left": int(
-            _snap_front(
-                p,
-                n,
-                [(hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), True)) + 0.0004)],
-                zmin=hp.eye_z,
-            )[0]
-        ),
-        "upper_lid_right": int(
-            _snap_front(
-                p,
-                n,
-                [(-hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), True)) + 0.0004)],
-                zmin=hp.eye_z,
-            )[0]
-        ),
-        "lower_lid_left": int(
-            _snap_front(
-                p,
-                n,
-                [(hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), False)) - 0.0003)],
-                zmin=hp.eye_z,
-            )[0]
-        ),
-        "lower_lid_right": int(
-            _snap_front(
-                p,
-                n,
-                [(-hp.eye_x, float(sculpt.lid_margin(hp, np.float32(0.0), False)) - 0.0003)],
-                zmin=hp.eye_z,
-            )[0]
-        ),
+        "upper_lid_left": mid_lid(1, True),
+        "upper_lid_right": mid_lid(-1, True),
+        "lower_lid_left": mid_lid(1, False),
+        "lower_lid_right": mid_lid(-1, False),
         "lip_upper_centre": int(ibug[51]),
         "lip_lower_centre": int(ibug[57]),
         "lip_upper_inner": int(ibug[62]),
         "lip_lower_inner": int(ibug[66]),
     }
-    return {"ibug68": [int(i) for i in ibug], "named": named}
+
+
+def landmarks(positions: Array, normals: Array, hp: HeadParams) -> dict:
+    """iBUG 300-W 68-point indices plus named points.
+
+    iBUG's "right" is the subject's right (x < 0), which appears on the image's left.
+    """
+    p = positions.astype(np.float32)
+    n = normals.astype(np.float32)
+    jaw = _jaw_contour(p, n)
+    brow_r, brow_l = _brow_points(p, n, hp)
+    bridge, nose_tip, nostrils = _nose_points(p, n, hp)
+    eyes = [_eye_points(p, n, hp, side) for side in (-1, 1)]
+    outer, inner = _lip_points(p, n, hp)
+    ibug = np.concatenate(
+        [jaw, brow_r, brow_l, bridge, [nose_tip], nostrils, eyes[0], eyes[1], outer, inner]
+    ).astype(int)
+    assert len(ibug) == 68
+    return {"ibug68": [int(i) for i in ibug], "named": _named_points(p, n, hp, ibug)}

@@ -117,6 +117,67 @@ def _strand(root: Array, d0: Array, bend_axis: Array, length: float, curl: float
     return np.array(pts)
 
 
+def _bind_roots(
+    roots: Array, tree: cKDTree, skin_v: Array, skin_f: Array
+) -> tuple[Array, Array, Array]:
+    """Closest skin point to each root among the 8 triangles with the nearest centroids:
+    ``(points (R, 3), barycentrics (R, 3), triangles (R, 3))``."""
+    _, near = tree.query(roots, k=8)
+    best_p, best_b, best_t = None, None, None
+    for j in range(near.shape[1]):
+        tri = skin_f[near[:, j]]
+        pt, bc = _closest_on_triangles(
+            roots, skin_v[tri[:, 0]], skin_v[tri[:, 1]], skin_v[tri[:, 2]]
+        )
+        d = np.linalg.norm(pt - roots, axis=1)
+        if best_p is None:
+            best_p, best_b, best_t, best_d = pt, bc, tri, d
+        else:
+            better = d < best_d
+            best_p[better], best_b[better], best_t[better] = pt[better], bc[better], tri[better]
+            best_d = np.minimum(best_d, d)
+    return best_p, best_b, best_t
+
+
+def _lash_shape(
+    rng: np.random.Generator, s: float, length: float, upper: bool, up: Array, lateral: Array
+) -> tuple[float, Array, Array, float]:
+    """One lash at ``s`` along the margin: ``(length, root direction, bend axis, curl)``."""
+    shape = np.sin(np.pi * np.clip(s, 0.02, 0.98) ** 0.75)
+    ln = length * (0.45 + 0.55 * shape) * rng.uniform(0.85, 1.12)
+    tilt = np.radians((12.0 if upper else 10.0) + rng.normal(0.0, 5.0))
+    d0 = np.array([0.0, 0.0, 1.0]) * np.cos(tilt) + up * np.sin(tilt)
+    d0 = d0 + lateral * (0.55 * (s - 0.35) + rng.normal(0.0, 0.06))
+    d0 /= np.linalg.norm(d0)
+    axis = np.cross(d0, up)
+    axis /= np.linalg.norm(axis)
+    curl = np.radians((38.0 if upper else 25.0) + rng.normal(0.0, 8.0))
+    return ln, d0, axis, curl
+
+
+def _tube(centre: Array, axis: Array, side_dir: Array, base: int) -> tuple[list, list]:
+    """Vertices and faces (indices from ``base``) of a tapered three-sided tube along
+    ``centre``, closed by a cone to its last point."""
+    positions, faces = [], []
+    for i, p in enumerate(centre[:-1]):
+        r = ROOT_RADIUS * (1.0 - 0.7 * i / RINGS)
+        for j in range(3):
+            ang = 2 * np.pi * j / 3
+            positions.append(p + r * (np.cos(ang) * axis + np.sin(ang) * side_dir))
+    positions.append(centre[-1])
+    tip = base + len(positions) - 1
+    for i in range(RINGS - 1):
+        for j in range(3):
+            a0 = base + 3 * i + j
+            a1 = base + 3 * i + (j + 1) % 3
+            b0, b1 = a0 + 3, a1 + 3
+            faces += [(a0, a1, b0), (a1, b1, b0)]  # outward: rings run ccw
+    last = base + 3 * (RINGS - 1)
+    for j in range(3):
+        faces.append((last + j, last + (j + 1) % 3, tip))
+    return positions, faces
+
+
 def build_lashes(
     skin_v: Array, skin_f: Array, skin_n: Array, hp: HeadParams, side: int, seed: int
 ) -> tuple[Array, Array, Array, Array, Array]:
@@ -136,8 +197,7 @@ def build_lashes(
     """
     rng = np.random.default_rng(seed + (11 if side > 0 else 13))
     v64 = skin_v.astype(np.float64)
-    centroids = v64[skin_f].mean(axis=1)
-    tree = cKDTree(centroids)
+    tree = cKDTree(v64[skin_f].mean(axis=1))
     positions, faces, tris, barys, offsets = [], [], [], [], []
     lateral = np.array([float(side), 0.0, 0.0])
     rows = ((True, UPPER_COUNT, UPPER_LENGTH), (False, LOWER_COUNT, LOWER_LENGTH))
@@ -150,62 +210,23 @@ def build_lashes(
         s = np.interp(at, seglen, ss)
         row = (np.arange(count) % 2) * 0.00018
         roots[:, 2] -= row  # the second row sits a little behind the first
-        _, near = tree.query(roots, k=8)
-        best_p, best_b, best_t = None, None, None
-        for j in range(near.shape[1]):
-            tri = skin_f[near[:, j]]
-            pt, bc = _closest_on_triangles(roots, v64[tri[:, 0]], v64[tri[:, 1]], v64[tri[:, 2]])
-            d = np.linalg.norm(pt - roots, axis=1)
-            if best_p is None:
-                best_p, best_b, best_t, best_d = pt, bc, tri, d
-            else:
-                better = d < best_d
-                best_p[better], best_b[better], best_t[better] = pt[better], bc[better], tri[better]
-                best_d = np.minimum(best_d, d)
+        best_p, best_b, best_t = _bind_roots(roots, tree, v64, skin_f)
         frames = triangle_frames(v64[best_t[:, 0]], v64[best_t[:, 1]], v64[best_t[:, 2]])
         up = np.array([0.0, 1.0, 0.0]) if upper else np.array([0.0, -1.0, 0.0])
         for k in range(count):
-            sk = s[k]
-            shape = np.sin(np.pi * np.clip(sk, 0.02, 0.98) ** 0.75)
-            ln = length * (0.45 + 0.55 * shape) * rng.uniform(0.85, 1.12)
-            tilt = np.radians((12.0 if upper else 10.0) + rng.normal(0.0, 5.0))
-            d0 = np.array([0.0, 0.0, 1.0]) * np.cos(tilt) + up * np.sin(tilt)
-            d0 = d0 + lateral * (0.55 * (sk - 0.35) + rng.normal(0.0, 0.06))
-            d0 /= np.linalg.norm(d0)
-            axis = np.cross(d0, up)
-            axis /= np.linalg.norm(axis)
-            curl = np.radians((38.0 if upper else 25.0) + rng.normal(0.0, 8.0))
+            ln, d0, axis, curl = _lash_shape(rng, s[k], length, upper, up, lateral)
             # Start a little under the skin so no gap shows at the root.
             root = best_p[k] - 0.00008 * d0
             centre = _strand(root, d0, axis, ln, curl)
-            base = len(positions)
-            side_dir = np.cross(d0, axis)
-            for i, p in enumerate(centre[:-1]):
-                r = ROOT_RADIUS * (1.0 - 0.7 * i / RINGS)
-                for j in range(3):
-                    ang = 2 * np.pi * j / 3
-                    positions.append(p + r * (np.cos(ang) * axis + np.sin(ang) * side_dir))
-            positions.append(centre[-1])
-            tip = len(positions) - 1
-            for i in range(RINGS - 1):
-                for j in range(3):
-                    a0 = base + 3 * i + j
-                    a1 = base + 3 * i + (j + 1) % 3
-                    b0, b1 = a0 + 3, a1 + 3
-                    faces += [(a0, a1, b0), (a1, b1, b0)]  # outward: rings run ccw
-            last = base + 3 * (RINGS - 1)
-            for j in range(3):
-                faces.append((last + j, last + (j + 1) % 3, tip))
-            n_new = len(positions) - base
-            tris += [best_t[k]] * n_new
-            barys += [best_b[k]] * n_new
-            pts = np.array(positions[base:])
-            offsets.append((pts - best_p[k]) @ frames[k])
-    positions = np.array(positions, np.float32)
-    faces = np.array(faces, np.uint32)
+            verts, tube_faces = _tube(centre, axis, np.cross(d0, axis), len(positions))
+            positions += verts
+            faces += tube_faces
+            tris += [best_t[k]] * len(verts)
+            barys += [best_b[k]] * len(verts)
+            offsets.append((np.array(verts) - best_p[k]) @ frames[k])
     return (
-        positions,
-        faces,
+        np.array(positions, np.float32),
+        np.array(faces, np.uint32),
         np.array(tris, np.uint32),
         np.array(barys, np.float32),
         np.concatenate(offsets).astype(np.float32),

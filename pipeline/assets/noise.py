@@ -13,7 +13,8 @@ Array = np.ndarray
 _M = np.uint64(0xFFFFFFFF)
 
 
-def _hash(ix: Array, iy: Array, iz: Array, seed: int) -> Array:
+def lattice_hash(ix: Array, iy: Array, iz: Array, seed: int) -> Array:
+    """``(N,) float32`` in [0, 1] per integer lattice point ``(ix, iy, iz)`` and ``seed``."""
     h = (
         ix.astype(np.uint64) * np.uint64(0x8DA6B343)
         ^ iy.astype(np.uint64) * np.uint64(0xD8163841)
@@ -41,7 +42,7 @@ def value_noise(p: Array, cell: float, seed: int) -> Array:
             wy = w[:, 1] if dy else 1.0 - w[:, 1]
             for dz in (0, 1):
                 wz = w[:, 2] if dz else 1.0 - w[:, 2]
-                out += wx * wy * wz * _hash(i[:, 0] + dx, i[:, 1] + dy, i[:, 2] + dz, seed)
+                out += wx * wy * wz * lattice_hash(i[:, 0] + dx, i[:, 1] + dy, i[:, 2] + dz, seed)
     return out * 2.0 - 1.0
 
 

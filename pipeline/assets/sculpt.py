@@ -21,6 +21,7 @@ from .sdf import (
     capsule,
     ellipsoid,
     length,
+    mirror,
     rotation,
     round_cone,
     smax,
@@ -35,15 +36,8 @@ Array = np.ndarray
 F32 = np.float32
 
 
-def _mirror(p: Array) -> Array:
-    """Fold x to |x| so bilateral features are written once (for the subject's left)."""
-    q = p.copy()
-    q[:, 0] = np.abs(q[:, 0])
-    return q
-
-
 def _mirror_soft(p: Array, k: float) -> Array:
-    """Like :func:`_mirror` but rounded over ``|x| < k``: no crease where a shape crosses x = 0."""
+    """:func:`.sdf.mirror`, rounded over ``|x| < k``: no crease where a shape crosses x = 0."""
     q = p.copy()
     q[:, 0] = np.sqrt(q[:, 0] ** 2 + k * k) - k
     return q
@@ -209,7 +203,7 @@ def caruncle_sdf(p: Array, hp: HeadParams, side: int) -> Array:
 def _nose(p: Array, hp: HeadParams) -> Array:
     tip = np.array(hp.nose_tip, dtype=F32)
     nasion = np.array(hp.nasion, dtype=F32)
-    q = _mirror(p)
+    q = mirror(p)
     bridge = round_cone(
         p,
         nasion + np.array([0, 0, -0.004], F32),
@@ -245,15 +239,16 @@ def nasolabial_groove(q: Array, hp: HeadParams) -> Array:
     return (0.0011 * taper * np.exp(-((dist / 0.0030) ** 2))).astype(F32)
 
 
-def _nostrils(p: Array) -> Array:
-    q = _mirror(p)
+def nostrils(p: Array) -> Array:
+    """Signed distance to the two nostril openings (carved out of the nose)."""
+    q = mirror(p)
     return ellipsoid(
         q, (0.0058, -0.0403, 0.0985), (0.0026, 0.0015, 0.0046), rotation(rx=-32.0, ry=18.0)
     )
 
 
 def _ears(p: Array, hp: HeadParams) -> Array:
-    q = _mirror(p)
+    q = mirror(p)
     c = np.array([hp.ear_x, hp.ear_y, hp.ear_z], dtype=F32)
     # Local frame: x' out of the head (flared back by 20 deg), y' up (tilted back 15 deg).
     r = rotation(rx=15.0, ry=-20.0)
@@ -277,27 +272,9 @@ def _ears(p: Array, hp: HeadParams) -> Array:
     return ear
 
 
-def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None, mouth_open: bool = True) -> Array:
-    """Signed distance to the skin surface.
-
-    Parameters
-    ----------
-    p : (N, 3) float32
-        Points in head space, metres.
-    hp : HeadParams
-    parts : dict, optional
-        If given, filled with component distances ``(N,) float32`` the texture painter uses
-        to find regions (``lip_upper``, ``lip_lower``, ``nose``, ``ears``, ``brow``).
-    mouth_open : bool
-        Carve the slit between the lips and the pocket behind it (``mouth_opening``);
-        False gives the closed head, whose inside is flesh.
-
-    Returns
-    -------
-    d : (N,) float32
-    """
-    p = np.ascontiguousarray(p, dtype=F32)
-    q = _mirror(p)
+def _head_masses(p: Array, q: Array, hp: HeadParams) -> tuple[Array, Array]:
+    """The skull, cheeks, jaw, chin and neck blended into one head, with the submental
+    hollow and the temples carved: ``(d, chin)`` (``q`` is ``p`` mirrored)."""
     cranium = ellipsoid(p, (0.0, 0.0280, -0.0090), (0.0740, 0.0895, 0.0985))
     forehead = ellipsoid(p, (0.0, 0.0330, 0.0200), (0.0640, 0.0600, 0.0690))
     midface = ellipsoid(p, (0.0, -0.0150, 0.0260), (0.0630, 0.0560, 0.0590))
@@ -328,22 +305,13 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None, mouth_open: bo
     # Submental hollow between chin and neck and the temples' flattening.
     d = smax(d, -ellipsoid(p, (0.0, -0.132, 0.060), (0.040, 0.018, 0.030)), 0.012)
     d = smax(d, -ellipsoid(q, (0.0800, 0.0300, 0.0400), (0.0120, 0.0250, 0.0220)), 0.012)
+    return d, chin
 
-    brow = ellipsoid(
-        _mirror_soft(p, 0.006),
-        (0.0270, 0.0195, 0.0775),
-        (0.0250, 0.0080, 0.0110),
-        rotation(rx=8.0, ry=22.0, rz=-7.0),
-    )
-    glabella = ellipsoid(p, (0.0, 0.0140, 0.0800), (0.0140, 0.0090, 0.0100))
-    d = smin(d, brow, 0.018)
-    d = smin(d, glabella, 0.016)
 
-    d = _eye_region(p, hp, d)
-
-    nose = _nose(p, hp)
-    d = smin(d, nose, 0.0065)
-
+def _mouth_region(p: Array, q: Array, hp: HeadParams, d: Array) -> tuple[Array, Array, Array]:
+    """``d`` with the nasolabial folds, the philtrum, both lips and the mentolabial sulcus:
+    ``(d, lip_upper, lip_lower)``."""
+    my = hp.mouth_y
     # Nasolabial fold: a shallow groove from the ala past the mouth corner, with the cheek
     # fat pad bulging lateral to it.
     pad = ellipsoid(q, (0.0340, -0.0430, 0.0720), (0.0140, 0.0160, 0.0080), rotation(ry=30.0))
@@ -363,10 +331,51 @@ def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None, mouth_open: bo
     # Mentolabial sulcus under the lower lip.
     sulcus = capsule(p, (-0.012, my - 0.0190, 0.0955), (0.012, my - 0.0190, 0.0955), 0.0026)
     d = smax(d, -sulcus, 0.009)
+    return d, lip_u, lip_l
+
+
+def head_sdf(p: Array, hp: HeadParams, parts: dict | None = None, mouth_open: bool = True) -> Array:
+    """Signed distance to the skin surface.
+
+    Parameters
+    ----------
+    p : (N, 3) float32
+        Points in head space, metres.
+    hp : HeadParams
+    parts : dict, optional
+        If given, filled with component distances ``(N,) float32`` the texture painter uses
+        to find regions (``lip_upper``, ``lip_lower``, ``nose``, ``ears``, ``brow``).
+    mouth_open : bool
+        Carve the slit between the lips and the pocket behind it (``mouth_opening``);
+        False gives the closed head, whose inside is flesh.
+
+    Returns
+    -------
+    d : (N,) float32
+    """
+    p = np.ascontiguousarray(p, dtype=F32)
+    q = mirror(p)
+    d, chin = _head_masses(p, q, hp)
+
+    brow = ellipsoid(
+        _mirror_soft(p, 0.006),
+        (0.0270, 0.0195, 0.0775),
+        (0.0250, 0.0080, 0.0110),
+        rotation(rx=8.0, ry=22.0, rz=-7.0),
+    )
+    glabella = ellipsoid(p, (0.0, 0.0140, 0.0800), (0.0140, 0.0090, 0.0100))
+    d = smin(d, brow, 0.018)
+    d = smin(d, glabella, 0.016)
+
+    d = _eye_region(p, hp, d)
+
+    nose = _nose(p, hp)
+    d = smin(d, nose, 0.0065)
+    d, lip_u, lip_l = _mouth_region(p, q, hp, d)
 
     if mouth_open:
         d = smax(d, -mouth_opening(p, hp), 0.0006)
-    d = smax(d, -_nostrils(p), 0.0018)
+    d = smax(d, -nostrils(p), 0.0018)
 
     ears = _ears(p, hp)
     d = smin(d, ears, 0.005)

@@ -36,6 +36,13 @@ def to_local(p: Array, centre, rot: Array | None = None) -> Array:
     return q if rot is None else q @ rot
 
 
+def mirror(p: Array) -> Array:
+    """Fold x to |x| so bilateral features are written once (for the subject's left)."""
+    q = p.copy()
+    q[:, 0] = np.abs(q[:, 0])
+    return q
+
+
 def length(q: Array) -> Array:
     return np.sqrt(np.einsum("ij,ij->i", q, q))
 

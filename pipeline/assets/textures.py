@@ -15,7 +15,7 @@ from scipy import ndimage
 from . import sculpt
 from .noise import fbm, value_noise
 from .params import HeadParams
-from .sdf import smoothstep
+from .sdf import mirror, smoothstep
 
 Array = np.ndarray
 
@@ -53,12 +53,6 @@ def _gauss(p: Array, centre, radii) -> Array:
     return np.exp(-np.einsum("ij,ij->i", q, q)).astype(np.float32)
 
 
-def _mirror(p: Array) -> Array:
-    q = p.copy()
-    q[:, 0] = np.abs(q[:, 0])
-    return q
-
-
 def skin_fields(p: Array, hp: HeadParams) -> dict[str, Array]:
     """Distances to sculpt components at surface points, for region masks.
 
@@ -72,7 +66,7 @@ def skin_fields(p: Array, hp: HeadParams) -> dict[str, Array]:
     parts: dict[str, Array] = {}
     sculpt.head_sdf(p, hp, parts)
     parts["opening"] = sculpt.mouth_opening(p, hp)
-    parts["nostril"] = sculpt._nostrils(p)
+    parts["nostril"] = sculpt.nostrils(p)
     sock = np.minimum(sculpt.eye_shape(p, hp, 1), sculpt.eye_shape(p, hp, -1))
     parts["socket"] = (sock - hp.socket_gap).astype(np.float32)
     parts["caruncle"] = np.minimum(sculpt.caruncle_sdf(p, hp, 1), sculpt.caruncle_sdf(p, hp, -1))
@@ -165,7 +159,7 @@ def sample_brow(p: Array, normals: Array, bmap: tuple) -> Array:
 
 def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bmap: tuple) -> Array:
     """Linear albedo ``(T, 3) float32`` at skin points ``p`` with outward ``normals``."""
-    q = _mirror(p)
+    q = mirror(p)
     col = np.tile(SKIN, (len(p), 1))
     # Low-frequency variation: a little lighter on the forehead, warmer at the extremities.
     lf = fbm(p, 0.022, 3, seed + 1)
@@ -220,7 +214,7 @@ def skin_albedo(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int, bm
 
 def skin_roughness(p: Array, f: dict, hp: HeadParams, seed: int) -> Array:
     """Roughness ``(T,) float32`` for the principled BSDF: oily T-zone, glossy lips."""
-    q = _mirror(p)
+    q = mirror(p)
     r = np.full(len(p), 0.56, np.float32)
     tzone = np.clip(
         _gauss(p, (0.0, 0.048, 0.088), (0.028, 0.025, 0.03))
@@ -254,7 +248,7 @@ def skin_height(p: Array, normals: Array, f: dict, hp: HeadParams, seed: int) ->
     lip lines. Amplitudes are tens of micrometres: they read as surface texture in
     highlights, not as geometry.
     """
-    q = _mirror(p)
+    q = mirror(p)
     pore_n = value_noise(p, 0.00055, seed + 11)
     pores = -smoothstep(0.25, 0.85, pore_n)
     density = 0.6 + 0.9 * np.clip(

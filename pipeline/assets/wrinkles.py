@@ -4,7 +4,7 @@
 ``landmarks.json`` and the size of ``skin_normal.png`` and writes ``wrinkles.npz`` only; the
 full build runs the same step after writing those files, so both give the same bytes.
 
-Each layer of :data:`pipeline.render.wrinkles.LAYERS` is a height field in metres (negative = into
+Each layer of :data:`LAYERS` is a height field in metres (negative = into
 the skin) painted as a function of the rest-pose surface point and placed by the asset's
 landmarks, so it follows a re-sculpted head. A crease is a narrow valley with the skin
 bunched into soft shoulders on both sides (:func:`crease`); lines wander, taper and vary in
@@ -30,11 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.render.wrinkles import LAYERS
-
 from . import bake, mesh, uv
-from .noise import _hash, value_noise
-from .sdf import smoothstep
+from .noise import lattice_hash, value_noise
+from .npz import save_npz
+from .sdf import mirror, smoothstep
 
 Array = np.ndarray
 FILE = "wrinkles.npz"
@@ -46,6 +45,18 @@ STEP = 4e-5
 """Central-difference step of the height gradient, metres (a tenth of the narrowest crease)."""
 MIDLINE = 0.0015
 """Half-width (metres) of the blend between the left and right halves at x = 0."""
+LAYERS = (
+    "forehead_medial",
+    "forehead_lateral",
+    "glabella",
+    "crow_feet",
+    "lower_lid",
+    "nose",
+    "nasolabial",
+    "chin",
+    "lips",
+)
+"""The layers of :data:`FILE`, in the order a frame's layer weights list them."""
 
 
 @dataclass(frozen=True)
@@ -129,7 +140,7 @@ def _noise1(s: Array, cell: float, seed: int) -> Array:
 def _rand(i: int, seed: int) -> float:
     """Deterministic uniform [0, 1) per line index."""
     one = np.array([i], np.int64)
-    return float(_hash(one, one * 0 + 7, one * 0 + 13, seed)[0])
+    return float(lattice_hash(one, one * 0 + 7, one * 0 + 13, seed)[0])
 
 
 # --- the layers: height fields over mirrored points q = (|x|, y, z) -------------------------
@@ -342,9 +353,9 @@ def _dimples(xy: Array, cell: float, seed: int) -> Array:
         for dy in (-1, 0, 1):
             ix, iy = base[:, 0] + dx, base[:, 1] + dy
             zero = np.zeros_like(ix)
-            jx = _hash(ix, iy, zero, seed).astype(np.float64)
-            jy = _hash(ix, iy, zero + 1, seed).astype(np.float64)
-            depth = 0.5 + 0.5 * _hash(ix, iy, zero + 2, seed).astype(np.float64)
+            jx = lattice_hash(ix, iy, zero, seed).astype(np.float64)
+            jy = lattice_hash(ix, iy, zero + 1, seed).astype(np.float64)
+            depth = 0.5 + 0.5 * lattice_hash(ix, iy, zero + 2, seed).astype(np.float64)
             dist2 = (g[:, 0] - ix - jx) ** 2 + (g[:, 1] - iy - jy) ** 2
             out = np.maximum(out, depth * np.exp(-dist2 / 0.09))
     return out
@@ -372,7 +383,7 @@ def lips(p: Array, q: Array, a: Anchors) -> Array:
         zero = np.zeros_like(idx)
 
         def rand(j: int, idx: Array = idx, zero: Array = zero) -> Array:
-            return _hash(idx, zero + j, zero, SEED + 700).astype(np.float64)
+            return lattice_hash(idx, zero + j, zero, SEED + 700).astype(np.float64)
 
         d = (x0 - (idx + 0.7 * (rand(0) - 0.5)) * spacing) * lean
         red = taper(v, 0.1 + 0.35 * rand(1), 0.5 + 0.45 * rand(2), 0.12)
@@ -456,7 +467,7 @@ def bake_layers(
             e = np.zeros(3)
             e[axis] = STEP
             hi, lo = p + e, p - e
-            grad[:, axis] = (height(hi, _mirror(hi), a) - height(lo, _mirror(lo), a)) / (2 * STEP)
+            grad[:, axis] = (height(hi, mirror(hi), a) - height(lo, mirror(lo), a)) / (2 * STEP)
         grad -= n * np.einsum("ij,ij->i", grad, n)[:, None]
         s, t = bake.tangent_frames(n, dpdu[sel])
         # Tilted normal n - grad in the (s, t, n) frame; texture value = (n + 1) / 2.
@@ -471,18 +482,10 @@ def bake_layers(
     return out
 
 
-def _mirror(p: Array) -> Array:
-    q = p.copy()
-    q[:, 0] = np.abs(q[:, 0])
-    return q
-
-
 def bake_asset(folder: str | Path) -> Path:
     """Bake ``wrinkles.npz`` for the asset in ``folder`` from its files; returns its path."""
     import trimesh
     from PIL import Image
-
-    from .build import save_npz
 
     folder = Path(folder)
     skin = trimesh.load(folder / "skin.obj", process=False, maintain_order=True, force="mesh")

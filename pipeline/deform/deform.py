@@ -1,36 +1,15 @@
 """Deformation: contraction factors per frame -> posed skin and moving parts, always from rest.
 
-Takes a ``Rig`` (``pipeline.face.rig``: rest positions, zone masks and bases, muscle
-bases, jaw and eyelid arrays, all precomputed once) and per-frame factors
-``(T, K)`` in the rig's channel order; gives ``Poses``: skin ``(T, V, 3)`` and the
-static parts that move (lower teeth, mouth floor) ``(T, Vp, 3)``. All T x (V + Vp)
-evaluations run as one Dr.Jit launch whose factors are gathered from an array, so
-a new frame or a new factor value never compiles a new kernel. Each ``*_reference``
-function is a plain numpy (float64) twin of one stage, used by the tests only.
+Takes a ``Rig`` (``pipeline.face.rig``: rest positions, zone and muscle bases, jaw and
+eyelid arrays, all precomputed once) and per-frame factors ``(T, K)`` in the rig's channel
+order; gives ``Poses``: skin ``(T, V, 3)`` and the static parts that move (lower teeth,
+mouth floor) ``(T, Vp, 3)``. The stages, in order: zones (seed eq. 3.1), muscles and
+sphincters, jaw, eyelids; their equations are in ``docs/deformation.md``. Every mechanism
+at Cf = 0 is the identity, bit for bit.
 
-How the mechanisms combine, per frame, every frame from the rest pose:
-
-1. **Zones** (seed eq. 3.1): the Cf-weighted mean of the per-zone results,
-   ``d = sum_z Cf_z m_z (Cf_z b_z) / sum_z Cf_z m_z`` over the zones that hold the
-   vertex (``v_z = rest + Cf_z b_z``; both seed rules are linear in Cf). A vertex in
-   no active zone gets ``d = 0``.
-2. **Muscles and sphincters** (``pipeline.face.muscles``) add their displacements:
-   ``p = rest + d + sum_m Cf_m B_m`` (Waters' rule and the sphincter are linear in Cf).
-3. **Jaw** rotates that result about the hinge: ``p += w (R(Cf_jaw max_angle)(p - P) + P - p)``
-   with the skin's jaw weight ``w`` (1 on the mandible, falling off across the cheeks;
-   lower teeth w = 1).
-4. **Eyelids** rotate the lid skin about each eyeball centre's x axis by
-   ``Cf_close (w_up close_up - w_low close_low) - Cf_raise r_up raise_up -
-   Cf_lower_raise r_low raise_low`` (``w``: closing, ``r``: rising lid weights) and ease
-   any vertex closer to the centre than its clearance ``c`` (eyeball radius + gap) back
-   out into the gap: at distance ``n < c`` it goes to ``c - h + h exp((n - c) / h)``
-   along its ray, ``h = c - radius``, so the lids slide over the eyeball and never pass
-   through it. The ease is C1 at ``c``: a projection onto the sphere kinks the skin where
-   the pushed region ends (AU 6's two orbicularis oculi channels under the lower lid:
-   fold angle 26.2 deg; 18.6 with the ease).
-
-Rotations are written as ``p + sin(t) (k x v) + 2 sin^2(t/2) (k (k . v) - v)``, which is
-exactly ``p`` at ``t = 0``: every mechanism at Cf = 0 is the identity, bit for bit.
+All T x (V + Vp) evaluations run as one Dr.Jit launch whose factors are gathered from an
+array, so a new frame or a new factor value never compiles a new kernel. Each
+``*_reference`` function is a plain numpy (float64) twin of one stage, for the tests.
 """
 
 from __future__ import annotations
@@ -398,7 +377,7 @@ def _rotation_offset(m: ModuleType, p: Any, pivot: Any, axis: tuple, angle: Any)
 
 
 def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | None = None) -> Poses:
-    """Pose T frames in one Dr.Jit launch; stages in the module docstring.
+    """Pose T frames in one Dr.Jit launch; stages in ``docs/deformation.md``.
 
     Parameters
     ----------
@@ -459,36 +438,45 @@ def apply(rig: Rig | DeformArrays, factors: np.ndarray, backend: ModuleType | No
         p += weight * _rotation_offset(m, p, jaw.pivot, tuple(jaw.axis), angle)
 
     # 4. Eyelids: rotation about each eye's x axis, then out of the eyeball.
-    lids = arrays.eyelids
-    if lids is not None:
+    if arrays.eyelids is not None:
         for side in range(2):
-            close = dr.gather(m.Float, table, row + int(lids.close_channels[side]))
-            lift = dr.gather(m.Float, table, row + int(lids.raise_channels[side]))
-            lift_lower = dr.gather(m.Float, table, row + int(lids.lower_raise_channels[side]))
-            at = side * n_total + vertex
-            upper = dr.gather(m.Float, a["upper"], at)
-            lower = dr.gather(m.Float, a["lower"], at)
-            upper_raise = dr.gather(m.Float, a["upper_raise"], at)
-            lower_raise = dr.gather(m.Float, a["lower_raise"], at)
-            angle = (
-                close
-                * (upper * float(lids.close_upper[side]) - lower * float(lids.close_lower[side]))
-                - lift * upper_raise * float(lids.raise_upper[side])
-                - lift_lower * lower_raise * float(lids.raise_lower[side])
-            )
-            centre = m.Array3f(*(float(c) for c in lids.centres[side]))
-            p += _rotation_offset(m, p, lids.centres[side], X_AXIS, angle)
-            d = p - centre
-            n = dr.norm(d)
-            c = dr.gather(m.Float, a["clearance"], side * n_total + vertex)
-            h = dr.maximum(c - float(lids.radii[side]), 1e-6)
-            eased = c - h + h * dr.exp(dr.minimum(n - c, 0.0) / h)
-            p = dr.select(n < c, centre + d * (eased / dr.maximum(n, 1e-12)), p)
+            p = _eyelid_stage(arrays, side, p, table, row, vertex)
 
     out = np.asarray(p, dtype=np.float32).T.reshape(n_frames, n_total, 3)  # Dr.Jit is SoA
     skin = np.ascontiguousarray(out[:, : arrays.n_skin])
     parts = {name: np.ascontiguousarray(out[:, s:b]) for name, s, b in arrays.part_ranges}
     return Poses(skin, parts)
+
+
+def _eyelid_stage(
+    arrays: DeformArrays, side: int, p: Any, table: Any, row: Any, vertex: Any
+) -> Any:
+    """Stage 4 for one eye as a JIT expression: ``p`` turned about the eye centre's x axis
+    by the lid angle, then eased out of the eyeball (``docs/deformation.md``)."""
+    import drjit as dr
+
+    m, a, lids, n_total = arrays.backend, arrays.arrays, arrays.eyelids, arrays.n_total
+    close = dr.gather(m.Float, table, row + int(lids.close_channels[side]))
+    lift = dr.gather(m.Float, table, row + int(lids.raise_channels[side]))
+    lift_lower = dr.gather(m.Float, table, row + int(lids.lower_raise_channels[side]))
+    at = side * n_total + vertex
+    upper = dr.gather(m.Float, a["upper"], at)
+    lower = dr.gather(m.Float, a["lower"], at)
+    upper_raise = dr.gather(m.Float, a["upper_raise"], at)
+    lower_raise = dr.gather(m.Float, a["lower_raise"], at)
+    angle = (
+        close * (upper * float(lids.close_upper[side]) - lower * float(lids.close_lower[side]))
+        - lift * upper_raise * float(lids.raise_upper[side])
+        - lift_lower * lower_raise * float(lids.raise_lower[side])
+    )
+    centre = m.Array3f(*(float(c) for c in lids.centres[side]))
+    p += _rotation_offset(m, p, lids.centres[side], X_AXIS, angle)
+    d = p - centre
+    n = dr.norm(d)
+    c = dr.gather(m.Float, a["clearance"], side * n_total + vertex)
+    h = dr.maximum(c - float(lids.radii[side]), 1e-6)
+    eased = c - h + h * dr.exp(dr.minimum(n - c, 0.0) / h)
+    return dr.select(n < c, centre + d * (eased / dr.maximum(n, 1e-12)), p)
 
 
 def _zone_stage(

@@ -1,27 +1,11 @@
 """Head pose and gaze: rigid motions applied after the face is deformed.
 
 Takes the rig, the deformed ``Poses`` and the factors; gives ``Poses`` in which the
-eyeballs (and corneas) are turned about their centres by the gaze channels
-(AU 61-64) and then everything, skin and every part, is turned about the neck
-pivot and shifted by the head channels (AU 51-58). Parts that a stage moves are
-added to ``Poses.parts``.
-
-Angles at factor 1, with signs in head space (``pipeline.conventions``):
-
-=================  =========  =================================================
-channel            limit      motion
-=================  =========  =================================================
-head_turn_left     30 deg     about +Y, the face turns toward +X (subject's left)
-head_turn_right    30 deg     the opposite
-head_up / _down    25 deg     about +X, the face turns up / down
-head_tilt_left     20 deg     about +Z, the crown moves toward +X
-head_tilt_right    20 deg     the opposite
-head_forward/back  0.02 m     along +Z / -Z
-eyes_left/right    25 deg     eyeballs about +Y through their centres
-eyes_up/down       20 deg     eyeballs about +X through their centres
-=================  =========  =================================================
-
-A frame with all of these at 0 returns the input arrays unchanged.
+eyeballs (and corneas) are turned about their centres by the gaze channels (AU 61-64)
+and then everything, skin and every part, is turned about ``NECK_PIVOT`` and shifted by
+the head channels (AU 51-58). Parts that a stage moves are added to ``Poses.parts``.
+The angles and their signs are tabled in ``docs/deformation.md``. A frame with all of
+these channels at 0 returns the input arrays unchanged.
 """
 
 from __future__ import annotations

@@ -79,10 +79,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline.assets.sdf import smoothstep
+from pipeline.assets.sdf import mirror, smoothstep
 from pipeline.config.person import BASE, SHAPE_FIELDS, Identity, IdentityParams
 from pipeline.errors import AssetError
 from pipeline.face import attach
+from pipeline.face.arrays import frozen
 
 if TYPE_CHECKING:
     from pipeline.face.rig import Rig
@@ -399,12 +400,6 @@ def _gauss(p: np.ndarray, centre: np.ndarray, radii: tuple[float, float, float])
     return np.exp(-np.einsum("ij,ij->i", q, q))
 
 
-def _mirrored(p: np.ndarray) -> np.ndarray:
-    q = p.copy()
-    q[:, 0] = np.abs(q[:, 0])
-    return q
-
-
 def _soft_clamp(t: np.ndarray, lo: float, hi: float, width: float) -> np.ndarray:
     """About ``clip(t, lo, hi)``, corners rounded over ``width`` (softplus; C-infinity).
     Exactly ``hi`` far above, ``lo - width ln 2`` far below."""
@@ -422,7 +417,7 @@ def space_offsets(p: np.ndarray, params: IdentityParams, a: Anchors) -> np.ndarr
     """Displacement ``(N, 3) float64`` of the space warps at points ``p`` (before the
     eyes' rigidity): face and jaw width, chin, nose, eye spacing and the sagging."""
     p = np.asarray(p, np.float64)
-    q = _mirrored(p)
+    q = mirror(p)
     side = np.tanh(p[:, 0] / 0.006)  # odd in x: the midline stays on the midline
     d = np.zeros_like(p)
     cheekbone = np.exp(-(((p[:, 1] - a.eyes[0, 1] + 0.015) / 0.04) ** 2))
@@ -492,7 +487,7 @@ def skin_offsets(
         Base skin positions and unit (smoothed) vertex normals.
     """
     p = np.asarray(p, np.float64)
-    q = _mirrored(p)
+    q = mirror(p)
     brow = _gauss(q, a.brow + np.array([-0.004, 0.0, 0.004]), (0.024, 0.010, 0.03))
     glabella = _gauss(p, np.array([0.0, a.brow[1] - 0.004, a.brow[2] + 0.01]), (0.012, 0.009, 0.02))
     malar = _gauss(q, np.array([a.eyes[0, 0] + 0.008, a.eyes[0, 1] - 0.038, a.eyes[0, 2]]),
@@ -556,13 +551,8 @@ def _skin_normals(the_rig: Rig) -> np.ndarray:
     key = the_rig.asset_hash
     if key not in _NORMALS:
         skin = the_rig.skin
-        _NORMALS[key] = _frozen(smooth_normals(skin.positions, skin.faces, NORMAL_SMOOTHING))
+        _NORMALS[key] = frozen(smooth_normals(skin.positions, skin.faces, NORMAL_SMOOTHING))
     return _NORMALS[key]
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array.setflags(write=False)
-    return array
 
 
 def apply(the_rig: Rig, params: IdentityParams) -> Rig:
@@ -582,7 +572,7 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
     skin = the_rig.skin
     base = skin.positions.astype(np.float64)
     moved = base + skin_offsets(base, _skin_normals(the_rig), params, a)
-    new_skin = dataclasses.replace(skin, positions=_frozen(moved.astype(np.float32)))
+    new_skin = dataclasses.replace(skin, positions=frozen(moved.astype(np.float32)))
     eye_moves = rigid_eyes(a.eyes, params, a)
     bound = {b.name: b for b in the_rig.bindings}
     parts = []
@@ -596,7 +586,7 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
         else:
             p = part.positions.astype(np.float64)
             new = (p + rigid_eyes(p, params, a)).astype(np.float32)
-        parts.append(dataclasses.replace(part, positions=_frozen(np.asarray(new, np.float32))))
+        parts.append(dataclasses.replace(part, positions=frozen(np.asarray(new, np.float32))))
     changes: dict = {
         "skin": new_skin,
         "parts": tuple(parts),
@@ -609,13 +599,13 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
         changes["eyelids"] = _moved_eyelids(the_rig.eyelids, new_skin.positions, eye_moves)
     if the_rig.jaw is not None:
         pivot = the_rig.jaw.pivot + rigid_eyes(the_rig.jaw.pivot[None], params, a)[0]
-        changes["jaw"] = dataclasses.replace(the_rig.jaw, pivot=_frozen(pivot))
+        changes["jaw"] = dataclasses.replace(the_rig.jaw, pivot=frozen(pivot))
     if the_rig.muscles is not None:
         m = the_rig.muscles
         centres = m.centres + rigid_eyes(m.centres, params, a).astype(np.float32)
         insertions = m.insertions + rigid_eyes(m.insertions, params, a).astype(np.float32)
         changes["muscles"] = dataclasses.replace(
-            m, centres=_frozen(centres.astype(np.float32)), insertions=_frozen(insertions)
+            m, centres=frozen(centres.astype(np.float32)), insertions=frozen(insertions)
         )
     return dataclasses.replace(the_rig, **changes)
 
@@ -631,13 +621,13 @@ def _images(the_rig: Rig, params: IdentityParams) -> dict[str, np.ndarray]:
     images = {}
     tex = the_rig.textures
     if "skin_albedo" in tex:
-        images["skin_albedo"] = _frozen(skin_albedo(tex["skin_albedo"], params))
+        images["skin_albedo"] = frozen(skin_albedo(tex["skin_albedo"], params))
     if "eye_albedo" in tex:
         eyes = the_rig.metadata.get("eyes", {}).get("left", {})
         radius = float(eyes.get("radius", 0.012))
         iris, pupil = (float(eyes.get(k, d)) for k, d in IRIS_DEFAULTS.items())
         angles = (float(np.arcsin(min(r / radius, 1.0))) for r in (iris, pupil))
-        images["eye_albedo"] = _frozen(eye_albedo(tex["eye_albedo"], params, *angles))
+        images["eye_albedo"] = frozen(eye_albedo(tex["eye_albedo"], params, *angles))
     return images
 
 
@@ -657,7 +647,7 @@ def _moved_eyelids(lids, skin: np.ndarray, eye_moves: np.ndarray):
     distance = np.linalg.norm(skin.astype(np.float64)[None] - centres[:, None], axis=2)
     cap = np.asarray(lids.clearance, np.float64).max(axis=1, keepdims=True)
     clearance = np.maximum(np.minimum(cap, distance - 1e-6), 0.0).astype(np.float32)
-    return dataclasses.replace(lids, centres=_frozen(centres), clearance=_frozen(clearance))
+    return dataclasses.replace(lids, centres=frozen(centres), clearance=frozen(clearance))
 
 
 def _moved_metadata(metadata: dict, eye_moves: np.ndarray) -> dict:

@@ -1,42 +1,11 @@
 """Muscle displacement bases: Waters linear muscles and elliptic sphincters, in numpy.
 
-Works on rest positions ``(V, 3) float32`` in head space (``pipeline.conventions``)
-and gives each muscle's displacement at contraction factor Cf = 1, ``(V, 3) float32``.
-Both rules are linear in Cf, so a frame's displacement is ``Cf * basis``; the rig
-builds the bases once (``pipeline.face.rig``) and ``pipeline.deform.deform`` only scales and sums.
-
-Linear muscle (Waters 1987, seed eqs. 1.8-1.11), attachment A (bone), insertion I::
-
-    dV      = -Cf * k * delta * AV                  (1.8, with a strength k)
-    delta_A = (cos a - cos b) / (1 - cos b)         (1.9, alpha/beta as corrected)
-    delta_R = cos((|AV| - R_S) / (R_E - R_S) * pi/2)   (1.10)
-    delta   = delta_A * delta_R  if |AV| > R_S, delta_A otherwise, 0 beyond R_E or b (1.11)
-
-``a`` is the angle between AV and AI, ``b`` the zone half-angle, R_S and R_E the
-radii of arcs S and E. ``k`` is set so the insertion moves ``pull`` metres at Cf = 1.
-The displacement is continuous everywhere in this raw form: it is proportional to
-|AV| (so it fades to 0 at A), delta_A is 0 on the cone's edge, delta_R is 1 on S and
-0 on E. ``smooth=True`` also makes it C1 there: delta_A goes through a smoothstep and
-delta_R becomes the raised cosine ``(1 + cos(pi x)) / 2``, whose slope is 0 on S and E.
-
-Sphincter: centre C, semi-axes (a_x, a_y) in the frontal (x, up) plane,
-``r^2 = (dx/a_x)^2 + (dy/a_y)^2``, weight ``w = cos(r pi/2)`` (raw) or
-``(1 + cos(pi r))/2`` (smooth) inside r < 1, and at Cf = 1
-``dV = w * (-s_x dx, -s_y dy, pucker)``: the ring of skin squeezes toward the centre
-and (for the lips) pushes forward.
-
-A restriction weight ``(V,)`` in [0, 1] (vertex group, excluded groups, and a depth cut
-behind the muscle's front) multiplies every basis, so no muscle pulls the back of the
-head or the inside of the mouth through the skin.
-
-Skin slides over the skull; it does not sink into it. Waters' rule pulls toward an
-attachment under the skin, so a raw basis also pushes the skin inward, most where the
-falloff changes fastest: that is the crease a smile showed across the cheek. The rig
-therefore removes each linear basis' component along the rest normal (``slide``; the
-frontalis' normals are averaged first, ``smoothed_normals``, so the brow's relief rises
-whole), adds an explicit outward ``bulge`` where a contracting muscle gathers tissue (the
-cheek of AU 6, the chin boss of AU 17), and smooths every linear basis with a small Gaussian
-(``smooth_fields``) before its restriction, so that no cone edge leaves a kink.
+Works on rest positions ``(V, 3) float32`` in head space (``pipeline.conventions``) and
+gives each muscle's displacement at contraction factor Cf = 1, ``(V, 3) float32``. Both
+rules are linear in Cf, so a frame's displacement is ``Cf * basis``: the rig builds the
+bases once (``pipeline.face.rig``) and ``pipeline.deform.deform`` only scales and sums.
+The rules (Waters 1987, seed eqs. 1.8-1.11; the sphincter; restriction, slide, bulge and
+smoothing) are written out in ``docs/deformation.md``.
 """
 
 from __future__ import annotations

@@ -44,6 +44,7 @@ from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AX
 from pipeline.errors import AssetError
 from pipeline.face import attach, identity
 from pipeline.face import muscles as muscle_math
+from pipeline.face.arrays import frozen
 
 RECT_DEPTH_PER_UP = 0.1
 """Seed chapter 3: a rectangle zone's vertex moves 0.1 into the depth per unit it rises
@@ -295,13 +296,8 @@ def load_mesh(path: Path, name: str, role: str) -> MeshPart:
         raise AssetError(f"{path}: mesh has no faces")
     uvs = None if uv is None or len(uv) != len(positions) else np.ascontiguousarray(uv, np.float32)
     return MeshPart(
-        name, role, _frozen(positions), _frozen(faces), None if uvs is None else _frozen(uvs)
+        name, role, frozen(positions), frozen(faces), None if uvs is None else frozen(uvs)
     )
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array.setflags(write=False)
-    return array
 
 
 def load_asset(folder: str | Path) -> tuple[MeshPart, tuple[MeshPart, ...], dict, dict, dict]:
@@ -540,10 +536,10 @@ def build_muscles(
     return MuscleArrays(
         names=tuple(m.name for m in muscles),
         kinds=tuple(m.type for m in muscles),
-        channels=_frozen(np.arange(first_channel, first_channel + n, dtype=np.int64)),
-        basis=_frozen(np.array(bases, np.float32).reshape(n, len(positions), 3)),
-        centres=_frozen(np.array(centres, np.float32).reshape(n, 3)),
-        insertions=_frozen(np.array(insertions, np.float32).reshape(n, 3)),
+        channels=frozen(np.arange(first_channel, first_channel + n, dtype=np.int64)),
+        basis=frozen(np.array(bases, np.float32).reshape(n, len(positions), 3)),
+        centres=frozen(np.array(centres, np.float32).reshape(n, 3)),
+        insertions=frozen(np.array(insertions, np.float32).reshape(n, 3)),
     )
 
 
@@ -638,18 +634,18 @@ def build_jaw(
         if part.role in ("teeth", "tongue") and (
             "lower" in name or "bottom" in name or part.role == "tongue"
         ):
-            moving.append(MovingPart(part.name, _frozen(np.ones(len(part.positions), np.float32))))
+            moving.append(MovingPart(part.name, frozen(np.ones(len(part.positions), np.float32))))
         elif part.role == "mouth" and stomion is not None:
             # The cavity's floor goes with the mandible, its roof stays with the skull.
             y = part.positions[:, UP_AXIS].astype(np.float64)
             w = muscle_math.smoothstep((stomion + 0.5 * MOUTH_FLOOR_BAND - y) / MOUTH_FLOOR_BAND)
-            moving.append(MovingPart(part.name, _frozen(w.astype(np.float32))))
+            moving.append(MovingPart(part.name, frozen(w.astype(np.float32))))
     return JawArrays(
         channel,
-        _frozen(pivot.astype(np.float64)),
-        _frozen(axis),
+        frozen(pivot.astype(np.float64)),
+        frozen(axis),
         float(np.radians(jaw.max_angle)),
-        _frozen(weights),
+        frozen(weights),
         tuple(moving),
     )
 
@@ -844,6 +840,34 @@ def rising_lid_weights(
     )
 
 
+def _closing_angles(
+    eyelids: EyelidsConfig,
+    upper_lid: np.ndarray,
+    lower_lid: np.ndarray,
+    centre: np.ndarray,
+    suffix: str,
+) -> tuple[float, float]:
+    """``(upper, lower)`` closing angles (radians) of one eye from its lid landmark points
+    ``(P, 3)``, unless the config gives them."""
+    # Elevation of each margin seen from the eye centre (up positive); the margins
+    # meet at `meet` of the way up from the lower one.
+    e_up = eye_polar(upper_lid, centre)[0].mean()
+    e_low = eye_polar(lower_lid, centre)[0].mean()
+    if e_up <= e_low:
+        raise AssetError(
+            f"{eyelids.where}: eyelids: the {suffix} upper-lid landmarks lie "
+            "below the lower-lid ones"
+        )
+    e_meet = e_low + eyelids.meet * (e_up - e_low)
+    close_upper = eyelids.closure * np.radians(e_up - e_meet)
+    close_lower = eyelids.closure * np.radians(e_meet - e_low)
+    if eyelids.upper_angle is not None:
+        close_upper = np.radians(eyelids.upper_angle)
+    if eyelids.lower_angle is not None:
+        close_lower = np.radians(eyelids.lower_angle)
+    return close_upper, close_lower
+
+
 def build_eyelids(
     eyelids: EyelidsConfig,
     points: AssetPoints,
@@ -894,40 +918,27 @@ def build_eyelids(
         upper_raise[side], lower_raise[side] = rising_lid_weights(
             positions, centre, positions[corners], positions[up_ids], positions[low_ids]
         )
-        # Elevation of each margin seen from the eye centre (up positive); the margins
-        # meet at `meet` of the way up from the lower one.
-        e_up = eye_polar(positions[up_ids], centre)[0].mean()
-        e_low = eye_polar(positions[low_ids], centre)[0].mean()
-        if e_up <= e_low:
-            raise AssetError(
-                f"{eyelids.where}: eyelids: the {suffix} upper-lid landmarks lie "
-                "below the lower-lid ones"
-            )
-        e_meet = e_low + eyelids.meet * (e_up - e_low)
-        close_upper[side] = eyelids.closure * np.radians(e_up - e_meet)
-        close_lower[side] = eyelids.closure * np.radians(e_meet - e_low)
-        if eyelids.upper_angle is not None:
-            close_upper[side] = np.radians(eyelids.upper_angle)
-        if eyelids.lower_angle is not None:
-            close_lower[side] = np.radians(eyelids.lower_angle)
+        close_upper[side], close_lower[side] = _closing_angles(
+            eyelids, positions[up_ids], positions[low_ids], centre, suffix
+        )
     distance = np.linalg.norm(positions[None] - centres[:, None], axis=2)
     # 1 um below the rest distance: float32 rounding never pushes a rest vertex.
     clearance = np.minimum(radii[:, None] + eyelids.gap, distance - 1e-6)
     return EyelidArrays(
-        close_channels=_frozen(np.array(close_channels, np.int64)),
-        raise_channels=_frozen(np.array(raise_channels, np.int64)),
-        lower_raise_channels=_frozen(np.array(lower_raise_channels, np.int64)),
-        centres=_frozen(np.asarray(centres, np.float64)),
-        radii=_frozen(np.asarray(radii, np.float64)),
-        upper_weights=_frozen(upper),
-        lower_weights=_frozen(lower),
-        upper_raise_weights=_frozen(upper_raise),
-        lower_raise_weights=_frozen(lower_raise),
-        close_upper=_frozen(close_upper),
-        close_lower=_frozen(close_lower),
-        raise_upper=_frozen(np.full(2, np.radians(eyelids.raise_angle))),
-        raise_lower=_frozen(np.full(2, np.radians(eyelids.lower_raise_angle))),
-        clearance=_frozen(np.maximum(clearance, 0.0).astype(np.float32)),
+        close_channels=frozen(np.array(close_channels, np.int64)),
+        raise_channels=frozen(np.array(raise_channels, np.int64)),
+        lower_raise_channels=frozen(np.array(lower_raise_channels, np.int64)),
+        centres=frozen(np.asarray(centres, np.float64)),
+        radii=frozen(np.asarray(radii, np.float64)),
+        upper_weights=frozen(upper),
+        lower_weights=frozen(lower),
+        upper_raise_weights=frozen(upper_raise),
+        lower_raise_weights=frozen(lower_raise),
+        close_upper=frozen(close_upper),
+        close_lower=frozen(close_lower),
+        raise_upper=frozen(np.full(2, np.radians(eyelids.raise_angle))),
+        raise_lower=frozen(np.full(2, np.radians(eyelids.lower_raise_angle))),
+        clearance=frozen(np.maximum(clearance, 0.0).astype(np.float32)),
     )
 
 
@@ -1099,9 +1110,9 @@ def build(config: JobConfig) -> Rig:
         skin=skin,
         parts=parts,
         channel_names=tuple(z.name for z in config.zones) + mechanism_channels(config.mechanisms),
-        zone_masks=_frozen(zone_masks),
-        zone_weights=_frozen(zone_weights),
-        zone_basis=_frozen(zone_basis),
+        zone_masks=frozen(zone_masks),
+        zone_weights=frozen(zone_weights),
+        zone_basis=frozen(zone_basis),
         textures=textures,
         landmarks=landmarks,
         metadata=metadata,

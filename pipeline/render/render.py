@@ -334,7 +334,7 @@ class Renderer:
         point = aov[..., 1:4].reshape(-1, 3)[pixels].astype(np.float64)
         valid = prim < len(self.faces)
         corners = pose[self.faces[np.where(valid, prim, 0)]].astype(np.float64)
-        bary = _barycentric(point, corners)
+        bary = barycentric(point, corners)
         off_surface = np.linalg.norm(np.einsum("pc,pck->pk", bary, corners) - point, axis=1)
         on_triangle = valid & (bary.min(axis=1) > -1e-3) & (off_surface < ON_SURFACE)
         pixels, prim = pixels[on_triangle], prim[on_triangle]
@@ -424,7 +424,7 @@ def _update_on_one_thread(params: Any) -> None:
         dr.set_thread_count(threads)
 
 
-def _barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:
+def barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:
     """``(P, 3)`` barycentric coordinates of points ``(P, 3)`` in triangles ``(P, 3, 3)``."""
     e0, e1 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
     d = point - corners[:, 0]

@@ -9,40 +9,14 @@ except on the eyeballs and corneas, where the polar angle of the hit from the ey
 axis (at rest, so gaze does not matter) picks sclera, iris or pupil exactly as the eye
 texture paints them.
 
-Classes follow Microsoft's Face Synthetics ids where they coincide (0-13; 14-18, beard,
-clothing, glasses, headwear and facewear, are never rendered here), and add the finer
-classes this head has:
-
-==  ===============  ========================================================
-id  name             what
-==  ===============  ========================================================
- 0  background       nothing hit
- 1  skin             face, scalp skin, eyelids
- 2  nose             the nose, nostrils included
- 3  eye_right        sclera (white) of the subject's right eye
- 4  eye_left         sclera of the left eye
- 5  brow_right       eyebrow region of the subject's right
- 6  brow_left        eyebrow region of the left
- 7  ear_right
- 8  ear_left
- 9  mouth_interior   tongue, cavity walls, gums, the inside of the lips
-10  lip_upper        upper vermilion
-11  lip_lower        lower vermilion
-12  neck             below the jaw line
-13  hair             cropped scalp hair
-19  iris_right
-20  iris_left
-21  pupil_right
-22  pupil_left
-23  teeth            enamel of both rows
-24  eyelashes
-==  ===============  ========================================================
-
-"Right" is the subject's right (head-space -X), on the image's left in a frontal view.
-Skin regions come from the functions that paint the asset's textures
-(``pipeline.assets.textures``), evaluated at the rest skin vertices with the asset's
-recorded build parameters, so a class boundary sits where the painted lip, brow or
-hairline is. An asset without build parameters labels its whole skin ``skin``.
+Class ids (:data:`CLASSES`) follow Microsoft's Face Synthetics ids where they coincide
+(0-13; 14-18, beard, clothing, glasses, headwear and facewear, are never rendered here)
+and add the finer classes this head has. "Right" is the subject's right (head-space -X),
+on the image's left in a frontal view. Skin regions come from the functions that paint
+the asset's textures (``pipeline.assets.textures``), evaluated at the rest skin vertices
+with the asset's recorded build parameters, so a class boundary sits where the painted
+lip, brow or hairline is. An asset without build parameters labels its whole skin
+``skin``.
 """
 
 from __future__ import annotations
@@ -56,28 +30,28 @@ import numpy as np
 
 from pipeline.assets import mesh
 from pipeline.face.rig import MeshPart, Rig
-from pipeline.render.render import ON_SURFACE, _barycentric
+from pipeline.render.render import ON_SURFACE, barycentric
 
 CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
-    (0, "background", (0, 0, 0)),
-    (1, "skin", (255, 204, 153)),
-    (2, "nose", (255, 128, 0)),
-    (3, "eye_right", (230, 230, 255)),
-    (4, "eye_left", (200, 200, 255)),
-    (5, "brow_right", (128, 64, 0)),
-    (6, "brow_left", (160, 96, 32)),
+    (0, "background", (0, 0, 0)),  # nothing hit
+    (1, "skin", (255, 204, 153)),  # face, scalp skin, eyelids
+    (2, "nose", (255, 128, 0)),  # the nose, nostrils included
+    (3, "eye_right", (230, 230, 255)),  # sclera (white) of the subject's right eye
+    (4, "eye_left", (200, 200, 255)),  # sclera of the left eye
+    (5, "brow_right", (128, 64, 0)),  # eyebrow region of the subject's right
+    (6, "brow_left", (160, 96, 32)),  # eyebrow region of the left
     (7, "ear_right", (0, 160, 160)),
     (8, "ear_left", (0, 200, 200)),
-    (9, "mouth_interior", (128, 0, 64)),
-    (10, "lip_upper", (255, 0, 0)),
-    (11, "lip_lower", (200, 0, 100)),
-    (12, "neck", (0, 128, 255)),
-    (13, "hair", (96, 48, 160)),
+    (9, "mouth_interior", (128, 0, 64)),  # tongue, cavity walls, gums, the inside of the lips
+    (10, "lip_upper", (255, 0, 0)),  # upper vermilion
+    (11, "lip_lower", (200, 0, 100)),  # lower vermilion
+    (12, "neck", (0, 128, 255)),  # below the jaw line
+    (13, "hair", (96, 48, 160)),  # cropped scalp hair
     (19, "iris_right", (0, 160, 0)),
     (20, "iris_left", (0, 220, 0)),
     (21, "pupil_right", (255, 255, 0)),
     (22, "pupil_left", (200, 200, 0)),
-    (23, "teeth", (255, 255, 255)),
+    (23, "teeth", (255, 255, 255)),  # enamel of both rows
     (24, "eyelashes", (255, 0, 255)),
 )
 """(id, name, palette colour) of every class; ids are the values of the PNG and ``seg.id``."""
@@ -298,7 +272,7 @@ def classify(hits: np.ndarray, frame_shapes: list[Shape], eyes: EyeClasses) -> n
         sel = pending[prim[pending] < len(shape.faces)]
         tri = shape.faces[prim[sel]].astype(np.int64)
         corners = shape.posed[tri].astype(np.float64)
-        bary = _barycentric(point[sel], corners)
+        bary = barycentric(point[sel], corners)
         gap = np.einsum("pc,pck->pk", bary, corners) - point[sel]
         off = np.sqrt(np.einsum("pk,pk->p", gap, gap))
         b0, b1, b2 = bary[:, 0], bary[:, 1], bary[:, 2]

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.assets.wrinkles import LAYERS
 from pipeline.errors import AssetError
 
 Term = tuple[int, float, float, float]
@@ -51,7 +52,7 @@ LAYER_AUS: dict[str, tuple[Term, ...]] = {
     "lips": ((18, 1.0, 0.0, 1.0), (22, 0.8, 0.0, 1.0), (23, 0.9, 0.0, 1.0), (24, 0.8, 0.0, 1.0)),
 }
 """Wrinkle layer -> the AUs that crease it (FACS manual's appearance changes per AU)."""
-LAYERS = tuple(LAYER_AUS)
+assert tuple(LAYER_AUS) == LAYERS, "bake and blend must list the same layers"
 TEXTURE_KEY = "skin.bsdf.normalmap.data"
 """``mi.traverse`` key of the skin's normal-map texels when the asset has wrinkles."""
 MODES = ("textured", "clay")

@@ -276,7 +276,7 @@ class Mimika:
         ``moved`` the skin was moved and its upload and BVH rebuild count too."""
         import mitsuba as mi
 
-        from pipeline.jobs import runner
+        from pipeline.jobs import frame
         from pipeline.render import scene
 
         r = self.renderer
@@ -302,9 +302,12 @@ class Mimika:
                 cfg = dataclasses.replace(
                     cfg, output=dataclasses.replace(cfg.output, kinds=("jpg", "exr"))
                 )
-                runner._write_frame(
-                    cfg, self.inputs["rig"], files, self.inputs["frame"], cfg.camera, passes,
-                    self.expr, "bench", 0.0,
+                frame.write_frame(
+                    frame.FrameRecord(
+                        config=cfg, rig=self.inputs["rig"], job_dir=files,
+                        index=self.inputs["frame"], camera=cfg.camera, passes=passes,
+                        expr=self.expr, input_hash="bench", deform_s=0.0,
+                    )
                 )  # fmt: skip
                 rgba = passes.rgba
         return time.process_time() - c0, time.perf_counter() - w0, rgba

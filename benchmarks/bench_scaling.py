@@ -36,7 +36,7 @@ jit.prepare_llvm()
 
 from pipeline import config  # noqa: E402
 from pipeline.face import rig  # noqa: E402
-from pipeline.jobs import runner  # noqa: E402
+from pipeline.jobs import frame, runner  # noqa: E402
 from pipeline.render import render  # noqa: E402
 
 RESOLUTIONS = (128, 256, 512, 1024)
@@ -122,7 +122,11 @@ def frame_seconds(cfg, the_rig, spp: int, resolution: int, frames: int, out: Pat
         pose = rest + np.float32(1e-5 * (k + 1))  # a new pose: the BVH is rebuilt
         c0, w0 = time.process_time(), time.perf_counter()
         passes = renderer.render_passes(pose)
-        runner._write_frame(cfg, the_rig, out, 0, cfg.camera, passes, expr, "bench", 0.0)
+        record = frame.FrameRecord(
+            config=cfg, rig=the_rig, job_dir=out, index=0, camera=cfg.camera, passes=passes,
+            expr=expr, input_hash="bench", deform_s=0.0,
+        )  # fmt: skip
+        frame.write_frame(record)
         if k:  # frame 0 warms up (kernel compilation, texture upload)
             wall.append(time.perf_counter() - w0)
             cpu.append(time.process_time() - c0)

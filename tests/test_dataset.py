@@ -13,7 +13,7 @@ from helpers import REPO
 
 from pipeline import config
 from pipeline.errors import ConfigError
-from pipeline.jobs import dataset, runner
+from pipeline.jobs import dataset, frame
 from pipeline.motion import channels, facs
 from pipeline.outputs import writers
 from pipeline.render import segmentation
@@ -243,8 +243,8 @@ def test_a_reused_scene_renders_another_identity_as_a_fresh_scene_does(tmp_path)
     fresh = next(iter(dataset.SampleRenderer(cfg).render([b])))
     np.testing.assert_array_equal(swapped.frame.albedo, fresh.frame.albedo)
     np.testing.assert_allclose(swapped.frame.rgba, fresh.frame.rgba, atol=1e-5)
-    if dataset._identity_module() is not None:  # identities differ in shape and colour
-        assert np.abs(first.frame.albedo - fresh.frame.albedo).max() > 0.01
+    # Identities differ in shape and colour.
+    assert np.abs(first.frame.albedo - fresh.frame.albedo).max() > 0.01
 
 
 @pytest.mark.parametrize("lighting", ["three-point", "environment"])
@@ -265,9 +265,9 @@ def test_light_rotation_turns_the_lights_and_turning_back_restores_the_image(tmp
 def test_render_groups_are_one_identity_and_bounded(tmp_path):
     cfg = load(tmp_path, BOUNDED.replace("identities: 10", "identities: 2"))
     samples = dataset.plan(cfg)
-    groups = dataset._by_identity(samples)
+    groups = dataset.by_identity(samples)
     assert sorted(s.index for g in groups for s in g) == list(range(300))
-    assert all(0 < len(g) <= runner.DEFORM_CHUNK for g in groups)
+    assert all(0 < len(g) <= frame.DEFORM_CHUNK for g in groups)
     assert all(len({s.identity for s in g}) == 1 for g in groups)
 
 
@@ -286,7 +286,7 @@ def test_samples_rendered_in_any_order_and_grouping_give_the_same_files(tmp_path
     renderer = dataset.SampleRenderer(split)  # one scene set, reused across both calls
     dataset.render_samples(split, [4, 1], job, renderer, log=lambda message: None)
     dataset.render_samples(split, [3, 0, 2], job, renderer, log=lambda message: None)
-    dataset.finalize(split, job, renderer.variant)
+    dataset.write_job_files(split, job, renderer.variant)
     a, b = job_files(tmp_path / "out" / whole.job), job_files(job)
     assert set(a) == set(b)
     assert [name for name in a if a[name] != b[name]] == []

@@ -18,7 +18,7 @@ under ``<root>/<job>/``::
 A sample is drawn from its own generators, seeded by ``(dataset.seed, index, 0)`` and
 ``(..., 1)`` for its AUs, with a fixed order of draws, so sample i is the same in any
 subset, order or process: shards and workers split the indices freely (``plan``,
-``render_samples``, ``finalize``). For each sample, in order: the split (when splitting
+``render_samples``, ``write_job_files``). For each sample, in order: the split (when splitting
 by sample), identity, emotion (by weight), intensity, head yaw/pitch/roll, gaze
 yaw/pitch, camera distance/yaw/pitch, lighting preset, its rotation about the vertical
 axis and the render mode; and from the AU stream, per preset AU a scale in
@@ -69,8 +69,9 @@ from pipeline.config import (
     DatasetConfig,
     JobConfig,
 )
-from pipeline.face import rig
-from pipeline.jobs import runner
+from pipeline.face import identity, rig
+from pipeline.jobs import frame
+from pipeline.jobs.summary import RunSummary, package_versions
 from pipeline.motion import facs
 from pipeline.outputs import labels, writers
 from pipeline.render import camera, segmentation
@@ -81,16 +82,6 @@ GAZE_AUS = {"yaw": ("AU61", "AU62"), "pitch": ("AU63", "AU64")}
 SHEET_SAMPLES = 24
 """The contact sheet shows the first this many samples on disk."""
 HISTOGRAM_BINS = 10
-
-
-def sample_name(job: str, index: int, ext: str) -> str:
-    """``<job>.000001.<ext>`` for 0-based sample ``index``."""
-    return f"{job}.{index + 1:06d}.{ext}"
-
-
-def state_path(job_dir: Path, index: int) -> Path:
-    """The state record of sample ``index`` (written last: the sample is done)."""
-    return job_dir / "state" / f"{index + 1:06d}.json"
 
 
 @dataclass(frozen=True)
@@ -258,15 +249,6 @@ def _dataset(config: JobConfig) -> DatasetConfig:
 # --------------------------------------------------------------------------- rendering
 
 
-def _identity_module() -> Any | None:
-    """``pipeline.face.identity`` where it exists (it turns an identity seed into a head)."""
-    try:
-        from pipeline.face import identity
-    except ImportError:
-        return None
-    return identity
-
-
 @dataclass
 class RenderedSample:
     """A sample's arrays, ready to write: the frame, its pose and its class ids."""
@@ -303,23 +285,17 @@ class SampleRenderer:
         self._holds: dict[tuple[str, str], int | None] = {}
         """Identity whose textures each renderer's scene holds."""
         self._rigs: dict[int, Any] = {}
-        self.identity = _identity_module()
-        if self.identity is None and _dataset(config).identities > 0:
-            log(
-                f"{config.job}: pipeline.face.identity is not available: every sample renders "
-                "the base head and its label says identity null"
-            )
         self.log = log
 
     def rig_for(self, sample: Sample) -> tuple[rig.Rig, Any]:
         """The identity's rig and its identity parameters (None: the base head)."""
-        if sample.identity is None or self.identity is None:
+        if sample.identity is None:
             return self.base, None
         if sample.identity not in self._rigs:
             if len(self._rigs) >= self.IDENTITY_CACHE:
                 self._rigs.pop(next(iter(self._rigs)))
-            params = self.identity.from_seed(sample.identity)
-            self._rigs[sample.identity] = (self.identity.apply(self.base, params), params)
+            params = identity.from_seed(sample.identity)
+            self._rigs[sample.identity] = (identity.apply(self.base, params), params)
         return self._rigs[sample.identity]
 
     def renderer_for(self, sample: Sample) -> Any:
@@ -350,14 +326,14 @@ class SampleRenderer:
 
     def render(self, samples: Sequence[Sample]) -> Iterable[RenderedSample]:
         """Render ``samples`` (posed together per identity), yielding each as it is done."""
-        for group in _by_identity(samples):
+        for group in by_identity(samples):
             the_rig, params = self.rig_for(group[0])
             keys = tuple(sorted({k for s in group for k in s.all_aus()}, key=_au_order))
             values = np.array([[s.all_aus().get(k, 0.0) for k in keys] for s in group])
             matrix = facs.au_matrix([facs.parse_au(k) for k in keys], the_rig.channel_names)
             factors = np.clip(values @ matrix, 0.0, 1.0).astype(np.float32)
             t0 = time.perf_counter()
-            posed = runner.pose_frames(the_rig, factors)
+            posed = frame.pose_frames(the_rig, factors)
             deform_each = (time.perf_counter() - t0) / len(group)
             eyes = segmentation.eye_classes(the_rig)
             for k, sample in enumerate(group):
@@ -383,12 +359,12 @@ class SampleRenderer:
             )
             cover = segmentation.coverage(segmentation.classify(hits, shapes, eyes))
             timings["segmentation"] = time.perf_counter() - t0
-        frame = passes.finish()
+        finished = passes.finish()
         if cover is not None:
-            ids = segmentation.class_image(cover, frame.rgba[..., 3])
+            ids = segmentation.class_image(cover, finished.rgba[..., 3])
         return RenderedSample(
             sample=sample,
-            frame=frame,
+            frame=finished,
             pose=posed.skin[k],
             camera=camera.build(frame_camera, self.config.render.resolution),
             rig=the_rig,
@@ -396,18 +372,18 @@ class SampleRenderer:
             au_values=np.asarray(values, np.float32),
             coverage=cover,
             class_ids=ids,
-            timings={**frame.timings, **timings},
+            timings={**finished.timings, **timings},
         )
 
 
-def _by_identity(samples: Sequence[Sample]) -> list[list[Sample]]:
+def by_identity(samples: Sequence[Sample]) -> list[list[Sample]]:
     """Samples grouped by identity (first appearance order), then by scene, in runs of at
-    most ``runner.DEFORM_CHUNK``: one group is posed in one launch, so this bounds memory
+    most ``frame.DEFORM_CHUNK``: one group is posed in one launch, so this bounds memory
     at a chunk's poses however many samples an identity has."""
     groups: dict[int | None, list[Sample]] = {}
     for s in samples:
         groups.setdefault(s.identity, []).append(s)
-    chunk = runner.DEFORM_CHUNK
+    chunk = frame.DEFORM_CHUNK
     out = []
     for group in groups.values():
         ordered = sorted(group, key=lambda s: (s.lighting, s.mode, s.index))
@@ -416,18 +392,6 @@ def _by_identity(samples: Sequence[Sample]) -> list[list[Sample]]:
 
 
 # --------------------------------------------------------------------------- files
-
-
-def sample_files(config: JobConfig, index: int) -> dict[str, str]:
-    """Files (relative to the job folder) that sample ``index`` produces."""
-    names = {}
-    if "jpg" in config.output.kinds:
-        names["jpg"] = f"frames/{sample_name(config.job, index, 'jpg')}"
-    if "exr" in config.output.kinds:
-        names["exr"] = f"exr/{sample_name(config.job, index, 'exr')}"
-    if _dataset(config).segmentation:
-        names["segmentation"] = f"segmentation/{sample_name(config.job, index, 'png')}"
-    return names
 
 
 def input_hash(config: JobConfig, sample: Sample, asset_hash: str, versions: dict) -> str:
@@ -451,30 +415,32 @@ def _write_sample(
     config: JobConfig, job_dir: Path, done: RenderedSample, hash_: str
 ) -> dict[str, float]:
     """Write one sample's files, its state record last; returns its timings."""
-    sample, frame = done.sample, done.frame
+    sample, finished = done.sample, done.frame
     label = labels.frame_label(
-        sample.index,
-        0.0,
-        done.au_keys,
-        done.au_values,
-        sample.emotion,
-        _dataset(config).emotion_preset(sample.emotion)[0],
-        done.camera,
-        done.pose,
-        done.rig.landmarks,
-        frame.depth,
+        labels.LabelInput(
+            index=sample.index,
+            time=0.0,
+            au_keys=done.au_keys,
+            au_values=done.au_values,
+            emotion=sample.emotion,
+            mapping=_dataset(config).emotion_preset(sample.emotion)[0],
+            camera=done.camera,
+            pose=done.pose,
+            landmarks=done.rig.landmarks,
+            depth=finished.depth,
+        )
     )
     label.pop("time")
     label.update(sample.to_json())
     t0 = time.perf_counter()
-    names = sample_files(config, sample.index)
+    names = frame.output_files(config, sample.index)
     label["files"] = names
     if done.class_ids is not None:
         label["segmentation"] = segmentation.counts(done.class_ids)
     seg_layers = None
     if "exr" in names and done.coverage is not None and done.class_ids is not None:
         seg_layers = segmentation.exr_layers(done.coverage, done.class_ids, config.output.exr_half)
-    runner.write_images(config, job_dir, names, frame, seg_layers)
+    frame.write_images(config, job_dir, names, finished, seg_layers)
     if "segmentation" in names and done.class_ids is not None:
         files.write_bytes(
             files.inside(job_dir, names["segmentation"]),
@@ -482,7 +448,7 @@ def _write_sample(
         )
     timings = dict(done.timings, write=time.perf_counter() - t0)
     files.write_json(
-        state_path(job_dir, sample.index),
+        frame.state_path(config, job_dir, sample.index),
         {
             "sample": sample.index + 1,
             "input_hash": hash_,
@@ -492,13 +458,6 @@ def _write_sample(
         },
     )
     return timings
-
-
-def _is_done(config: JobConfig, job_dir: Path, index: int, hash_: str) -> bool:
-    state = files.read_state(state_path(job_dir, index))
-    if state is None or state.get("input_hash") != hash_:
-        return False
-    return all((job_dir / rel).is_file() for rel in sample_files(config, index).values())
 
 
 def render_samples(
@@ -512,18 +471,18 @@ def render_samples(
 ) -> tuple[list[int], list[int]]:
     """Render and write the samples at ``indices`` (0-based) into ``job_dir``.
 
-    Takes no lock and writes no job-level file (``finalize`` does); a sample whose
+    Takes no lock and writes no job-level file (``write_job_files`` does); a sample whose
     state record matches its input hash and whose files exist is skipped. Returns
     (rendered, skipped) indices. ``tick(done, index)`` is called after each sample.
     """
     renderer = renderer or SampleRenderer(config, log)
-    versions = runner.package_versions()
+    versions = package_versions()
     wanted = samples_at(config, indices)
     hashes = {s.index: input_hash(config, s, renderer.base.asset_hash, versions) for s in wanted}
-    todo = [s for s in wanted if not _is_done(config, job_dir, s.index, hashes[s.index])]
+    todo = [s for s in wanted if not frame.is_done(config, job_dir, s.index, hashes[s.index])]
     skipped = sorted(set(hashes) - {s.index for s in todo})
     rendered: list[int] = []
-    with writers.BackgroundWriter(runner.WRITE_QUEUE) as writer:
+    with writers.BackgroundWriter(frame.WRITE_QUEUE) as writer:
         for done in renderer.render(todo):
             if stop_requested():
                 raise KeyboardInterrupt
@@ -541,7 +500,7 @@ def render_samples(
 def _states(config: JobConfig, job_dir: Path) -> list[dict[str, Any]]:
     states = []
     for index in range(_dataset(config).samples):
-        state = files.read_state(state_path(job_dir, index))
+        state = files.read_state(frame.state_path(config, job_dir, index))
         if state is not None:
             states.append(state)
     return states
@@ -612,7 +571,7 @@ def datasheet(config: JobConfig, records: Sequence[dict[str, Any]]) -> dict[str,
     }
 
 
-def finalize(
+def write_job_files(
     config: JobConfig,
     job_dir: Path,
     variant: str = "",
@@ -640,7 +599,7 @@ def finalize(
             "config": str(Path(config.source).resolve()),
             "config_hash": config.config_hash,
             "asset": config.asset,
-            "versions": runner.package_versions(),
+            "versions": package_versions(),
             "variant": variant,
             "resolution": [width, height],
             "spp": config.render.spp,
@@ -765,9 +724,9 @@ def run(
     progress: Callable[[int], Callable[[int, int], None]] | None = None,
     log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
     stop_requested: Callable[[], bool] = lambda: False,
-) -> runner.RunSummary:
+) -> RunSummary:
     """Render the selected samples (``config.frame_indices``) under the job lock, then
-    ``finalize``; the data-set counterpart of ``runner.run``."""
+    ``write_job_files``; the data-set counterpart of ``clip.run``."""
     started = time.perf_counter()
     job_dir = files.inside(Path(config.output.root), config.job)
     indices = list(config.frame_indices)
@@ -782,7 +741,7 @@ def run(
             f"{config.render.resolution[0]}x{config.render.resolution[1]} at "
             f"{config.render.spp} spp, variant {variant}; output {job_dir}"
         )
-        return runner.RunSummary(job_dir=job_dir, variant=variant)
+        return RunSummary(job_dir=job_dir, variant=variant)
     with files.job_lock(job_dir):
         stale = files.remove_stale_temporaries(job_dir)
         if stale:
@@ -797,8 +756,8 @@ def run(
         if skipped:
             log(f"{config.job}: {len(skipped)} sample(s) already done, skipped them")
         seconds["total"] = time.perf_counter() - started
-        finalize(config, job_dir, renderer.variant, seconds, log)
-    return runner.RunSummary(
+        write_job_files(config, job_dir, renderer.variant, seconds, log)
+    return RunSummary(
         job_dir=job_dir,
         variant=renderer.variant,
         rendered=rendered,

@@ -2,7 +2,7 @@
 
 Each actor (``RenderWorker``) builds the rig and the Mitsuba scene once, then renders the
 chunks of frames the driver hands it. It writes a frame's files into a scratch folder of
-its own and returns their bytes; the driver (``runner.run``, holding the job or shard lock)
+its own and returns their bytes; the driver (``clip.run``, holding the job or shard lock)
 writes them under the job folder, the state record last. So workers need no shared file
 system, a frame is on disk only once it is whole, and output from Ray is byte-identical
 to the plain executor's. A worker that dies is restarted by Ray (which rebuilds its scene)
@@ -30,11 +30,11 @@ from typing import TYPE_CHECKING, Any
 
 from pipeline import files
 from pipeline.errors import RenderError
+from pipeline.jobs import clip, dataset, frame
 from pipeline.outputs import writers
 
 if TYPE_CHECKING:
     from pipeline.config import JobConfig
-    from pipeline.jobs.runner import Plan
 
 RESTARTS = 3
 """Times Ray restarts a dead worker and retries its chunk before the driver gives the
@@ -69,7 +69,6 @@ class RenderWorker:
         jit.prepare_llvm()
         import drjit as dr
 
-        from pipeline.jobs import runner
         from pipeline.render import render
 
         dr.set_thread_count(threads)
@@ -77,12 +76,10 @@ class RenderWorker:
         self.config = config
         self.samples = None
         if config.dataset is not None:
-            from pipeline.jobs import dataset
-
             self.samples = dataset.SampleRenderer(config)
             return
         self.variant = render.select_variant(config.render.variant)
-        self.prepared = runner.plan(config)
+        self.prepared = clip.plan(config)
         self.renderer = render.Renderer(
             self.prepared.rig,
             self.prepared.config.camera,
@@ -96,10 +93,11 @@ class RenderWorker:
         """This worker's process id."""
         return os.getpid()
 
-    def _take(self, names: list[str]) -> list[tuple[str, bytes]]:
-        """Read and remove files written into the scratch folder, in ``names`` order."""
+    def _take(self, index: int) -> list[tuple[str, bytes]]:
+        """Read and remove frame ``index``'s files from the scratch folder, state record last."""
+        state = frame.state_path(self.config, self.scratch, index).relative_to(self.scratch)
         blobs = []
-        for name in names:
+        for name in [*frame.output_files(self.config, index).values(), state.as_posix()]:
             path = self.scratch / name
             blobs.append((name, path.read_bytes()))
             path.unlink()
@@ -109,54 +107,47 @@ class RenderWorker:
         """Pose ``chunk`` in one Dr.Jit launch, render and encode each frame; ``hashes``
         (the driver's, so that they never depend on this node's versions) go into the
         state records. A data set's samples go through ``dataset.render_samples``."""
-        from pipeline.jobs import runner
-
         if self.samples is not None:
             return self._render_samples(chunk)
 
         prepared = self.prepared
         config, the_rig, expr = prepared.config, prepared.rig, prepared.expr
         t0 = time.perf_counter()
-        posed = runner.pose_frames(the_rig, expr.factors[chunk], self.backend)
+        posed = frame.pose_frames(the_rig, expr.factors[chunk], self.backend)
         deform_each = (time.perf_counter() - t0) / len(chunk)
         results: list[FrameResult] = []
 
         def encode(index: int, frame_camera, passes) -> FrameResult:
-            timings = runner._write_frame(
-                config,
-                the_rig,
-                self.scratch,
-                index,
-                frame_camera,
-                passes,
-                expr,
-                hashes[index],
-                deform_each,
+            record = frame.FrameRecord(
+                config=config,
+                rig=the_rig,
+                job_dir=self.scratch,
+                index=index,
+                camera=frame_camera,
+                passes=passes,
+                expr=expr,
+                input_hash=hashes[index],
+                deform_s=deform_each,
             )
-            names = [*runner.frame_files(config, index).values(), f"state/{index + 1:04d}.json"]
-            return index, self._take(names), timings
+            timings = frame.write_frame(record)
+            return index, self._take(index), timings
 
         # As in the plain executor, frame n is finished and encoded while n + 1 renders.
-        with writers.BackgroundWriter(runner.WRITE_QUEUE, on_done=results.append) as writer:
+        with writers.BackgroundWriter(frame.WRITE_QUEUE, on_done=results.append) as writer:
             for k, index in enumerate(chunk):
-                frame_camera, passes = runner.frame_passes(prepared, self.renderer, posed, k, index)
+                frame_camera, passes = clip.frame_passes(prepared, self.renderer, posed, k, index)
                 writer.submit(functools.partial(encode, index, frame_camera, passes))
         return results
 
     def _render_samples(self, chunk: list[int]) -> list[FrameResult]:
-        from pipeline.jobs import dataset
-
-        config = self.config
         rendered, _ = dataset.render_samples(
-            config, chunk, self.scratch, self.samples, log=lambda message: None
+            self.config, chunk, self.scratch, self.samples, log=lambda message: None
         )
         results = []
         for index in rendered:
-            state = dataset.state_path(self.scratch, index)
+            state = frame.state_path(self.config, self.scratch, index)
             timings = json.loads(state.read_text())["seconds"]
-            names = [*dataset.sample_files(config, index).values()]
-            names.append(state.relative_to(self.scratch).as_posix())
-            results.append((index, self._take(names), timings))
+            results.append((index, self._take(index), timings))
         return results
 
     def cleanup(self) -> None:
@@ -221,7 +212,7 @@ class RayExecutor:
 
     def render(
         self,
-        prepared: Plan,
+        prepared: clip.Plan,
         todo: list[int],
         tick: Callable[[int, int], None] | None,
         stop_requested: Callable[[], bool],

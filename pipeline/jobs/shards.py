@@ -15,16 +15,17 @@ from __future__ import annotations
 import contextlib
 import platform
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline import files
+from pipeline.errors import OutputError
 
 if TYPE_CHECKING:
     from pipeline.config import JobConfig
-    from pipeline.jobs.runner import RunSummary
+    from pipeline.jobs.summary import RunSummary
 
 SHARD_FOLDER = "shards"
 """Shard locks and manifests, under the job folder (no leading dot: a run's clean-up of
@@ -129,3 +130,33 @@ def merged_manifests(job_dir: Path, config: JobConfig) -> tuple[str, dict[str, f
         for key, value in record.get("seconds", {}).items():
             seconds[key] = seconds.get(key, 0.0) + value
     return ", ".join(sorted(variants)), seconds
+
+
+def finalize(
+    config: JobConfig,
+    job_dir: Path,
+    unit: str,
+    missing: Callable[[], list[int]],
+    write: Callable[[str, dict[str, float]], None],
+    log: Callable[[str], None],
+) -> Path:
+    """Under the exclusive job lock, refuse while ``missing()`` names a selected ``unit``
+    (``frame`` or ``sample``) not yet on disk, remove dead runs' temporaries, then
+    ``write(variant, seconds)`` the job-wide files from the merged shard manifests.
+
+    Raises ``OutputError`` when one is missing or a run still holds the job.
+    """
+    from pipeline.render import render
+
+    with files.job_lock(job_dir):
+        left = missing()
+        if left:
+            raise OutputError(
+                f"{job_dir}: {len(left)} of {len(config.frame_indices)} {unit}(s) not "
+                f"rendered yet (first: {unit} {left[0] + 1}); run the missing shards first"
+            )
+        files.remove_stale_temporaries(job_dir)
+        variant, seconds = merged_manifests(job_dir, config)
+        write(variant or render.select_variant(config.render.variant), seconds)  # unsharded
+    log(f"{config.job}: finalized {len(config.frame_indices)} {unit}(s) in {job_dir}")
+    return job_dir

@@ -15,6 +15,7 @@ pixel is not nearer than the landmark by more than ``VISIBILITY_TOLERANCE``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -58,47 +59,48 @@ def visibility(pixels: np.ndarray, z: np.ndarray, depth: np.ndarray) -> np.ndarr
     return inside & (seen >= z - VISIBILITY_TOLERANCE)
 
 
-def frame_label(
-    index: int,
-    time: float,
-    au_keys: tuple[str, ...],
-    au_values: np.ndarray,
-    emotion: str,
-    mapping: str,
-    camera: Camera,
-    pose: np.ndarray,
-    landmarks: dict[str, Any],
-    depth: np.ndarray,
-) -> dict[str, Any]:
-    """The label of frame ``index`` (0-based; written 1-based).
+@dataclass(frozen=True)
+class LabelInput:
+    """What one frame's label reports: its AUs, emotion, camera, posed skin and depth."""
 
-    Parameters
-    ----------
-    au_values : (A,) float
-        AU intensities of this frame, in ``au_keys`` order.
-    pose : (V, 3) float32
-        Posed skin, head space.
-    depth : (H, W) float32
-        Rendered camera-space depth.
-    """
+    index: int
+    """0-based; the label says it 1-based."""
+    time: float
+    au_keys: tuple[str, ...]
+    au_values: np.ndarray
+    """``(A,)`` AU intensities, in ``au_keys`` order."""
+    emotion: str
+    mapping: str
+    camera: Camera
+    pose: np.ndarray
+    """``(V, 3) float32`` posed skin, head space."""
+    landmarks: dict[str, Any]
+    """The asset's ``landmarks.json``."""
+    depth: np.ndarray
+    """``(H, W) float32`` rendered camera-space depth."""
+
+
+def frame_label(frame: LabelInput) -> dict[str, Any]:
+    """The label of one frame: a line of ``labels.jsonl``."""
+    aus = zip(frame.au_keys, frame.au_values, strict=True)
     label: dict[str, Any] = {
-        "frame": index + 1,
-        "time": round(time, 6),
-        "aus": {k: round(float(v), 6) for k, v in zip(au_keys, au_values, strict=True) if v > 0},
-        "emotion": emotion,
-        "mapping": mapping,
-        "camera": camera.to_json(),
+        "frame": frame.index + 1,
+        "time": round(frame.time, 6),
+        "aus": {k: round(float(v), 6) for k, v in aus if v > 0},
+        "emotion": frame.emotion,
+        "mapping": frame.mapping,
+        "camera": frame.camera.to_json(),
         "landmarks": {},
     }
-    names = list(landmarks.get("named", {}))
-    for set_name, indices in landmark_sets(landmarks).items():
-        points = pose[indices].astype(np.float64)
-        pixels, z = camera.project(points)
+    names = list(frame.landmarks.get("named", {}))
+    for set_name, indices in landmark_sets(frame.landmarks).items():
+        points = frame.pose[indices].astype(np.float64)
+        pixels, z = frame.camera.project(points)
         entry = {
             "vertices": indices.tolist(),
             "points3d": np.round(points, 6).tolist(),
             "points2d": np.round(pixels, 3).tolist(),
-            "visible": visibility(pixels, z, depth).tolist(),
+            "visible": visibility(pixels, z, frame.depth).tolist(),
         }
         if set_name == "named":
             entry["names"] = names

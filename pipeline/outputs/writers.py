@@ -31,9 +31,9 @@ import numpy as np
 from pipeline.files import atomic_write, write_bytes
 
 
-def frame_name(job: str, index: int, ext: str) -> str:
-    """``<job>.0001.<ext>`` for 0-based frame ``index``."""
-    return f"{job}.{index + 1:04d}.{ext}"
+def frame_name(job: str, index: int, ext: str, digits: int = 4) -> str:
+    """``<job>.0001.<ext>`` for 0-based frame ``index`` (``digits`` wide, 1-based)."""
+    return f"{job}.{index + 1:0{digits}d}.{ext}"
 
 
 def srgb_from_linear(linear: np.ndarray) -> np.ndarray:

@@ -66,6 +66,7 @@ from pipeline.config.types import (
     OutputConfig,
     RenderConfig,
     ZoneConfig,
+    default_head,
 )
 from pipeline.config.validate import load, parse_frame_spec, validate
 from pipeline.errors import ConfigError
@@ -102,6 +103,7 @@ __all__ = [
     "RenderConfig",
     "Spec",
     "ZoneConfig",
+    "default_head",
     "json_schema",
     "load",
     "load_file",

@@ -58,7 +58,8 @@ def main() -> None:
     steps = args.steps
     au = [{"aus": {"12": round((i + 1) / steps, 3)}} for i in range(steps)]
     yaw = [
-        {"aus": {"12": 0.5}, "camera": {"yaw": -30 + 60 * i / (steps - 1)}} for i in range(steps)
+        {"aus": {"12": 0.5}, "camera": {"yaw": -30 + 60 * i / max(steps - 1, 1)}}
+        for i in range(steps)
     ]
     for name, messages in (("AU 12 slider", au), ("camera yaw", yaw)):
         times = sweep(studio, messages)

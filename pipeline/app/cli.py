@@ -28,6 +28,7 @@ HELP_COLUMNS = 78
 """Width of the main help's description and command table (argparse wraps the rest)."""
 SERVE_PORT = 8750
 SERVE_RESOLUTION = (256, 256)
+"""``run-pipeline serve``'s default port and live image size."""
 
 
 def _positive(text: str) -> int:
@@ -67,11 +68,12 @@ def parser() -> argparse.ArgumentParser:
 
 def _epilog() -> str:
     """The subcommands, one a row, then how re-runs behave and an example."""
+    usages = {name: f"  run-pipeline {name} CONFIG [options]" for name in COMMANDS}
+    column = 2 + max(map(len, usages.values()))
     rows = []
     for name, summary in COMMANDS.items():
-        usage = f"  run-pipeline {name} CONFIG [options]"
-        lines = textwrap.wrap(summary, HELP_COLUMNS - 42)
-        rows += [f"{usage:42}{lines[0]}", *(" " * 42 + line for line in lines[1:])]
+        lines = textwrap.wrap(summary, HELP_COLUMNS - column)
+        rows += [usages[name].ljust(column) + lines[0], *(" " * column + s for s in lines[1:])]
     return "\n".join(
         [
             "commands:",
@@ -134,7 +136,7 @@ def _render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--output",
         metavar="DIR",
-        help="output root; the job writes to DIR/<job>/ (default: ./outputs or writers.root)",
+        help="output root; the job writes to DIR/<job>/ (default: ./outputs or outputs.root)",
     )
     p.add_argument(
         "--frames",

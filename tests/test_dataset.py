@@ -13,7 +13,7 @@ from helpers import REPO
 
 from pipeline import config
 from pipeline.errors import ConfigError
-from pipeline.jobs import dataset, frame
+from pipeline.jobs import dataset, dataset_files, frame, sampling
 from pipeline.motion import channels, facs
 from pipeline.outputs import writers
 from pipeline.render import segmentation
@@ -62,10 +62,10 @@ def test_limits_are_the_head_pose_and_gaze_angles():
 
 def test_plan_is_reproducible_and_any_subset_draws_the_same_samples(tmp_path):
     cfg = load(tmp_path, BOUNDED)
-    first, again = dataset.plan(cfg), dataset.plan(cfg)
+    first, again = sampling.plan(cfg), sampling.plan(cfg)
     assert first == again and len(first) == 300
-    assert dataset.samples_at(cfg, [7, 250, 3]) == [first[7], first[250], first[3]]
-    other = dataset.plan(
+    assert sampling.samples_at(cfg, [7, 250, 3]) == [first[7], first[250], first[3]]
+    other = sampling.plan(
         dataclasses.replace(cfg, dataset=dataclasses.replace(cfg.dataset, seed=12))
     )
     assert other != first
@@ -74,7 +74,7 @@ def test_plan_is_reproducible_and_any_subset_draws_the_same_samples(tmp_path):
 def test_samples_respect_every_bound(tmp_path):
     cfg = load(tmp_path, BOUNDED)
     ds = cfg.dataset
-    samples = dataset.plan(cfg)
+    samples = sampling.plan(cfg)
 
     def inside(value, bounds):
         return bounds[0] <= value <= bounds[1]
@@ -123,7 +123,7 @@ def test_presets_give_an_emotion_another_mapping_and_added_aus(tmp_path):
     emfacs = {str(k): v for k, v in facs.emotion_aus("sadness", "emfacs").items()}
     assert mapping == "emfacs" and sadness == {**emfacs, "AU41": facs.INTENSITY_LETTERS["C"]}
     assert ds.emotion_preset("fear")[0] == "emfacs" and ds.emotion_preset("neutral")[1] == {}
-    drawn = [s for s in dataset.plan(load(tmp_path, body)) if s.emotion == "sadness"]
+    drawn = [s for s in sampling.plan(load(tmp_path, body)) if s.emotion == "sadness"]
     assert len(drawn) > 20
     for s in drawn:  # the added AU scales, jitters and drops out as the preset's do
         for key, value in s.aus:
@@ -134,8 +134,8 @@ def test_presets_give_an_emotion_another_mapping_and_added_aus(tmp_path):
 
 def test_split_is_by_identity(tmp_path):
     cfg = load(tmp_path, BOUNDED)
-    samples = dataset.plan(cfg)
-    val = dataset.val_identities(cfg.dataset)
+    samples = sampling.plan(cfg)
+    val = sampling.val_identities(cfg.dataset)
     assert len(val) == 3
     train_ids = {s.identity for s in samples if s.split == "train"}
     val_ids = {s.identity for s in samples if s.split == "val"}
@@ -144,7 +144,7 @@ def test_split_is_by_identity(tmp_path):
 
 def test_fixed_ranges_give_fixed_values(tmp_path):
     cfg = load(tmp_path, BOUNDED.replace("yaw: [-5, 12]", "yaw: [4, 4]"))
-    assert {s.head[0] for s in dataset.plan(cfg)} == {4.0}
+    assert {s.head[0] for s in sampling.plan(cfg)} == {4.0}
 
 
 @pytest.mark.parametrize(
@@ -188,7 +188,7 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     lines = (job / "labels.jsonl").read_text().splitlines()
     records = [json.loads(line) for line in lines]
     assert [r["sample"] for r in records] == [1, 2, 3]
-    planned = dataset.plan(cfg)
+    planned = sampling.plan(cfg)
     for r, s in zip(records, planned, strict=True):
         assert r["emotion"] == s.emotion and r["split"] == s.split
         assert r["head_pose"]["yaw"] == pytest.approx(s.head[0], abs=1e-6)
@@ -208,7 +208,7 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     assert sorted(splits["train"] + splits["val"]) == sorted(r["files"]["jpg"] for r in records)
     assert (job / "contact_sheet.jpg").is_file() and (job / "manifest.json").is_file()
     assert (job / "segmentation_sheet.jpg").is_file()
-    assert dataset.check(cfg, job) == []
+    assert dataset_files.check(cfg, job) == []
     again = dataset.run(cfg, log=lambda message: None)
     assert again.rendered == [] and again.skipped == [0, 1, 2]
     assert (job / "labels.jsonl").read_text().splitlines() == lines
@@ -223,7 +223,7 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     text = "\n".join(json.dumps(r) for r in [records[0], records[1], tampered]) + "\n"
     (job / "labels.jsonl").write_text(text)
     (job / "val.txt").write_text("")
-    problems = "\n".join(dataset.check(cfg, job))
+    problems = "\n".join(dataset_files.check(cfg, job))
     assert "sample 2: segmentation/ds.000002.png is missing" in problems
     assert "sample 3: head_pose differ from what seed 11 draws" in problems
     if any(r["split"] == "val" for r in records):
@@ -234,7 +234,7 @@ def test_a_reused_scene_renders_another_identity_as_a_fresh_scene_does(tmp_path)
     body = "dataset: {samples: 40, seed: 3, identities: 5, lighting: {presets: [studio]}}\n"
     cfg = load(tmp_path, body + "render: {resolution: [40, 40], spp: 4}\n")
     by_identity = {}
-    for s in dataset.plan(cfg):
+    for s in sampling.plan(cfg):
         by_identity.setdefault(s.identity, s)
     a, b = list(by_identity.values())[:2]
     reused = dataset.SampleRenderer(cfg)
@@ -252,7 +252,7 @@ def test_light_rotation_turns_the_lights_and_turning_back_restores_the_image(tmp
     cfg = load(
         tmp_path, "dataset: {samples: 1, identities: 0}\nrender: {resolution: [32, 32], spp: 4}\n"
     )
-    base = dataclasses.replace(dataset.plan(cfg)[0], lighting=lighting, light_rotation=0.0)
+    base = dataclasses.replace(sampling.plan(cfg)[0], lighting=lighting, light_rotation=0.0)
     renderer = dataset.SampleRenderer(cfg)
     images = [
         next(iter(renderer.render([dataclasses.replace(base, light_rotation=angle)]))).frame.rgba
@@ -264,7 +264,7 @@ def test_light_rotation_turns_the_lights_and_turning_back_restores_the_image(tmp
 
 def test_render_groups_are_one_identity_and_bounded(tmp_path):
     cfg = load(tmp_path, BOUNDED.replace("identities: 10", "identities: 2"))
-    samples = dataset.plan(cfg)
+    samples = sampling.plan(cfg)
     groups = dataset.by_identity(samples)
     assert sorted(s.index for g in groups for s in g) == list(range(300))
     assert all(0 < len(g) <= frame.DEFORM_CHUNK for g in groups)
@@ -286,7 +286,7 @@ def test_samples_rendered_in_any_order_and_grouping_give_the_same_files(tmp_path
     renderer = dataset.SampleRenderer(split)  # one scene set, reused across both calls
     dataset.render_samples(split, [4, 1], job, renderer, log=lambda message: None)
     dataset.render_samples(split, [3, 0, 2], job, renderer, log=lambda message: None)
-    dataset.write_job_files(split, job, renderer.variant)
+    dataset_files.write_job_files(split, job, renderer.variant)
     a, b = job_files(tmp_path / "out" / whole.job), job_files(job)
     assert set(a) == set(b)
     assert [name for name in a if a[name] != b[name]] == []

@@ -3,9 +3,9 @@
 The same steps as for a clip's frames (``clip.run``): the shard's block of the selected
 samples (``pipeline.jobs.shards``) under the shard's lock, rendered here
 (``dataset.render_samples``) or on Ray workers (``pipeline.jobs.ray_executor``), a shard
-manifest, and ``dataset.write_job_files`` (labels, split, datasheet, manifest, sheet) once
-every selected sample is on disk, by the shard that completes the data set or by
-``run-pipeline finalize``.
+manifest, and the job-wide files (``dataset_files.write_job_files``) once every selected
+sample is on disk, by the shard that completes the data set or by ``run-pipeline
+finalize``.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 from pipeline import files
 from pipeline.errors import OutputError
 from pipeline.face import rig
-from pipeline.jobs import dataset, frame, shards
+from pipeline.jobs import dataset, dataset_files, frame, sampling, shards
 from pipeline.jobs.summary import Log, Progress, RunSummary, package_versions, stderr_log
 
 if TYPE_CHECKING:
@@ -32,7 +32,7 @@ def pending(config: JobConfig, job_dir: Path, indices: tuple[int, ...]) -> list[
     versions = package_versions()
     return [
         s.index
-        for s in dataset.samples_at(config, indices)
+        for s in sampling.samples_at(config, indices)
         if not frame.is_done(
             config, job_dir, s.index, dataset.input_hash(config, s, asset_hash, versions)
         )
@@ -86,7 +86,7 @@ def run_dataset(
             log(f"{config.job}: {len(summary.skipped)} sample(s) already done, skipped them")
         summary.seconds["total"] = time.perf_counter() - started
         if shard is None:
-            dataset.write_job_files(config, job_dir, variant, summary.seconds, log)
+            dataset_files.write_job_files(config, job_dir, variant, summary.seconds, log)
             return summary
         where = "local" if executor is None else executor.describe()
         shards.write_manifest(job_dir, shard, config, summary, package_versions(), where)
@@ -102,11 +102,9 @@ def finalize(config: JobConfig, log: Log = stderr_log, check: bool = True) -> Pa
     """A data set's job-wide files once every selected sample is on disk
     (``shards.finalize``; ``check`` False: the caller just found that so)."""
     job_dir = files.inside(Path(config.output.root), config.job)
-    return shards.finalize(
-        config,
-        job_dir,
-        "sample",
-        (lambda: pending(config, job_dir, config.frame_indices)) if check else list,
-        lambda variant, seconds: dataset.write_job_files(config, job_dir, variant, seconds, log),
-        log,
-    )
+
+    def write(variant: str, seconds: dict[str, float]) -> None:
+        dataset_files.write_job_files(config, job_dir, variant, seconds, log)
+
+    missing = (lambda: pending(config, job_dir, config.frame_indices)) if check else list
+    return shards.finalize(config, job_dir, "sample", missing, write, log)

@@ -51,7 +51,7 @@ def test_wireframe_bitmap_is_dark_on_the_edges_where_mitsuba_samples_them():
     import drjit as dr
     import mitsuba as mi
 
-    from pipeline.face.rig import MeshPart
+    from pipeline.face.records import MeshPart
 
     mi.set_variant("llvm_ad_rgb")
     faces = np.array([[0, 1, 2]], np.uint32)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from pipeline import jit
-from pipeline.face.rig import EyelidArrays, JawArrays, Rig
+from pipeline.face.records import EyelidArrays, JawArrays, Rig
 
 X_AXIS = (1.0, 0.0, 0.0)
 """The eyelids turn about the eyeball centre's horizontal (head x) axis."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.deform.deform import Poses
-from pipeline.face.rig import Rig
+from pipeline.face.records import Rig
 from pipeline.motion.channels import (
     GAZE_CHANNELS,
     GAZE_SIDE,

@@ -75,7 +75,6 @@ import functools
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -83,10 +82,7 @@ from pipeline.assets.sdf import mirror, smoothstep
 from pipeline.config.person import BASE, SHAPE_FIELDS, Identity, IdentityParams
 from pipeline.errors import AssetError
 from pipeline.face import attach
-from pipeline.face.arrays import frozen
-
-if TYPE_CHECKING:
-    from pipeline.face.rig import Rig
+from pipeline.face.records import Rig, eye_geometry, frozen
 
 
 def from_seed(seed: int) -> IdentityParams:
@@ -362,8 +358,6 @@ class Anchors:
 def anchors(the_rig: Rig) -> Anchors:
     """The ``Anchors`` of a rig: eye centres and iBUG-68 landmarks of its skin
     (``AssetError`` without them)."""
-    from pipeline.face.rig import eye_geometry
-
     p = the_rig.skin.positions.astype(np.float64)
     ibug = [int(i) for i in the_rig.landmarks.get("ibug68", [])]
     if len(ibug) < 68:

@@ -24,7 +24,7 @@ import numpy as np
 from pipeline import jit
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.errors import RenderError
-from pipeline.face.rig import Rig
+from pipeline.face.records import Rig
 from pipeline.render import camera as pipeline_camera
 from pipeline.render import scene, wrinkles
 

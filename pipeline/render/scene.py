@@ -45,7 +45,7 @@ import numpy as np
 
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.face import identity
-from pipeline.face.rig import MeshPart, Rig
+from pipeline.face.records import MeshPart, Rig
 from pipeline.render import integrator, wrinkles
 from pipeline.render.camera import camera_origin
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.assets import mesh
-from pipeline.face.rig import MeshPart, Rig
+from pipeline.face.records import MeshPart, Rig
 from pipeline.render.render import ON_SURFACE, barycentric
 
 CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (

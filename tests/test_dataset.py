@@ -262,6 +262,19 @@ def test_light_rotation_turns_the_lights_and_turning_back_restores_the_image(tmp
     np.testing.assert_allclose(images[0], images[2], atol=1e-5)
 
 
+def test_samples_number_their_files_with_six_digits_and_frames_with_four(tmp_path):
+    sampled = load(tmp_path, "dataset: {samples: 2}\noutputs: {kinds: [jpg, exr]}\n")
+    assert frame.output_files(sampled, 0) == {
+        "jpg": "frames/ds.000001.jpg",
+        "exr": "exr/ds.000001.exr",
+        "segmentation": "segmentation/ds.000001.png",
+    }
+    assert frame.state_path(sampled, tmp_path, 0) == tmp_path / "state" / "000001.json"
+    clip = dataclasses.replace(sampled, dataset=None)
+    assert frame.output_files(clip, 11) == {"jpg": "frames/ds.0012.jpg", "exr": "exr/ds.0012.exr"}
+    assert frame.state_path(clip, tmp_path, 11) == tmp_path / "state" / "0012.json"
+
+
 def test_render_groups_are_one_identity_and_bounded(tmp_path):
     cfg = load(tmp_path, BOUNDED.replace("identities: 10", "identities: 2"))
     samples = sampling.plan(cfg)

@@ -43,7 +43,7 @@ if ! has_llvm; then
     apt_install libllvm19
 fi
 
-# tests/test_serve_browser.py drives Debian's chromium through Playwright (which never
+# tests/app/test_serve_browser.py drives Debian's chromium through Playwright (which never
 # downloads a browser of its own); only the test script asks for it. Without it (a
 # distribution whose chromium is a snap stub, say) that test skips and says so.
 if [ -n "${MIMIKA_TEST_BROWSER:-}" ] && ! command -v chromium >/dev/null 2>&1; then

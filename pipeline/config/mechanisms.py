@@ -111,7 +111,7 @@ while the lips' inner walls there lie 1-2 mm apart; at 2.5 mm the walls folded o
 (23 flipped faces at AU 12), at 6 mm none do."""
 BROAD_SMOOTHING_SIGMA = 0.006
 """Metres: the Gaussian of the muscles whose 4 mm fields still creased flat skin, by the
-fold angle of ``tests/test_deform_smoothness.py`` (the dihedral change their local
+fold angle of ``tests/deform/test_deform_smoothness.py`` (the dihedral change their local
 affine part does not explain): the corrugator between the brows (AU 4: 28 deg at 4 mm,
 20 at 6) and the nasalis on the nose's side (AU 9: 23 -> under 20). The insertion gain
 keeps each one's pull."""

@@ -1,71 +1,17 @@
 """Identities: one built head asset, many faces (shape offsets plus colouring).
 
-Takes a built ``rig.Rig`` and ``IdentityParams``; gives a new ``Rig`` whose rest
-positions (skin and every part) and albedo colours are those of another person. The
-topology never changes, so zones, muscles, landmarks, UVs and bindings stay valid: the
-identity is a smooth displacement field evaluated at the base vertices, not a rebuild.
+Takes a built ``Rig`` and the config's ``head.identity`` (``resolve`` turns a seed plus
+explicit fields into ``IdentityParams``); gives a new ``Rig`` whose rest positions (skin
+and every part) and albedo colours are those of another person. The topology never
+changes, so zones, muscles, landmarks, UVs and bindings stay valid: the identity is a
+smooth displacement field evaluated at the base vertices, not a rebuild.
 
-YAML (``head.identity``; a seed samples every field, explicit keys override it)::
-
-    head:
-      identity: {seed: 7}                        # a sampled person (``from_seed``)
-      identity: {seed: 7, melanin: 0.30}         # the same person, darker skin
-      identity: {jaw_width: 0.8, age: 0.6}       # the base head, explicitly changed
-
-Shape (head space, metres; ``pipeline.conventions``). Each shape field is in [-1, 1]
-(``age`` in [0, 1]), 0 = the base head, +-1 about two population standard deviations:
-
-==============  ==============================================================
-face_width      x scaled about the midline, +5 % overall, +9 % at the cheekbones
-face_length     the face below the eyes 7 % longer (mouth, chin, jaw and teeth lower)
-jaw_width       gonial angles 8 mm further out on each side
-chin            chin 5 mm longer (down) and 4 mm more forward
-nose_length     nose tip 4.5 mm further out and 2 mm lower
-nose_width      alae 3 mm further out on each side
-brow_ridge      supraorbital ridge and glabella 3 mm further out (normal)
-lip_fullness    lips 1.6 mm more forward and everted (upper up, lower down)
-eye_spacing     each eye, its lids and socket 3 mm further from the midline
-cheek_fat       4.5 mm more soft tissue over the malar and buccal fat (normal)
-age             sag at 1: jowls 4 mm down, cheeks 2 mm down, lateral brows 2 mm
-                down, under-eye bags (2.5 mm, faded near the lids), nose tip 1.5 mm
-                down, lips 0.8 mm thinner
-==============  ==============================================================
-
-Space warps (all but the normal ones) move skin and parts alike; within 14 mm of an
-eyeball centre they are replaced by that centre's displacement (fading out by 34 mm),
-so eyeballs, corneas, lids and sockets move rigidly together and gaze and lid rotation
-keep their centres. Offsets along the skin's normals (brow ridge, cheek fat, bags) act on
-the skin only, along normals smoothed over ~5 mm (``NORMAL_SMOOTHING``), and fade out
-toward the lids (none within 15.5 mm of an eye centre) and the mouth corners. Lashes are
-re-posed on the new skin through their bindings (``pipeline.face.attach``); teeth and mouth
-follow the warp.
-
-Colour, from physical pigment models:
-
-* Skin: a two-layer Kubelka-Munk model (an epidermis of melanin over a semi-infinite
-  dermis of blood; the two-chromophore model of Donner and Jensen's layered skin with
-  the Kubelka-Munk solution of Doi and Tominaga, 2003). Absorption: melanin
-  ``519 (l / 500 nm)^-3.5 /cm`` and baseline skin ``0.244 + 85.3 exp(-(l - 154) / 66.2)
-  /cm`` (Jacques 1998/2013), haemoglobin from Prahl's molar extinction table
-  (150 g/L, 75 % oxygen saturation); reduced scattering ``46 (l / 500 nm)^-1.421 /cm``
-  (Jacques 2013, skin). ``melanin`` is the epidermal melanosome volume fraction (about
-  0.01-0.06 light, 0.11-0.16 intermediate, 0.18-0.45 dark skin), ``haemoglobin`` the
-  dermal blood volume fraction.
-* Iris: backscatter of the stroma (flat plus Rayleigh-like ``l^-4``: blue-grey without
-  pigment) through an anterior layer absorbing with eumelanin (``l^-3.5``) and
-  pheomelanin (``l^-6``).
-* Hair (brows, the cropped scalp, lashes): the eumelanin/pheomelanin absorption of
-  pbrt-v4's hair model (per-unit concentration sigma_a (0.419, 0.697, 1.37) and
-  (0.187, 0.4, 1.05)) mapped to an albedo with Chiang et al.'s (2016) form
-  ``exp(-2.5 sqrt(sigma_a))`` over a 1.2 % grey floor; ``hair_grey`` mixes in
-  unpigmented hairs (albedo about 0.53).
-
-Spectra are integrated 400-700 nm with Wyman et al.'s (2013) analytic CIE 1931 matching
-functions under an equal-energy illuminant and turned into linear sRGB, normalised so
-that a perfect white reflector is (1, 1, 1). A texture is recoloured by the ratio of the
-model's colour for the identity to the model's colour for the base parameters
-(``BASE``), so the painted detail (blush, lips, pores, veins) is kept and the default
-identity changes no texel; hair texels (``hair_fraction``) are moved to the hair colour.
+Shape fields are head-space offsets (``pipeline.conventions``) in [-1, 1] (``age`` in
+[0, 1]), 0 the base head; colours come from pigment models (skin: two-layer
+Kubelka-Munk; iris: stroma backscatter through melanins; hair: eumelanin and
+pheomelanin absorption), applied as the ratio to the model's colour for ``BASE`` so the
+painted detail is kept. ``docs/identities.md`` gives each field's effect and the
+models' sources.
 """
 
 from __future__ import annotations

@@ -58,7 +58,7 @@ def evaluate(
     key_times = np.array([k.time for k in keyframes], np.float64)
     curves = [k.curve for k in keyframes]
     used = {au for k in keyframes for au in k.pose.aus} | {e.au for e in envelopes}
-    au_keys = tuple(sorted(used, key=_au_order))
+    au_keys = tuple(sorted(used, key=au_order))
     key_aus = np.array(
         [[k.pose.aus.get(au, 0.0) for au in au_keys] for k in keyframes], np.float64
     ).reshape(len(keyframes), len(au_keys))
@@ -100,6 +100,7 @@ def _is_au(key: str) -> bool:
     return True
 
 
-def _au_order(key: str) -> tuple[int, str]:
+def au_order(key: str) -> tuple[int, str]:
+    """Sort key of an AU key such as ``"12"`` or ``"R12"``: AU number, then side."""
     parsed = facs.parse_au(key)
     return parsed.number, parsed.side or ""

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.motion import channels
+from pipeline.motion.channels import GAZE_CHANNELS, HEAD_CHANNELS, JAW_CHANNEL, PAIRED_MUSCLES
 
 REGIONS = ("brow", "lids", "cheek", "nose", "mouth", "jaw", "head", "eyes")
 """Anatomical regions an AU belongs to (FACS upper face, lower face, head and eyes)."""
@@ -30,7 +30,7 @@ SIDES = ("L", "R")
 
 SIDE_SUFFIX = {"L": "_left", "R": "_right"}
 
-PAIRED_CHANNELS = channels.PAIRED_MUSCLES + (
+PAIRED_CHANNELS = PAIRED_MUSCLES + (
     "orbicularis_oculi",
     "eyelid_close",
     "eyelid_raise",
@@ -46,10 +46,10 @@ MIDLINE_CHANNELS = (
     "mentalis",
     "orbicularis_oris",
     "orbicularis_oris_marginal",
-    channels.JAW_CHANNEL,
+    JAW_CHANNEL,
     "brow_inner",
-    *channels.HEAD_CHANNELS,
-    *channels.GAZE_CHANNELS,
+    *HEAD_CHANNELS,
+    *GAZE_CHANNELS,
 )
 """Channels without a side: midline muscles, the jaw, the inner-brow zone, head and gaze."""
 

@@ -46,7 +46,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pipeline.motion import channels, facs, timeline
-from pipeline.motion.expression import Expression, _au_order
+from pipeline.motion.expression import Expression, au_order
 from pipeline.motion.records import LifeConfig
 
 BLINKS_PER_MIN = 17.0
@@ -210,7 +210,7 @@ def apply(
     for key, curve in added.items():
         j = keys.index(key)
         after[:, j] = np.clip(after[:, j] + curve, 0.0, 1.0)
-    order = sorted(range(len(keys)), key=lambda j: _au_order(keys[j]))
+    order = sorted(range(len(keys)), key=lambda j: au_order(keys[j]))
     matrix = facs.au_matrix([facs.parse_au(k) for k in keys], channel_names)
     factors = np.clip(expr.factors + (after - before) @ matrix, 0.0, 1.0)
     return Expression(

@@ -288,7 +288,7 @@ def test_fuzz_paths_cycles_and_traversal(tmp_path_factory, key, target):
 
 # --------------------------------------------------------------------------- imports
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 IMPORT_SEEDS = sorted(p for p in DATA.iterdir() if p.suffix in importers.IMPORTERS)
 
 

@@ -20,7 +20,7 @@ from pipeline.motion import facshuman, importers, openface, tracks
 from pipeline.motion.timeline import frame_times
 from pipeline.motion.tracks import AUTrack, TrackFileError, resample
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 RIG_AUS = {1, 2, 4, 5, 6, 7, 12, 15, 25, 26, 43, 45}
 
 

@@ -22,7 +22,7 @@ from pipeline.assets.npz import save_npz
 from pipeline.assets.params import HeadParams
 from pipeline.assets.preview import read_obj
 
-ASSET = Path(__file__).resolve().parents[1] / "assets" / "head"
+ASSET = Path(__file__).resolve().parents[2] / "assets" / "head"
 PAIRS = ("brow", "mouth_corner", "upper_lid", "lower_lid", "cheek", "nasolabial")
 
 

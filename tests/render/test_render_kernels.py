@@ -12,7 +12,7 @@ from pipeline.face import rig
 from pipeline.jobs import runner
 from pipeline.render import render
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _kernel_hashes() -> set[int]:

@@ -265,7 +265,7 @@ def test_catalogue_text_lists_every_au_and_is_the_docs_table():
         else:
             printed[-1][4] += " " + line.strip()
     printed = [[cell.strip() for cell in row] for row in printed]
-    page = (Path(__file__).resolve().parents[1] / "docs" / "facs.md").read_text()
+    page = (Path(__file__).resolve().parents[2] / "docs" / "facs.md").read_text()
     section = page.split("## The catalogue\n")[1].split("\n#")[0]
     table = [
         [cell.strip().replace("\\|", "|").replace("`", "") for cell in line.split(" | ")]

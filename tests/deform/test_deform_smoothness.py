@@ -24,7 +24,7 @@ places of the face, and ``MAX_FOLD_DEG`` lies between them.
 Run as a script to print the table of every pose (``--known-failures``: the
 ``KNOWN_FAILURES`` dict of the rig as it is, to paste)::
 
-    .venv/bin/python tests/test_deform_smoothness.py [--known-failures]
+    .venv/bin/python tests/deform/test_deform_smoothness.py [--known-failures]
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ from pipeline.face import rig  # noqa: E402
 from pipeline.jobs import runner  # noqa: E402
 from pipeline.motion import facs  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 RIG_CONFIG = REPO / "configs" / "happiness.yaml"
 """Every emotion config extends base.yaml: this one builds the rig they all share."""
@@ -86,7 +86,7 @@ KNOWN_FAILURES: dict[str, str] = {}
 """Cases the rig fails by the fold angle, with what it measured then: strict xfails until
 the rig is fixed, so that a fixed case shows as XPASS and its entry goes. Empty since the
 rig of 2026-12-21 08:40 UTC (the last two were AU 27 and AU 6). ``python
-tests/test_deform_smoothness.py --known-failures`` prints this dict for the rig as it is."""
+tests/deform/test_deform_smoothness.py --known-failures`` prints this dict for the rig as it is."""
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,8 @@ import errno
 import fcntl
 import json
 import os
+import secrets
 import stat
-import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,28 +33,77 @@ def inside(root: Path, *parts: str) -> Path:
     return path
 
 
+NO_SPACE_ERRNOS = {errno.ENOSPC: "", errno.EDQUOT: " (disk quota exceeded)"}
+"""Errnos of a full disk or quota, and what ``write_failure`` adds to its reason."""
+
+NO_SPACE_TEXTS = ("No space left on device", "Disk quota exceeded")
+"""How libc's ``strerror`` words those errnos inside other tools' messages (OpenEXR
+raises ``RuntimeError``, ffmpeg logs), which carry no errno."""
+
+
+def says_no_space(text: str) -> bool:
+    """Whether an error message of OpenEXR or ffmpeg reports a full disk or quota."""
+    return any(words.lower() in text.lower() for words in NO_SPACE_TEXTS)
+
+
+def write_failure(path: Path, error: BaseException) -> OutputError | None:
+    """The one-line ``OutputError`` for ``error`` raised while writing ``path``, or None
+    when ``error`` is no write failure (a bug, Ctrl-C, or already an ``OutputError``).
+
+    A full disk reads ``<path>: cannot write: no space left on device``, whichever
+    library raised it; another ``OSError`` gives its ``strerror``.
+    """
+    if isinstance(error, OSError) and error.errno in NO_SPACE_ERRNOS:
+        reason = "no space left on device" + NO_SPACE_ERRNOS[error.errno]
+    elif isinstance(error, OSError):
+        reason = error.strerror or str(error)
+    elif isinstance(error, RuntimeError) and says_no_space(str(error)):
+        reason = "no space left on device"
+    else:
+        return None
+    return OutputError(f"{path}: cannot write: {reason}")
+
+
+def _new_temporary(path: Path) -> Path:
+    """A new empty file ``.<stem>.<random><suffix>`` beside ``path``.
+
+    Made by ``os.open`` with mode 0o666, as ``open()`` makes files, so the kernel applies
+    the umask (or the folder's default ACL); ``tempfile.mkstemp`` would make it 0o600
+    and the rename would keep that.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC
+    for _ in range(100):
+        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(4)}{path.suffix}")
+        try:
+            os.close(os.open(tmp, flags, 0o666))
+        except FileExistsError:
+            continue
+        return tmp
+    raise FileExistsError(errno.EEXIST, "no unused temporary name", str(path.parent))
+
+
 def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     """Run ``write(tmp)`` on a temporary file beside ``path``, then rename it into place.
 
-    Raises ``OutputError`` on any OS error (disk full included); the temporary
-    file is removed and an existing ``path`` is left untouched.
+    The file gets the mode ``open()`` would give it (0o666 less the umask). Raises
+    ``write_failure``'s ``OutputError`` on a full disk or another OS error; the
+    temporary file is removed and an existing ``path`` is left untouched.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _new_temporary(path)
         write(tmp)
         with open(tmp, "rb") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        reason = "disk full" if exc.errno == errno.ENOSPC else exc.strerror or str(exc)
-        raise OutputError(f"{path}: cannot write: {reason}") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    except BaseException as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        failure = write_failure(path, exc)
+        if failure is None:
+            raise
+        raise failure from None
 
 
 def remove_stale_temporaries(job_dir: Path) -> list[Path]:
@@ -93,10 +142,15 @@ def read_state(path: Path) -> dict[str, Any] | None:
 def locked(path: Path, busy: str, shared: bool = False) -> Iterator[None]:
     """Hold an ``flock`` on ``path`` (exclusive, or shared) without waiting.
 
-    Raises ``OutputError(busy)`` when another process holds a conflicting lock.
+    Raises ``OutputError(busy)`` when another process holds a conflicting lock, and
+    ``write_failure``'s when the lock file cannot be made.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as handle:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(path, "w")  # closed by the with below
+    except OSError as exc:
+        raise write_failure(path, exc) from None
+    with handle:
         try:
             fcntl.flock(handle, (fcntl.LOCK_SH if shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import os
+from pathlib import Path
 
 import pytest
 
@@ -24,9 +26,51 @@ def test_failed_write_leaves_old_file_and_no_temp(tmp_path):
         tmp.write_bytes(b"partial")
         raise OSError(28, "No space left on device")
 
-    with pytest.raises(OutputError, match="disk full"):
+    with pytest.raises(OutputError) as caught:
         files.atomic_write(path, broken)
+    assert str(caught.value) == f"{path}: cannot write: no space left on device"
     assert path.read_text().strip().startswith("{") and len(list(tmp_path.iterdir())) == 1
+
+
+OPENEXR_FULL = 'Failed to write pixel data to image file "/o/.a.x1.exr". No space left on device.'
+"""OpenEXR's words for a full disk, naming the temporary file."""
+
+
+@pytest.mark.parametrize(
+    ("error", "reason"),
+    [
+        (OSError(errno.EDQUOT, "Disk quota exceeded"),
+         "no space left on device (disk quota exceeded)"),
+        (RuntimeError(OPENEXR_FULL), "no space left on device"),
+        (PermissionError(errno.EACCES, "Permission denied"), "Permission denied"),
+        (RuntimeError("an encoder bug"), None),
+        (OutputError("/o/a.mp4: ffmpeg failed"), None),
+        (KeyboardInterrupt(), None),
+    ],
+)  # fmt: skip
+def test_write_failure_words_a_full_disk_alike_whoever_raised_it(error, reason):
+    failure = files.write_failure(Path("/o/a.exr"), error)
+    assert (failure and str(failure)) == (reason and f"/o/a.exr: cannot write: {reason}")
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_atomic_write_gives_the_mode_open_gives_under_the_umask(tmp_path, umask):
+    old = os.umask(umask)
+    try:
+        files.write_json(tmp_path / "state" / "0001.json", {"frame": 1})
+        with open(tmp_path / "plain", "w"):
+            pass
+    finally:
+        os.umask(old)
+    mode = (tmp_path / "state" / "0001.json").stat().st_mode & 0o777
+    assert mode == (tmp_path / "plain").stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_a_lock_file_that_cannot_be_made_is_an_output_error(tmp_path):
+    (tmp_path / "job").write_bytes(b"")  # a file where the job folder should be
+    with pytest.raises(OutputError, match=r"job/\.lock: cannot write: File exists$"):
+        with files.job_lock(tmp_path / "job"):
+            pass
 
 
 def test_job_lock_refuses_second_holder(tmp_path):

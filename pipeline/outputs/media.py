@@ -15,9 +15,11 @@ pixel that repeats the last column/row.
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import itertools
 import math
+import os
 import subprocess
 import tempfile
 from collections.abc import Iterable, Sequence
@@ -119,9 +121,19 @@ def _encode_mp4(
         code = proc.wait()
         if code != 0:
             log.seek(0)
-            lines = log.read().decode(errors="replace").strip().splitlines()
-            reason = lines[-1] if lines else "no message"
-            raise OutputError(f"ffmpeg failed (exit {code}) after {sent} frame(s): {reason}")
+            raise _ffmpeg_failure(log.read().decode(errors="replace"), code, sent)
+
+
+def _ffmpeg_failure(log: str, code: int, sent: int) -> Exception:
+    """What ffmpeg's exit ``code`` and ``log`` mean: a full disk as the ``OSError`` that
+    ``files.atomic_write`` words for every writer, else ffmpeg's last log line."""
+    if files.says_no_space(log):
+        # ffmpeg logs "No space left on device" on a line of its own muxer's; the last
+        # line is often only "Conversion failed!" or a close error.
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    lines = log.strip().splitlines()
+    reason = lines[-1] if lines else "no message"
+    return OutputError(f"ffmpeg failed (exit {code}) after {sent} frame(s): {reason}")
 
 
 def write_preview_mp4(

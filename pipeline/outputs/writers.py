@@ -20,6 +20,7 @@ half-written frame behind.
 from __future__ import annotations
 
 import collections
+import errno
 import io
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -126,12 +127,26 @@ def write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
     # well (demo frame, 512^2 float32 with 51 masks: 9.2 MB against 7.7 MB) in under half
     # the CPU time (0.13 s against 0.30 s), time the writer thread takes from the renderer.
     header = {"compression": OpenEXR.RLE_COMPRESSION, "type": OpenEXR.scanlineimage}
+    # Encoded in memory and written by Python, whose writes report a full disk: writing to
+    # a path, OpenEXR drops the error of its last buffered write (up to 8 kB, so a small
+    # EXR comes out empty or cut short without an exception).
+    buffer = io.BytesIO()
+    with OpenEXR.File(header, channels) as exr:
+        try:
+            exr.write(buffer)
+        except TypeError:  # OpenEXR before 3.5 writes only to a path
+            atomic_write(path, lambda tmp: _write_exr_checked(exr, tmp))
+            return
+    write_bytes(path, buffer.getvalue())
 
-    def write(tmp: Path) -> None:
-        with OpenEXR.File(header, channels) as exr:
-            exr.write(str(tmp))
 
-    atomic_write(path, write)
+def _write_exr_checked(exr: Any, tmp: Path) -> None:
+    """Write ``exr`` to ``tmp`` and read it back: an error of the last write is lost."""
+    exr.write(str(tmp))
+    try:
+        read_exr(tmp)
+    except (OSError, RuntimeError, ValueError):
+        raise OSError(errno.EIO, "the file written does not read back (disk full?)") from None
 
 
 def read_exr(path: Path) -> dict[str, np.ndarray]:

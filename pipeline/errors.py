@@ -63,6 +63,10 @@ class OutputError(MimikaError):
     exit_code = 5
 
 
+class BusyError(OutputError):
+    """Another process holds the lock of the job or shard this one would write."""
+
+
 def exit_code(error: MimikaError, config_files: Collection[str] = ()) -> int:
     """The exit code for ``error``. An ``AssetError`` whose message starts at a position
     in one of ``config_files`` is a config error (2): the rig found that the config

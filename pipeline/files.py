@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pipeline.errors import OutputError
+from pipeline.errors import BusyError, OutputError
 
 LOCK_NAME = ".lock"
 """The job folder's lock file (kept by ``remove_stale_temporaries``)."""
@@ -142,7 +142,7 @@ def read_state(path: Path) -> dict[str, Any] | None:
 def locked(path: Path, busy: str, shared: bool = False) -> Iterator[None]:
     """Hold an ``flock`` on ``path`` (exclusive, or shared) without waiting.
 
-    Raises ``OutputError(busy)`` when another process holds a conflicting lock, and
+    Raises ``BusyError(busy)`` when another process holds a conflicting lock, and
     ``write_failure``'s when the lock file cannot be made.
     """
     try:
@@ -154,7 +154,7 @@ def locked(path: Path, busy: str, shared: bool = False) -> Iterator[None]:
         try:
             fcntl.flock(handle, (fcntl.LOCK_SH if shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise OutputError(busy) from None
+            raise BusyError(busy) from None
         yield
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from pipeline import files, jit
 from pipeline.config import CameraConfig, JobConfig
 from pipeline.deform import deform
-from pipeline.errors import OutputError
+from pipeline.errors import BusyError
 from pipeline.face import rig
 from pipeline.jobs import frame, shards
 from pipeline.jobs.summary import Log, Progress, RunSummary, package_versions, stderr_log
@@ -286,7 +286,7 @@ def run(
         # one finds the job complete when it ends and finalizes instead.
         try:
             finalize(config, log, prepared)
-        except OutputError:
+        except BusyError:  # a full disk is not a busy job
             log(f"{config.job}: all frames done; another shard is still running and finalizes")
     return summary
 

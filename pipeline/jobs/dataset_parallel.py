@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline import files
-from pipeline.errors import OutputError
+from pipeline.errors import BusyError
 from pipeline.face import rig
 from pipeline.jobs import dataset, dataset_files, frame, sampling, shards
 from pipeline.jobs.summary import Log, Progress, RunSummary, package_versions, stderr_log
@@ -93,7 +93,7 @@ def run_dataset(
     if not pending(config, job_dir, config.frame_indices):
         try:  # this shard completed the data set (see clip.run)
             finalize(config, log, check=False)
-        except OutputError:
+        except BusyError:  # a full disk is not a busy job
             log(f"{config.job}: all samples done; another shard is still running and finalizes")
     return summary
 

@@ -19,6 +19,7 @@ from helpers import REPO, TOY_CONFIG, done_states, make_toy_asset, rng, write_co
 from PIL import Image
 
 from pipeline import errors, files
+from pipeline.app import cli
 from pipeline.errors import OutputError
 from pipeline.outputs import media, writers
 from pipeline.render import segmentation
@@ -48,10 +49,11 @@ def run_job(path: Path, umask: int = 0o022) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture
-def full_disk(monkeypatch, tmp_path) -> Callable[[], None]:
+def full_disk(monkeypatch, tmp_path) -> Callable[..., None]:
     """Call it to fill the disk: from then on each temporary file that ``atomic_write``
-    makes under ``tmp_path`` is a link to ``/dev/full``, so every writer (Python, OpenEXR,
-    the ffmpeg subprocess) gets the kernel's real ENOSPC."""
+    makes under ``tmp_path`` (whose name starts with ``prefix``, default any) is a link to
+    ``/dev/full``, so every writer (Python, OpenEXR, the ffmpeg subprocess) gets the
+    kernel's real ENOSPC."""
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full on this system")
     real_open = os.open
@@ -59,12 +61,19 @@ def full_disk(monkeypatch, tmp_path) -> Callable[[], None]:
     def open_on_full_disk(path, flags, mode=0o777, *, dir_fd=None):
         name = os.fspath(path)
         exclusive = flags & os.O_CREAT and flags & os.O_EXCL
-        if exclusive and name.startswith(str(tmp_path)) and Path(name).name.startswith("."):
+        if exclusive and name.startswith(str(tmp_path)) and Path(name).name.startswith(prefix):
             os.symlink("/dev/full", name)
             return real_open("/dev/full", os.O_WRONLY)
         return real_open(path, flags, mode, dir_fd=dir_fd)
 
-    return lambda: monkeypatch.setattr(os, "open", open_on_full_disk)
+    prefix = "."
+
+    def fill(only: str = ".") -> None:
+        nonlocal prefix
+        prefix = only
+        monkeypatch.setattr(os, "open", open_on_full_disk)
+
+    return fill
 
 
 def frames_srgb(n: int = 8) -> list[np.ndarray]:
@@ -125,6 +134,17 @@ def test_background_writer_raises_a_full_disk_in_the_caller(tmp_path, full_disk)
     with pytest.raises(OutputError, match=re.escape(f"{path}: cannot write: no space left")):
         writer.close()
     assert list(path.parent.iterdir()) == []
+
+
+def test_a_shard_that_fills_the_disk_finalizing_exits_5_not_as_a_busy_job(
+    tmp_path, full_disk, capsys
+):
+    path = toy_job(tmp_path, tmp_path / "out", frames=2)
+    full_disk(".preview.")  # the frames fit; the job-wide preview does not
+    assert cli.main([str(path), "--quiet", "--shard", "1/1"]) == 5
+    err = capsys.readouterr().err
+    assert "toy/preview.mp4: cannot write: no space left on device" in err
+    assert "another shard" not in err
 
 
 # --------------------------------------------------------------------------- a real small disk

@@ -134,7 +134,7 @@ def write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
     with OpenEXR.File(header, channels) as exr:
         try:
             exr.write(buffer)
-        except TypeError:  # OpenEXR before 3.5 writes only to a path
+        except TypeError:  # an older OpenEXR writes only to a path
             atomic_write(path, lambda tmp: _write_exr_checked(exr, tmp))
             return
     write_bytes(path, buffer.getvalue())

@@ -50,13 +50,14 @@ def run_job(path: Path, umask: int = 0o022) -> subprocess.CompletedProcess:
 
 @pytest.fixture
 def full_disk(monkeypatch, tmp_path) -> Callable[..., None]:
-    """Call it to fill the disk: from then on each temporary file that ``atomic_write``
-    makes under ``tmp_path`` (whose name starts with ``prefix``, default any) is a link to
-    ``/dev/full``, so every writer (Python, OpenEXR, the ffmpeg subprocess) gets the
+    """``fill(only=".")`` fills the disk: from then on each temporary file that
+    ``atomic_write`` makes under ``tmp_path`` with a name starting with ``only`` is a link
+    to ``/dev/full``, so every writer (Python, OpenEXR, the ffmpeg subprocess) gets the
     kernel's real ENOSPC."""
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full on this system")
     real_open = os.open
+    prefix = "."
 
     def open_on_full_disk(path, flags, mode=0o777, *, dir_fd=None):
         name = os.fspath(path)
@@ -65,8 +66,6 @@ def full_disk(monkeypatch, tmp_path) -> Callable[..., None]:
             os.symlink("/dev/full", name)
             return real_open("/dev/full", os.O_WRONLY)
         return real_open(path, flags, mode, dir_fd=dir_fd)
-
-    prefix = "."
 
     def fill(only: str = ".") -> None:
         nonlocal prefix
@@ -123,6 +122,34 @@ def test_every_writer_on_a_full_disk_raises_one_line_naming_the_file(tmp_path, f
     assert str(caught.value) == f"{path}: cannot write: no space left on device"
     assert errors.exit_code(caught.value) == 5
     assert path.read_bytes() == before  # untouched, and no temporary left beside it
+    assert [p.name for p in path.parent.iterdir()] == [path.name]
+
+
+@pytest.fixture
+def path_only_openexr(monkeypatch) -> None:
+    """OpenEXR as versions before stream support: ``File.write`` takes only a path."""
+    import OpenEXR
+
+    real_write = OpenEXR.File.write
+
+    def write(exr, target):
+        if not isinstance(target, str):
+            raise TypeError("write(): incompatible function arguments")
+        return real_write(exr, target)
+
+    monkeypatch.setattr(OpenEXR.File, "write", write)
+
+
+@pytest.mark.parametrize("size", [4, 32])
+def test_an_openexr_that_writes_only_to_paths_still_reports_a_full_disk(
+    tmp_path, full_disk, path_only_openexr, size
+):
+    path = tmp_path / "exr" / "toy.0001.exr"
+    writers.write_exr(path, exr_layers(size))
+    assert writers.read_exr(path)["R"].shape == (size, size)
+    full_disk()
+    with pytest.raises(OutputError, match=re.escape(f"{path}: cannot write: ")):
+        writers.write_exr(tmp_path / "exr" / "toy.0001.exr", exr_layers(size))
     assert [p.name for p in path.parent.iterdir()] == [path.name]
 
 

@@ -4,9 +4,11 @@ config, each as ``file:line:col: key.path: message``."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import Any
 
+from pipeline.config.loader import resolve
 from pipeline.config.messages import KeyPath, Mark, hint, kind, where
 from pipeline.config.spec import MAX_NAME_CHARS, Spec, keys_of
 from pipeline.errors import excerpt
@@ -64,7 +66,7 @@ class Checker:
             return value
         for key in value:
             if key not in allowed:
-                listed = ", ".join(allowed[:12]) + (", ..." if len(allowed) > 12 else "")
+                listed = ", ".join(allowed[:12]) + (", ..." if len(allowed) > 12 else "") or "none"
                 extra = hint(key, allowed) or f" (allowed: {listed})"
                 self.fail(path + (key,), f"unknown key {excerpt(key)}{extra}")
         return value
@@ -134,6 +136,60 @@ class Checker:
                 return None
         return tuple(raw)
 
+    def declared(self, spec: Spec, value: Any, path: KeyPath) -> bool:
+        """Whether ``value`` satisfies its declaration alone, as the JSON Schema reads it
+        (kinds, ranges, keys, list shapes, name patterns), with a problem where it does
+        not. The rules across keys are the sections' code."""
+        if spec.kind in CHECKED and (spec.kind != "list" or spec.item.kind in CHECKED):  # type: ignore[union-attr]
+            return self.check(spec, value, path) is not None
+        if spec.kind == "list":
+            return self.shape(spec, value, path) and all(
+                [self.declared(spec.item, v, path + (i,)) for i, v in enumerate(value)]  # type: ignore[arg-type]
+            )
+        if spec.kind in ("section", "entries"):
+            return self._declared_mapping(spec, value, path)
+        if spec.kind == "any_of":
+            return self._declared_any(spec, value, path)
+        same = type(value) is type(spec.default) and value == spec.default
+        if spec.kind == "const" and not same:
+            self.fail(path, f"expected {excerpt(spec.default)}, got {kind(value)}")
+            return False
+        if spec.kind == "text" and not (
+            isinstance(value, str) and (not spec.pattern or re.search(spec.pattern, value))
+        ):
+            self.fail(path, f"expected {spec.doc or 'text'}, got {excerpt(value)}")
+            return False
+        return True
+
+    def _declared_mapping(self, spec: Spec, value: Any, path: KeyPath) -> bool:
+        """A section's or named entries' value against its declaration (null: empty)."""
+        n_problems = len(self.problems)
+        allowed = keys_of(spec) if spec.kind == "section" else None
+        items = self.mapping(value, path, allowed)
+        for key, item in items.items():
+            if spec.kind == "section":
+                if key in allowed:  # type: ignore[operator]
+                    self.declared((spec.fields or {})[key], item, path + (key,))
+                continue
+            if spec.pattern and not re.search(spec.pattern, str(key)):
+                self.fail(path + (key,), f"{excerpt(key)} is not a valid name here")
+            else:
+                self.declared(spec.item, item, path + (key,))  # type: ignore[arg-type]
+        return len(self.problems) == n_problems and (value is None or isinstance(value, dict))
+
+    def _declared_any(self, spec: Spec, value: Any, path: KeyPath) -> bool:
+        """A value that one of ``spec``'s options must take: a mapping is checked as the
+        section option (its problems named); anything else must fit one option."""
+        sections = [o for o in spec.options if o.kind == "section"]
+        if isinstance(value, dict) and sections:
+            return self.declared(sections[0], value, path)
+        for option in spec.options:
+            trial = Checker(self.source, self.marks)
+            if trial.declared(option, value, path):
+                return True
+        self.fail(path, f"expected {spec.doc or 'another value'}, got {excerpt(value)}")
+        return False
+
     def number(
         self,
         value: Any,
@@ -197,13 +253,13 @@ class Checker:
         try:
             if "\0" in value:
                 raise ValueError("a NUL byte in the path")
-            resolved = (base / value).resolve()
+            resolved = resolve(base / value)
             too_long = [p for p in resolved.parts if len(os.fsencode(p)) > 255]
             if too_long or len(os.fsencode(str(resolved))) > 4095:
                 raise ValueError("a file or folder name is longer than 255 bytes")
             if folder and resolved.exists() and not resolved.is_dir():
                 raise ValueError(f"{excerpt(str(resolved))} is a file, not a folder")
-        except (OSError, ValueError, RuntimeError) as exc:  # RuntimeError: a symlink loop
+        except (OSError, ValueError) as exc:
             self.fail(path, f"cannot use {excerpt(value)} as a path: {exc}")
             return None
         return resolved

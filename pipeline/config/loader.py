@@ -9,7 +9,10 @@ symlink loops or over-long names.
 
 from __future__ import annotations
 
+import errno
+import os
 import stat
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -220,9 +223,51 @@ MAX_EXTENDS = 8
 """Longest ``extends`` chain, the file itself not counted."""
 
 
+def resolve(path: Path) -> Path:
+    """``path.resolve()``, refusing a symlink loop with the same ``ValueError`` on every
+    Python: 3.11 and 3.12 raise a RuntimeError there, 3.13 returns the loop unresolved."""
+    try:
+        os.path.realpath(path, strict=True)
+        return path.resolve()
+    except OSError as exc:  # a missing file is fine here: only a loop is refused
+        if exc.errno != errno.ELOOP:
+            return path.resolve()
+        at = exc.filename or path
+    except RuntimeError:  # 3.11's resolve, should a loop appear between the two calls
+        at = path
+    raise ValueError(f"a symlink loop at {excerpt(str(at))} (too many levels of links)")
+
+
+@dataclass(frozen=True)
+class Shadowed:
+    """A value an ``extends`` base wrote that a file building on it replaced."""
+
+    path: KeyPath
+    value: Any
+    marks: dict[KeyPath, Mark]
+    """Where the value and everything in it were written."""
+
+
+@dataclass(frozen=True)
+class Loaded:
+    """A config file merged with the files it extends (see ``load_chain``)."""
+
+    data: Any
+    marks: dict[KeyPath, Mark]
+    shadowed: tuple[Shadowed, ...] = ()
+    """The bases' values the merge replaced: not in ``data``, still checked (a base
+    must be right in itself, also where one job overrides it)."""
+
+
 def load_file(
     path: Path, chain: tuple[Path, ...] = (), where: str | None = None
 ) -> tuple[Any, dict[KeyPath, Mark]]:
+    """Parse one config file merged with what it extends: ``load_chain``'s data and marks."""
+    loaded = load_chain(path, chain, where)
+    return loaded.data, loaded.marks
+
+
+def load_chain(path: Path, chain: tuple[Path, ...] = (), where: str | None = None) -> Loaded:
     """Parse one config file and, through ``extends: other.yaml``, the files it builds on.
 
     The child's mappings merge into the parent's key by key; a list or a scalar
@@ -233,34 +278,46 @@ def load_file(
     source = str(path)
     data, marks = load_with_marks(_read_config(path, where or source), source)
     if not isinstance(data, dict) or "extends" not in data:
-        return data, marks
+        return Loaded(data, marks)
     parent_ref = data.pop("extends")
     line = marks[("extends",)]
     at = f"{source}:{line[1]}:{line[2]}: extends"
     if not isinstance(parent_ref, str) or not parent_ref:
         raise ConfigError([f"{at}: expected a file path, got {kind(parent_ref)}"])
     try:
-        parent = (path.parent / parent_ref).resolve()
-        here = path.resolve()
-    except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, symlink loop
+        parent = resolve(path.parent / parent_ref)
+        here = resolve(path)
+    except (OSError, ValueError) as exc:  # NUL byte, symlink loop
         raise ConfigError([f"{at}: cannot resolve {excerpt(parent_ref)}: {exc}"]) from None
     if parent in chain or parent == here or len(chain) >= MAX_EXTENDS:
         raise ConfigError([f"{at}: cycle or chain too long"])
-    base, base_marks = load_file(parent, chain + (here,), at)
-    if not isinstance(base, dict):
+    base = load_chain(parent, chain + (here,), at)
+    if not isinstance(base.data, dict):
         raise ConfigError([f"{parent}:1:1: <root>: an extended config must be a mapping"])
-    return _merge(base, data), {
-        **base_marks,
-        **{k: v for k, v in marks.items() if k != ("extends",)},
-    }
+    replaced: list[tuple[KeyPath, Any]] = []
+    merged = _merge(base.data, data, (), replaced)
+    shadowed = tuple(Shadowed(p, v, _marks_under(base.marks, p)) for p, v in replaced)
+    return Loaded(
+        merged,
+        {**base.marks, **{k: v for k, v in marks.items() if k != ("extends",)}},
+        base.shadowed + shadowed,
+    )
 
 
-def _merge(base: dict[str, Any], child: dict[str, Any]) -> dict[str, Any]:
+def _merge(
+    base: dict[str, Any], child: dict[str, Any], path: KeyPath, replaced: list[tuple[KeyPath, Any]]
+) -> dict[str, Any]:
+    """``child`` merged into ``base``; each base value it replaces goes to ``replaced``."""
     out = dict(base)
     for key, value in child.items():
-        out[key] = (
-            _merge(out[key], value)
-            if isinstance(value, dict) and isinstance(out.get(key), dict)
-            else value
-        )
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value, path + (key,), replaced)
+            continue
+        if key in out:
+            replaced.append((path + (key,), out[key]))
+        out[key] = value
     return out
+
+
+def _marks_under(marks: dict[KeyPath, Mark], path: KeyPath) -> dict[KeyPath, Mark]:
+    return {k: v for k, v in marks.items() if k[: len(path)] == path}

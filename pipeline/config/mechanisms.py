@@ -47,9 +47,13 @@ group names to ``_right``, x of coordinates and offsets negated.
 from __future__ import annotations
 
 import copy
+from collections.abc import Collection
 from dataclasses import dataclass
 from typing import Any
 
+from pipeline.config.messages import hint
+from pipeline.config.messages import kind as kind_of
+from pipeline.errors import excerpt
 from pipeline.motion.channels import (
     EYELID_CHANNELS,
     GAZE_CHANNELS,
@@ -570,11 +574,14 @@ SPHINCTER_KEYS = (
 PRESETS = ("default", "none")
 
 
-def parse(ck: Any, value: Any, path: tuple) -> MechanismsConfig:
+def parse(
+    ck: Any, value: Any, path: tuple, landmarks: Collection[str] | None = None
+) -> MechanismsConfig:
     """Validate the section at ``path`` with checker ``ck`` (a ``checker.Checker``).
 
     Every problem is reported through ``ck.fail`` with its position; the returned
-    config leaves out the parts that failed.
+    config leaves out the parts that failed. ``landmarks`` are the asset's named
+    landmarks that ``landmark:NAME`` may name (None: not known, checked at rig build).
     """
     spec = ck.mapping(value, path, MECHANISM_KEYS)
     defaults = False
@@ -595,10 +602,10 @@ def parse(ck: Any, value: Any, path: tuple) -> MechanismsConfig:
         else:
             smooth = spec["smooth"]
 
-    muscles = _muscles(ck, spec.get("muscles"), path + ("muscles",), defaults, smooth)
+    muscles = _muscles(ck, spec.get("muscles"), path + ("muscles",), defaults, smooth, landmarks)
     jaw = JawConfig(where=ck.where(path)) if defaults else None
     if "jaw" in spec:
-        jaw = _jaw(ck, spec["jaw"], path + ("jaw",))
+        jaw = _jaw(ck, spec["jaw"], path + ("jaw",), landmarks)
     eyelids = EyelidsConfig(where=ck.where(path)) if defaults else None
     if "eyelids" in spec:
         eyelids = _eyelids(ck, spec["eyelids"], path + ("eyelids",))
@@ -606,7 +613,12 @@ def parse(ck: Any, value: Any, path: tuple) -> MechanismsConfig:
 
 
 def _muscles(
-    ck: Any, value: Any, path: tuple, defaults: bool, smooth: bool
+    ck: Any,
+    value: Any,
+    path: tuple,
+    defaults: bool,
+    smooth: bool,
+    landmarks: Collection[str] | None,
 ) -> tuple[MuscleConfig, ...]:
     specs: dict[str, Any] = default_muscle_specs() if defaults else {}
     given = ck.mapping(value, path) if value is not None else {}
@@ -633,18 +645,32 @@ def _muscles(
         origin[name] = path + (name,)
     out = []
     for name, spec in specs.items():
-        muscle = _muscle(ck, name, spec, origin[name], smooth)
+        muscle = _muscle(ck, name, spec, origin[name], smooth, landmarks)
         if muscle is not None:
             out.append(muscle)
     return tuple(out)
 
 
-def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> MuscleConfig | None:
+def _muscle(
+    ck: Any, name: str, spec: dict, path: tuple, smooth: bool, landmarks: Collection[str] | None
+) -> MuscleConfig | None:
     kind = ck.choice(spec.get("type"), path + ("type",), MUSCLE_TYPES)
     if kind is None:
         return None
     ck.mapping(spec, path, LINEAR_KEYS if kind == "linear" else SPHINCTER_KEYS)
     n_problems = len(ck.problems)
+    common = _common(ck, spec, path, smooth)
+    if kind == "linear":
+        params = _linear(ck, MuscleConfig(name, kind), spec, path, landmarks)
+    else:
+        params = _sphincter(ck, MuscleConfig(name, kind), spec, path, landmarks)
+    if len(ck.problems) > n_problems or any(v is None for v in params.values()):
+        return None
+    return MuscleConfig(name, kind, where=ck.where(path), **params, **common)
+
+
+def _common(ck: Any, spec: dict, path: tuple, smooth: bool) -> dict[str, Any]:
+    """The parameters both kinds of muscle take: smooth, group, exclude, depth."""
     common: dict[str, Any] = {"smooth": smooth}
     if "smooth" in spec:
         if isinstance(spec["smooth"], bool):
@@ -662,55 +688,57 @@ def _muscle(ck: Any, name: str, spec: dict, path: tuple, smooth: bool) -> Muscle
             common["exclude"] = tuple(n for n in names if n)
     if "depth" in spec:
         common["depth"] = _float(ck, spec["depth"], path + ("depth",), 0.0, 0.3)
-    if kind == "linear":
-        for key in ("attachment", "insertion"):
-            if spec.get(key) is None:  # a null would otherwise drop the muscle silently
-                ck.fail(path, f"a linear muscle needs '{key}'")
-        params: dict[str, Any] = {
-            "attachment": _point(ck, spec.get("attachment"), path + ("attachment",)),
-            "insertion": _point(ck, spec.get("insertion"), path + ("insertion",)),
-        }
-        d = MuscleConfig(name, kind)
-        params["angle"] = _float(ck, spec.get("angle", d.angle), path + ("angle",), 1.0, 89.0)
-        params["start"] = _float(ck, spec.get("start", d.start), path + ("start",), 0.0, 10.0)
-        params["end"] = _float(ck, spec.get("end", d.end), path + ("end",), 0.01, 10.0)
-        params["pull"] = _float(ck, spec.get("pull", d.pull), path + ("pull",), 0.0, 0.1)
-        params["bulge"] = _float(ck, spec.get("bulge", d.bulge), path + ("bulge",), -0.02, 0.02)
-        params["smoothing"] = _float(
-            ck, spec.get("smoothing", d.smoothing), path + ("smoothing",), 0.0005, 0.02
-        )
-        params["slide_smoothing"] = _float(
-            ck,
-            spec.get("slide_smoothing", d.slide_smoothing),
-            path + ("slide_smoothing",),
-            0.0,
-            0.05,
-        )
-        params["slide"] = spec.get("slide", d.slide)
-        if not isinstance(params["slide"], bool):
-            ck.fail(path + ("slide",), "expected true or false")
-            params["slide"] = None
-        if (
-            params["start"] is not None
-            and params["end"] is not None
-            and params["start"] >= params["end"]
-        ):
+    return common
+
+
+def _linear(
+    ck: Any, d: MuscleConfig, spec: dict, path: tuple, landmarks: Collection[str] | None
+) -> dict[str, Any]:
+    """A linear muscle's own parameters (None where one failed); ``d`` holds the defaults."""
+    for key in ("attachment", "insertion"):
+        if spec.get(key) is None:  # a null would otherwise drop the muscle silently
+            ck.fail(path, f"a linear muscle needs '{key}'")
+    params: dict[str, Any] = {
+        key: _point(ck, spec.get(key), path + (key,), landmarks)
+        for key in ("attachment", "insertion")
+    }
+    ranges = {
+        "angle": (1.0, 89.0),
+        "start": (0.0, 10.0),
+        "end": (0.01, 10.0),
+        "pull": (0.0, 0.1),
+        "bulge": (-0.02, 0.02),
+        "smoothing": (0.0005, 0.02),
+        "slide_smoothing": (0.0, 0.05),
+    }
+    for key, (lo, hi) in ranges.items():
+        params[key] = _float(ck, spec.get(key, getattr(d, key)), path + (key,), lo, hi)
+    params["slide"] = spec.get("slide", d.slide)
+    if not isinstance(params["slide"], bool):
+        ck.fail(path + ("slide",), "expected true or false")
+        params["slide"] = None
+    if params["start"] is not None and params["end"] is not None:
+        if params["start"] >= params["end"]:
             ck.fail(path + ("end",), f"end {params['end']} must exceed start {params['start']}")
-    else:
-        if spec.get("centre") is None:
-            ck.fail(path, "a sphincter needs 'centre'")
-        params = {"centre": _point(ck, spec.get("centre"), path + ("centre",))}
-        d = MuscleConfig(name, kind)
-        params["semi_axes"] = _positive_pair(
+    return params
+
+
+def _sphincter(
+    ck: Any, d: MuscleConfig, spec: dict, path: tuple, landmarks: Collection[str] | None
+) -> dict[str, Any]:
+    """A sphincter's own parameters (None where one failed); ``d`` holds the defaults."""
+    if spec.get("centre") is None:
+        ck.fail(path, "a sphincter needs 'centre'")
+    return {
+        "centre": _point(ck, spec.get("centre"), path + ("centre",), landmarks),
+        "semi_axes": _positive_pair(
             ck, spec.get("semi_axes", list(d.semi_axes)), path + ("semi_axes",), 1.0
-        )
-        params["squeeze"] = _positive_pair(
+        ),
+        "squeeze": _positive_pair(
             ck, spec.get("squeeze", list(d.squeeze)), path + ("squeeze",), 0.9
-        )
-        params["pucker"] = _float(ck, spec.get("pucker", d.pucker), path + ("pucker",), -0.05, 0.05)
-    if len(ck.problems) > n_problems or any(v is None for v in params.values()):
-        return None
-    return MuscleConfig(name, kind, where=ck.where(path), **params, **common)
+        ),
+        "pucker": _float(ck, spec.get("pucker", d.pucker), path + ("pucker",), -0.05, 0.05),
+    }
 
 
 def _float(ck: Any, value: Any, path: tuple, lo: float, hi: float) -> float | None:
@@ -738,29 +766,36 @@ def _triple(ck: Any, value: Any, path: tuple) -> tuple[float, float, float] | No
     return (float(nums[0]), float(nums[1]), float(nums[2]))  # type: ignore[arg-type]
 
 
-def _ref_string(ck: Any, value: Any, path: tuple) -> str | None:
+def _ref_string(ck: Any, value: Any, path: tuple, landmarks: Collection[str] | None) -> str | None:
     if not isinstance(value, str):
-        ck.fail(path, f"expected a point reference, got {value!r}")
+        ck.fail(path, f"expected a point reference, got {kind_of(value)}")
         return None
     if value in ("eye_left", "eye_right"):
         return value
     kind, _, rest = value.partition(":")
     if kind == "ibug":
-        if not rest.isdigit() or int(rest) >= N_IBUG:
-            ck.fail(path, f"'{value}': an iBUG landmark is ibug:0 .. ibug:{N_IBUG - 1}")
+        # Two digits at most: int() of thousands of digits raises (and would be slow).
+        if not (rest.isascii() and rest.isdigit() and len(rest) <= 2) or int(rest) >= N_IBUG:
+            ck.fail(path, f"{excerpt(value)}: an iBUG landmark is ibug:0 .. ibug:{N_IBUG - 1}")
             return None
         return value
+    if kind == "landmark" and rest and landmarks is not None and rest not in landmarks:
+        names = sorted(landmarks)
+        listed = ", ".join(names[:8]) + (", ..." if len(names) > 8 else "") or "none"
+        close = hint(rest, names)
+        ck.fail(path, f"the asset has no landmark {excerpt(rest)}{close} (it has: {listed})")
+        return None
     if kind in ("landmark", "group") and rest:
         return value
     ck.fail(
         path,
-        f"'{value}' is not a point reference (ibug:N, landmark:NAME, group:NAME, "
+        f"{excerpt(value)} is not a point reference (ibug:N, landmark:NAME, group:NAME, "
         "eye_left, eye_right, or [x, y, z])",
     )
     return None
 
 
-def _point(ck: Any, value: Any, path: tuple) -> PointRef | None:
+def _point(ck: Any, value: Any, path: tuple, landmarks: Collection[str] | None) -> PointRef | None:
     """Parse a point reference (see the module docstring)."""
     if value is None:
         return None
@@ -782,23 +817,25 @@ def _point(ck: Any, value: Any, path: tuple) -> PointRef | None:
         refs = [_triple(ck, at, path)]
     elif isinstance(at, list) and at:
         refs = [
-            _triple(ck, r, path + (i,)) if isinstance(r, list) else _ref_string(ck, r, path + (i,))
+            _triple(ck, r, path + (i,))
+            if isinstance(r, list)
+            else _ref_string(ck, r, path + (i,), landmarks)
             for i, r in enumerate(at)
         ]
     else:
-        refs = [_ref_string(ck, at, path)]
+        refs = [_ref_string(ck, at, path, landmarks)]
     if offset is None or depth is None or any(r is None for r in refs):
         return None
     return PointRef(tuple(refs), offset, float(depth))  # type: ignore[arg-type]
 
 
-def _jaw(ck: Any, value: Any, path: tuple) -> JawConfig | None:
+def _jaw(ck: Any, value: Any, path: tuple, landmarks: Collection[str] | None) -> JawConfig | None:
     if value is False:
         return None
     spec = ck.mapping(value, path, ("max_angle", "hinge", "axis"))
     d = JawConfig()
     max_angle = _float(ck, spec.get("max_angle", d.max_angle), path + ("max_angle",), 0.0, 45.0)
-    hinge = _point(ck, spec["hinge"], path + ("hinge",)) if "hinge" in spec else None
+    hinge = _point(ck, spec["hinge"], path + ("hinge",), landmarks) if "hinge" in spec else None
     axis = _triple(ck, spec["axis"], path + ("axis",)) if "axis" in spec else None
     if axis is not None and sum(a * a for a in axis) < 1e-12:
         ck.fail(path + ("axis",), "the hinge axis must not be zero")

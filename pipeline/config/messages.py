@@ -14,11 +14,26 @@ Mark = tuple[str, int, int]
 """Where a value was written: (file, line, column), 1-based."""
 
 
+MAX_PATH_CHARS = 200
+"""Longest key path an error line shows; its start and end are kept."""
+
+
 def dotted(path: KeyPath) -> str:
-    """``expression.keyframes[2].time``; ``<root>`` for the empty path."""
+    """``expression.keyframes[2].time``; ``<root>`` for the empty path. A key is cut as
+    values are (``excerpt``) and one that is not printable text is quoted, so a key path
+    is one short line whatever the keys."""
     out = ""
     for part in path:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+        if isinstance(part, int):
+            out += f"[{part}]"
+            continue
+        text = str(part)
+        if len(text) > EXCERPT_CHARS or not text.isprintable():
+            text = excerpt(part)
+        out += f".{text}" if out else text
+    if len(out) > MAX_PATH_CHARS:
+        half = (MAX_PATH_CHARS - 3) // 2
+        out = out[:half] + "..." + out[-half:]
     return out or "<root>"
 
 

@@ -3,6 +3,7 @@ track imported from another tool's file (read here, once)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +11,7 @@ from pipeline.config.checker import Checker, exists, is_file
 from pipeline.config.messages import KeyPath, hint, kind
 from pipeline.config.sections import (
     ATLAS,
+    AU_KEY,
     BLEND,
     ENVELOPE,
     ENVELOPE_KEYS,
@@ -28,6 +30,10 @@ from pipeline.config.types import NEUTRAL_POSE, ExpressionSource
 from pipeline.errors import excerpt
 from pipeline.motion import facs
 from pipeline.motion.records import Envelope, Keyframe, LifeConfig, Pose
+
+AU_KEY_TEXT = re.compile(AU_KEY.options[1].pattern)
+"""An AU key written as text, matched whole (``fullmatch``: ``$`` alone allows a line
+break at the end)."""
 
 
 def still() -> tuple[Keyframe, ...]:
@@ -113,6 +119,47 @@ def _on_named(ck: Checker, inline: Pose, name: str, poses: dict[str, Pose], path
     )
 
 
+def one_sided_zones(
+    ck: Checker,
+    poses: dict[str, Pose],
+    keys: tuple[Keyframe, ...],
+    zones: tuple[str, ...],
+    channels: tuple[str, ...],
+) -> None:
+    """An AU that no muscle of the rig shows moves the seed's zones that stand in for it
+    (``facs.au_matrix``). Where it would move a zone of a pair whose twin is missing (one
+    mouth corner of two), it is a problem, once, at the first pose or key using it."""
+    places = [(ck.where(("expression", "poses", name)), pose) for name, pose in poses.items()]
+    places += [(key.where, key.pose) for key in keys]
+    reported: set[tuple[str, str]] = set()
+    for where, face in places:
+        for au, level in face.aus.items():
+            for zone, twin in _missing_twins(au, zones, channels) if level else ():
+                if (au, twin) not in reported:
+                    reported.add((au, twin))
+                    ck.problems.append(
+                        f"{where}: {au} moves zone '{zone}' (no muscle of it here) and would "
+                        f"move '{twin}', which is not a zone: define it, or give {au} a side"
+                    )
+
+
+def _missing_twins(
+    au: str, zones: tuple[str, ...], channels: tuple[str, ...]
+) -> list[tuple[str, str]]:
+    """(zone, its missing twin) for each zone ``au`` moves on the rig of ``channels``
+    whose other side ``au`` drives too but the rig lacks."""
+    row = facs.au_matrix([au], channels)[0].tolist()
+    driven = {name for name, weight in zip(channels, row, strict=True) if weight > 0}
+    wanted = facs.au_channels(facs.parse_au(au))
+    out = []
+    for zone in sorted(driven.intersection(zones)):
+        base, side = zone.rsplit("_", 1) if "_" in zone else (zone, "")
+        twin = f"{base}_{'right' if side == 'left' else 'left'}"
+        if side in ("left", "right") and twin in wanted and twin not in channels:
+            out.append((zone, twin))
+    return out
+
+
 def envelopes(ck: Checker, value: Any) -> tuple[Envelope, ...]:
     """``expression.envelopes``: onset-apex-offset AU events, their times in order."""
     expr = value if isinstance(value, dict) else {}
@@ -153,7 +200,7 @@ def atlas(ck: Checker, value: Any, path: KeyPath) -> tuple[Keyframe, ...]:
     spec = ck.section(ATLAS, value if value is not True else {}, path)
     level = ck.get(ATLAS, spec, "intensity", path) or 0.0
     raw = spec.get("aus")
-    if raw is None:
+    if "aus" not in spec:
         raw = [f"L{n}" if facs.ACTION_UNITS[n].needs_side else str(n) for n in facs.AU_NUMBERS]
     elif not ck.shape((ATLAS.fields or {})["aus"], raw, path + ("aus",)):
         return ()
@@ -207,8 +254,8 @@ def source(ck: Checker, value: Any, base_dir: Path) -> ExpressionSource | None:
         ck.fail(path, f"{missing}: {excerpt(str(resolved))}")
         return None
     opath: KeyPath = ("expression", "options")
+    n_problems = len(ck.problems)  # an option the importer does not take is one of them
     options = dict(ck.mapping(expr.get("options"), opath, SOURCE_OPTIONS[suffix]))
-    n_problems = len(ck.problems)
     if suffix == ".fani" and "clip_seconds" not in options:
         ck.fail(opath, "a .fani source needs 'clip_seconds' (the clip length)")
     table = (EXPRESSION.fields or {})["options"]
@@ -228,6 +275,10 @@ def source(ck: Checker, value: Any, base_dir: Path) -> ExpressionSource | None:
 
 def au_key(ck: Checker, value: Any, path: KeyPath) -> facs.AUKey | None:
     """An Action Unit key (``12``, ``AU12``, ``L12``), or None and a problem."""
+    if isinstance(value, str) and not AU_KEY_TEXT.fullmatch(value):
+        # parse_au strips any whitespace: 'AU12\n' would be a second, hidden AU12.
+        ck.fail(path, f"{excerpt(value)} is not an AU key: write 12, AU12, L12 or R12")
+        return None
     try:
         return facs.parse_au(value)
     except (ValueError, OverflowError) as exc:

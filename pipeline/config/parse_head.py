@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -12,12 +13,22 @@ from pipeline.config.sections import CONFIG, IDENTITY, ZONE
 from pipeline.config.spec import keys_of
 from pipeline.config.types import ZoneConfig, default_head
 from pipeline.errors import excerpt
+from pipeline.files import UnreadableText, read_text_bounded
 
 HEAD = (CONFIG.fields or {})["head"]
+MAX_LANDMARKS_BYTES = 1 << 20
+"""``landmarks.json`` is at most 1 MiB (the packaged head's is a few kB)."""
 
 
 def head(ck: Checker, value: Any, base_dir: Path) -> tuple[str, Identity]:
-    """``head``: the asset folder (the packaged head without ``asset``) and the person."""
+    """``head``: the asset folder (the packaged head without ``asset``) and the person.
+    ``value`` is what the config wrote (``{}`` where it left ``head`` out)."""
+    if value is None:  # it would silently swap a base's head for the packaged one
+        ck.fail(
+            ("head",),
+            "expected a mapping (asset, identity), got nothing; leave 'head' out for the "
+            "packaged head",
+        )
     spec = ck.section(HEAD, value, ("head",))
     asset = _asset(ck, spec["asset"], base_dir) if "asset" in spec else str(default_head())
     return asset, identity(ck, spec.get("identity"), ("head", "identity"))
@@ -32,6 +43,23 @@ def _asset(ck: Checker, value: Any, base_dir: Path) -> str:
     if not is_file(resolved / "asset.json"):
         ck.fail(path, f"no head asset at {excerpt(str(resolved))} (asset.json missing)")
     return str(resolved)
+
+
+def landmark_names(asset: str) -> frozenset[str] | None:
+    """The named landmarks of the asset folder ``asset`` (its ``landmarks.json``, none
+    without one, as the rig reads it), or None where they cannot be known: no asset, or
+    a file that is not a small JSON mapping (the rig build reports that)."""
+    if not asset or not is_file(Path(asset) / "asset.json"):
+        return None
+    path = Path(asset) / "landmarks.json"
+    if not is_file(path):
+        return frozenset()
+    try:
+        data = json.loads(read_text_bounded(path, MAX_LANDMARKS_BYTES))
+    except (UnreadableText, ValueError, RecursionError):
+        return None
+    named = data.get("named", {}) if isinstance(data, dict) else None
+    return frozenset(named) if isinstance(named, dict) else None
 
 
 def identity(ck: Checker, value: Any, path: KeyPath) -> Identity:
@@ -66,7 +94,7 @@ def _zone(ck: Checker, spec: dict[str, Any], path: KeyPath) -> dict[str, Any] | 
     triangle three corners that are not collinear, unless a group picks the vertices."""
     feather = ck.get(ZONE, spec, "feather", path)
     shape = ck.get(ZONE, spec, "shape", path)
-    group = ck.get(ZONE, spec, "group", path) if spec.get("group") is not None else None
+    group = ck.get(ZONE, spec, "group", path) if "group" in spec else None
     fields: dict[str, Any] = {"shape": shape, "group": group}
     if feather is not None:
         fields["feather"] = feather

@@ -64,7 +64,7 @@ UNIT = number(0.0, 1.0)
 PAIR = "expected [min, max], got {got}"
 AU_KEY = any_of(
     integer(1, max(facs.AU_NUMBERS)),
-    Spec("text", pattern=r"^\s*([LlRr]|[Aa][Uu])?[0-9]+\s*$"),
+    Spec("text", pattern=r"^ *([LlRr]|[Aa][Uu])?[0-9]+ *$"),
     doc="an Action Unit: 12, AU12, L12 (subject's left) or R12",
 )
 AU_AMOUNT = any_of(

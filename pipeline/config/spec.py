@@ -118,6 +118,24 @@ def keys_of(spec: Spec) -> tuple[str, ...]:
     return tuple(spec.fields or ())
 
 
+def spec_at(spec: Spec, path: tuple[str | int, ...]) -> Spec | None:
+    """The spec of the value at ``path`` under ``spec`` (through sections, named entries,
+    lists and an any_of's section or list), or None where nothing is declared."""
+    for part in path:
+        if spec.kind == "any_of":
+            nested = [o for o in spec.options if o.kind in ("section", "list")]
+            if not nested:
+                return None
+            spec = nested[0]
+        if spec.kind == "section" and (spec.fields or {}).get(str(part)) is not None:
+            spec = (spec.fields or {})[str(part)]
+        elif spec.kind in ("entries", "list") and spec.item is not None:
+            spec = spec.item
+        else:
+            return None
+    return spec
+
+
 def schema_of(spec: Spec) -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of values that satisfy ``spec``."""
     out: dict[str, Any] = {"description": spec.doc} if spec.doc else {}

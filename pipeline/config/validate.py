@@ -11,10 +11,11 @@ from typing import Any
 
 from pipeline.config import mechanisms, parse_expression, parse_head, parse_render
 from pipeline.config.checker import Checker
-from pipeline.config.loader import load_file
+from pipeline.config.loader import Shadowed, load_chain, resolve
 from pipeline.config.messages import KeyPath, Mark
 from pipeline.config.parse_dataset import dataset
-from pipeline.config.sections import REQUIRED, TOP_KEYS
+from pipeline.config.sections import CONFIG, REQUIRED, TOP_KEYS
+from pipeline.config.spec import spec_at
 from pipeline.config.types import NEUTRAL_POSE, JobConfig
 from pipeline.errors import ConfigError
 from pipeline.motion.records import Pose
@@ -38,8 +39,11 @@ def load(path: str | os.PathLike[str], overrides: dict[str, Any] | None = None) 
     JobConfig
         Frozen, fully checked; raises ``ConfigError`` listing every problem.
     """
-    data, marks = load_file(Path(path))
-    return validate(data, marks, str(path), Path(path).resolve().parent, overrides or {})
+    loaded = load_chain(Path(path))
+    base_dir = resolve(Path(path)).parent
+    return validate(
+        loaded.data, loaded.marks, str(path), base_dir, overrides or {}, loaded.shadowed
+    )
 
 
 def validate(
@@ -48,8 +52,10 @@ def validate(
     source: str,
     base_dir: Path,
     overrides: dict[str, Any],
+    shadowed: tuple[Shadowed, ...] = (),
 ) -> JobConfig:
-    """Check parsed YAML data; see ``load``."""
+    """Check parsed YAML data; see ``load``. ``shadowed`` are the values of ``extends``
+    bases that the merge replaced: each must still satisfy its declaration."""
     ck = Checker(source, marks)
     top = ck.mapping(data, (), TOP_KEYS)
     if data is None or not isinstance(data, dict):
@@ -61,6 +67,7 @@ def validate(
         if required not in top and not (required == "expression" and "dataset" in top):
             ck.fail((), f"missing required key '{required}'")
     fields = _sections(ck, top, base_dir, overrides)
+    _shadowed(ck, shadowed)
     if ck.problems:
         raise ConfigError(ck.problems)
     canonical = json.dumps(data, sort_keys=True, default=str)
@@ -68,15 +75,28 @@ def validate(
     return JobConfig(source=source, config_hash=config_hash, marks=marks, **fields)
 
 
+def _shadowed(ck: Checker, shadowed: tuple[Shadowed, ...]) -> None:
+    """Each base value the merge replaced, checked against its declaration: a base
+    that is wrong in itself is wrong also where one job overrides it."""
+    for value in shadowed:
+        spec = spec_at(CONFIG, value.path)
+        if spec is not None:  # an undeclared key is reported where the child wrote it
+            base = Checker(ck.source, value.marks)
+            base.declared(spec, value.value, value.path)
+            ck.problems.extend(base.problems)
+
+
 def _sections(
     ck: Checker, top: dict[str, Any], base_dir: Path, overrides: dict[str, Any]
 ) -> dict[str, Any]:
     """Every section checked, as ``JobConfig``'s fields (less source, hash and marks)."""
     job = ck.name(top.get("job", "job"), ("job",)) or "job"
-    asset, person = parse_head.head(ck, top.get("head"), base_dir)
+    asset, person = parse_head.head(ck, top.get("head", {}), base_dir)
     zones = parse_head.zones(ck, top.get("zones"))
-    mechanism_config = mechanisms.parse(ck, top.get("mechanisms"), ("mechanisms",))
-    channels = tuple(z.name for z in zones) + mechanisms.channel_names(mechanism_config)
+    landmarks = parse_head.landmark_names(asset)
+    mechanism_config = mechanisms.parse(ck, top.get("mechanisms"), ("mechanisms",), landmarks)
+    zone_names = tuple(z.name for z in zones)
+    channels = zone_names + mechanisms.channel_names(mechanism_config)
     samples = dataset(ck, top["dataset"]) if "dataset" in top else None
     expr = top.get("expression")
     if samples is not None and "expression" not in top:
@@ -84,6 +104,7 @@ def _sections(
         keyframes = parse_expression.still()
     else:
         mapping, poses, keyframes = parse_expression.expression(ck, expr, channels)
+        parse_expression.one_sided_zones(ck, poses, keyframes, zone_names, channels)
     envelopes = parse_expression.envelopes(ck, expr)
     source = parse_expression.source(ck, expr, base_dir)
     life = parse_expression.life(ck, expr)

@@ -126,6 +126,8 @@ head: {{asset: {asset}}}
 zones:
   brow_inner: {{shape: rectangle, x: [-0.02, 0.02], up: [0.02, 0.06], depth: [0.05, 0.11]}}
   mouth_corner_left: {{shape: rectangle, x: [0.02, 0.06], up: [-0.06, -0.02], depth: [0.03, 0.11]}}
+  mouth_corner_right:
+    {{shape: rectangle, x: [-0.06, -0.02], up: [-0.06, -0.02], depth: [0.03, 0.11]}}
 expression:
   mapping: {mapping}
   poses:
@@ -218,6 +220,8 @@ BOMB = 'a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]\n'
     f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join([f'*{chr(97 + i)}'] * 9)}]\n" for i in range(9)
 )
 BIG = "9" * 400
+LOOP = ": a symlink loop at '/"
+"""How a path through a symlink loop is refused, the same on Python 3.11 to 3.13."""
 HOSTILE = {
     "alias bomb": (BOMB, "values once aliases are expanded"),
     "non-UTF-8": (b"job: \xff\xfe\n", "1:6: <root>: not UTF-8 text (byte 0xff)"),
@@ -318,12 +322,15 @@ HOSTILE = {
         BASE.replace("keyframes: [{{time: 0, pose: neutral}}]", f"from: {'a' * 300}.facs"),
         "expression.from: cannot use",
     ),
-    "symlink loop in outputs.root": (BASE + "outputs: {{root: loop/x}}\n", "Symlink loop"),
-    "symlink loop in head.asset": (BASE.replace("asset: {asset}", "asset: loop"), "Symlink loop"),
-    "symlink loop in extends": ("extends: loop/x.yaml\n", "extends: cannot resolve"),
+    "symlink loop in outputs.root": (BASE + "outputs: {{root: loop/x}}\n", LOOP),
+    "symlink loop in head.asset": (BASE.replace("asset: {asset}", "asset: loop"), LOOP),
+    "symlink loop in extends": (
+        "extends: loop/x.yaml\n",
+        "extends: cannot resolve 'loop/x.yaml'" + LOOP,
+    ),
     "symlink loop in expression.from": (
         BASE.replace("keyframes: [{{time: 0, pose: neutral}}]", "from: loop/x.facs"),
-        "Symlink loop",
+        LOOP,
     ),
     "extends itself": ("extends: job.yaml\n", "extends: cycle or chain too long"),
     "deep .facs": (

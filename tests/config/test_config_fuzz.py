@@ -286,6 +286,170 @@ def test_fuzz_paths_cycles_and_traversal(tmp_path_factory, key, target):
     _check(tmp_path / "a.yaml")
 
 
+# --------------------------------------------------------------------------- issue 36's findings
+
+BASE_TEXT = (REPO / "configs" / "base.yaml").read_text().replace("../assets/head", str(HEAD_ASSET))
+KEYS = "expression: {keyframes: [{time: 0, pose: neutral}]}\n"
+ON_BASE = "extends: base.yaml\njob: x\n"
+"""A job on ``base.yaml`` (the shipped base with the head made absolute, or a mutant)."""
+OVERRIDE = ON_BASE + KEYS + "timeline: {fps: 10, frames: 29}\n"
+"""A job that replaces the base's whole timeline, as examples/blend.yaml does."""
+SEED_ZONES = (
+    ON_BASE
+    + (REPO / "configs" / "examples" / "seed_zones.yaml").read_text().split("job: seed_zones\n")[1]
+)
+
+
+def _base(old: str, new: str) -> str:
+    assert old in BASE_TEXT
+    return BASE_TEXT.replace(old, new)
+
+
+FINDINGS = {
+    # name: (job.yaml, base.yaml or None, file and text of the line the problem is at, problem)
+    "ibug with 5000 digits": (
+        ON_BASE
+        + KEYS
+        + f"mechanisms: {{muscles: {{mentalis: {{insertion: 'ibug:{'9' * 5000}'}}}}}}\n",
+        BASE_TEXT,
+        ("job.yaml", "mechanisms:"),
+        "mechanisms.muscles.mentalis.insertion: 'ibug:99",
+    ),
+    "a .facs import with atlas and a CSV option": (
+        ON_BASE + "expression: {from: x.facs, atlas: true, options: {head_pose: true}}\n",
+        BASE_TEXT,
+        ("job.yaml", "expression:"),
+        "expression.options.head_pose: unknown key 'head_pose' (allowed: none)",
+    ),
+    "an unknown option of a .facs import": (
+        ON_BASE + "expression: {from: x.facs, options: {bogus: 1}}\ntimeline: {frames: 2}\n",
+        BASE_TEXT,
+        ("job.yaml", "expression:"),
+        "expression.options.bogus: unknown key 'bogus'",
+    ),
+    "a 100 kB key": (
+        ON_BASE + KEYS + f"camera:\n  ? {'k' * 100_000}\n  : 1\n",
+        BASE_TEXT,
+        ("job.yaml", "  : 1"),
+        "camera.'kkkkkkkkkk",
+    ),
+    "a key with a line break": (
+        ON_BASE + KEYS + 'camera: {"a\\nb": 1}\n',
+        BASE_TEXT,
+        ("job.yaml", "camera:"),
+        "camera.'a\\nb': unknown key 'a\\nb'",
+    ),
+    "timeline.frames -5 in a base": (
+        OVERRIDE,
+        _base("frames: 24", "frames: -5"),
+        ("base.yaml", "timeline:"),
+        "timeline.frames: -5 is out of range [1, 50000]",
+    ),
+    "timeline.frames 1.5 in a base": (
+        OVERRIDE,
+        _base("frames: 24", "frames: 1.5"),
+        ("base.yaml", "timeline:"),
+        "timeline.frames: expected an integer, got 1.5",
+    ),
+    "timeline.frames 10**30 in a base": (
+        OVERRIDE,
+        _base("frames: 24", f"frames: {10**30}"),
+        ("base.yaml", "timeline:"),
+        "timeline.frames: expected a finite number within +-1e15",
+    ),
+    "timeline '24fps' in a base": (
+        OVERRIDE,
+        _base("timeline: {fps: 10, frames: 24}", "timeline: '24fps'"),
+        ("base.yaml", "timeline:"),
+        "timeline: expected a mapping, got a string",
+    ),
+    "head: null": (
+        ON_BASE + KEYS + "head: null\n",
+        BASE_TEXT,
+        ("job.yaml", "head:"),
+        "head: expected a mapping (asset, identity), got nothing",
+    ),
+    "atlas aus null": (
+        ON_BASE + "expression: {atlas: {aus: null}}\n",
+        BASE_TEXT,
+        ("job.yaml", "expression:"),
+        "expression.atlas.aus: expected a list of AU keys",
+    ),
+    "an AU key with a line break": (
+        ON_BASE
+        + 'expression: {poses: {p: {aus: {"AU12\\n": 0.5}}}, keyframes: [{time: 0, pose: p}]}\n',
+        BASE_TEXT,
+        ("job.yaml", "expression:"),
+        "expression.poses.p.aus.'AU12\\n': 'AU12\\n' is not an AU key",
+    ),
+    "a zone an AU still moves, deleted": (
+        SEED_ZONES,
+        "\n".join(
+            line for line in BASE_TEXT.splitlines() if "mouth_corner_right" not in line
+        ).replace("\n    {shape: triangle, points: [[-0.004", "\n  # ")
+        + "\n",
+        ("job.yaml", "    smile:"),
+        "expression.poses.smile: AU12 moves zone 'mouth_corner_left' (no muscle of it here) "
+        "and would move 'mouth_corner_right', which is not a zone",
+    ),
+    "zone group null": (
+        ON_BASE + KEYS + "zones: {brow_left: {group: null}}\n",
+        BASE_TEXT,
+        ("job.yaml", "zones:"),
+        "zones.brow_left.group: expected a name",
+    ),
+    "an unknown landmark": (
+        ON_BASE + KEYS + "mechanisms: {muscles: {mentalis: {insertion: 'landmark:nope'}}}\n",
+        BASE_TEXT,
+        ("job.yaml", "mechanisms:"),
+        "mechanisms.muscles.mentalis.insertion: the asset has no landmark 'nope'",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(FINDINGS))
+def test_fuzz_findings_are_one_line_errors_at_validation(tmp_path, name):
+    """Each is refused by ``config.load`` (before any rig is built), at the line that
+    wrote it, one short line."""
+    job, base, (file, line_text), needle = FINDINGS[name]
+    (tmp_path / "base.yaml").write_text(base)
+    (tmp_path / "job.yaml").write_text(job)
+    (tmp_path / "x.facs").write_text('{"12": 0.5}')
+    written = (tmp_path / file).read_text().splitlines()
+    line = next(i for i, text in enumerate(written, 1) if text.startswith(line_text))
+    with pytest.raises(ConfigError) as info:
+        _check_raising(tmp_path / "job.yaml")
+    found = info.value.problems
+    assert any(p.startswith(f"{tmp_path / file}:{line}:") and needle in p for p in found), found
+    assert all(PROBLEM.match(p) and len(p) < 600 for p in found), [p[:300] for p in found]
+
+
+def _check_raising(path: Path) -> None:
+    assert _check(path) is None, "accepted"
+    config.load(path)
+
+
+def test_fuzz_a_base_of_a_base_is_checked_where_a_job_overrides_it(tmp_path):
+    (tmp_path / "base.yaml").write_text(_base("frames: 24", "frames: -5"))
+    (tmp_path / "middle.yaml").write_text("extends: base.yaml\ntimeline: {fps: 12}\n")
+    (tmp_path / "job.yaml").write_text(
+        "extends: middle.yaml\njob: x\n" + KEYS + "timeline: {frames: 29}\n"
+    )
+    with pytest.raises(ConfigError) as info:
+        config.load(tmp_path / "job.yaml")
+    (problem,) = info.value.problems
+    assert problem.startswith(f"{tmp_path / 'base.yaml'}:") and "timeline.frames: -5" in problem
+
+
+def test_fuzz_a_valid_base_overridden_is_still_valid(tmp_path):
+    (tmp_path / "base.yaml").write_text(BASE_TEXT)
+    (tmp_path / "job.yaml").write_text(
+        OVERRIDE + "camera: {fov: 30}\nzones: {brow_left: {feather: 0.01}}\n"
+    )
+    cfg = config.load(tmp_path / "job.yaml")
+    assert cfg.n_frames == 29 and cfg.camera.fov == 30.0
+
+
 # --------------------------------------------------------------------------- imports
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -354,6 +518,10 @@ CLI_CASES = {
     "hinge landmark": JOB + "mechanisms: {{jaw: {{hinge: 'landmark:nope'}}}}\n",
     "deep import": "extends: {base}\njob: x\nexpression: {{from: deep.facs}}\n"
     "timeline: {{frames: 2}}\n",
+    "ibug digits": JOB
+    + f"mechanisms: {{{{muscles: {{{{mentalis: {{{{insertion: 'ibug:{'9' * 5000}'}}}}}}}}}}}}\n",
+    "facs option": "extends: {base}\njob: x\nexpression: {{from: x.facs, options: {{bogus: 1}}}}\n"
+    "timeline: {{frames: 2}}\n",
 }
 
 
@@ -362,6 +530,7 @@ def test_cli_refuses_hostile_configs_with_exit_2(tmp_path, name):
     path = tmp_path / "job.yaml"
     path.write_text(CLI_CASES[name].format(base=REPO / "configs" / "base.yaml"))
     (tmp_path / "deep.facs").write_text("[" * 100_000 + "]" * 100_000)
+    (tmp_path / "x.facs").write_text('{"12": 0.5}')
     done = subprocess.run(
         [sys.executable, "-m", "pipeline.app.cli", str(path), "--dry-run", "--quiet"],
         capture_output=True,

@@ -122,8 +122,9 @@ def spec_at(spec: Spec, path: tuple[str | int, ...]) -> Spec | None:
     """The spec of the value at ``path`` under ``spec`` (through sections, named entries,
     lists and an any_of's section or list), or None where nothing is declared."""
     for part in path:
-        if spec.kind == "any_of":
-            nested = [o for o in spec.options if o.kind in ("section", "list")]
+        if spec.kind == "any_of":  # a list index goes into its list form, a key its section
+            wanted = "list" if isinstance(part, int) else "section"
+            nested = [o for o in spec.options if o.kind == wanted]
             if not nested:
                 return None
             spec = nested[0]

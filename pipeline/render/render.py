@@ -13,9 +13,10 @@ renders the same pixels on every run on one machine.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -119,7 +120,8 @@ class Renderer:
         try:
             mi.set_variant(variant)
             self._mi = mi
-            self.scene = mi.load_dict(scene.scene_dict(mi, rig, camera, render))
+            with _one_thread():
+                self.scene = mi.load_dict(scene.scene_dict(mi, rig, camera, render))
         except Exception as exc:  # Mitsuba reports plugin/file problems as RuntimeError
             raise RenderError(f"building the Mitsuba scene failed: {exc}") from None
         self.params = mi.traverse(self.scene)
@@ -407,21 +409,28 @@ class Passes:
         )
 
 
-def _update_on_one_thread(params: Any) -> None:
-    """``params.update()`` with Dr.Jit's pool at one thread for its duration.
+@contextlib.contextmanager
+def _one_thread() -> Iterator[None]:
+    """Dr.Jit's pool (which runs Embree's BVH builds) at one thread for the duration.
 
-    Embree's BVH build on several threads is not repeatable: hit points moved in their last
-    bits, and an EXR's bytes changed, between two identical runs on 2 cores. On one thread
-    frames are byte-identical across runs, shards and executors (the render itself is
-    repeatable at any thread count); the build took no longer on one thread here."""
+    Embree's BVH build on several threads is not repeatable: hit points moved in their
+    last bits, and an EXR's bytes changed, between two identical runs on 2 cores. Every
+    build runs on one thread: the scene's first (``load_dict``), whose tree the updates
+    keep, and each update's. The build took no longer on one thread here."""
     import drjit as dr
 
     threads = dr.thread_count()
     dr.set_thread_count(1)
     try:
-        params.update()
+        yield
     finally:
         dr.set_thread_count(threads)
+
+
+def _update_on_one_thread(params: Any) -> None:
+    """``params.update()`` under ``_one_thread``."""
+    with _one_thread():
+        params.update()
 
 
 def barycentric(point: np.ndarray, corners: np.ndarray) -> np.ndarray:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 from pathlib import Path
 
 import drjit as dr
 import numpy as np
 import pytest
-from helpers import REPO, make_toy_asset, write_config
+from helpers import REPO, job_files, make_toy_asset, write_config
 
 from pipeline import config
 from pipeline.deform import deform
@@ -194,3 +196,35 @@ def test_per_frame_parameter_updates_and_unchanged_parts(toy):
     assert renderer._uploaded[render.scene.SKIN_POSITIONS] is uploaded
     assert brighter.rgba[..., :3].mean() > 1.2 * before.rgba[..., :3].mean()
     np.testing.assert_array_equal(brighter.rgba[..., 3], before.rgba[..., 3])
+
+
+RENDER_WITH_THREADS = """
+import sys
+import drjit as dr
+from pipeline.app.cli import main
+if sys.argv[1] != "default":
+    dr.set_thread_count(int(sys.argv[1]))
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def test_frames_are_byte_identical_across_processes_and_thread_counts(tmp_path):
+    """The real head's frame 19 (the smile easing out) changed one RGBA pixel from run to
+    run while the scene's first BVH was built on several threads."""
+    jobs = {}
+    for threads in ("1", "2", "default"):
+        out = tmp_path / threads
+        args = ["configs/happiness.yaml", "--frames", "19", "--resolution", "128x128"]
+        args += ["--spp", "8", "--output", str(out), "--quiet"]
+        run = subprocess.run(
+            [sys.executable, "-c", RENDER_WITH_THREADS, threads, *args],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+        )
+        assert run.returncode == 0, run.stderr
+        jobs[threads] = job_files(out / "happiness")
+    assert any(name.startswith("exr/") for name in jobs["1"])
+    for threads in ("2", "default"):
+        differ = sorted(name for name in jobs["1"] if jobs[threads].get(name) != jobs["1"][name])
+        assert not differ, f"{threads} threads: {differ}"

@@ -1,17 +1,38 @@
 #!/usr/bin/env bash
-# Check that the README's two commands work on a bare Debian 12: build a debootstrap
-# minbase bookworm root, add only python3, python3-venv, git and ca-certificates, clone
-# this repository's committed HEAD into it, and run `bash scripts/demo.sh` and
+# Check that the README's two commands work on a bare Debian: build a debootstrap
+# minbase root of the suite, add only python3, python3-venv, git and ca-certificates,
+# clone this repository's committed HEAD into it, and run `bash scripts/demo.sh` and
 # `bash scripts/test.sh` there as root in a clean environment. Prints the time of each
 # step; exits non-zero if any fails. Needs root, the Debian mirror and PyPI, ~3 GB disk.
 #
-#   bash scripts/check_fresh_debian.sh [ROOT]   # ROOT: where to build (default: a temp dir)
+#   bash scripts/check_fresh_debian.sh [--suite SUITE] [ROOT]
 #
+# SUITE: bookworm (Debian 12, Python 3.11; the default) or trixie (Debian 13, Python
+# 3.13). ROOT: where to build (default: a temp dir); a ROOT already built is reused if it
+# is of the same suite.
 # Environment: MIRROR (default http://deb.debian.org/debian); CA_BUNDLE, a CA file the
 # root must also trust (behind a TLS-intercepting proxy); KEEP_ROOT=1 keeps the root.
-# The same check as a container: see the Dockerfile (FROM debian:bookworm-slim).
+# The same check as a container: see the Dockerfile (FROM debian:$SUITE-slim).
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
+usage="usage: check_fresh_debian.sh [--suite bookworm|trixie] [ROOT]"
+suite=bookworm
+if [ "${1:-}" = --suite ] && [ $# -ge 2 ]; then
+    suite=$2
+    shift 2
+fi
+case $suite in
+bookworm) release="Debian 12" ;;
+trixie) release="Debian 13" ;;
+*)
+    echo "check_fresh_debian: unknown suite '$suite' (bookworm or trixie); $usage" >&2
+    exit 2
+    ;;
+esac
+if [ $# -gt 1 ] || [[ ${1:-} == -* ]]; then
+    echo "check_fresh_debian: $usage" >&2
+    exit 2
+fi
 if [ "$(id -u)" != 0 ]; then
     echo "check_fresh_debian: needs root (debootstrap, mount, chroot)" >&2
     exit 1
@@ -51,9 +72,9 @@ bootstrap() {
         apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq debootstrap
     fi
     if command -v debootstrap >/dev/null; then
-        debootstrap --variant=minbase bookworm "$root" "$mirror"
+        debootstrap --variant=minbase "$suite" "$root" "$mirror"
     else
-        mmdebstrap --variant=minbase bookworm "$root" "$mirror"
+        mmdebstrap --variant=minbase "$suite" "$root" "$mirror"
     fi
 }
 
@@ -69,7 +90,13 @@ readme_command() {  # readme_command SCRIPT: the README's `bash scripts/SCRIPT`
     in_root bash -c "cd /root/mimika && bash scripts/$1"
 }
 
-if [ ! -x "$root/usr/bin/apt-get" ]; then step "debootstrap minbase bookworm" bootstrap; fi
+if [ ! -x "$root/usr/bin/apt-get" ]; then
+    step "debootstrap minbase $suite" bootstrap
+elif ! grep -qx "VERSION_CODENAME=$suite" "$root/etc/os-release"; then
+    # A reused root of another suite would check the wrong release.
+    echo "check_fresh_debian: $root is not a $suite root; give another ROOT" >&2
+    exit 1
+fi
 mount -t proc proc "$root/proc"
 mount --bind /dev "$root/dev"
 mount --bind /dev/pts "$root/dev/pts"
@@ -80,4 +107,5 @@ step "bash scripts/demo.sh" readme_command demo.sh
 grep -a "run-pipeline: happiness: rendered" "$log" || true
 step "bash scripts/test.sh" readme_command test.sh
 tail -n 1 "$log"
-echo "check_fresh_debian: both README commands pass in a bare Debian 12 root ($root)"
+python=$(in_root python3 -c 'import platform; print(platform.python_version())')
+echo "check_fresh_debian: both README commands pass in a bare $release ($suite, Python $python) root ($root)"

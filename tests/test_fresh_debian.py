@@ -1,7 +1,7 @@
-"""The README's two commands in a bare Debian 12 root (scripts/check_fresh_debian.sh).
+"""The README's two commands in bare Debian 12 and 13 roots (scripts/check_fresh_debian.sh).
 
-Slow (about 10 minutes on 2 cores: debootstrap, the packages, the demo and the whole
-suite) and needs root and network: run with ``pytest -m slow tests/test_fresh_debian.py``.
+Slow (10 to 30 minutes a suite on 2 cores: debootstrap, the packages, the demo and the
+whole suite) and needs root and network: run with ``pytest -m slow tests/test_fresh_debian.py``.
 Behind a TLS-intercepting proxy, set CA_BUNDLE to the CA file the root must trust.
 """
 
@@ -23,11 +23,30 @@ SCRIPT = REPO / "scripts" / "check_fresh_debian.sh"
     not (shutil.which("debootstrap") or shutil.which("mmdebstrap") or shutil.which("apt-get")),
     reason="no debootstrap, mmdebstrap or apt-get to build a Debian root with",
 )
-def test_readme_commands_pass_in_a_bare_debian_12_root():
+@pytest.mark.parametrize(("suite", "python"), [("bookworm", "3.11"), ("trixie", "3.13")])
+def test_readme_commands_pass_in_a_bare_debian_root(suite: str, python: str):
     result = subprocess.run(
-        ["bash", str(SCRIPT)], capture_output=True, text=True, timeout=3600, cwd=REPO
+        ["bash", str(SCRIPT), "--suite", suite],
+        capture_output=True,
+        text=True,
+        timeout=3600,
+        cwd=REPO,
     )
     assert result.returncode == 0, result.stdout + result.stderr
-    for step in ("bash scripts/demo.sh ok", "bash scripts/test.sh ok"):
+    for step in (
+        f"debootstrap minbase {suite} ok",
+        "bash scripts/demo.sh ok",
+        "bash scripts/test.sh ok",
+    ):
         assert f"check_fresh_debian: {step} in" in result.stdout, result.stdout
     assert " passed" in result.stdout and " failed" not in result.stdout
+    assert f"({suite}, Python {python}." in result.stdout, result.stdout
+
+
+def test_an_unknown_suite_is_refused_before_anything_is_built():
+    result = subprocess.run(
+        ["bash", str(SCRIPT), "--suite", "sid"], capture_output=True, text=True, cwd=REPO
+    )
+    assert result.returncode == 2
+    assert result.stderr.startswith("check_fresh_debian: unknown suite 'sid'")
+    assert result.stderr.count("\n") == 1 and not result.stdout

@@ -163,6 +163,8 @@ def _mutate(data: dict, draw) -> tuple[dict, str | None]:
     data = copy.deepcopy(data)
     must_fail = None
     for _ in range(draw(st.integers(1, 3))):
+        if not data:  # a part of a config whose only section was deleted
+            break
         # A section first, then a place in it: the zones alone hold half of all places.
         top = draw(st.sampled_from(sorted(data) or ["job"]))
         paths = [p for p in _paths(data) if p and p[0] == top] or [("job",)]
@@ -542,3 +544,75 @@ def test_cli_refuses_hostile_configs_with_exit_2(tmp_path, name):
     assert done.returncode == 2, done.stderr[-2000:]
     assert lines and all(PROBLEM.match(line.removeprefix("run-pipeline: ")) for line in lines)
     assert "unexpected" not in done.stderr and "Traceback" not in done.stderr
+
+
+# --------------------------------------------------------------------------- bases, references
+
+BASE_DATA = yaml.safe_load(BASE_TEXT)
+JOBS_ON_BASE = {
+    p.name: p.read_text()
+    for p in SHIPPED
+    if p.parent.name == "configs" and p.read_text().count("extends: base.yaml") == 1
+} | {"override": OVERRIDE}
+"""Shipped jobs that extend ``base.yaml`` directly, and one that replaces the base's
+timeline: the base mutants are tried under each."""
+
+
+@settings(FUZZ, max_examples=200)
+@given(st.data())
+def test_fuzz_mutated_bases_are_checked_under_every_job(tmp_path_factory, data):
+    """A mutated ``base.yaml`` under a shipped job: refused in one line with its place,
+    and refused whenever the mutation breaks a declared rule, even where the job
+    replaces the mutated value (the base is checked before the merge hides it)."""
+    tmp_path = tmp_path_factory.mktemp("base")
+    # Half the cases under the overriding job, the rest spread over the shipped ones.
+    shipped = sorted(set(JOBS_ON_BASE) - {"override"})
+    name = "override" if data.draw(st.booleans()) else data.draw(st.sampled_from(shipped))
+    # Under the overriding job, mutate what it replaces: the case a merge would hide.
+    mutated = ("timeline",) if name == "override" else tuple(BASE_DATA)
+    part, must_fail = _mutate({k: BASE_DATA[k] for k in mutated}, data.draw)
+    mutant = {k: v for k, v in BASE_DATA.items() if k not in mutated} | part
+    job = JOBS_ON_BASE[name]
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    (tmp_path / "base.yaml").write_text(yaml.dump(mutant, Dumper=dumper, width=1_000_000))
+    (tmp_path / "job.yaml").write_text(job)
+    cfg = _check(tmp_path / "job.yaml")
+    if cfg is not None:
+        assert must_fail is None, f"accepted although the base has {must_fail}"
+
+
+def _references(data: dict) -> list[tuple[tuple, str]]:
+    """``(path, why)`` of every definition that another key of ``data`` names: poses a
+    keyframe uses, zones a pose's channels set."""
+    expression = data.get("expression") or {}
+    used_poses = {k.get("pose") for k in expression.get("keyframes") or [] if isinstance(k, dict)}
+    found = [
+        (("expression", "poses", name), f"keyframes use pose {name!r}")
+        for name in expression.get("poses") or {}
+        if name in used_poses and name != "neutral"
+    ]
+    for pose, spec in (expression.get("poses") or {}).items():
+        for channel in (spec or {}).get("channels") or {}:
+            if channel in (data.get("zones") or {}):
+                found.append((("zones", channel), f"pose {pose!r} sets zone {channel!r}"))
+    return found
+
+
+REFERENCES = [(name, *ref) for name, seed in sorted(SEEDS.items()) for ref in _references(seed)]
+
+
+def test_fuzz_the_shipped_configs_hold_cross_references():
+    assert REFERENCES, "no shipped config names a pose or zone defined elsewhere in it"
+
+
+@pytest.mark.parametrize(("name", "path", "why"), REFERENCES)
+def test_fuzz_deleting_what_another_key_names_is_refused(tmp_path, name, path, why):
+    """Deleting a definition that something else names is an error at the place of the
+    name: a keyframe's pose, a pose's zone channel."""
+    mutant = copy.deepcopy(SEEDS[name])
+    del _get(mutant, path[:-1])[path[-1]]
+    with pytest.raises(ConfigError) as caught:
+        config.load(_write(tmp_path, mutant))
+    problems = caught.value.problems
+    assert all(PROBLEM.match(p) for p in problems), problems
+    assert any(repr(path[-1]) in p or path[-1] in p for p in problems), (why, problems)

@@ -106,6 +106,7 @@ step "git clone $(git -C "$repo" rev-parse --short HEAD)" git clone -q "$repo" "
 step "bash scripts/demo.sh" readme_command demo.sh
 grep -a "run-pipeline: happiness: rendered" "$log" || true
 step "bash scripts/test.sh" readme_command test.sh
+grep -a "^SKIPPED" "$log" || true  # what a bare root cannot test, with pytest's reason
 tail -n 1 "$log"
 python=$(in_root python3 -c 'import platform; print(platform.python_version())')
 echo "check_fresh_debian: both README commands pass in a bare $release ($suite, Python $python) root ($root)"

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import errno
 import os
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ import yaml
 
 from pipeline.config.messages import KeyPath, Mark, dotted, kind
 from pipeline.errors import ConfigError, excerpt
+from pipeline.files import UnreadableText, line_col, read_text_bounded
 
 MAX_CONFIG_BYTES = 2 << 20
 """A config file is at most 2 MiB; the shipped ones are a few kB."""
@@ -84,46 +84,31 @@ class _Loader(yaml.composer.Composer, *_PARSER, yaml.resolver.Resolver):  # type
             self._depth -= 1
 
 
-def _line_col(text: str, index: int) -> tuple[int, int]:
-    line = text.count("\n", 0, index) + 1
-    return line, index - (text.rfind("\n", 0, index) + 1) + 1
-
-
 def _read_config(path: Path, where: str) -> str:
     """The text of one config file, refused with a position if it is not small UTF-8 text."""
     try:
-        if not stat.S_ISREG(path.stat().st_mode):  # a FIFO or a device would block or never end
-            raise OSError(0, "not a regular file")
-        with path.open("rb") as stream:
-            raw = stream.read(MAX_CONFIG_BYTES + 1)
-    except FileNotFoundError:
-        raise ConfigError([f"{where}: config file not found: {excerpt(str(path))}"]) from None
-    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise ConfigError([f"{where}: cannot read config {excerpt(str(path))}: {reason}"]) from None
-    source = str(path)
-    if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(
-            [f"{source}:1:1: <root>: file is larger than {MAX_CONFIG_BYTES >> 20} MiB"]
-        )
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line, col = _line_col(raw.decode("latin-1"), exc.start)
-        byte = raw[exc.start]
-        raise ConfigError(
-            [f"{source}:{line}:{col}: <root>: not UTF-8 text (byte 0x{byte:02x})"]
-        ) from None
-    if "\0" in text:
-        line, col = _line_col(text, text.index("\0"))
-        raise ConfigError([f"{source}:{line}:{col}: <root>: NUL byte in the file"])
-    return text
+        return read_text_bounded(path, MAX_CONFIG_BYTES)
+    except UnreadableText as exc:
+        source = str(path)
+        if exc.problem == "missing":
+            problem = f"{where}: config file not found: {excerpt(source)}"
+        elif exc.problem == "unreadable":
+            problem = f"{where}: cannot read config {excerpt(source)}: {exc.reason}"
+        elif exc.problem == "too large":
+            problem = f"{source}:1:1: <root>: file is larger than {MAX_CONFIG_BYTES >> 20} MiB"
+        elif exc.problem == "not UTF-8":
+            problem = (
+                f"{source}:{exc.line}:{exc.col}: <root>: not UTF-8 text (byte 0x{exc.byte:02x})"
+            )
+        else:
+            problem = f"{source}:{exc.line}:{exc.col}: <root>: NUL byte in the file"
+        raise ConfigError([problem]) from None
 
 
 def _yaml_problem(exc: yaml.YAMLError, text: str, source: str) -> str:
     """One ``file:line:col: ...`` line for a parser error (PyYAML's or libyaml's)."""
     if isinstance(exc, yaml.reader.ReaderError):  # a control character: an index, no mark
-        line, col = _line_col(text, exc.position)
+        line, col = line_col(text, exc.position)
         char = exc.character if isinstance(exc.character, str) else chr(exc.character)
         return f"{source}:{line}:{col}: malformed YAML: {exc.reason} ({char!r})"
     mark = getattr(exc, "problem_mark", None)

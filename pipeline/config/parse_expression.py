@@ -268,7 +268,7 @@ def source(ck: Checker, value: Any, base_dir: Path) -> ExpressionSource | None:
 
         try:
             track = importers.load_track(resolved, modelled=facs.AU_NUMBERS, **options)
-        except (importers.TrackFileError, ValueError) as exc:
+        except ValueError as exc:  # a TrackFileError, or an option the importer refuses
             ck.fail(path, str(exc))
     return ExpressionSource(str(resolved), options, where=ck.where(path), track=track)
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.motion import facs, importers, timeline
+from pipeline.motion import facs, timeline, tracks
 from pipeline.motion.records import Envelope, Keyframe
 
 
@@ -79,13 +79,13 @@ def evaluate(
 
 
 def from_track(
-    track: importers.AUTrack, channel_names: Sequence[str], n_frames: int, fps: float, emotion: str
+    track: tracks.AUTrack, channel_names: Sequence[str], n_frames: int, fps: float, emotion: str
 ) -> Expression:
     """An imported AU track resampled to the job's frames, mapped like keyframed AUs."""
     times = timeline.frame_times(n_frames, fps)
     keep = [i for i, key in enumerate(track.keys) if _is_au(key)]
     au_keys = tuple(str(facs.parse_au(track.keys[i])) for i in keep)
-    au_values = np.clip(importers.resample(track, times)[:, keep], 0.0, 1.0).astype(np.float64)
+    au_values = np.clip(tracks.resample(track, times)[:, keep], 0.0, 1.0).astype(np.float64)
     matrix = facs.au_matrix([facs.parse_au(au) for au in au_keys], channel_names)
     factors = np.clip(au_values @ matrix, 0.0, 1.0).astype(np.float32)
     return Expression(au_keys, au_values.astype(np.float32), factors, (emotion,) * n_frames)

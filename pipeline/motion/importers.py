@@ -13,9 +13,7 @@ Formats (one module each)::
 Nothing here knows the rig: the caller passes ``modelled`` (the AU numbers the rig can
 show) and gets a warning for every key it had to drop, never an exception. Only a file
 that cannot be read as its format at all raises ``TrackFileError`` (a ``ValueError``) as
-``path:line: reason``. ``AUTrack``, ``TrackFileError`` and ``resample`` are
-``pipeline.motion.tracks``'s, named here for the callers of ``load_track``.
-"""
+``path:line: reason``; ``AUTrack`` and ``TrackFileError`` live in ``pipeline.motion.tracks``."""
 
 from __future__ import annotations
 
@@ -30,9 +28,7 @@ from pipeline.motion.livelink import load_live_link_csv
 from pipeline.motion.mediapipe import load_mediapipe_csv, load_mediapipe_json
 from pipeline.motion.openface import load_openface_csv
 from pipeline.motion.trackfile import header_names, no_options
-from pipeline.motion.tracks import AUTrack, TrackFileError, resample
-
-__all__ = ["IMPORTERS", "AUTrack", "TrackFileError", "load_csv", "load_track", "resample"]
+from pipeline.motion.tracks import AUTrack, TrackFileError
 
 _LIVE_LINK_OPTIONS = ("head_pose", "full_angle_deg", "source_fps")
 

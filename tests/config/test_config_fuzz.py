@@ -31,7 +31,7 @@ from hypothesis import strategies as st
 
 from pipeline import config
 from pipeline.errors import ConfigError
-from pipeline.motion import importers
+from pipeline.motion import importers, tracks
 
 SHIPPED = sorted((REPO / "configs").glob("*.yaml")) + sorted(
     (REPO / "configs" / "examples").glob("*.yaml")
@@ -464,7 +464,7 @@ def _load_import(path: Path) -> None:
     try:
         options = {"clip_seconds": 2.0} if path.suffix == ".fani" else {}
         importers.load_track(path, **options)
-    except importers.TrackFileError as exc:
+    except tracks.TrackFileError as exc:
         message = str(exc)
         assert message.startswith(f"{path}:") and "\n" not in message, message[:300]
         assert len(message) < 600, message[:300]

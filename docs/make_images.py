@@ -218,7 +218,7 @@ def main() -> None:
         cases = [("base head", identity.BASE)] + [
             (f"{name} {value:+.0f}", dataclasses.replace(identity.BASE, **{name: value}))
             for name in identity.SHAPE_FIELDS
-            for value in ((1.0,) if name == "age" else (-1.0, 1.0))
+            for value in ((1.0,) if name == "sag" else (-1.0, 1.0))
         ]
         images = [
             render_frames(cfg, identity.apply(base, person), clay, variant, [0])[0]
@@ -230,7 +230,7 @@ def main() -> None:
             [name for name, _ in cases],
             columns=7,
             max_width=full_width(7, args.panel),
-            title=f"identity shape fields at -1 and +1 (age at 1), neutral, clay, "
+            title=f"identity shape fields at -1 and +1 (sag at 1), neutral, clay, "
             f"{args.panel}x{args.panel}, {args.spp} spp",
         )
         print(f"wrote {args.out / 'identity_fields.jpg'}")

@@ -1,4 +1,4 @@
-"""Command line: ``python -m pipeline.assets {build,preview,wrinkles}``."""
+"""Command line: ``python -m pipeline.assets {build,preview,wrinkles,people}``."""
 
 from __future__ import annotations
 
@@ -15,6 +15,9 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--quiet", action="store_true")
     w = sub.add_parser("wrinkles", help="bake wrinkles.npz from the asset's skin and landmarks")
     w.add_argument("--asset", type=Path, default=Path("assets/head"))
+    m = sub.add_parser("people", help="register MakeHuman's hm08 head and bake people.npz")
+    m.add_argument("--anny", type=Path, required=True, help="the anny wheel or its folder")
+    m.add_argument("--asset", type=Path, default=Path("assets/head"))
     p = sub.add_parser("preview", help="render self-check images with Mitsuba 3")
     p.add_argument("--asset", type=Path, default=Path("assets/head"))
     p.add_argument("--out", type=Path, default=Path("outputs/asset-preview"))
@@ -30,6 +33,10 @@ def main(argv: list[str] | None = None) -> int:
         from .wrinkles import bake_asset
 
         print(bake_asset(args.asset))
+    elif args.cmd == "people":
+        from .people import bake
+
+        print(bake(args.asset, args.anny))
     else:
         from .preview import write_previews
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import sculpt
+from . import mesh, sculpt
 from .params import HeadParams
 
 Array = np.ndarray
@@ -35,41 +35,6 @@ def triangle_frames(a: Array, b: Array, c: Array) -> Array:
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
     e2 = np.cross(n, e1)
     return np.stack([e1, e2, n], axis=-1)
-
-
-def _closest_on_triangles(p: Array, a: Array, b: Array, c: Array) -> tuple[Array, Array]:
-    """Closest points on triangles (rows) to ``p`` and their barycentric coordinates
-    (Ericson's region test, vectorised)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    den = np.where(np.abs(va + vb + vc) > 1e-30, va + vb + vc, 1e-30)
-    v = vb / den
-    w = vc / den
-    bary = np.stack([1.0 - v - w, v, w], axis=1)
-    # Points outside the triangle: clamp to the nearest corner or edge.
-    out = (bary < 0).any(axis=1)
-    for k in np.flatnonzero(out):
-        best, best_d = None, np.inf
-        tri = (a[k], b[k], c[k])
-        for i, j in ((0, 1), (1, 2), (2, 0)):
-            e = tri[j] - tri[i]
-            t = np.clip(np.dot(p[k] - tri[i], e) / max(np.dot(e, e), 1e-30), 0.0, 1.0)
-            q = tri[i] + t * e
-            d = np.linalg.norm(p[k] - q)
-            if d < best_d:
-                bb = np.zeros(3)
-                bb[i], bb[j] = 1.0 - t, t
-                best, best_d = bb, d
-        bary[k] = best
-    point = bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:3] * c
-    return point, bary
 
 
 def margin_line(v: Array, n: Array, hp: HeadParams, side: int, upper: bool) -> tuple[Array, Array]:
@@ -126,7 +91,7 @@ def _bind_roots(
     best_p, best_b, best_t = None, None, None
     for j in range(near.shape[1]):
         tri = skin_f[near[:, j]]
-        pt, bc = _closest_on_triangles(
+        pt, bc = mesh.closest_on_triangles(
             roots, skin_v[tri[:, 0]], skin_v[tri[:, 1]], skin_v[tri[:, 2]]
         )
         d = np.linalg.norm(pt - roots, axis=1)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import fast_simplification
 import numpy as np
-from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse import coo_matrix, csr_matrix, diags, identity
 from scipy.sparse.csgraph import connected_components
 from skimage.measure import marching_cubes
 
@@ -253,6 +253,95 @@ def vertex_normals(positions: Array, faces: Array) -> Array:
         np.add.at(out, faces[:, i], fn * ang[:, None])
     out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-20)
     return out.astype(np.float32)
+
+
+def closest_on_triangles(p: Array, a: Array, b: Array, c: Array) -> tuple[Array, Array]:
+    """Closest points on triangles ``(a, b, c)`` (row by row) to points ``p``, and their
+    barycentric coordinates ``(N, 3)`` (Ericson, Real-Time Collision Detection 5.1.5:
+    the Voronoi region of a corner, then of an edge, else the face; vectorised)."""
+    ab, ac = b - a, c - a
+    ap, bp, cp = p - a, p - b, p - c
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    den = va + vb + vc
+    den = np.where(np.abs(den) > 1e-30, den, 1e-30)
+    bary = np.stack([1.0 - (vb + vc) / den, vb / den, vc / den], axis=1)
+    zero, one = np.zeros(len(p)), np.ones(len(p))
+
+    def region(mask: Array, *coords: Array) -> None:
+        bary[mask] = np.stack(coords, axis=1)[mask]
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # Edges first: the corner regions below take precedence where both hold.
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        region((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1.0 - t, t)
+        t = d2 / (d2 - d6)
+        region((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1.0 - t, zero, t)
+        t = d1 / (d1 - d3)
+        region((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1.0 - t, t, zero)
+    region((d6 >= 0) & (d5 <= d6), zero, zero, one)
+    region((d3 >= 0) & (d4 <= d3), zero, one, zero)
+    region((d1 <= 0) & (d2 <= 0), one, zero, zero)
+    point = bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:3] * c
+    return point, bary
+
+
+def closest_points(
+    positions: Array,
+    faces: Array,
+    points: Array,
+    normals: Array | None = None,
+    candidates: int = 24,
+    min_cos: float = 0.3,
+) -> tuple[Array, Array, Array, Array]:
+    """The closest point of a mesh to each of ``points``, among the ``candidates`` faces
+    whose centroids are nearest. With ``normals`` (unit, one per point) a face turned more
+    than ``arccos(min_cos)`` away from the point's normal is taken only if no other is
+    near (compatible-normal matching: the inside of a lip never stands for its outside).
+
+    Returns
+    -------
+    point : (N, 3) float64, distance : (N,) float64, face : (N,) int64, bary : (N, 3) float64
+    """
+    from scipy.spatial import cKDTree
+
+    v = np.asarray(positions, np.float64)
+    f = np.asarray(faces, np.int64)
+    q = np.asarray(points, np.float64)
+    k = min(candidates, len(f))
+    _, near = cKDTree(v[f].mean(axis=1)).query(q, k=k)
+    near = near.reshape(len(q), k)
+    flat = near.ravel()
+    rep = np.repeat(q, k, axis=0)
+    pt, bary = closest_on_triangles(rep, v[f[flat, 0]], v[f[flat, 1]], v[f[flat, 2]])
+    dist = np.linalg.norm(pt - rep, axis=1).reshape(len(q), k)
+    cost = dist
+    if normals is not None:
+        fn = face_normals(v, f)[flat].astype(np.float64)
+        cos = np.einsum("ij,ij->i", fn, np.repeat(normals, k, axis=0)).reshape(len(q), k)
+        cost = dist + np.where(cos > min_cos, 0.0, 1.0)  # 1 m: beyond any real match
+    best = np.argmin(cost, axis=1)
+    rows = np.arange(len(q)) * k + best
+    return pt[rows], dist[np.arange(len(q)), best], flat[rows], bary[rows]
+
+
+def welded_averaging(positions: Array, faces: Array) -> tuple[csr_matrix, Array]:
+    """Neighbour averaging on the mesh with coincident vertices (UV seam copies) welded:
+    ``(step, weld)``, ``step`` the row-normalised ``(W, W)`` adjacency plus identity of
+    the ``W`` welded vertices and ``weld (V,)`` each vertex's welded index."""
+    p = np.asarray(positions, np.float64)
+    _, weld = np.unique(np.round(p, 7), axis=0, return_inverse=True)
+    weld = weld.ravel()
+    n = int(weld.max()) + 1
+    f = weld[np.asarray(faces, np.int64)]
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    adjacency = coo_matrix((np.ones(len(rows)), (rows, cols)), (n, n)).tocsr() > 0
+    adjacency = adjacency.astype(np.float64) + identity(n, format="csr")
+    step = diags(1.0 / np.asarray(adjacency.sum(1)).ravel()) @ adjacency
+    return step.tocsr(), weld
 
 
 def interior_edges(faces: Array) -> tuple[Array, Array]:

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
 from pipeline.config.checker import Checker, is_file
-from pipeline.config.messages import KeyPath
-from pipeline.config.person import Identity
+from pipeline.config.messages import KeyPath, hint
+from pipeline.config.person import ANCESTRIES, Identity
 from pipeline.config.sections import CONFIG, IDENTITY, ZONE
 from pipeline.config.spec import keys_of
 from pipeline.config.types import ZoneConfig, default_head
@@ -31,7 +32,7 @@ def head(ck: Checker, value: Any, base_dir: Path) -> tuple[str, Identity]:
         )
     spec = ck.section(HEAD, value, ("head",))
     asset = _asset(ck, spec["asset"], base_dir) if "asset" in spec else str(default_head())
-    return asset, identity(ck, spec.get("identity"), ("head", "identity"))
+    return asset, identity(ck, spec.get("identity"), ("head", "identity"), asset)
 
 
 def _asset(ck: Checker, value: Any, base_dir: Path) -> str:
@@ -62,17 +63,84 @@ def landmark_names(asset: str) -> frozenset[str] | None:
     return frozenset(named) if isinstance(named, dict) else None
 
 
-def identity(ck: Checker, value: Any, path: KeyPath) -> Identity:
-    """``head.identity``: a seed (None: the base head) and the fields written explicitly."""
+def identity(ck: Checker, value: Any, path: KeyPath, asset: str = "") -> Identity:
+    """``head.identity``: a seed (None: the base head), the fields written explicitly (the
+    ancestry weights scaled to sum 1) and the local targets, named as the asset's
+    ``people.npz`` names them."""
     spec = ck.section(IDENTITY, value, path)
     seed = ck.get(IDENTITY, spec, "seed", path) if "seed" in spec else None
     fields = []
     for key in spec:
-        if key != "seed" and key in keys_of(IDENTITY):
+        if key not in ("seed", "ancestry", "targets") and key in keys_of(IDENTITY):
             number = ck.get(IDENTITY, spec, key, path)
             if number is not None:
                 fields.append((key, number))
-    return Identity(seed, tuple(fields))
+    if "ancestry" in spec:
+        fields += _ancestry(ck, spec["ancestry"], path + ("ancestry",))
+    targets = (
+        _targets(ck, spec.get("targets"), path + ("targets",), asset) if "targets" in spec else ()
+    )
+    return Identity(seed, tuple(fields), targets)
+
+
+def _ancestry(ck: Checker, value: Any, path: KeyPath) -> list[tuple[str, float]]:
+    """``identity.ancestry``: every ancestry's weight, scaled to sum 1."""
+    section = (IDENTITY.fields or {})["ancestry"]
+    spec = ck.section(section, value, path)
+    weights = {
+        name: ck.get(section, spec, name, path) if name in spec else 0.0 for name in ANCESTRIES
+    }
+    if any(w is None for w in weights.values()):
+        return []
+    total = sum(weights.values())
+    if total <= 0.0:
+        ck.fail(path, "the ancestry weights sum to 0; give at least one a weight above 0")
+        return []
+    return [(name, w / total) for name, w in weights.items()]
+
+
+def _targets(ck: Checker, value: Any, path: KeyPath, asset: str) -> tuple[tuple[str, float], ...]:
+    """``identity.targets``: name -> weight, each name one of the asset's."""
+    item = (IDENTITY.fields or {})["targets"].item
+    known = people_targets(asset) if asset else None
+    out = []
+    for name, weight in ck.mapping(value, path).items():
+        if known is not None and name not in known:
+            extra = hint(str(name), sorted(known)) or ""
+            where = "has no people.npz" if not known else "has no such target"
+            ck.fail(
+                path + (name,), f"unknown target {excerpt(str(name))}: the asset {where}{extra}"
+            )
+            continue
+        checked = ck.check(item, weight, path + (name,))
+        if checked is not None:
+            out.append((str(name), float(checked)))
+    return tuple(sorted(out))
+
+
+def people_targets(asset: str) -> frozenset[str] | None:
+    """The local target names of the asset folder's ``people.npz`` (empty without one),
+    or None where they cannot be known (no asset, an unreadable file)."""
+    path = Path(asset) / "people.npz"
+    if not is_file(Path(asset) / "asset.json"):
+        return None
+    if not is_file(path):
+        return frozenset()
+    try:
+        with zipfile.ZipFile(path) as archive:
+            member = archive.read("targets.npy")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+    # A 1-D uint8 .npy (version 1): 10 bytes, then the header, then the raw bytes.
+    if not member.startswith(b"\x93NUMPY\x01") or len(member) < 10:
+        return None
+    start = 10 + int.from_bytes(member[8:10], "little")
+    names = member[start:].decode(errors="replace").split("\n")
+    return frozenset(n for n in names if not _macro(n))
+
+
+def _macro(name: str) -> bool:
+    return name.startswith(("universal-", *(f"{r}-" for r in ANCESTRIES)))
 
 
 def zones(ck: Checker, value: Any) -> tuple[ZoneConfig, ...]:

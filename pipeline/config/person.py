@@ -1,6 +1,7 @@
 """``head.identity``: a person's parameters, their ranges and defaults (the base head),
 and the config's choice of person (a seed plus explicit fields). Sampling a person
-from a seed and applying it to the head is ``pipeline.face.identity``'s."""
+from a seed and applying it to the head is ``pipeline.face.identity``'s; the MakeHuman
+macros and targets are blended by ``pipeline.face.people``."""
 
 from __future__ import annotations
 
@@ -12,11 +13,24 @@ def _param(default: float, lo: float, hi: float, doc: str) -> float:
     return field(default=default, metadata={"range": (lo, hi), "doc": doc})
 
 
+ANCESTRIES = ("african", "asian", "caucasian")
+"""MakeHuman's ancestry macros; a person's weights of them sum to 1."""
+
+
 @dataclass(frozen=True)
 class IdentityParams:
-    """One person: shape amounts (0 = base head) and pigment concentrations (the
-    defaults reproduce the asset's own colours). Units: ``pipeline.face.identity``."""
+    """One person: MakeHuman macros (sex, age, ancestry, muscle, weight) and local
+    targets, today's fine shape amounts on top (0 = base head), and pigment
+    concentrations (the defaults reproduce the asset's own head and colours). Units:
+    ``pipeline.face.identity`` and ``pipeline.face.people``."""
 
+    sex: float = _param(1.0, 0.0, 1.0, "0 female to 1 male (MakeHuman's gender macro)")
+    age: float = _param(25.0, 18.0, 90.0, "years (MakeHuman's age knots 25 and 90; 11 below)")
+    african: float = _param(0.0, 0.0, 1.0, "ancestry weight (the three sum to 1)")
+    asian: float = _param(0.0, 0.0, 1.0, "ancestry weight (the three sum to 1)")
+    caucasian: float = _param(1.0, 0.0, 1.0, "ancestry weight (the three sum to 1)")
+    muscle: float = _param(0.5, 0.0, 1.0, "0 slight, 0.5 average, 1 muscular")
+    weight: float = _param(0.5, 0.0, 1.0, "0 thin, 0.5 average, 1 heavy")
     face_width: float = _param(0.0, -1.0, 1.0, "wider (+) or narrower (-) face")
     face_length: float = _param(0.0, -1.0, 1.0, "longer (+) or shorter (-) lower face")
     jaw_width: float = _param(0.0, -1.0, 1.0, "wider (+) or narrower (-) gonial angles")
@@ -27,7 +41,7 @@ class IdentityParams:
     lip_fullness: float = _param(0.0, -1.0, 1.0, "fuller (+) or thinner (-) lips")
     eye_spacing: float = _param(0.0, -1.0, 1.0, "wider-set (+) or closer (-) eyes")
     cheek_fat: float = _param(0.0, -1.0, 1.0, "fuller (+) or hollower (-) cheeks")
-    age: float = _param(0.0, 0.0, 1.0, "age-related sag, 0 none to 1 strong")
+    sag: float = _param(0.0, 0.0, 1.0, "age-related sag, 0 none to 1 strong")
     melanin: float = _param(0.046, 0.005, 0.5, "epidermal melanin volume fraction")
     haemoglobin: float = _param(0.020, 0.002, 0.1, "dermal blood volume fraction")
     iris_eumelanin: float = _param(0.55, 0.0, 4.0, "iris eumelanin: 0 blue, 0.5 and up brown")
@@ -35,13 +49,26 @@ class IdentityParams:
     hair_eumelanin: float = _param(5.4, 0.0, 10.0, "hair eumelanin: 0.25 blond, 8 black")
     hair_pheomelanin: float = _param(0.22, 0.0, 4.0, "hair pheomelanin: red, auburn")
     hair_grey: float = _param(0.0, 0.0, 1.0, "share of unpigmented (white) hairs")
+    targets: tuple[tuple[str, float], ...] = ()
+    """MakeHuman local targets by name (``nose-scale-horiz-incr``), each weight in [0, 1],
+    sorted by name; the names are the asset's ``people.npz`` ``targets``."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
+            if "range" not in f.metadata:
+                continue
             lo, hi = f.metadata["range"]
             value = getattr(self, f.name)
             if not lo <= value <= hi:
                 raise ValueError(f"identity.{f.name}: {value} is out of range [{lo}, {hi}]")
+        total = sum(getattr(self, name) for name in ANCESTRIES)
+        if abs(total - 1.0) > 1e-6:
+            raise ValueError(f"identity.ancestry: the weights sum to {total:g}, not 1")
+        for name, value in self.targets:
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"identity.targets.{name}: {value} is out of range [0, 1]")
+        if list(self.targets) != sorted(dict(self.targets).items()):
+            raise ValueError("identity.targets: expected unique names in sorted order")
 
     @property
     def is_base(self) -> bool:
@@ -63,21 +90,27 @@ SHAPE_FIELDS = (
     "lip_fullness",
     "eye_spacing",
     "cheek_fat",
-    "age",
+    "sag",
 )
 
 
+MACRO_FIELDS = ("sex", "age", *ANCESTRIES, "muscle", "weight")
+"""The fields ``pipeline.face.people`` blends MakeHuman's macro targets by."""
+
+
 def ranges() -> dict[str, tuple[float, float, str]]:
-    """``field -> (lo, hi, doc)`` of every ``IdentityParams`` field."""
+    """``field -> (lo, hi, doc)`` of every numeric ``IdentityParams`` field."""
     fields = dataclasses.fields(IdentityParams)
-    return {f.name: (*f.metadata["range"], f.metadata["doc"]) for f in fields}
+    return {f.name: (*f.metadata["range"], f.metadata["doc"]) for f in fields if f.metadata}
 
 
 @dataclass(frozen=True)
 class Identity:
     """The person a job renders: sampled from ``seed`` (None: the base head), then the
-    ``fields`` written explicitly replace the sampled values
-    (``pipeline.face.identity.resolve`` makes the ``IdentityParams``)."""
+    ``fields`` written explicitly replace the sampled values and ``targets`` the sampled
+    targets of those names (``pipeline.face.identity.resolve`` makes the
+    ``IdentityParams``)."""
 
     seed: int | None = None
     fields: tuple[tuple[str, float], ...] = ()
+    targets: tuple[tuple[str, float], ...] = ()

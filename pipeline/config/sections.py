@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 
 from pipeline.config import mechanisms
-from pipeline.config.person import ranges
+from pipeline.config.person import ANCESTRIES, ranges
 from pipeline.config.spec import (
     NAME_PATTERN,
     Spec,
@@ -324,7 +324,21 @@ IDENTITY = section(
     "a person on the head asset (pipeline/face/identity.py): a seed samples every field, "
     "explicit fields override it; without it, the asset's own head",
     seed=integer(0, MAX_SEED, doc="samples a person (identity.from_seed)"),
-    **{name: number(lo, hi, doc=doc) for name, (lo, hi, doc) in ranges().items()},
+    ancestry=section(
+        "MakeHuman's ancestry weights, scaled to sum 1 (keys left out are 0)",
+        **{name: number(0.0, None, doc=f"{name} weight") for name in ANCESTRIES},
+    ),
+    targets=entries(
+        number(0.0, 1.0),
+        "MakeHuman local targets by name (nose-scale-horiz-incr: 0.4), weights in [0, 1]; "
+        "the names are the asset's people.npz targets",
+        pattern="^[a-z0-9][a-z0-9-]*$",
+    ),
+    **{
+        name: number(lo, hi, doc=doc)
+        for name, (lo, hi, doc) in ranges().items()
+        if name not in ANCESTRIES
+    },
 )
 CONFIG = section(
     "a Mimika job (pipeline/config/__init__.py)",

@@ -19,41 +19,64 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from pipeline.assets.sdf import mirror, smoothstep
-from pipeline.config.person import BASE, SHAPE_FIELDS, Identity, IdentityParams
+from pipeline.config.person import ANCESTRIES, BASE, SHAPE_FIELDS, Identity, IdentityParams
+from pipeline.config.types import default_head
 from pipeline.errors import AssetError
-from pipeline.face import attach
+from pipeline.face import attach, people
 from pipeline.face.records import Rig, eye_geometry, frozen
 
 
-def from_seed(seed: int) -> IdentityParams:
+def from_seed(seed: int, target_names: Iterable[str] | None = None) -> IdentityParams:
     """A person sampled from ``seed`` (the same seed gives the same person).
 
-    Shape amounts are normal with standard deviation 0.55, clipped to [-1, 1]; age is
-    uniform. Melanin runs over 0.012-0.43 (very light to very dark skin) as
-    ``exp(log 0.012 + (log 0.43 - log 0.012) u^0.6)`` for uniform ``u``: about even in
-    lightness (log-uniform would give mostly light skin), median 0.13. Blood is uniform
-    over 0.008-0.045. Hair and iris pigment follow the skin's: darker skin gets
-    dark hair and brown eyes, light skin any hair from blond to black, red now and then,
-    and blue to brown eyes; hair greys with age past 0.65.
+    Sex is a woman (0-0.15) or a man (0.85-1) at even odds; age uniform over 18-80
+    years; one ancestry dominates (0.6-1, at even odds) and the other two share the
+    rest; muscle and weight normal about average (sd 0.15 and 0.18). Local targets
+    (``sample_targets``) come from ``target_names``, the packaged head's without them.
+    Today's fine shape amounts are normal with sd 0.3, and a woman's brow ridge sits 0.3
+    lower, a man's 0.3 higher; sag grows with age past 35.
+
+    Pigments follow ancestry: melanin is log-uniform within the ancestry's span
+    (:data:`MELANIN_SPAN`), mixed by its weights in log space. Hair and iris pigment
+    follow the skin's: darker skin gets dark hair and brown eyes, light skin any hair from
+    blond to black, red now and then, and blue to brown eyes; hair greys past 45 years.
     """
-    rng = np.random.default_rng([int(seed), 0x1DE47])
-    shape = {name: float(np.clip(rng.normal(0.0, 0.55), -1.0, 1.0)) for name in SHAPE_FIELDS}
-    shape["age"] = float(rng.uniform(0.0, 1.0))
-    melanin = float(np.exp(np.log(0.012) + np.log(0.43 / 0.012) * rng.uniform() ** 0.6))
+    rng = np.random.default_rng([int(seed), 0x1DE47, 2])
+    woman = rng.random() < 0.5
+    sex = float(rng.uniform(0.0, 0.15) if woman else rng.uniform(0.85, 1.0))
+    age = float(rng.uniform(18.0, 80.0))
+    ancestry = np.zeros(3)
+    dominant = int(rng.integers(3))
+    ancestry[dominant] = rng.uniform(0.6, 1.0)
+    share = rng.dirichlet([1.0, 1.0]) * (1.0 - ancestry[dominant])
+    ancestry[[k for k in range(3) if k != dominant]] = share
+    ancestry /= ancestry.sum()
+    shape = {name: float(np.clip(rng.normal(0.0, 0.3), -1.0, 1.0)) for name in SHAPE_FIELDS}
+    shape["brow_ridge"] = float(np.clip(shape["brow_ridge"] + (-0.3 if woman else 0.3), -1, 1))
+    shape["sag"] = float(np.clip((age - 35.0) / 45.0 + rng.normal(0.0, 0.1), 0.0, 1.0))
+    spans = np.log(np.array(list(MELANIN_SPAN.values())))
+    log_melanin = ancestry @ (spans[:, 0] + (spans[:, 1] - spans[:, 0]) * rng.uniform())
+    melanin = float(np.clip(np.exp(log_melanin), 0.012, 0.43))
     dark = float(np.clip((np.log(melanin) - np.log(0.05)) / (np.log(0.25) - np.log(0.05)), 0, 1))
     hair_eu = float(np.exp(rng.uniform(np.log(0.25 + 3.5 * dark), np.log(8.0))))
     hair_ph = float(rng.uniform(0.0, 0.6) + (rng.uniform(1.0, 3.0) if rng.random() < 0.1 else 0.0))
     iris_eu = float(rng.uniform(0.02 + 1.2 * dark, 0.4 + 2.6 * dark + 0.6 * rng.random()))
     blood, iris_ph = float(rng.uniform(0.008, 0.045)), float(rng.uniform(0.0, 0.6))
-    # Greying starts in the upper third of the sag range, in some far more than in others.
-    grey = float(np.clip((shape["age"] - 0.65) / 0.35, 0.0, 1.0) * rng.uniform(0.1, 0.9))
+    grey = float(np.clip((age - 45.0) / 35.0, 0.0, 1.0) * rng.uniform(0.1, 0.9))
+    names = target_names if target_names is not None else people.target_names(str(default_head()))
     return IdentityParams(
+        sex=sex,
+        age=age,
+        **{name: float(w) for name, w in zip(ANCESTRIES, ancestry, strict=True)},
+        muscle=float(np.clip(rng.normal(0.5, 0.15), 0.0, 1.0)),
+        weight=float(np.clip(rng.normal(0.5, 0.18), 0.0, 1.0)),
         **shape,
         melanin=melanin,
         haemoglobin=blood,
@@ -62,14 +85,56 @@ def from_seed(seed: int) -> IdentityParams:
         hair_eumelanin=min(hair_eu, 10.0),
         hair_pheomelanin=min(hair_ph, 4.0),
         hair_grey=grey,
+        targets=sample_targets(rng, names or ()),
     )
 
 
-def resolve(choice: Identity) -> IdentityParams:
+MELANIN_SPAN = {"african": (0.15, 0.43), "asian": (0.035, 0.13), "caucasian": (0.012, 0.07)}
+"""Epidermal melanin fraction, lightest to darkest, by ancestry (in ``ANCESTRIES`` order)."""
+TARGET_SD = 0.3
+"""Standard deviation of a sampled local target pair's amount (MakeHuman's slider units)."""
+UNSAMPLED = ("-trans-", "head-age-", "head-angle-", "measure-")
+"""Local targets ``from_seed`` leaves alone: translations of whole features, MakeHuman's
+own age and tilt (the macros and the head pose say those), and body measures."""
+
+
+def sample_targets(rng: np.random.Generator, names: Iterable[str]) -> tuple[tuple[str, float], ...]:
+    """Local target weights: per feature (a name less its ``l-``/``r-`` side and its last
+    word), one amount ``x ~ N(0, TARGET_SD)`` that weighs the feature's second target by
+    ``x`` if positive, its first by ``-x`` if not; a feature of more than two targets
+    (head shapes) gets one of them at 0-0.5. Both sides share the amount, each within 10 %
+    of it."""
+    features: dict[str, list[str]] = {}
+    for name in sorted(set(names)):
+        if any(part in name for part in UNSAMPLED):
+            continue
+        bare = name[2:] if name.startswith(("l-", "r-")) else name
+        features.setdefault(bare.rsplit("-", 1)[0], []).append(bare)
+    out: dict[str, float] = {}
+    sides = set(names)
+    for members in features.values():
+        members = sorted(set(members))
+        if len(members) > 2:
+            pick, amount = members[int(rng.integers(len(members)))], float(rng.uniform(0.0, 0.5))
+        elif len(members) == 2:
+            x = float(np.clip(rng.normal(0.0, TARGET_SD), -1.0, 1.0))
+            pick, amount = (members[1], x) if x > 0 else (members[0], -x)
+        else:
+            pick, amount = members[0], float(np.clip(abs(rng.normal(0.0, TARGET_SD)), 0, 1))
+        for side in ("", "l-", "r-"):
+            if side + pick in sides:
+                jitter = 1.0 if not side else float(rng.uniform(0.9, 1.1))
+                out[side + pick] = min(amount * jitter, 1.0)
+    return tuple(sorted((k, v) for k, v in out.items() if v > 0.0))
+
+
+def resolve(choice: Identity, target_names: Iterable[str] | None = None) -> IdentityParams:
     """The parameters of the config's ``head.identity``: ``from_seed(choice.seed)`` (or
-    ``BASE``) with the explicitly written fields replaced."""
-    person = from_seed(choice.seed) if choice.seed is not None else BASE
-    return dataclasses.replace(person, **dict(choice.fields))
+    ``BASE``) with the explicitly written fields and targets replaced."""
+    person = from_seed(choice.seed, target_names) if choice.seed is not None else BASE
+    return people.with_targets(
+        dataclasses.replace(person, **dict(choice.fields)), dict(choice.targets)
+    )
 
 
 # --------------------------------------------------------------------------- colour
@@ -382,7 +447,7 @@ def space_offsets(p: np.ndarray, params: IdentityParams, a: Anchors) -> np.ndarr
                    (0.022, 0.02, 0.03))  # fmt: skip
     lateral_brow = _gauss(q, a.brow + np.array([0.012, 0.0, -0.01]), (0.014, 0.012, 0.03))
     sag = 0.004 * jowl + 0.002 * malar + 0.002 * lateral_brow + 0.0015 * tip
-    d[:, 1] -= params.age * sag
+    d[:, 1] -= params.sag * sag
     return d
 
 
@@ -440,13 +505,13 @@ def skin_offsets(
     normal = (
         ridge * np.maximum(brow, glabella)
         + params.cheek_fat * (0.0045 * malar + 0.003 * buccal)
-        + params.age * 0.0025 * bags
+        + params.sag * 0.0025 * bags
     )
     # Not on the lids and socket, nor in the mouth's corners, where the skin folds inward.
     normal *= 1.0 - _eye_weights(p, a.eyes, EYE_NORMAL_FREE).sum(0)
     mouth = np.hypot(p[:, 0] / (a.mouth_half_width + 0.002), (p[:, 1] - a.mouth[1]) / 0.008)
     normal *= smoothstep(1.0, 1.8, mouth)
-    fullness = 0.0016 * params.lip_fullness - 0.0008 * params.age
+    fullness = 0.0016 * params.lip_fullness - 0.0008 * params.sag
     d = rigid_eyes(p, params, a) + normal[:, None] * normals
     return d + (fullness * lip_weights(p, a))[:, None] * lip_direction(p, a)
 
@@ -463,22 +528,12 @@ def smooth_normals(positions: np.ndarray, faces: np.ndarray, rounds: int) -> np.
     """Unit ``(V, 3) float64`` vertex normals averaged ``rounds`` times over each vertex's
     neighbours, with coincident vertices (UV seam copies) welded: both sides of a seam get
     one normal, so an offset along it opens no crack."""
-    from scipy import sparse
-
-    from pipeline.assets.mesh import vertex_normals
+    from pipeline.assets.mesh import vertex_normals, welded_averaging
 
     p = np.asarray(positions, np.float64)
-    _, weld = np.unique(np.round(p, 7), axis=0, return_inverse=True)
-    weld = weld.ravel()
-    n_welded = int(weld.max()) + 1
-    f = weld[np.asarray(faces, np.int64)]
-    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    adjacency = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), (n_welded, n_welded))
-    adjacency = (adjacency.tocsr() > 0).astype(np.float64) + sparse.identity(n_welded)
-    step = sparse.diags(1.0 / np.asarray(adjacency.sum(1)).ravel()) @ adjacency
+    step, weld = welded_averaging(p, faces)
     raw = np.asarray(vertex_normals(p, faces), np.float64)
-    n = np.zeros((n_welded, 3))
+    n = np.zeros((step.shape[0], 3))
     np.add.at(n, weld, raw)
     for _ in range(rounds):
         n = step @ n
@@ -498,22 +553,30 @@ def _skin_normals(the_rig: Rig) -> np.ndarray:
 def apply(the_rig: Rig, params: IdentityParams) -> Rig:
     """A new rig with this identity's rest positions and colours.
 
-    The skin gets ``skin_offsets``, eyeballs and corneas the displacement of their centre,
-    teeth and mouth the rigid-eyed warp, lashes are re-posed on the new skin. Eyelid
-    centres and clearances, the jaw hinge and the muscles' points move with the warp; the
-    zone selection, muscle and zone bases are the base head's (they are offsets on the
-    fixed topology). Skin and eye albedos are recoloured in memory (``Rig.images``) and
-    the lashes take the hair colour (``Rig.colours``). ``asset_hash`` gains the identity.
-    ``apply(rig, BASE)`` is ``rig`` itself.
+    The skin gets MakeHuman's offsets (``pipeline.face.people``; each eye's surroundings
+    moved as the eye does, by the mean offset of its lids) plus ``skin_offsets``;
+    eyeballs and corneas the displacement of their centre; teeth and mouth the skin's
+    offsets carried inside (``people.field_at``) plus the rigid-eyed warp; lashes are
+    re-posed on the new skin. Eyelid centres and clearances, the jaw hinge and the
+    muscles' points move likewise; the zone selection, muscle and zone bases are the base
+    head's (they are offsets on the fixed topology). Skin and eye albedos are recoloured
+    in memory (``Rig.images``) and the lashes take the hair colour (``Rig.colours``).
+    ``asset_hash`` gains the identity. ``apply(rig, BASE)`` is ``rig`` itself.
     """
     if params.is_base:
         return the_rig
     a = anchors(the_rig)
     skin = the_rig.skin
     base = skin.positions.astype(np.float64)
-    moved = base + skin_offsets(base, _skin_normals(the_rig), params, a)
+    made, eye_made = _people_offsets(the_rig, params, base, a)
+
+    def inside(p: np.ndarray) -> np.ndarray:  # both warps at points inside the head
+        p = np.asarray(p, np.float64)
+        return rigid_eyes(p, params, a) + people.field_at(p, base, made)
+
+    moved = base + made + skin_offsets(base, _skin_normals(the_rig), params, a)
     new_skin = dataclasses.replace(skin, positions=frozen(moved.astype(np.float32)))
-    eye_moves = rigid_eyes(a.eyes, params, a)
+    eye_moves = rigid_eyes(a.eyes, params, a) + eye_made
     bound = {b.name: b for b in the_rig.bindings}
     parts = []
     for part in the_rig.parts:
@@ -524,8 +587,7 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
             side = 0 if centre[0] > 0 else 1
             new = part.positions + eye_moves[side].astype(np.float32)
         else:
-            p = part.positions.astype(np.float64)
-            new = (p + rigid_eyes(p, params, a)).astype(np.float32)
+            new = (part.positions.astype(np.float64) + inside(part.positions)).astype(np.float32)
         parts.append(dataclasses.replace(part, positions=frozen(np.asarray(new, np.float32))))
     changes: dict = {
         "skin": new_skin,
@@ -538,16 +600,42 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
     if the_rig.eyelids is not None:
         changes["eyelids"] = _moved_eyelids(the_rig.eyelids, new_skin.positions, eye_moves)
     if the_rig.jaw is not None:
-        pivot = the_rig.jaw.pivot + rigid_eyes(the_rig.jaw.pivot[None], params, a)[0]
+        pivot = the_rig.jaw.pivot + inside(the_rig.jaw.pivot[None])[0]
         changes["jaw"] = dataclasses.replace(the_rig.jaw, pivot=frozen(pivot))
     if the_rig.muscles is not None:
         m = the_rig.muscles
-        centres = m.centres + rigid_eyes(m.centres, params, a).astype(np.float32)
-        insertions = m.insertions + rigid_eyes(m.insertions, params, a).astype(np.float32)
+        centres = m.centres + inside(m.centres).astype(np.float32)
+        insertions = m.insertions + inside(m.insertions).astype(np.float32)
         changes["muscles"] = dataclasses.replace(
             m, centres=frozen(centres.astype(np.float32)), insertions=frozen(insertions)
         )
     return dataclasses.replace(the_rig, **changes)
+
+
+EYE_LIDS = 0.018
+"""Metres from an eyeball centre: the skin whose mean MakeHuman offset moves the eye."""
+
+
+def _people_offsets(
+    the_rig: Rig, params: IdentityParams, base: np.ndarray, a: Anchors
+) -> tuple[np.ndarray, np.ndarray]:
+    """MakeHuman's skin offsets ``(V, 3)``, rigid around each eye, and the eyes' moves
+    ``(2, 3)`` (zeros where ``params`` asks nothing of MakeHuman's targets)."""
+    if not people.uses_targets(params):
+        return np.zeros_like(base), np.zeros((2, 3))
+    data = people.load(the_rig.asset) if the_rig.asset else None
+    if data is None:
+        raise AssetError(
+            f"identity: sex, age, ancestry, muscle, weight and targets need the asset's "
+            f"{people.FILE} (python -m pipeline.assets people --anny ANNY_WHEEL)"
+        )
+    if len(data.corner) != len(base):
+        raise AssetError(f"identity: {people.FILE} was made for another skin; re-bake it")
+    offsets = people.skin_offsets(data, base, the_rig.skin.faces, params)
+    dist = np.linalg.norm(base[None] - a.eyes[:, None], axis=2)
+    eye_moves = np.array([offsets[d < EYE_LIDS].mean(0) for d in dist])
+    eyes = _eye_weights(base, a.eyes, EYE_RIGID)
+    return offsets * (1.0 - eyes.sum(0))[:, None] + eyes.T @ eye_moves, eye_moves
 
 
 def identity_hash(asset_hash: str, params: IdentityParams) -> str:

@@ -201,6 +201,8 @@ class Rig:
         in ``textures``: an identity's albedos (``pipeline.face.identity``).
     colours : dict of str to (3,) float
         Linear RGB of untextured materials by part role (an identity's ``lashes``).
+    asset : str
+        The asset folder it was built from (its ``people.npz`` gives MakeHuman's targets).
     """
 
     skin: MeshPart
@@ -219,6 +221,7 @@ class Rig:
     bindings: tuple[attach.SkinBinding, ...] = ()
     images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     colours: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    asset: str = ""
 
     @property
     def n_vertices(self) -> int:

@@ -40,7 +40,7 @@ from pipeline.config.mechanisms import (
 from pipeline.config.mechanisms import channel_names as mechanism_channels
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError
-from pipeline.face import attach, identity
+from pipeline.face import attach, identity, people
 from pipeline.face import muscles as muscle_math
 from pipeline.face.records import (
     EyelidArrays,
@@ -868,9 +868,11 @@ def build(config: JobConfig) -> Rig:
         jaw=jaw_arrays,
         eyelids=eyelid_arrays,
         bindings=attach.load(config.asset, {p.name: len(p.positions) for p in parts}, n_vertices),
+        asset=str(config.asset),
     )
     # The zones, muscles and bases are built on the base head; a person is offsets on it.
-    return identity.apply(base, identity.resolve(config.identity))
+    names = people.target_names(str(config.asset))
+    return identity.apply(base, identity.resolve(config.identity, names or ()))
 
 
 def _edge_distance(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:

@@ -65,7 +65,7 @@ def test_identity_fields_keep_the_skin_unfolded(head, field_name):
         np.cross(p0[faces[:, 1]] - p0[faces[:, 0]], p0[faces[:, 2]] - p0[faces[:, 0]]), axis=1
     )
     normal_sized = area > 0.5e-6  # m^2; the median triangle is ~1.8 mm^2
-    for value in (-1.0, 1.0) if field_name != "age" else (1.0,):
+    for value in (-1.0, 1.0) if field_name != "sag" else (1.0,):
         moved = identity.apply(head, person(**{field_name: value})).skin.positions
         turn = np.einsum(
             "ij,ij->i", face_normals(p0, faces), face_normals(moved.astype(np.float64), faces)
@@ -106,7 +106,7 @@ def test_identity_fields_move_their_features(head):
     assert _landmark(head, "menton")[1] - _landmark(long, "menton")[1] > 5 * mm
     lips = moved(lip_fullness=1.0)
     assert _landmark(lips, "lip_lower_centre")[2] - _landmark(head, "lip_lower_centre")[2] > mm
-    old = moved(age=1.0)
+    old = moved(sag=1.0)
     assert (head.skin.positions[:, 1] - old.skin.positions[:, 1]).max() > 3 * mm
     brow = moved(brow_ridge=1.0)
     assert np.linalg.norm(_landmark(brow, "brow_mid_left") - _landmark(head, "brow_mid_left")) > mm
@@ -164,7 +164,7 @@ def test_iris_and_hair_models_give_blue_to_brown_and_blond_to_black():
     grey = identity.hair_rgb(8.0, 0.0, grey=0.6)
     assert grey.min() > 10 * black.max() and np.ptp(grey) < 0.05  # salt and pepper: grey
     aged = [identity.from_seed(seed) for seed in range(200)]
-    assert all(p.hair_grey == 0.0 for p in aged if p.age < 0.65)
+    assert all(p.hair_grey == 0.0 for p in aged if p.age < 45.0)
     assert max(p.hair_grey for p in aged) > 0.5
 
 

@@ -1,0 +1,218 @@
+"""MakeHuman's identity space on the head: target weights of a person, and the skin
+offsets they give (from the asset's ``people.npz``, ``pipeline.assets.people``).
+
+Macro weights, as MakeHuman's macro modifiers blend them: with ``g_female = 1 - sex``,
+``g_male = sex``; the age knots ``a_child, a_young, a_old`` linear in years between 11,
+25 and 90 (``a_young = 1`` at 25); the ancestry weights ``r`` (sum 1); and muscle and
+weight each over ``min, average, max`` (``m_min = max(0, 1 - 2 m)``, ``m_max = max(0,
+2 m - 1)``, ``m_average = 1 - m_min - m_max``), target
+
+    ``{race}-{gender}-{age}``                            weighs  r * g * a
+    ``universal-{gender}-{age}-{m}muscle-{w}weight``     weighs  g * a * m * w
+
+and a local target its own weight. The asset's head is the person :data:`REFERENCE`
+describes (``IdentityParams``' defaults): a person's skin moves by
+``sum_t (w_t(person) - w_t(reference)) D_t``, the targets' deltas ``D_t`` carried onto
+the skin through the registration's barycentrics. From that, the rigid motion of the
+skull (MakeHuman's heads also move as its bodies change height and posture) is removed
+(Kabsch, weighted to the upper head), and the offset fades out toward the neck's cut.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config.person import ANCESTRIES, BASE, IdentityParams
+from pipeline.errors import AssetError
+
+FILE = "people.npz"
+REFERENCE = BASE
+"""The asset's own head in MakeHuman's terms: a man of 25, caucasian, average build."""
+AGE_KNOTS = (("child", 11.0), ("young", 25.0), ("old", 90.0))
+"""MakeHuman's age knots we use, in years."""
+SKULL_BAND = (-0.05, 0.0)
+"""Head-space heights (metres) over which the rigid fit's weight rises from 0 to 1."""
+NECK_FADE = 0.06
+"""Metres above the skin's lowest point over which the offsets fade in from 0."""
+SMOOTHING_ROUNDS = 40
+"""Neighbour-averaging rounds of the carried offsets (about 8 mm on the skin): hm08's
+triangles are 5-10 mm across, and the closest point on them of two neighbouring skin
+vertices can lie on two different facets, a step the averaging removes. The skin's lips
+and lids are separate surfaces, so nothing is averaged across a slit."""
+
+
+@dataclass(frozen=True)
+class People:
+    """``people.npz`` loaded: the skin's match on hm08 and every target's deltas."""
+
+    corner: np.ndarray  # (V, 3) int64 head-local hm08 vertices
+    bary: np.ndarray  # (V, 3) float64
+    head_vertices: int
+    targets: dict[str, tuple[np.ndarray, np.ndarray]]  # name -> (index, delta float64)
+
+    @property
+    def local_names(self) -> tuple[str, ...]:
+        """The local targets a config may name (macros excluded)."""
+        return tuple(n for n in self.targets if "-" in n and not _is_macro(n))
+
+
+def _is_macro(name: str) -> bool:
+    return name.startswith(("universal-", *(f"{r}-" for r in ANCESTRIES)))
+
+
+@functools.lru_cache(maxsize=4)
+def load(folder: str) -> People | None:
+    """The ``people.npz`` of an asset folder (None: the asset has none)."""
+    path = Path(folder) / FILE
+    if not path.is_file():
+        return None
+    with np.load(path) as data:
+        names = bytes(data["targets"]).decode().split("\n")
+        corner = data["corr.vertex"].astype(np.int64)
+        targets = {
+            n: (data[f"{n}.index"].astype(np.int64), data[f"{n}.delta"].astype(np.float64))
+            for n in names
+        }
+        bary = data["corr.bary"].astype(np.float64)
+        head_vertices = int(data["head_vertices"].reshape(-1)[0])
+    return People(corner, bary, head_vertices, targets)
+
+
+def target_names(folder: str) -> frozenset[str] | None:
+    """The local target names of an asset's ``people.npz`` (None: it has none)."""
+    people = load(folder)
+    return None if people is None else frozenset(people.local_names)
+
+
+def _age_weights(years: float) -> dict[str, float]:
+    (n0, y0), (n1, y1), (n2, y2) = AGE_KNOTS
+    if years <= y1:
+        t = float(np.clip((years - y0) / (y1 - y0), 0.0, 1.0))
+        return {n0: 1.0 - t, n1: t, n2: 0.0}
+    t = float(np.clip((years - y1) / (y2 - y1), 0.0, 1.0))
+    return {n0: 0.0, n1: 1.0 - t, n2: t}
+
+
+def _three(value: float) -> dict[str, float]:
+    low, high = max(0.0, 1.0 - 2.0 * value), max(0.0, 2.0 * value - 1.0)
+    return {"min": low, "average": 1.0 - low - high, "max": high}
+
+
+def macro_weights(params: IdentityParams) -> dict[str, float]:
+    """Weight of every macro target for ``params`` (module docstring), zeros left out."""
+    genders = {"female": 1.0 - params.sex, "male": params.sex}
+    ages = _age_weights(params.age)
+    out: dict[str, float] = {}
+    for gender, g in genders.items():
+        for age, a in ages.items():
+            for race in ANCESTRIES:
+                out[f"{race}-{gender}-{age}"] = getattr(params, race) * g * a
+            for m_name, m in _three(params.muscle).items():
+                for w_name, w in _three(params.weight).items():
+                    name = f"universal-{gender}-{age}-{m_name}muscle-{w_name}weight"
+                    out[name] = g * a * m * w
+    return {k: v for k, v in out.items() if v != 0.0}
+
+
+def target_weights(params: IdentityParams) -> dict[str, float]:
+    """Macro and local target weights of ``params``."""
+    return {**macro_weights(params), **dict(params.targets)}
+
+
+def uses_targets(params: IdentityParams) -> bool:
+    """Whether ``params`` differs from :data:`REFERENCE` in anything ``people.npz`` gives."""
+    return target_weights(params) != target_weights(REFERENCE)
+
+
+def _kabsch(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, t)`` minimising ``sum w |R x + t - y|^2``."""
+    w = w / w.sum()
+    mx, my = w @ x, w @ y
+    h = ((x - mx) * w[:, None]).T @ (y - my)
+    u, _, vt = np.linalg.svd(h)
+    d = np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))])
+    r = vt.T @ d @ u.T
+    return r, my - r @ mx
+
+
+def skin_offsets(
+    people: People, positions: np.ndarray, faces: np.ndarray, params: IdentityParams
+) -> np.ndarray:
+    """Skin displacement ``(V, 3) float64`` of ``params`` against the asset's head.
+
+    Parameters
+    ----------
+    people : the asset's ``people.npz``; positions, faces : its base skin.
+    """
+    reference = target_weights(REFERENCE)
+    weights = target_weights(params)
+    head = np.zeros((people.head_vertices, 3))
+    for name in sorted(set(weights) | set(reference)):
+        change = weights.get(name, 0.0) - reference.get(name, 0.0)
+        if change == 0.0:
+            continue
+        if name not in people.targets:
+            raise AssetError(f"identity: the asset's people.npz has no target {name!r}")
+        index, delta = people.targets[name]
+        np.add.at(head, index, change * delta)
+    offsets = np.einsum("vk,vkj->vj", people.bary, head[people.corner])
+    step = averaging(positions, faces)
+    for _ in range(SMOOTHING_ROUNDS):
+        offsets = step @ offsets
+    p = np.asarray(positions, np.float64)
+    lo, hi = SKULL_BAND
+    skull = np.clip((p[:, 1] - lo) / (hi - lo), 0.0, 1.0)
+    rotation, shift = _kabsch(p, p + offsets, skull)
+    unmoved = (p + offsets - shift) @ rotation  # the inverse rigid motion, row vectors
+    fade = np.clip((p[:, 1] - p[:, 1].min()) / NECK_FADE, 0.0, 1.0)
+    return (unmoved - p) * fade[:, None]
+
+
+_AVERAGING: dict[str, object] = {}
+
+
+def averaging(positions: np.ndarray, faces: np.ndarray):
+    """The sparse ``(V, V)`` step that averages a vertex field over each vertex and its
+    neighbours, coincident vertices (UV seam copies) welded; cached per mesh."""
+    import hashlib
+
+    from scipy import sparse
+
+    from pipeline.assets.mesh import welded_averaging
+
+    digest = hashlib.sha256(np.ascontiguousarray(faces).tobytes())
+    digest.update(np.ascontiguousarray(positions, np.float32).tobytes())
+    key = digest.hexdigest()
+    if key not in _AVERAGING:
+        step, weld = welded_averaging(positions, faces)
+        count = len(weld)
+        spread = sparse.csr_matrix(
+            (np.ones(count), (np.arange(count), weld)), (count, step.shape[0])
+        )
+        gather = sparse.diags(1.0 / np.asarray(spread.sum(0)).ravel()) @ spread.T
+        _AVERAGING[key] = (spread @ step @ gather).tocsr()
+    return _AVERAGING[key]
+
+
+def field_at(points: np.ndarray, skin: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """The skin's offsets carried to other points ``(N, 3)`` (teeth, mouth, muscle
+    points): a Gaussian average (sigma 8 mm) over each point's 32 nearest skin vertices,
+    so the inside of the head moves as the skin around it does."""
+    from scipy.spatial import cKDTree
+
+    dist, near = cKDTree(skin).query(np.asarray(points, np.float64), k=32)
+    w = np.exp(-0.5 * (dist / 0.008) ** 2) + 1e-12
+    w /= w.sum(axis=1, keepdims=True)
+    return np.einsum("nk,nkj->nj", w, offsets[near])
+
+
+def with_targets(params: IdentityParams, targets: dict[str, float]) -> IdentityParams:
+    """``params`` with local target weights replaced by name (sorted, zeros dropped)."""
+    merged = {**dict(params.targets), **targets}
+    kept = tuple(sorted((k, float(v)) for k, v in merged.items() if v != 0.0))
+    return dataclasses.replace(params, targets=kept)

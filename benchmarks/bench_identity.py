@@ -1,32 +1,53 @@
-"""Cost of an identity against building the rig it is applied to.
+"""Identities: how different people are to a face-recognition network, how one person
+stays the same across expressions and views, and what an identity costs.
 
-Plain script, one process, prints ratios against a baseline measured in the same run:
+Plain script, one process, prints ratios against baselines measured in the same run:
 
-    .venv/bin/python benchmarks/bench_identity.py [--config configs/happiness.yaml]
-        [--identities 16] [--json]
+    .venv/bin/python benchmarks/bench_identity.py [--people 40] [--seed-offset 5000]
+        [--size 320] [--spp 16] [--cost-only] [--json PATH]
 
-Cases:
-- ``rig.build``: the baseline, the config's rig from the asset (zones, 40+ muscle bases)
-- ``identity.apply (first)``: the first identity of the process, which also reads and
-  caches the base textures and smooths the skin's normals (once per asset)
-- ``identity.apply``: the median over ``--identities`` seeds after that: shape offsets of
-  every vertex, the recoloured 1024^2 skin and eye albedos, moved lids, jaw and muscles
-- ``identity.from_seed``: sampling the parameters
+People (needs the ``bench`` extra: dlib's ResNet face descriptor from
+``face_recognition_models``, 99.38 % on LFW; two faces under 0.6 apart are one person):
+
+- **different people:** ``--people`` identities ``from_seed(offset + k)``, neutral, yaw 0;
+  the share of pairs more than 0.6 apart (target: at least 95 %);
+- **the same person:** each identity at the happiness and surprise apexes (yaw 0) and
+  neutral at yaw -20 and +20, against its own neutral; the share under 0.6 (target:
+  at least 90 %);
+- **baseline:** the same two numbers for the asset's own head at those views, and the
+  separation ratio ``median different / median same``.
+
+Cost (the baseline is ``rig.build``): ``identity.apply`` for the first identity of the
+process (it also caches textures, normals and the smoothing operator) and the median
+after it, and ``identity.from_seed``. Target: an identity costs at most 5 % of a build.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib.util
+import itertools
 import json
 import statistics
 import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
 
-from pipeline import config  # noqa: E402
-from pipeline.face import identity, rig
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from pipeline import config, jit  # noqa: E402
+from pipeline.face import identity, rig  # noqa: E402
+from pipeline.jobs import runner  # noqa: E402
+from pipeline.outputs import writers  # noqa: E402
+from pipeline.render import render  # noqa: E402
+
+SAME_PERSON = 0.6
+"""dlib's published threshold: descriptors closer than this are one person."""
+VIEWS = ("happiness apex", "surprise apex", "yaw -20", "yaw +20")
 
 
 def seconds(function, *args):
@@ -35,14 +56,123 @@ def seconds(function, *args):
     return time.perf_counter() - start, result
 
 
-def main() -> None:
-    root = Path(__file__).resolve().parents[1]
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--config", default=str(root / "configs" / "happiness.yaml"))
-    p.add_argument("--identities", type=int, default=16)
-    p.add_argument("--json", action="store_true")
-    args = p.parse_args()
-    cfg = config.load(args.config)
+class Descriptor:
+    """dlib's HOG detector, 68-point predictor and ResNet face descriptor."""
+
+    def __init__(self) -> None:
+        # face_recognition_models' __init__ imports pkg_resources, which setuptools >= 81
+        # no longer has: find its model files without importing it.
+        spec = importlib.util.find_spec("face_recognition_models")
+        try:
+            import dlib
+        except ImportError:
+            spec = None
+        if spec is None or not spec.submodule_search_locations:
+            sys.exit("needs the bench extra: .venv/bin/pip install -e '.[bench]' (dlib-bin)")
+        models = Path(spec.submodule_search_locations[0]) / "models"
+        self.detect = dlib.get_frontal_face_detector()
+        self.shape = dlib.shape_predictor(str(models / "shape_predictor_68_face_landmarks.dat"))
+        self.net = dlib.face_recognition_model_v1(
+            str(models / "dlib_face_recognition_resnet_model_v1.dat")
+        )
+
+    def __call__(self, image: np.ndarray) -> np.ndarray | None:
+        """The 128-D descriptor of the largest face in an sRGB uint8 image (None: none)."""
+        image = np.ascontiguousarray(image)
+        for upsample in (0, 1):
+            found = list(self.detect(image, upsample))
+            if found:
+                box = max(found, key=lambda r: r.area())
+                shape = self.shape(image, box)
+                return np.array(self.net.compute_face_descriptor(image, shape))
+        return None
+
+
+class Views:
+    """Renders one rig's neutral, apexes and turned views (sRGB uint8)."""
+
+    def __init__(self, size: int, spp: int) -> None:
+        overrides = {"resolution": (size, size), "spp": spp}
+        self.cfgs = {
+            name: config.load(ROOT / "configs" / f"{name}.yaml", overrides)
+            for name in ("happiness", "surprise")
+        }
+        self.bases = {name: rig.build(cfg) for name, cfg in self.cfgs.items()}
+        self.variant = render.select_variant("auto")
+
+    def image(self, built, job: str, frame: str, yaw: float = 0.0) -> np.ndarray:
+        cfg = self.cfgs[job]
+        expr = runner.job_expression(cfg, built)
+        index = 0 if frame == "neutral" else expr.apex_frame
+        poses = runner.pose_frames(built, expr.factors[[index]])
+        renderer = render.Renderer(built, cfg.camera, cfg.render, self.variant)
+        camera = dataclasses.replace(cfg.camera, yaw=float(yaw))
+        parts = {name: part[0] for name, part in poses.parts.items()}
+        aus = dict(zip(expr.au_keys, map(float, expr.au_values[index]), strict=True))
+        frame_ = renderer.frame(poses.skin[0], camera, parts, aus=aus)
+        linear = frame_.composited(cfg.render.background)
+        return writers.display_from_linear(linear)
+
+    def person(self, params) -> dict[str, np.ndarray]:
+        """Neutral and the four ``VIEWS`` of one person."""
+        happy = identity.apply(self.bases["happiness"], params)
+        surprised = identity.apply(self.bases["surprise"], params)
+        return {
+            "neutral": self.image(happy, "happiness", "neutral"),
+            "happiness apex": self.image(happy, "happiness", "apex"),
+            "surprise apex": self.image(surprised, "surprise", "apex"),
+            "yaw -20": self.image(happy, "happiness", "neutral", -20.0),
+            "yaw +20": self.image(happy, "happiness", "neutral", 20.0),
+        }
+
+
+def people(args) -> dict:
+    """The different-people and same-person measures (module docstring)."""
+    describe = Descriptor()
+    views = Views(args.size, args.spp)
+    seeds = [args.seed_offset + k for k in range(args.people)]
+    neutral, same, missed = {}, [], []
+    for seed in seeds:
+        shots = views.person(identity.from_seed(seed))
+        found = {name: describe(image) for name, image in shots.items()}
+        if found["neutral"] is None:
+            missed.append(f"seed {seed} neutral")
+            continue
+        neutral[seed] = found["neutral"]
+        for name in VIEWS:
+            if found[name] is None:
+                missed.append(f"seed {seed} {name}")
+            else:
+                same.append(float(np.linalg.norm(found[name] - found["neutral"])))
+    different = [
+        float(np.linalg.norm(neutral[a] - neutral[b]))
+        for a, b in itertools.combinations(sorted(neutral), 2)
+    ]
+    base = {name: describe(image) for name, image in views.person(identity.BASE).items()}
+    base_same = [
+        float(np.linalg.norm(base[n] - base["neutral"]))
+        for n in VIEWS
+        if base[n] is not None and base["neutral"] is not None
+    ]
+    return {
+        "people": len(seeds),
+        "faces found": len(neutral),
+        "missed": missed,
+        "different pairs": len(different),
+        "different > 0.6": float(np.mean(np.array(different) > SAME_PERSON)),
+        "different median": statistics.median(different),
+        "same pairs": len(same),
+        "same < 0.6": float(np.mean(np.array(same) < SAME_PERSON)),
+        "same median": statistics.median(same),
+        "separation (median different / median same)": (
+            statistics.median(different) / statistics.median(same)
+        ),
+        "base head same median": statistics.median(base_same) if base_same else None,
+    }
+
+
+def cost(args) -> dict:
+    cfg = config.load(ROOT / "configs" / "happiness.yaml")
     build, base = seconds(rig.build, cfg)
     first, _ = seconds(identity.apply, base, identity.from_seed(0))
     applies = [
@@ -50,20 +180,37 @@ def main() -> None:
         for seed in range(1, args.identities + 1)
     ]
     samples = [seconds(identity.from_seed, seed)[0] for seed in range(100)]
-    cases = {
+    times = {
         "rig.build": build,
         "identity.apply (first)": first,
         "identity.apply": statistics.median(applies),
         "identity.from_seed": statistics.median(samples),
     }
+    return {"vertices": base.n_vertices, "seconds": times}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--people", type=int, default=40)
+    p.add_argument("--seed-offset", type=int, default=5000, help="first from_seed seed")
+    p.add_argument("--size", type=int, default=320, help="render side, pixels")
+    p.add_argument("--spp", type=int, default=16)
+    p.add_argument("--identities", type=int, default=16, help="identities timed for cost")
+    p.add_argument("--cost-only", action="store_true")
+    p.add_argument("--json", type=Path, help="also write the results here")
+    args = p.parse_args()
+    jit.prepare_llvm()
+    results = {"cost": cost(args)}
+    times = results["cost"]["seconds"]
+    for name, value in times.items():
+        print(f"{name:24s} {value * 1000:8.1f} ms  {name}/rig.build {value / times['rig.build']:.3f}")
+    if not args.cost_only:
+        results["people"] = people(args)
+        for name, value in results["people"].items():
+            shown = f"{value:.3f}" if isinstance(value, float) else value
+            print(f"{name:44s} {shown}")
     if args.json:
-        print(json.dumps({"vertices": base.n_vertices, "seconds": cases}, indent=2))
-        return
-    for name, value in cases.items():
-        print(
-            f"{name:24s} {value * 1000:8.1f} ms  {name}/rig.build {value / build:.3f}  "
-            f"V={base.n_vertices}"
-        )
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
 
 
 if __name__ == "__main__":

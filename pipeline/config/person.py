@@ -105,6 +105,24 @@ def ranges() -> dict[str, tuple[float, float, str]]:
 
 
 @dataclass(frozen=True)
+class PeopleDistribution:
+    """How ``pipeline.face.identity.from_seed`` draws a person (``dataset.people``)."""
+
+    female: float = 0.5
+    """Share of women."""
+    age: tuple[float, float] = (18.0, 80.0)
+    """Years, drawn uniformly (unless ``age_bins``)."""
+    age_bins: tuple[tuple[float, float, float], ...] = ()
+    """``(lo, hi, weight)`` histogram of ages in years: a bin by weight, then uniform in it."""
+    ancestry: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Odds (``ANCESTRIES`` order) that each ancestry is the person's dominant one."""
+
+
+PEOPLE = PeopleDistribution()
+"""The default: women and men at even odds, 18-80 years, three ancestries evenly."""
+
+
+@dataclass(frozen=True)
 class Identity:
     """The person a job renders: sampled from ``seed`` (None: the base head), then the
     ``fields`` written explicitly replace the sampled values and ``targets`` the sampled

@@ -26,20 +26,33 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.assets.sdf import mirror, smoothstep
-from pipeline.config.person import ANCESTRIES, BASE, SHAPE_FIELDS, Identity, IdentityParams
+from pipeline.config.person import (
+    ANCESTRIES,
+    BASE,
+    PEOPLE,
+    SHAPE_FIELDS,
+    Identity,
+    IdentityParams,
+    PeopleDistribution,
+)
 from pipeline.config.types import default_head
 from pipeline.errors import AssetError
 from pipeline.face import attach, people
 from pipeline.face.records import Rig, eye_geometry, frozen
 
 
-def from_seed(seed: int, target_names: Iterable[str] | None = None) -> IdentityParams:
-    """A person sampled from ``seed`` (the same seed gives the same person).
+def from_seed(
+    seed: int,
+    target_names: Iterable[str] | None = None,
+    population: PeopleDistribution = PEOPLE,
+) -> IdentityParams:
+    """A person sampled from ``seed`` (the same seed and population give the same person).
 
-    Sex is a woman (0-0.15) or a man (0.85-1) at even odds; age uniform over 18-80
-    years; one ancestry dominates (0.6-1, at even odds) and the other two share the
-    rest; muscle and weight normal about average (sd 0.15 and 0.18). Local targets
-    (``sample_targets``) come from ``target_names``, the packaged head's without them.
+    By ``population`` (default: ``PEOPLE``): a woman (sex 0-0.15) or a man (0.85-1) at
+    its odds, an age in years from its range or histogram, and one dominant ancestry
+    (0.6-1) by its odds, the other two sharing the rest; muscle and weight normal about
+    average (sd 0.15 and 0.18). Local targets (``sample_targets``) come from
+    ``target_names``, the packaged head's without them.
     Today's fine shape amounts are normal with sd 0.3, and a woman's brow ridge sits 0.3
     lower, a man's 0.3 higher; sag grows with age past 35.
 
@@ -49,11 +62,12 @@ def from_seed(seed: int, target_names: Iterable[str] | None = None) -> IdentityP
     blond to black, red now and then, and blue to brown eyes; hair greys past 45 years.
     """
     rng = np.random.default_rng([int(seed), 0x1DE47, 2])
-    woman = rng.random() < 0.5
+    woman = rng.random() < population.female
     sex = float(rng.uniform(0.0, 0.15) if woman else rng.uniform(0.85, 1.0))
-    age = float(rng.uniform(18.0, 80.0))
+    age = _draw_age(rng, population)
     ancestry = np.zeros(3)
-    dominant = int(rng.integers(3))
+    odds = np.asarray(population.ancestry, np.float64)
+    dominant = int(rng.choice(3, p=odds / odds.sum()))
     ancestry[dominant] = rng.uniform(0.6, 1.0)
     share = rng.dirichlet([1.0, 1.0]) * (1.0 - ancestry[dominant])
     ancestry[[k for k in range(3) if k != dominant]] = share
@@ -87,6 +101,14 @@ def from_seed(seed: int, target_names: Iterable[str] | None = None) -> IdentityP
         hair_grey=grey,
         targets=sample_targets(rng, names or ()),
     )
+
+
+def _draw_age(rng: np.random.Generator, population: PeopleDistribution) -> float:
+    if not population.age_bins:
+        return float(rng.uniform(*population.age))
+    weights = np.array([w for _, _, w in population.age_bins], np.float64)
+    lo, hi, _ = population.age_bins[int(rng.choice(len(weights), p=weights / weights.sum()))]
+    return float(rng.uniform(lo, hi))
 
 
 MELANIN_SPAN = {"african": (0.15, 0.43), "asian": (0.035, 0.13), "caucasian": (0.012, 0.07)}

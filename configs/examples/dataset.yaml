@@ -7,6 +7,10 @@ dataset:
   samples: 24
   seed: 1
   identities: 8                 # identity seeds 0..7; the split is by identity
+  people:                       # who the 8 are (identity.from_seed); every key optional
+    female: 0.5                 # share of women
+    age: {bins: [[18, 30, 2], [30, 50, 2], [50, 80, 1]]}   # [lo, hi, weight] years; or [lo, hi]
+    ancestry: {african: 1, asian: 1, caucasian: 1}         # odds of each being dominant
   mapping: thesis
   emotions: {neutral: 1, happiness: 1, sadness: 1, surprise: 1, fear: 1, anger: 1, disgust: 1, contempt: 1}
   presets:                      # the emotion configs' apex poses, so the labels read as they do

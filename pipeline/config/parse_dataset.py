@@ -3,12 +3,14 @@ weights they are drawn from."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from pipeline.config.checker import Checker
-from pipeline.config.messages import KeyPath
+from pipeline.config.messages import KeyPath, kind
 from pipeline.config.parse_expression import au_amounts
-from pipeline.config.sections import DATASET, DATASET_PRESET
+from pipeline.config.person import ANCESTRIES, PEOPLE, PeopleDistribution
+from pipeline.config.sections import DATASET, DATASET_PEOPLE, DATASET_PRESET, MAX_AGE
 from pipeline.config.types import DATASET_EMOTIONS, DatasetConfig
 from pipeline.motion import facs
 
@@ -32,6 +34,8 @@ def dataset(ck: Checker, value: Any) -> DatasetConfig:
         values["emotions"] = _emotions(ck, spec["emotions"], path + ("emotions",))
     values.update(ck.attrs(DATASET, spec, path))
     values["presets"] = _presets(ck, spec.get("presets"), path + ("presets",), values)
+    if "people" in spec:
+        values["people"] = people(ck, spec["people"], path + ("people",))
     for key in ("lighting", "modes"):
         if key in values:
             values[key] = tuple(dict.fromkeys(values[key]))
@@ -71,3 +75,78 @@ def _presets(
         added = au_amounts(ck, entry.get("aus"), epath + ("aus",))
         out.append((name, own, tuple(added.items())))
     return tuple(out)
+
+
+def people(ck: Checker, value: Any, path: KeyPath) -> PeopleDistribution:
+    """``dataset.people``: the share of women, the ages (a range or a histogram of bins)
+    and the ancestry odds, each left out its ``PEOPLE`` default."""
+    spec = ck.section(DATASET_PEOPLE, value, path)
+    fields = DATASET_PEOPLE.fields or {}
+    values = ck.attrs(DATASET_PEOPLE, spec, path)  # female (age and ancestry: below)
+    if "age" in spec:
+        values.update(_ages(ck, spec["age"], path + ("age",), fields["age"]))
+    if "ancestry" in spec:
+        odds = _odds(ck, spec["ancestry"], path + ("ancestry",), fields["ancestry"])
+        if odds is not None:
+            values["ancestry"] = odds
+    return dataclasses.replace(PEOPLE, **values)
+
+
+def _ages(ck: Checker, value: Any, path: KeyPath, spec: Any) -> dict[str, Any]:
+    """``people.age``: ``[lo, hi]`` (uniform) or ``{bins: [[lo, hi, weight], ...]}``."""
+    pair, histogram = spec.options
+    if isinstance(value, list | tuple):
+        checked = ck.check(pair, value, path)
+        return {} if checked is None else {"age": checked}
+    if not isinstance(value, dict | None):
+        ck.fail(path, pair.message.format(got=kind(value)))
+        return {}
+    n_problems = len(ck.problems)
+    section = ck.section(histogram, value, path)
+    if "bins" not in section:
+        if len(ck.problems) == n_problems:  # not where a misspelt key said it already
+            ck.fail(path, "an age histogram needs 'bins': [[lo, hi, weight], ...] in years")
+        return {}
+    bins_spec = (histogram.fields or {})["bins"]
+    bins_path = path + ("bins",)
+    raw = section["bins"]
+    if not ck.shape(bins_spec, raw, bins_path):
+        return {}
+    bins = [_bin(ck, b, bins_path + (i,), bins_spec.item) for i, b in enumerate(raw)]
+    if any(b is None for b in bins):
+        return {}
+    if not any(w > 0 for _, _, w in bins):  # type: ignore[misc]
+        ck.fail(bins_path, "the bins' weights sum to 0; give at least one a weight above 0")
+        return {}
+    return {"age_bins": tuple(bins)}
+
+
+def _bin(ck: Checker, value: Any, path: KeyPath, spec: Any) -> tuple[float, float, float] | None:
+    """One age bin ``[lo, hi, weight]``: years ``lo < hi`` in range, a weight >= 0."""
+    if not ck.shape(spec, value, path):
+        return None
+    lo, hi, weight = value
+    years = [ck.number(v, path + (i,), *MAX_AGE) for i, v in enumerate((lo, hi))]
+    amount = ck.number(weight, path + (2,))
+    if amount is not None and amount < 0:
+        ck.fail(path + (2,), f"a bin's weight must not be negative, got {weight}")
+        amount = None
+    if None in years or amount is None:
+        return None
+    if not years[0] < years[1]:  # type: ignore[operator]
+        ck.fail(path, f"lo {lo} must be below hi {hi}")
+        return None
+    return float(years[0]), float(years[1]), float(amount)  # type: ignore[arg-type]
+
+
+def _odds(ck: Checker, value: Any, path: KeyPath, spec: Any) -> tuple[float, ...] | None:
+    """``people.ancestry``: odds by ancestry (``ANCESTRIES`` order), one above 0."""
+    n_problems = len(ck.problems)
+    section = ck.section(spec, value, path)
+    odds = [ck.get(spec, section, name, path) if name in section else 0.0 for name in ANCESTRIES]
+    if any(v is None for v in odds) or len(ck.problems) > n_problems:
+        return None
+    if not any(v > 0 for v in odds):
+        ck.fail(path, "the ancestry odds sum to 0; give at least one odds above 0")
+        return None
+    return tuple(float(v) for v in odds)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 
 from pipeline.config import mechanisms
-from pipeline.config.person import ANCESTRIES, ranges
+from pipeline.config.person import ANCESTRIES, PeopleDistribution, ranges
 from pipeline.config.spec import (
     NAME_PATTERN,
     Spec,
@@ -270,12 +270,40 @@ DATASET_PRESET = section(
     mapping=choice(facs.MAPPINGS, doc="default: dataset.mapping"),
     aus=AUS,
 )
+MAX_AGE = ranges()["age"][:2]
+"""Youngest and oldest age in years a person may have (``IdentityParams.age``)."""
+AGES = "expected [lo, hi] in years or {{bins: [[lo, hi, weight], ...]}}, got {got}"
+DATASET_PEOPLE = record(
+    PeopleDistribution,
+    "who the identities are: identity.from_seed draws each identity seed's person from this",
+    female=number(0.0, 1.0, doc="share of women"),
+    age=any_of(
+        listed(number(*MAX_AGE), 2, "[lo, hi] years, drawn uniformly", message=AGES, order="loose"),
+        section(
+            "a histogram of ages: a bin by weight, then uniform in it",
+            bins=listed(
+                listed(number(0.0, None), 3, message="expected a bin [lo, hi, weight], got {got}"),
+                lo=1,
+                doc=f"[lo, hi, weight]: years lo < hi in [{MAX_AGE[0]:g}, {MAX_AGE[1]:g}], "
+                "weight >= 0",
+                message="expected a non-empty list of [lo, hi, weight] bins, got {got}",
+            ),
+        ),
+        doc="years: [lo, hi] drawn uniformly, or {bins: [[lo, hi, weight], ...]}",
+    ),
+    ancestry=section(
+        "odds that each ancestry is a person's dominant one (keys left out are 0; "
+        "without 'ancestry' all three are even)",
+        **{name: number(0.0, None, doc=f"odds of {name}") for name in ANCESTRIES},
+    ),
+)
 DATASET = record(
     DatasetConfig,
     "sample N labelled faces from a seed (pipeline/jobs/dataset.py)",
     samples=integer(1, MAX_SAMPLES, doc="images in the data set"),
     seed=integer(0, MAX_SEED),
     identities=integer(0, 1_000_000, doc="distinct identities; 0: the base head only"),
+    people=DATASET_PEOPLE,
     mapping=choice(facs.MAPPINGS),
     emotions=entries(
         number(0.0, 1e6),

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from pipeline.config.mechanisms import MechanismsConfig
 from pipeline.config.messages import KeyPath, Mark, where
-from pipeline.config.person import Identity
+from pipeline.config.person import PEOPLE, Identity, PeopleDistribution
 from pipeline.motion import facs
 from pipeline.motion.records import Envelope, Keyframe, LifeConfig, Pose
 
@@ -142,6 +142,9 @@ class DatasetConfig:
     seed: int = 0
     identities: int = 16
     """Distinct identities (identity seeds 0 .. identities-1); 0 renders the base head."""
+    people: PeopleDistribution = PEOPLE
+    """Who the identities are: each identity seed's person is drawn from this
+    (``pipeline.face.identity.from_seed``)."""
     mapping: str = facs.DEFAULT_MAPPING
     emotions: tuple[tuple[str, float], ...] = tuple((e, 1.0) for e in DATASET_EMOTIONS)
     presets: tuple[tuple[str, str, tuple[tuple[str, float], ...]], ...] = ()

@@ -9,10 +9,12 @@ under ``<root>/<job>/``::
     segmentation/<job>.000001.png   8-bit palette PNG, pixel value = class id
                                     (``pipeline.render.segmentation.CLASSES``)
     state/000001.json               the sample's input hash, files, timings and label
-    labels.jsonl                    one line per sample: sampled parameters, AUs, emotion,
+    labels.jsonl                    one line per sample: sampled parameters, the identity
+                                    seed and every parameter of its person, AUs, emotion,
                                     head pose, gaze, camera, lighting, 2D/3D landmarks
     train.txt, val.txt              the split: one image path per line
-    dataset.json                    datasheet: counts and histograms of every sampled quantity
+    dataset.json                    datasheet: counts and histograms of every sampled quantity,
+                                    the identities' sex, age and ancestry among them
     manifest.json, contact_sheet.jpg, segmentation_sheet.jpg (the same samples' classes)
 
 The samples come from ``pipeline.jobs.sampling``; the job-wide files from
@@ -36,10 +38,11 @@ import numpy as np
 
 from pipeline import files
 from pipeline.config import JobConfig
+from pipeline.config.person import IdentityParams
 from pipeline.face import identity, rig
 from pipeline.jobs import frame
 from pipeline.jobs.dataset_files import write_job_files
-from pipeline.jobs.sampling import Sample, au_order, dataset_config, samples_at
+from pipeline.jobs.sampling import Sample, au_order, dataset_config, person, samples_at
 from pipeline.jobs.summary import RunSummary, package_versions
 from pipeline.motion import facs
 from pipeline.outputs import labels, writers
@@ -61,6 +64,8 @@ class RenderedSample:
     coverage: np.ndarray | None
     class_ids: np.ndarray | None
     timings: dict[str, float]
+    identity_params: IdentityParams | None = None
+    """The sample's person (``sampling.person``); None for the base head."""
 
 
 class SampleRenderer:
@@ -85,13 +90,14 @@ class SampleRenderer:
         self.log = log
 
     def rig_for(self, sample: Sample) -> tuple[rig.Rig, Any]:
-        """The identity's rig and its identity parameters (None: the base head)."""
+        """The identity's rig and its person (None: the base head), drawn from
+        ``dataset.people`` with the asset's targets (``sampling.person``)."""
         if sample.identity is None:
             return self.base, None
         if sample.identity not in self._rigs:
             if len(self._rigs) >= self.IDENTITY_CACHE:
                 self._rigs.pop(next(iter(self._rigs)))
-            params = identity.from_seed(sample.identity)
+            params = person(self.config, sample.identity)
             self._rigs[sample.identity] = (identity.apply(self.base, params), params)
         return self._rigs[sample.identity]
 
@@ -170,6 +176,7 @@ class SampleRenderer:
             coverage=cover,
             class_ids=ids,
             timings={**finished.timings, **timings},
+            identity_params=params,
         )
 
 
@@ -202,6 +209,7 @@ def input_hash(config: JobConfig, sample: Sample, asset_hash: str, versions: dic
         repr(config.render),
         repr((config.output.kinds, config.output.jpg_quality, config.output.exr_half)),
         repr(dataset_config(config).segmentation),
+        repr(dataset_config(config).people),
         repr(sorted(versions.items())),
     ):
         digest.update(part.encode())
@@ -229,6 +237,7 @@ def _write_sample(
     )
     label.pop("time")
     label.update(sample.to_json())
+    label["identity_params"] = labels.identity_label(done.identity_params)
     t0 = time.perf_counter()
     names = frame.output_files(config, sample.index)
     label["files"] = names

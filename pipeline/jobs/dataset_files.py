@@ -14,15 +14,21 @@ import numpy as np
 
 from pipeline import files
 from pipeline.config import JobConfig
+from pipeline.config.person import ANCESTRIES
 from pipeline.jobs import frame
-from pipeline.jobs.sampling import au_order, dataset_config, plan
+from pipeline.jobs.sampling import au_order, dataset_config, person, plan
 from pipeline.jobs.summary import package_versions
-from pipeline.outputs import writers
+from pipeline.outputs import labels, writers
 from pipeline.render import segmentation
 
 SHEET_SAMPLES = 24
 """The contact sheet shows the first this many samples on disk."""
 HISTOGRAM_BINS = 10
+AGE_EDGES = tuple(range(10, 91, 10))
+"""Decades the datasheet counts the identities' ages in (``IdentityParams.age`` is 18 to
+90 years; the last bin holds 80 to 90 inclusive)."""
+FEMALE_BELOW = 0.5
+"""A person whose ``sex`` is below this is counted a woman."""
 
 
 def _states(config: JobConfig, job_dir: Path) -> list[dict[str, Any]]:
@@ -43,9 +49,43 @@ def histogram(values: Sequence[float], bounds: tuple[float, float]) -> dict[str,
     return {"edges": [round(float(e), 6) for e in edges], "counts": counts.tolist()}
 
 
+def people_counts(persons: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """How many of ``persons`` (labels' ``identity_params``) there are, women and men
+    (``FEMALE_BELOW``), in each decade of age (``AGE_EDGES``) and of each dominant
+    ancestry (the largest weight)."""
+    ages = np.asarray([p["age"] for p in persons], np.float64)
+    counts, edges = np.histogram(ages, AGE_EDGES)
+    dominant = Counter(max(ANCESTRIES, key=lambda name: p[name]) for p in persons)
+    women = sum(1 for p in persons if p["sex"] < FEMALE_BELOW)
+    return {
+        "identities": len(persons),
+        "sex": {"female": women, "male": len(persons) - women},
+        "age": {"edges": [int(e) for e in edges], "counts": counts.tolist()},
+        "ancestry": {name: dominant.get(name, 0) for name in ANCESTRIES},
+    }
+
+
+def people_sheet(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """``dataset.json``'s ``people``: ``people_counts`` of the data set's identities
+    (each once, the base head left out), and per split of the identities in it."""
+
+    def persons(split: str | None) -> list[dict[str, Any]]:
+        seen: dict[int, dict[str, Any]] = {}
+        for r in records:
+            if r.get("identity_params") is not None and split in (None, r["split"]):
+                seen.setdefault(r["identity"], r["identity_params"])
+        return [seen[k] for k in sorted(seen)]
+
+    return {
+        **people_counts(persons(None)),
+        "split": {split: people_counts(persons(split)) for split in ("train", "val")},
+    }
+
+
 def datasheet(config: JobConfig, records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """``dataset.json``: counts and histograms of every sampled quantity in ``records``
-    (the labels on disk), plus the sampling settings and the class table."""
+    (the labels on disk), the identities' people (``people_sheet``), plus the sampling
+    settings and the class table."""
     ds = dataset_config(config)
     ranges = {
         "intensity": ("intensity", None, ds.intensity),
@@ -85,6 +125,7 @@ def datasheet(config: JobConfig, records: Sequence[dict[str, Any]]) -> dict[str,
             "aus": {k: sum(1 for r in records if k in r["aus"]) for k in au_keys},
         },
         "histograms": histograms,
+        "people": people_sheet(records),
         "segmentation": {
             "classes": [
                 {"id": cid, "name": name, "colour": list(colour)}
@@ -141,10 +182,11 @@ def write_job_files(
 
 def check(config: JobConfig, job_dir: Path) -> list[str]:
     """Problems with the data set on disk (empty: it validates): every sample has a label
-    line whose sampled parameters are those ``plan`` draws from the config (so the same
-    seed gave the same data set), its AUs and angles are inside the config's bounds, its
-    files exist, its segmentation holds only known class ids and covers every pixel the
-    image's alpha covers (when the EXR is there), and the split lists match the labels."""
+    line whose sampled parameters and person are those ``plan`` and ``person`` draw from
+    the config (so the same seed gave the same data set), its AUs and angles are inside
+    the config's bounds, its files exist, its segmentation holds only known class ids
+    and covers every pixel the image's alpha covers (when the EXR is there), and the
+    split lists match the labels."""
     ds = dataset_config(config)
     problems: list[str] = []
     path = job_dir / "labels.jsonl"
@@ -165,6 +207,14 @@ def check(config: JobConfig, job_dir: Path) -> list[str]:
         if drawn != expected:
             bad = sorted(k for k in expected if drawn[k] != expected[k])
             problems.append(f"{where}: {', '.join(bad)} differ from what seed {ds.seed} draws")
+        drawn_person = json.loads(
+            json.dumps(labels.identity_label(person(config, sample.identity)))
+        )
+        if record.get("identity_params") != drawn_person:
+            problems.append(
+                f"{where}: identity_params differ from the person identity seed "
+                f"{sample.identity} draws"
+            )
         aus = record.get("aus", {})
         sampled = {k: round(float(np.float32(v)), 6) for k, v in sample.all_aus().items()}
         if dict(aus) != {k: v for k, v in sampled.items() if v > 0}:

@@ -13,6 +13,10 @@ an emotion another mapping or adds AUs, so AUs co-occur as the emotion's do; hea
 and gaze become AUs 51-56 and 61-64 at the angles ``pipeline.deform.headpose`` gives a full
 contraction.
 
+Each identity seed is a person (``person``): ``pipeline.face.identity.from_seed`` draws
+them from ``dataset.people`` (share of women, ages, ancestry odds), with the head
+asset's own local targets; the labels carry every parameter of the person.
+
 With two or more identities the split is by identity (validation faces are never seen
 in training): ``round(identities * val_fraction)`` of them, at least one when
 ``val_fraction > 0``, picked from the seed. With fewer, each sample is drawn into the
@@ -24,6 +28,7 @@ Example::
       samples: 200
       seed: 1
       identities: 40
+      people: {female: 0.5, age: {bins: [[18, 30, 1], [30, 60, 2]]}, ancestry: {asian: 1}}
       emotions: {neutral: 1, happiness: 2, surprise: 1}
       head: {yaw: [-20, 20]}
       lighting: {presets: [three-point, studio], rotation: [-45, 45]}
@@ -32,6 +37,7 @@ Example::
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -46,6 +52,9 @@ from pipeline.config import (
     DatasetConfig,
     JobConfig,
 )
+from pipeline.config.person import IdentityParams, PeopleDistribution
+from pipeline.face import identity as identities
+from pipeline.face import people
 from pipeline.motion import facs
 
 HEAD_AUS = {"yaw": ("AU51", "AU52"), "pitch": ("AU53", "AU54"), "roll": ("AU55", "AU56")}
@@ -213,3 +222,18 @@ def dataset_config(config: JobConfig) -> DatasetConfig:
     if config.dataset is None:
         raise ValueError(f"{config.source}: the job has no dataset: section")
     return config.dataset
+
+
+def person(config: JobConfig, seed: int | None) -> IdentityParams | None:
+    """The person of identity seed ``seed`` in the job's data set (None: the base head):
+    drawn from ``dataset.people`` with the asset's local targets, as ``rig.build`` gives
+    ``head.identity`` (none where the asset has no ``people.npz``)."""
+    if seed is None:
+        return None
+    names = people.target_names(str(config.asset)) or frozenset()
+    return _person(int(seed), names, dataset_config(config).people)
+
+
+@functools.lru_cache(maxsize=1024)
+def _person(seed: int, names: frozenset[str], population: PeopleDistribution) -> IdentityParams:
+    return identities.from_seed(seed, names, population)

@@ -15,11 +15,13 @@ pixel is not nearer than the landmark by more than ``VISIBILITY_TOLERANCE``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from pipeline.config.person import IdentityParams
 from pipeline.render.camera import Camera
 
 VISIBILITY_TOLERANCE = 0.004
@@ -106,3 +108,21 @@ def frame_label(frame: LabelInput) -> dict[str, Any]:
             entry["names"] = names
         label["landmarks"][set_name] = entry
     return label
+
+
+def identity_label(params: IdentityParams | None) -> dict[str, Any] | None:
+    """A person as a label's ``identity_params``: every ``IdentityParams`` field, exact
+    (so ``identity_from_label`` gives the same person back), ``targets`` as a
+    ``{name: weight}`` mapping; None for the base head."""
+    if params is None:
+        return None
+    out: dict[str, Any] = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    out["targets"] = dict(params.targets)
+    return out
+
+
+def identity_from_label(label: dict[str, Any] | None) -> IdentityParams | None:
+    """The person of a label's ``identity_params`` (None: the base head)."""
+    if label is None:
+        return None
+    return IdentityParams(**{**label, "targets": tuple(sorted(label["targets"].items()))})

@@ -9,13 +9,15 @@ import textwrap
 
 import numpy as np
 import pytest
-from helpers import REPO
+from helpers import HEAD_ASSET, REPO, make_toy_asset
 
 from pipeline import config
+from pipeline.config.person import ANCESTRIES
 from pipeline.errors import ConfigError
+from pipeline.face import people
 from pipeline.jobs import dataset, dataset_files, frame, sampling
 from pipeline.motion import channels, facs
-from pipeline.outputs import writers
+from pipeline.outputs import labels, writers
 from pipeline.render import segmentation
 
 BOUNDED = """
@@ -179,7 +181,7 @@ def test_a_dataset_needs_samples_but_no_expression(tmp_path):
 
 def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tmp_path):
     body = textwrap.dedent(BOUNDED).replace("samples: 300", "samples: 3")
-    body = body.replace("identities: 10", "identities: 2")
+    body = body.replace("identities: 10", "identities: 2\n  people: {female: 0, age: [40, 50]}")
     body += "render: {resolution: [48, 48], spp: 4}\noutputs: {kinds: [jpg, exr, sheet]}\n"
     cfg = load(tmp_path, body)
     summary = dataset.run(cfg, log=lambda message: None)
@@ -193,6 +195,15 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
         assert r["emotion"] == s.emotion and r["split"] == s.split
         assert r["head_pose"]["yaw"] == pytest.approx(s.head[0], abs=1e-6)
         assert len(r["landmarks"]["ibug68"]["points2d"]) == 68
+        # The label carries every parameter of the sample's person, exactly.
+        person = sampling.person(cfg, s.identity)
+        assert (
+            r["identity"] == s.identity
+            and labels.identity_from_label(r["identity_params"]) == person
+        )
+        assert set(r["identity_params"]) == {f.name for f in dataclasses.fields(person)}
+        assert r["identity_params"]["targets"] == dict(person.targets) and person.targets
+        assert r["identity_params"]["sex"] >= 0.85 and 40 <= r["identity_params"]["age"] <= 50
         ids = segmentation.read_png(job / r["files"]["segmentation"])
         exr = writers.read_exr(job / r["files"]["exr"])
         alpha = np.asarray(exr["A"], np.float32)
@@ -204,6 +215,13 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     assert sheet["on_disk"] == 3 and sum(sheet["counts"]["emotion"].values()) == 3
     assert sum(sheet["histograms"]["camera.yaw"]["counts"]) == 3
     assert sheet["histograms"]["camera.yaw"]["edges"][0] == 10.0
+    seen = {r["identity"] for r in records}
+    assert sheet["people"]["identities"] == len(seen)
+    assert sheet["people"]["sex"] == {"female": 0, "male": len(seen)}
+    assert sheet["people"]["age"]["counts"][3] == len(seen)  # 40-50 years
+    split_ids = sum(sheet["people"]["split"][k]["identities"] for k in ("train", "val"))
+    assert split_ids == len(seen)  # by identity: none is in both splits
+    assert sheet["sampling"]["people"]["female"] == 0.0
     splits = {s: (job / f"{s}.txt").read_text().split() for s in ("train", "val")}
     assert sorted(splits["train"] + splits["val"]) == sorted(r["files"]["jpg"] for r in records)
     assert (job / "contact_sheet.jpg").is_file() and (job / "manifest.json").is_file()
@@ -223,7 +241,11 @@ def test_small_dataset_renders_labels_and_segmentation_and_reruns_identically(tm
     text = "\n".join(json.dumps(r) for r in [records[0], records[1], tampered]) + "\n"
     (job / "labels.jsonl").write_text(text)
     (job / "val.txt").write_text("")
+    other_person = dict(records[0], identity_params={**records[0]["identity_params"], "age": 41.5})
+    text = "\n".join(json.dumps(r) for r in [other_person, records[1], tampered]) + "\n"
+    (job / "labels.jsonl").write_text(text)
     problems = "\n".join(dataset_files.check(cfg, job))
+    assert "sample 1: identity_params differ from the person identity seed" in problems
     assert "sample 2: segmentation/ds.000002.png is missing" in problems
     assert "sample 3: head_pose differ from what seed 11 draws" in problems
     if any(r["split"] == "val" for r in records):
@@ -303,3 +325,104 @@ def test_samples_rendered_in_any_order_and_grouping_give_the_same_files(tmp_path
     a, b = job_files(tmp_path / "out" / whole.job), job_files(job)
     assert set(a) == set(b)
     assert [name for name in a if a[name] != b[name]] == []
+
+
+# --------------------------------------------------------------------------- people
+
+PEOPLE_BODY = "dataset:\n  samples: 10\n  identities: 80\n  people: {people}\n"
+
+
+def persons(tmp_path, people: str, n: int = 80) -> list:
+    cfg = load(tmp_path, PEOPLE_BODY.format(people=people))
+    return [sampling.person(cfg, seed) for seed in range(n)]
+
+
+def dominant(person) -> str:
+    return max(ANCESTRIES, key=lambda name: getattr(person, name))
+
+
+def test_the_identities_are_drawn_from_dataset_people(tmp_path):
+    women = persons(tmp_path, "{female: 1.0, age: [30, 35], ancestry: {african: 1}}")
+    assert all(p.sex < 0.5 and 30 <= p.age <= 35 and dominant(p) == "african" for p in women)
+    men = persons(tmp_path, "{female: 0, ancestry: {asian: 1, caucasian: 0}}")
+    assert all(p.sex >= 0.5 and dominant(p) == "asian" for p in men)
+    binned = persons(tmp_path, "{age: {bins: [[20, 25, 1], [60, 70, 3], [70, 90, 0]]}}")
+    ages = np.array([p.age for p in binned])
+    assert (((ages >= 20) & (ages <= 25)) | ((ages >= 60) & (ages <= 70))).all()
+    assert 0.6 < np.mean(ages >= 60) < 0.9  # three times the weight
+    mixed = persons(tmp_path, "{}")  # the defaults: both sexes, every ancestry, 18-80
+    assert 0.3 < np.mean([p.sex < 0.5 for p in mixed]) < 0.7
+    assert {dominant(p) for p in mixed} == set(ANCESTRIES)
+    assert all(18 <= p.age <= 80 for p in mixed)
+    # The same seed and people give the same person; the base head is none.
+    again = load(tmp_path, PEOPLE_BODY.format(people="{}"))
+    assert sampling.person(again, 7) == mixed[7] and sampling.person(again, None) is None
+
+
+def test_identities_take_the_head_assets_own_targets(tmp_path):
+    real = load(tmp_path, "dataset: {samples: 2}\n")
+    names = people.target_names(str(HEAD_ASSET))
+    person = sampling.person(real, 0)
+    assert person.targets and {name for name, _ in person.targets} <= names
+    toy = tmp_path / "toy.yaml"  # an asset without people.npz: no local targets
+    toy.write_text(
+        f"job: toy\nhead: {{asset: {make_toy_asset(tmp_path / 'asset')}}}\n"
+        f"dataset: {{samples: 2}}\noutputs: {{root: {tmp_path / 'out'}}}\n"
+    )
+    assert sampling.person(config.load(toy), 0).targets == ()
+
+
+def test_the_split_stays_by_identity_and_people_do_not_move_it(tmp_path):
+    cfg = load(tmp_path, BOUNDED)
+    other = load(tmp_path, BOUNDED + "      people: {female: 1, ancestry: {asian: 1}}\n")
+    assert sampling.plan(cfg) == sampling.plan(other)  # the same samples, other persons
+    samples = sampling.plan(other)
+    records = [
+        {
+            "identity": s.identity,
+            "split": s.split,
+            "identity_params": labels.identity_label(sampling.person(other, s.identity)),
+        }
+        for s in samples
+    ]
+    sheet = dataset_files.people_sheet(records)
+    val = sampling.val_identities(other.dataset)
+    assert sheet["identities"] == 10 and sheet["split"]["val"]["identities"] == len(val) == 3
+    assert sheet["split"]["train"]["identities"] == 7
+    assert sheet["sex"] == {"female": 10, "male": 0} and sheet["ancestry"]["asian"] == 10
+    s = samples[0]
+    assert dataset.input_hash(cfg, s, "h", {}) != dataset.input_hash(other, s, "h", {})
+
+
+def test_the_datasheet_counts_each_identity_once_by_sex_decade_and_ancestry():
+    def params(sex, age, african=0.0, asian=0.0, caucasian=1.0):
+        return {"sex": sex, "age": age, "african": african, "asian": asian, "caucasian": caucasian}
+
+    records = [
+        {"identity": 0, "split": "train", "identity_params": params(0.1, 18.0)},
+        {"identity": 0, "split": "train", "identity_params": params(0.1, 18.0)},  # again
+        {
+            "identity": 1,
+            "split": "train",
+            "identity_params": params(0.49, 29.9, asian=0.7, caucasian=0.3),
+        },
+        {
+            "identity": 2,
+            "split": "val",
+            "identity_params": params(0.5, 30.0, african=0.6, caucasian=0.4),
+        },
+        {"identity": 3, "split": "val", "identity_params": params(0.9, 90.0)},
+        {"identity": None, "split": "val", "identity_params": None},  # the base head
+    ]
+    sheet = dataset_files.people_sheet(records)
+    assert sheet["identities"] == 4
+    assert sheet["sex"] == {"female": 2, "male": 2}
+    assert sheet["age"]["edges"] == [10, 20, 30, 40, 50, 60, 70, 80, 90]
+    assert sheet["age"]["counts"] == [1, 1, 1, 0, 0, 0, 0, 1]  # 90 is in the last decade
+    assert sheet["ancestry"] == {"african": 1, "asian": 1, "caucasian": 2}
+    train, val = sheet["split"]["train"], sheet["split"]["val"]
+    assert train["identities"] == 2 and train["sex"] == {"female": 2, "male": 0}
+    assert val["identities"] == 2 and val["ancestry"] == {"african": 1, "asian": 0, "caucasian": 1}
+    assert val["age"]["counts"] == [0, 0, 1, 0, 0, 0, 0, 1]
+    empty = dataset_files.people_sheet([])
+    assert empty["identities"] == 0 and sum(empty["age"]["counts"]) == 0

@@ -99,3 +99,14 @@ def test_mouth_corner_labels_sit_on_the_rendered_mouth_corners(tmp_path: Path):
         assert mask.max() > 0.2, side
         # Subject's left is the image's right.
         assert (x > cam["cx"]) == (side == "left")
+
+
+def test_identity_params_round_trip_through_json():
+    from pipeline.config.person import BASE
+    from pipeline.face import identity
+
+    assert labels.identity_label(None) is None and labels.identity_from_label(None) is None
+    for person in (BASE, identity.from_seed(3)):
+        label = json.loads(json.dumps(labels.identity_label(person)))
+        assert isinstance(label["targets"], dict) and label["age"] == person.age
+        assert labels.identity_from_label(label) == person

@@ -66,8 +66,15 @@ HM08_IBUG68 = (
 """hm08 vertex of each iBUG-68 point (-1: dlib's point fell off the mesh, below the chin)."""
 PAIRED_POINTS = tuple(range(17, 68)) + (6, 9, 10)
 """iBUG points used as pairs: the inner 51 and the chin contour where it lies on the mesh."""
-NECK_LEVELS = (-0.195, -0.16, -0.125, 0.06, 0.09)
-"""Heights (metres, head space) of the rings of extra pairs: the neck, the upper skull."""
+ALL_AROUND = tuple(range(0, 360, 45))
+BEHIND = (135, 180, 225)
+RINGS = (
+    (-0.195, ALL_AROUND), (-0.16, ALL_AROUND), (-0.125, ALL_AROUND), (0.035, BEHIND),
+    (0.06, ALL_AROUND), (0.085, ALL_AROUND), (0.105, ALL_AROUND),
+)  # fmt: skip
+"""``(height, azimuths)`` of the rings of extra pairs: metres in head space, degrees about
++Y from +Z (the face) toward +X. The neck all around, the skull behind the ears, the
+forehead and crown all around; the face itself is the landmarks'."""
 HEAD_REGION = {"min_y": 0.50, "max_abs_x": 0.09}
 """hm08's head and neck, metres in hm08's own frame (+Y up, +Z forward, +X left)."""
 FIT_ROUNDS = (
@@ -166,25 +173,28 @@ def similarity(src: Array, dst: Array) -> tuple[float, Array, Array]:
     return scale, rotation, mu_d - scale * rotation @ mu_s
 
 
-def extremes(p: Array, levels: tuple[float, ...] = NECK_LEVELS) -> Array:
-    """Indices into ``p`` of the crown (top of the midline), the back of the head at eye
-    height, the ears' outermost points, and per level of ``levels`` the front, back,
-    left and right of that ring: points both heads have whatever their shape."""
+def extremes(p: Array) -> Array:
+    """Indices into ``p`` of points both heads have whatever their shape: the crown (top
+    of the midline), both ears' outermost points, and per ring of :data:`RINGS` the
+    outermost point in each of its directions (the vertex farthest along it within 12
+    degrees, or the nearest in angle, from the ring's centre in the x-z plane)."""
     mid = np.abs(p[:, 0]) < 0.012
     out = [np.flatnonzero(mid)[np.argmax(p[mid, 1])]]
-    band = mid & (np.abs(p[:, 1] - 0.01) < 0.01)
-    out.append(np.flatnonzero(band)[np.argmin(p[band, 2])])
     ears = (np.abs(p[:, 1] + 0.01) < 0.015) & (p[:, 2] < -0.02)
     out += [
         np.flatnonzero(ears)[np.argmax(p[ears, 0])],
         np.flatnonzero(ears)[np.argmin(p[ears, 0])],
     ]
-    for y in levels:
-        ring = np.abs(p[:, 1] - y) < 0.008
-        front = ring & mid
-        idx, fidx = np.flatnonzero(ring), np.flatnonzero(front)
-        out += [fidx[np.argmax(p[front, 2])], fidx[np.argmin(p[front, 2])]]
-        out += [idx[np.argmax(p[ring, 0])], idx[np.argmin(p[ring, 0])]]
+    for y, azimuths in RINGS:
+        ring = np.flatnonzero(np.abs(p[:, 1] - y) < 0.008)
+        q = p[ring][:, [0, 2]]
+        q = q - 0.5 * (q.min(axis=0) + q.max(axis=0))
+        angle = np.degrees(np.arctan2(q[:, 0], q[:, 1]))
+        for azimuth in azimuths:
+            off = np.abs((angle - azimuth + 180.0) % 360.0 - 180.0)
+            near = off < max(12.0, float(off.min()) + 1e-6)  # a sparse ring: the nearest
+            toward = q @ np.array([np.sin(np.radians(azimuth)), np.cos(np.radians(azimuth))])
+            out.append(ring[near][np.argmax(toward[near])])
     return np.array(out, np.int64)
 
 

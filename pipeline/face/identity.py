@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.assets.sdf import mirror, smoothstep
+from pipeline.assets.wrinkles import LAYERS
 from pipeline.config.person import (
     ANCESTRIES,
     BASE,
@@ -37,7 +38,7 @@ from pipeline.config.person import (
 )
 from pipeline.config.types import default_head
 from pipeline.errors import AssetError
-from pipeline.face import attach, people
+from pipeline.face import appearance, attach, people
 from pipeline.face.records import Rig, eye_geometry, frozen
 
 
@@ -54,7 +55,9 @@ def from_seed(
     average (sd 0.15 and 0.18). Local targets (``sample_targets``) come from
     ``target_names``, the packaged head's without them.
     Today's fine shape amounts are normal with sd 0.3, and a woman's brow ridge sits 0.3
-    lower, a man's 0.3 higher; sag grows with age past 35.
+    lower, a man's 0.3 higher; sag grows with age past 35. Women get thinner brows
+    (``brow_density`` 0.35-0.85) and tinted lips, men fuller brows and a beard shadow of
+    0-0.9.
 
     Pigments follow ancestry: melanin is log-uniform within the ancestry's span
     (:data:`MELANIN_SPAN`), mixed by its weights in log space. Hair and iris pigment
@@ -84,6 +87,12 @@ def from_seed(
     iris_eu = float(rng.uniform(0.02 + 1.2 * dark, 0.4 + 2.6 * dark + 0.6 * rng.random()))
     blood, iris_ph = float(rng.uniform(0.008, 0.045)), float(rng.uniform(0.0, 0.6))
     grey = float(np.clip((age - 45.0) / 35.0, 0.0, 1.0) * rng.uniform(0.1, 0.9))
+    if woman:
+        looks = {"brow_density": rng.uniform(0.35, 0.85), "beard_shadow": 0.0}
+        looks["lip_tint"] = rng.uniform(0.3, 0.9)
+    else:  # some men shave closely, most show a shadow
+        looks = {"brow_density": rng.uniform(0.9, 1.4), "beard_shadow": rng.uniform(0.0, 0.9)}
+        looks["lip_tint"] = rng.uniform(0.0, 0.15)
     names = target_names if target_names is not None else people.target_names(str(default_head()))
     return IdentityParams(
         sex=sex,
@@ -99,6 +108,7 @@ def from_seed(
         hair_eumelanin=min(hair_eu, 10.0),
         hair_pheomelanin=min(hair_ph, 4.0),
         hair_grey=grey,
+        **{k: float(v) for k, v in looks.items()},
         targets=sample_targets(rng, names or ()),
     )
 
@@ -115,9 +125,17 @@ MELANIN_SPAN = {"african": (0.15, 0.43), "asian": (0.035, 0.13), "caucasian": (0
 """Epidermal melanin fraction, lightest to darkest, by ancestry (in ``ANCESTRIES`` order)."""
 TARGET_SD = 0.3
 """Standard deviation of a sampled local target pair's amount (MakeHuman's slider units)."""
-UNSAMPLED = ("-trans-", "head-age-", "head-angle-", "measure-")
-"""Local targets ``from_seed`` leaves alone: translations of whole features, MakeHuman's
-own age and tilt (the macros and the head pose say those), and body measures."""
+UNSAMPLED = (
+    "head-trans-", "neck-trans-", "forehead-trans-", "head-age-", "head-angle-", "measure-",
+    "mouth-angles-", "eyebrows-angle-", "eyebrows-trans-", "mouth-laugh-lines-",
+    "mouth-dimples-", "forehead-nubian-", "ear-trans-",
+)  # fmt: skip
+"""Local targets ``from_seed`` leaves alone: moves of the whole head or neck, MakeHuman's
+own age and tilt (the macros and the head pose say those), body measures, shapes an
+expression makes (mouth corners up or down, raised or lowered brows, laugh lines: a
+person's rest face must not carry an Action Unit's look), and the two whose transfer
+creases the skin (the forehead's bulge, which hm08 places under our hairline, and ears
+moved along the head)."""
 
 
 def sample_targets(rng: np.random.Generator, names: Iterable[str]) -> tuple[tuple[str, float], ...]:
@@ -324,20 +342,27 @@ def _hair_of(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return hair, skin
 
 
-def skin_albedo(path: Path, params: IdentityParams) -> np.ndarray:
+def skin_albedo(
+    path: Path, params: IdentityParams, regions: dict[str, np.ndarray] | None = None
+) -> np.ndarray:
     """The skin albedo of ``params`` from the base texture, ``(H, W, 3) float32`` linear.
 
     ``new = ratio base + h (hair_new - ratio hair_base)``, with ``ratio`` the skin model's
     colour for ``params`` over its colour for ``BASE`` and ``h`` the hair fraction: skin
-    texels keep their painted variation, hair texels take the new hair colour.
+    texels keep their painted variation, hair texels take the new hair colour. With
+    ``regions`` (``appearance.masks``) the brows are first thinned or thickened, and the
+    beard shadow and lip tint applied last (``appearance.paint``, ``appearance.tint``).
     """
     base = _linear_image(path)
-    hair, _ = _hair_of(path)
-    ratio = skin_rgb(params.melanin, params.haemoglobin) / skin_rgb(BASE.melanin, BASE.haemoglobin)
+    hair, skin = _hair_of(path)
     hair_new, hair_base = _hair_of_params(params), _hair_of_params(BASE)
+    if regions is not None:
+        base, hair = appearance.paint(base, hair, skin, hair_base, params, regions)
+    ratio = skin_rgb(params.melanin, params.haemoglobin) / skin_rgb(BASE.melanin, BASE.haemoglobin)
     ratio32 = ratio.astype(np.float32)
     out = base * ratio32 + hair * (hair_new - ratio * hair_base).astype(np.float32)
-    return np.clip(out, 0.0, 1.0).astype(np.float32)
+    out = np.clip(out, 0.0, 1.0).astype(np.float32)
+    return out if regions is None else appearance.tint(out, params, hair_new, regions)
 
 
 def eye_albedo(
@@ -596,7 +621,10 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
         p = np.asarray(p, np.float64)
         return rigid_eyes(p, params, a) + people.field_at(p, base, made)
 
-    moved = base + made + skin_offsets(base, _skin_normals(the_rig), params, a)
+    offsets = made + skin_offsets(base, _skin_normals(the_rig), params, a)
+    if people.uses_targets(params):
+        offsets = people.unfold(base, skin.faces, offsets)
+    moved = base + offsets
     new_skin = dataclasses.replace(skin, positions=frozen(moved.astype(np.float32)))
     eye_moves = rigid_eyes(a.eyes, params, a) + eye_made
     bound = {b.name: b for b in the_rig.bindings}
@@ -618,6 +646,7 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
         "images": {**the_rig.images, **_images(the_rig, params)},
         "colours": {**the_rig.colours, "lashes": _lash_colour(params)},
         "metadata": _moved_metadata(the_rig.metadata, eye_moves),
+        "wrinkle_floor": appearance.wrinkle_floor(params, LAYERS),
     }
     if the_rig.eyelids is not None:
         changes["eyelids"] = _moved_eyelids(the_rig.eyelids, new_skin.positions, eye_moves)
@@ -636,6 +665,10 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
 
 EYE_LIDS = 0.018
 """Metres from an eyeball centre: the skin whose mean MakeHuman offset moves the eye."""
+PEOPLE_EYE_RIGID = (0.0155, 0.024)
+"""Metres from an eyeball centre: MakeHuman's offsets are the eye's own move inside the
+first (the lids stay on the eyeball), their own beyond the second. Tighter than
+``EYE_RIGID``: the targets shape the brows, cheekbones and nose bridge around the eye."""
 
 
 def _people_offsets(
@@ -656,7 +689,7 @@ def _people_offsets(
     offsets = people.skin_offsets(data, base, the_rig.skin.faces, params)
     dist = np.linalg.norm(base[None] - a.eyes[:, None], axis=2)
     eye_moves = np.array([offsets[d < EYE_LIDS].mean(0) for d in dist])
-    eyes = _eye_weights(base, a.eyes, EYE_RIGID)
+    eyes = _eye_weights(base, a.eyes, PEOPLE_EYE_RIGID)
     return offsets * (1.0 - eyes.sum(0))[:, None] + eyes.T @ eye_moves, eye_moves
 
 
@@ -671,7 +704,11 @@ def _images(the_rig: Rig, params: IdentityParams) -> dict[str, np.ndarray]:
     images = {}
     tex = the_rig.textures
     if "skin_albedo" in tex:
-        images["skin_albedo"] = frozen(skin_albedo(tex["skin_albedo"], params))
+        painted = (params.brow_density, params.beard_shadow, params.lip_tint) != (1.0, 0.0, 0.0)
+        side = _linear_image(tex["skin_albedo"]).shape[0]
+        with_uvs = painted and the_rig.skin.uvs is not None
+        regions = appearance.masks(the_rig, side) if with_uvs else None
+        images["skin_albedo"] = frozen(skin_albedo(tex["skin_albedo"], params, regions))
     if "eye_albedo" in tex:
         eyes = the_rig.metadata.get("eyes", {}).get("left", {})
         radius = float(eyes.get("radius", 0.012))

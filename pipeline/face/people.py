@@ -37,9 +37,17 @@ AGE_KNOTS = (("child", 11.0), ("young", 25.0), ("old", 90.0))
 """MakeHuman's age knots we use, in years."""
 SKULL_BAND = (-0.05, 0.0)
 """Head-space heights (metres) over which the rigid fit's weight rises from 0 to 1."""
-NECK_FADE = 0.06
-"""Metres above the skin's lowest point over which the offsets fade in from 0."""
-SMOOTHING_ROUNDS = 40
+NECK_BAND = (-0.13, -0.04)
+"""Head-space heights (metres) over which the skull's turn is undone from none (the neck)
+to fully (the head)."""
+NECK_FADE = (-0.17, -0.09)
+"""Head-space heights (metres) over which the offsets fade in from 0: the neck keeps the
+asset's shape. Below the jaw the skin's match on hm08 drifts onto its shoulders'
+trapezius, whose macros move centimetres."""
+NAPE_RAISE = 0.03
+"""Metres the fade band rises toward the back of the neck (the nape matches hm08's
+trapezius up to the hairline)."""
+SMOOTHING_ROUNDS = 80
 """Neighbour-averaging rounds of the carried offsets (about 8 mm on the skin): hm08's
 triangles are 5-10 mm across, and the closest point on them of two neighbouring skin
 vertices can lie on two different facets, a step the averaging removes. The skin's lips
@@ -151,6 +159,8 @@ def skin_offsets(
     """
     reference = target_weights(REFERENCE)
     weights = target_weights(params)
+    if weights == reference:
+        return np.zeros((len(positions), 3))
     head = np.zeros((people.head_vertices, 3))
     for name in sorted(set(weights) | set(reference)):
         change = weights.get(name, 0.0) - reference.get(name, 0.0)
@@ -160,16 +170,27 @@ def skin_offsets(
             raise AssetError(f"identity: the asset's people.npz has no target {name!r}")
         index, delta = people.targets[name]
         np.add.at(head, index, change * delta)
-    offsets = np.einsum("vk,vkj->vj", people.bary, head[people.corner])
+    offsets = np.einsum("vk,vkj->vj", people.bary, head[people.corner]).astype(np.float32)
     step = averaging(positions, faces)
     for _ in range(SMOOTHING_ROUNDS):
         offsets = step @ offsets
+    offsets = offsets.astype(np.float64)
     p = np.asarray(positions, np.float64)
     lo, hi = SKULL_BAND
     skull = np.clip((p[:, 1] - lo) / (hi - lo), 0.0, 1.0)
     rotation, shift = _kabsch(p, p + offsets, skull)
-    unmoved = (p + offsets - shift) @ rotation  # the inverse rigid motion, row vectors
-    fade = np.clip((p[:, 1] - p[:, 1].min()) / NECK_FADE, 0.0, 1.0)
+    centre = (skull / skull.sum()) @ p
+    moved_centre = rotation @ centre + shift
+    # The whole head shifts back by the skull's move; its turn is undone only on the head
+    # (the neck below keeps MakeHuman's own, else the nape would swing by centimetres).
+    lo, hi = NECK_BAND
+    head = np.clip((p[:, 1] - lo) / (hi - lo), 0.0, 1.0)[:, None]
+    q = p + offsets - (moved_centre - centre)
+    turned_back = (q - centre) @ rotation + centre  # row vectors: R^T (q - c) + c
+    unmoved = head * turned_back + (1.0 - head) * q
+    lo, hi = NECK_FADE
+    behind = np.clip(-p[:, 2] / 0.05, 0.0, 1.0)  # the nape: 0 at the ears' plane, 1 behind
+    fade = np.clip((p[:, 1] - lo - NAPE_RAISE * behind) / (hi - lo), 0.0, 1.0)
     return (unmoved - p) * fade[:, None]
 
 
@@ -195,19 +216,87 @@ def averaging(positions: np.ndarray, faces: np.ndarray):
             (np.ones(count), (np.arange(count), weld)), (count, step.shape[0])
         )
         gather = sparse.diags(1.0 / np.asarray(spread.sum(0)).ravel()) @ spread.T
-        _AVERAGING[key] = (spread @ step @ gather).tocsr()
+        _AVERAGING[key] = (spread @ step @ gather).tocsr().astype(np.float32)
     return _AVERAGING[key]
+
+
+FOLD_COS = 0.0
+"""A triangle whose normal turns more than 60 degrees from its base is folded."""
+
+
+def folded(positions: np.ndarray, moved: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(F,) bool``: triangles of at least 0.5 mm^2 (at rest) that turn more than 60
+    degrees from their rest normal once moved (the decimated mesh's small slivers may
+    turn further without a visible fold)."""
+    from pipeline.assets.mesh import face_normals
+
+    p = np.asarray(positions, np.float64)
+    f = np.asarray(faces, np.int64)
+    cross = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    sized = 0.5 * np.linalg.norm(cross, axis=1) > 0.5e-6
+    turn = np.einsum("ij,ij->i", face_normals(p, f), face_normals(np.asarray(moved, np.float64), f))
+    return sized & (turn < FOLD_COS)
+
+
+UNFOLD_PASSES, UNFOLD_RINGS, UNFOLD_ROUNDS = 8, 4, 10
+
+
+def unfold(positions: np.ndarray, faces: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """``offsets`` with every fold (``folded``) smoothed out: per pass ``k`` (from 1), the
+    offsets within ``k UNFOLD_RINGS`` rings of a folded triangle are averaged
+    ``UNFOLD_ROUNDS`` more times (the rest stay), until no fold is left or
+    ``UNFOLD_PASSES`` passes are done. Where
+    MakeHuman's head and ours differ most (under the chin, behind the ears) a blend of
+    targets can compress the skin into a crease; elsewhere nothing changes. A fold that
+    averaging cannot undo is then faded toward the asset's own shape (halved under a
+    smooth bump around it, pass after pass)."""
+    step = averaging(positions, faces)
+    f = np.asarray(faces, np.int64)
+    out = np.asarray(offsets, np.float64)
+    for attempt in range(UNFOLD_PASSES):
+        bad = folded(positions, positions + out, f)
+        if not bad.any():
+            break
+        region = np.zeros(len(out), np.float32)
+        region[f[bad].ravel()] = 1.0
+        for _ in range(UNFOLD_RINGS * (1 + attempt)):  # a wider patch each pass
+            region = step @ region
+        smooth = out.astype(np.float32)
+        for _ in range(UNFOLD_ROUNDS):
+            smooth = step @ smooth
+        out = np.where((region > 0.0)[:, None], smooth.astype(np.float64), out)
+    for _ in range(UNFOLD_PASSES):  # what averaging cannot undo fades toward the asset's
+        bad = folded(positions, positions + out, f)
+        if not bad.any():
+            break
+        region = np.zeros(len(out), np.float32)
+        region[f[bad].ravel()] = 1.0
+        for _ in range(UNFOLD_RINGS * 4):
+            region = step @ region
+        out *= 1.0 - 0.5 * (region / region.max()).astype(np.float64)[:, None]
+    return out
+
+
+_NEAR: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def field_at(points: np.ndarray, skin: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """The skin's offsets carried to other points ``(N, 3)`` (teeth, mouth, muscle
     points): a Gaussian average (sigma 8 mm) over each point's 32 nearest skin vertices,
-    so the inside of the head moves as the skin around it does."""
+    so the inside of the head moves as the skin around it does. The neighbours and
+    weights depend only on the base geometry and are cached."""
+    import hashlib
+
     from scipy.spatial import cKDTree
 
-    dist, near = cKDTree(skin).query(np.asarray(points, np.float64), k=32)
-    w = np.exp(-0.5 * (dist / 0.008) ** 2) + 1e-12
-    w /= w.sum(axis=1, keepdims=True)
+    points = np.ascontiguousarray(points, np.float64)
+    skin = np.ascontiguousarray(skin, np.float64)
+    key = hashlib.sha256(points.tobytes() + skin.tobytes()).hexdigest()
+    if key not in _NEAR:
+        dist, near = cKDTree(skin).query(points, k=32)
+        w = np.exp(-0.5 * (dist / 0.008) ** 2) + 1e-12
+        _NEAR[key] = (near, w / w.sum(axis=1, keepdims=True))
+    near, w = _NEAR[key]
     return np.einsum("nk,nkj->nj", w, offsets[near])
 
 

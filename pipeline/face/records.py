@@ -203,6 +203,9 @@ class Rig:
         Linear RGB of untextured materials by part role (an identity's ``lashes``).
     asset : str
         The asset folder it was built from (its ``people.npz`` gives MakeHuman's targets).
+    wrinkle_floor : (2, L) float32 or None
+        Wrinkle layer weights (``pipeline.render.wrinkles``) an identity's age lines keep
+        at rest, under every frame's own.
     """
 
     skin: MeshPart
@@ -222,6 +225,7 @@ class Rig:
     images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     colours: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     asset: str = ""
+    wrinkle_floor: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:

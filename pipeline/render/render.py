@@ -156,6 +156,7 @@ class Renderer:
             }
         )
         self.wrinkles = wrinkles.blender(self.params, rig.textures, render.mode)
+        self.wrinkle_floor = getattr(rig, "wrinkle_floor", None)
         if self.wrinkles is not None:
             self._warm_up_wrinkles()
 
@@ -224,7 +225,10 @@ class Renderer:
             )
         pose = self.set_pose(pose, parts)
         if self.wrinkles is not None:
-            self.wrinkles.set(wrinkles.layer_weights(aus or {}))
+            weights = wrinkles.layer_weights(aus or {})
+            if self.wrinkle_floor is not None:
+                weights = np.maximum(weights, self.wrinkle_floor)
+            self.wrinkles.set(weights)
         for key, value in (updates or {}).items():
             self.params[key] = value
         _update_on_one_thread(self.params)
@@ -313,6 +317,7 @@ class Renderer:
         roles.update({p.name: f"{p.role}_albedo" for p in rig.parts if p.role == "eye"})
         images = getattr(rig, "images", {})
         lashes = getattr(rig, "colours", {}).get("lashes")
+        self.wrinkle_floor = getattr(rig, "wrinkle_floor", None)
         for key in list(self.params.keys()):
             shape = key.partition(".")[0]
             current = self.params[key]

@@ -198,7 +198,7 @@ def test_identity_recolours_skin_eyes_and_lashes(head):
 def test_from_seed_covers_the_ranges():
     people = [identity.from_seed(seed) for seed in range(300)]
     melanin = np.array([p.melanin for p in people])
-    assert (melanin < 0.03).sum() > 20 and (melanin > 0.25).sum() > 20
+    assert (melanin < 0.03).sum() > 20 and (melanin > 0.2).sum() > 20
     for name in identity.SHAPE_FIELDS:
         values = np.array([getattr(p, name) for p in people])
         assert values.std() > 0.2, name

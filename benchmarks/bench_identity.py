@@ -203,7 +203,9 @@ def main() -> None:
     results = {"cost": cost(args)}
     times = results["cost"]["seconds"]
     for name, value in times.items():
-        print(f"{name:24s} {value * 1000:8.1f} ms  {name}/rig.build {value / times['rig.build']:.3f}")
+        print(
+            f"{name:24s} {value * 1000:8.1f} ms  {name}/rig.build {value / times['rig.build']:.3f}"
+        )
     if not args.cost_only:
         results["people"] = people(args)
         for name, value in results["people"].items():

@@ -1,7 +1,8 @@
 """Regenerate the sheets in docs/: render modes, lighting presets, emotions x yaws, AU atlas.
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
-        [--panel 256] [--spp 64] [--only modes,lighting,emotions,neutral,atlas,identities]
+        [--panel 256] [--spp 64]
+        [--only modes,lighting,emotions,neutral,atlas,identities,people]
         [--out docs] [--mode clay] [--lighting studio]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
@@ -14,9 +15,11 @@ config's first frame) under each lighting preset (rows) at the same yaws; and
 (``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show;
 ``--lighting studio``: ``emotions_studio.jpg`` and ``au_atlas_studio.jpg``, the configs'
 own preset replaced; both restyle the identities sheet the same way);
-``docs/identities.jpg``, 16 identities (``identity.from_seed(0..15)``) of the happiness
-config, each neutral and at its apex, at ``panel`` x ``panel``, and
-``docs/identity_fields.jpg``, the base head and each shape field at -1 and +1 (clay).
+``docs/identities.jpg``, 24 people (12 women, 12 men, 20-80 years, three ancestries),
+each neutral and at the happiness apex, ``docs/ages.jpg``, one woman and one man at 20,
+35, 50, 65 and 80 years, and ``docs/identity_fields.jpg``, the base head and each fine
+shape field at -1 and +1 (clay); ``docs/emotions_people.jpg`` (``people``), the seven
+emotion apexes on six people at yaw -30, 0 and +30.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pipeline import config, jit  # noqa: E402
+from pipeline.config.person import ANCESTRIES, PeopleDistribution  # noqa: E402
 from pipeline.face import identity, rig  # noqa: E402
 from pipeline.jobs import runner  # noqa: E402
 from pipeline.motion import facs  # noqa: E402
@@ -40,8 +44,10 @@ from pipeline.render import render  # noqa: E402
 
 jit.prepare_llvm()
 
-SHEETS = ("modes", "lighting", "emotions", "neutral", "atlas", "identities")
-IDENTITY_SEEDS = range(16)
+SHEETS = ("modes", "lighting", "emotions", "neutral", "atlas", "identities", "people")
+AGES = (20.0, 35.0, 50.0, 65.0, 80.0)
+EMOTIONS = ("happiness", "sadness", "anger", "fear", "surprise", "disgust", "contempt")
+PEOPLE_YAWS = (-30, 0, 30)
 YAWS = (-30, -15, 0, 15, 30)
 ATLAS_CONFIG = ROOT / "configs" / "examples" / "au_atlas.yaml"
 
@@ -195,45 +201,114 @@ def main() -> None:
         )
         print(f"wrote {args.out / f'au_atlas{suffix}.jpg'}")
     if "identities" in wanted:
-        cfg = styled(config.load(ROOT / "configs" / "happiness.yaml", overrides))
+        people_sheets(args, styled, overrides, variant, suffix)
+    if "people" in wanted:
+        emotions_people(args, styled, overrides, variant, suffix)
+
+
+def person(seed: int, woman: bool, age: float, ancestry: str) -> identity.IdentityParams:
+    """A person of this sex, age and dominant ancestry; the rest drawn from ``seed``."""
+    population = PeopleDistribution(
+        female=1.0 if woman else 0.0,
+        age_bins=((age, age + 1e-6, 1.0),),
+        ancestry=tuple(1.0 if a == ancestry else 0.0 for a in ANCESTRIES),
+    )
+    return identity.from_seed(seed, None, population)
+
+
+def caption(params: identity.IdentityParams) -> str:
+    dominant = max(ANCESTRIES, key=lambda a: getattr(params, a))
+    return f"{'woman' if params.sex < 0.5 else 'man'} {params.age:.0f} {dominant}"
+
+
+def people_sheets(args, styled, overrides, variant, suffix: str) -> None:
+    """``identities.jpg``: 24 people (12 women, 12 men, 20-80 years, three ancestries),
+    neutral and smiling; ``ages.jpg``: one woman and one man at 20, 35, 50, 65 and 80;
+    ``identity_fields.jpg``: the base head and each fine shape field at -1 and +1."""
+    cfg = styled(config.load(ROOT / "configs" / "happiness.yaml", overrides))
+    base = rig.build(cfg)
+    images, captions = [], []
+    for k in range(24):
+        params = person(100 + k, k % 2 == 0, 20.0 + 60.0 * (k // 2) / 11.0, ANCESTRIES[k % 3])
+        built = identity.apply(base, params)
+        apex = runner.job_expression(cfg, built).apex_frame
+        images += render_frames(cfg, built, cfg.render, variant, [0, apex])
+        captions += [caption(params), "happiness apex"]
+    media.write_contact_sheet(
+        args.out / f"identities{suffix}.jpg",
+        images,
+        captions,
+        columns=8,
+        max_width=full_width(8, args.panel),
+        title=f"24 people (12 women, 12 men, 20-80 years, three ancestries), neutral and "
+        f"happiness apex, {args.mode}, {args.panel}x{args.panel}, {args.spp} spp",
+    )
+    print(f"wrote {args.out / f'identities{suffix}.jpg'}")
+    images, captions = [], []
+    for woman, seed in ((True, 300), (False, 301)):
+        for age in AGES:
+            params = person(seed, woman, age, "caucasian")
+            images += render_frames(cfg, identity.apply(base, params), cfg.render, variant, [0])
+            captions.append(caption(params))
+    media.write_contact_sheet(
+        args.out / f"ages{suffix}.jpg",
+        images,
+        captions,
+        columns=len(AGES),
+        max_width=full_width(len(AGES), args.panel),
+        title=f"one woman and one man at {', '.join(f'{a:.0f}' for a in AGES)} years "
+        f"(the same seed), neutral, {args.mode}, {args.panel}x{args.panel}, {args.spp} spp",
+    )
+    print(f"wrote {args.out / f'ages{suffix}.jpg'}")
+    clay = dataclasses.replace(cfg.render, mode="clay")
+    cases = [("base head", identity.BASE)] + [
+        (f"{name} {value:+.0f}", dataclasses.replace(identity.BASE, **{name: value}))
+        for name in identity.SHAPE_FIELDS
+        for value in ((1.0,) if name == "sag" else (-1.0, 1.0))
+    ]
+    images = [
+        render_frames(cfg, identity.apply(base, params), clay, variant, [0])[0]
+        for _, params in cases
+    ]
+    media.write_contact_sheet(
+        args.out / "identity_fields.jpg",
+        images,
+        [name for name, _ in cases],
+        columns=7,
+        max_width=full_width(7, args.panel),
+        title=f"fine shape fields at -1 and +1 (sag at 1), neutral, clay, "
+        f"{args.panel}x{args.panel}, {args.spp} spp",
+    )
+    print(f"wrote {args.out / 'identity_fields.jpg'}")
+
+
+def emotions_people(args, styled, overrides, variant, suffix: str) -> None:
+    """``emotions_people.jpg``: the seven emotion configs' apexes on six people (a woman
+    and a man of each ancestry, 25-60 years) at yaw -30, 0 and +30."""
+    cast = [
+        person(400 + k, k % 2 == 0, (25.0, 32.0, 39.0, 46.0, 53.0, 60.0)[k], ANCESTRIES[k // 2])
+        for k in range(6)
+    ]
+    images, captions = [], []
+    for emotion in EMOTIONS:
+        cfg = styled(config.load(ROOT / "configs" / f"{emotion}.yaml", overrides))
         base = rig.build(cfg)
-        images, captions = [], []
-        for seed in IDENTITY_SEEDS:
-            person = identity.from_seed(seed)
-            built = identity.apply(base, person)
+        for params in cast:
+            built = identity.apply(base, params)
             apex = runner.job_expression(cfg, built).apex_frame
-            images += render_frames(cfg, built, cfg.render, variant, [0, apex])
-            captions += [f"seed {seed} neutral", f"melanin {person.melanin:.2f} happy"]
-        media.write_contact_sheet(
-            args.out / f"identities{suffix}.jpg",
-            images,
-            captions,
-            columns=8,
-            max_width=full_width(8, args.panel),
-            title=f"16 identities (identity.from_seed 0-15), neutral and happiness apex, "
-            f"{args.mode}, {args.panel}x{args.panel}, {args.spp} spp",
-        )
-        print(f"wrote {args.out / f'identities{suffix}.jpg'}")
-        clay = dataclasses.replace(cfg.render, mode="clay")
-        cases = [("base head", identity.BASE)] + [
-            (f"{name} {value:+.0f}", dataclasses.replace(identity.BASE, **{name: value}))
-            for name in identity.SHAPE_FIELDS
-            for value in ((1.0,) if name == "sag" else (-1.0, 1.0))
-        ]
-        images = [
-            render_frames(cfg, identity.apply(base, person), clay, variant, [0])[0]
-            for _, person in cases
-        ]
-        media.write_contact_sheet(
-            args.out / "identity_fields.jpg",
-            images,
-            [name for name, _ in cases],
-            columns=7,
-            max_width=full_width(7, args.panel),
-            title=f"identity shape fields at -1 and +1 (sag at 1), neutral, clay, "
-            f"{args.panel}x{args.panel}, {args.spp} spp",
-        )
-        print(f"wrote {args.out / 'identity_fields.jpg'}")
+            images += render_frames(cfg, built, cfg.render, variant, [apex], PEOPLE_YAWS)
+            captions += [f"{emotion} {caption(params)}", "", ""]
+    columns = 3 * 6
+    media.write_contact_sheet(
+        args.out / f"emotions_people{suffix}.jpg",
+        images,
+        captions,
+        columns=columns,
+        max_width=full_width(columns, args.panel),
+        title=f"seven emotion apexes on six people at yaw -30, 0, +30, {args.mode}, "
+        f"{args.panel}x{args.panel}, {args.spp} spp",
+    )
+    print(f"wrote {args.out / f'emotions_people{suffix}.jpg'}")
 
 
 if __name__ == "__main__":

@@ -383,22 +383,29 @@ BOX_JITTER = {"shift": (-0.03, 0.0, 0.03), "scale": (0.97, 1.0, 1.03)}
 box's half size)."""
 
 
+def face_models() -> Path:
+    """The model folder of ``face_recognition_models`` (exits without the bench extra)."""
+    import importlib.util
+
+    # face_recognition_models' __init__ imports pkg_resources, which setuptools >= 81 no
+    # longer has: find its model files without importing it.
+    spec = importlib.util.find_spec("face_recognition_models")
+    try:
+        import dlib  # noqa: F401
+    except ImportError:
+        spec = None
+    if spec is None or not spec.submodule_search_locations:
+        sys.exit("needs the bench extra: .venv/bin/pip install -e '.[bench]' (dlib-bin)")
+    return Path(spec.submodule_search_locations[0]) / "models"
+
+
 class Detector:
     """dlib's HOG face detector and 68-point shape predictor."""
 
     def __init__(self):
-        import importlib.util
+        import dlib
 
-        # face_recognition_models' __init__ imports pkg_resources, which setuptools >= 81
-        # no longer has: find its model file without importing it.
-        spec = importlib.util.find_spec("face_recognition_models")
-        try:
-            import dlib
-        except ImportError:
-            spec = None
-        if spec is None or not spec.submodule_search_locations:
-            sys.exit("needs the bench extra: .venv/bin/pip install -e '.[bench]' (dlib-bin)")
-        model = Path(spec.submodule_search_locations[0]) / "models" / PREDICTOR
+        model = face_models() / PREDICTOR
         self._dlib = dlib
         self.detect = dlib.get_frontal_face_detector()
         self.predict = dlib.shape_predictor(str(model))

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
 import itertools
 import json
 import statistics
@@ -38,6 +37,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from pipeline import config, jit  # noqa: E402
 from pipeline.face import identity, rig  # noqa: E402
@@ -60,16 +60,10 @@ class Descriptor:
     """dlib's HOG detector, 68-point predictor and ResNet face descriptor."""
 
     def __init__(self) -> None:
-        # face_recognition_models' __init__ imports pkg_resources, which setuptools >= 81
-        # no longer has: find its model files without importing it.
-        spec = importlib.util.find_spec("face_recognition_models")
-        try:
-            import dlib
-        except ImportError:
-            spec = None
-        if spec is None or not spec.submodule_search_locations:
-            sys.exit("needs the bench extra: .venv/bin/pip install -e '.[bench]' (dlib-bin)")
-        models = Path(spec.submodule_search_locations[0]) / "models"
+        import dlib
+        from bench_expressions import face_models
+
+        models = face_models()
         self.detect = dlib.get_frontal_face_detector()
         self.shape = dlib.shape_predictor(str(models / "shape_predictor_68_face_landmarks.dat"))
         self.net = dlib.face_recognition_model_v1(

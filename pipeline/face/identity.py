@@ -56,8 +56,8 @@ def from_seed(
     ``target_names``, the packaged head's without them.
     Today's fine shape amounts are normal with sd 0.3, and a woman's brow ridge sits 0.3
     lower, a man's 0.3 higher; sag grows with age past 35. Women get thinner brows
-    (``brow_density`` 0.35-0.85) and tinted lips, men fuller brows and a beard shadow of
-    0-0.9.
+    (``brow_density`` 0.5-0.9: thinner still, they hid the brows' actions of sadness
+    and anger) and tinted lips, men fuller brows and a beard shadow of 0-0.9.
 
     Pigments follow ancestry: melanin is log-uniform within the ancestry's span
     (:data:`MELANIN_SPAN`), mixed by its weights in log space. Hair and iris pigment
@@ -88,7 +88,7 @@ def from_seed(
     blood, iris_ph = float(rng.uniform(0.008, 0.045)), float(rng.uniform(0.0, 0.6))
     grey = float(np.clip((age - 45.0) / 35.0, 0.0, 1.0) * rng.uniform(0.1, 0.9))
     if woman:
-        looks = {"brow_density": rng.uniform(0.35, 0.85), "beard_shadow": 0.0}
+        looks = {"brow_density": rng.uniform(0.5, 0.9), "beard_shadow": 0.0}
         looks["lip_tint"] = rng.uniform(0.3, 0.9)
     else:  # some men shave closely, most show a shadow
         looks = {"brow_density": rng.uniform(0.9, 1.4), "beard_shadow": rng.uniform(0.0, 0.9)}

@@ -237,8 +237,7 @@ def bake_skin_textures(
 ) -> dict[str, Array]:
     """Albedo (sRGB 8-bit), roughness (linear 8-bit) and tangent normal map (8-bit)."""
     hp = bp.head
-    centre = np.array(uv.PROJECTION_CENTRE)
-    prio = np.linalg.norm(positions[faces].mean(axis=1) - centre, axis=1)
+    prio = uv.outer_priority(positions, faces)
     bmap = textures.brow_map(hp, bp.seed)
     out = {}
 

@@ -14,6 +14,16 @@ Array = np.ndarray
 
 PROJECTION_CENTRE = (0.0, -0.005, -0.005)
 """Centre of the skin's spherical projection (head space, metres)."""
+
+
+def outer_priority(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(F,)`` rasterisation priority of the skin's faces (``bake.rasterize``): their
+    centroids' distance from :data:`PROJECTION_CENTRE`, so where the mouth's and sockets'
+    insides map onto the outer skin in UV, the outer skin wins."""
+    centre = np.array(PROJECTION_CENTRE)
+    return np.linalg.norm(positions[faces].mean(axis=1) - centre, axis=1)
+
+
 UNFOLD_SMOOTHING = 300.0
 """Implicit Laplacian smoothing time of the surface the UVs are projected from."""
 AZIMUTH_WARP = 1.4

@@ -444,9 +444,7 @@ def bake_layers(
 ) -> dict[str, Array]:
     """Every layer's sparse offsets, the arrays :data:`FILE` holds (see the module doc)."""
     normals = mesh.vertex_normals(positions, faces)
-    centre = np.array(uv.PROJECTION_CENTRE)
-    prio = np.linalg.norm(positions[faces].mean(axis=1) - centre, axis=1)
-    ts = bake.rasterize(uvs, faces, size, prio)
+    ts = bake.rasterize(uvs, faces, size, uv.outer_priority(positions, faces))
     p_all = ts.interpolate(faces, positions).astype(np.float64)
     n_all = ts.interpolate(faces, normals).astype(np.float64)
     n_all /= np.maximum(np.linalg.norm(n_all, axis=1, keepdims=True), 1e-12)

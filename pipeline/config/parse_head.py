@@ -9,7 +9,7 @@ from typing import Any
 
 from pipeline.config.checker import Checker, is_file
 from pipeline.config.messages import KeyPath, hint
-from pipeline.config.person import ANCESTRIES, Identity
+from pipeline.config.person import ANCESTRIES, Identity, is_macro_target
 from pipeline.config.sections import CONFIG, IDENTITY, ZONE
 from pipeline.config.spec import keys_of
 from pipeline.config.types import ZoneConfig, default_head
@@ -136,11 +136,7 @@ def people_targets(asset: str) -> frozenset[str] | None:
         return None
     start = 10 + int.from_bytes(member[8:10], "little")
     names = member[start:].decode(errors="replace").split("\n")
-    return frozenset(n for n in names if not _macro(n))
-
-
-def _macro(name: str) -> bool:
-    return name.startswith(("universal-", *(f"{r}-" for r in ANCESTRIES)))
+    return frozenset(n for n in names if not is_macro_target(n))
 
 
 def zones(ck: Checker, value: Any) -> tuple[ZoneConfig, ...]:

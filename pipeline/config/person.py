@@ -17,6 +17,12 @@ ANCESTRIES = ("african", "asian", "caucasian")
 """MakeHuman's ancestry macros; a person's weights of them sum to 1."""
 
 
+def is_macro_target(name: str) -> bool:
+    """Whether a ``people.npz`` target is a macro (``universal-...``, ``{ancestry}-...``),
+    which sex, age, ancestry, muscle and weight set, rather than a local target."""
+    return name.startswith(("universal-", *(f"{r}-" for r in ANCESTRIES)))
+
+
 @dataclass(frozen=True)
 class IdentityParams:
     """One person: MakeHuman macros (sex, age, ancestry, muscle, weight) and local

@@ -53,9 +53,7 @@ def texel_points(the_rig: Rig) -> np.ndarray:
         skin = the_rig.skin
         faces = skin.faces.astype(np.uint32)
         positions = skin.positions.astype(np.float64)
-        centre = np.array(uv.PROJECTION_CENTRE)
-        priority = np.linalg.norm(positions[faces].mean(axis=1) - centre, axis=1)
-        texels = bake.rasterize(skin.uvs, faces, TEXEL_SIDE, priority)
+        texels = bake.rasterize(skin.uvs, faces, TEXEL_SIDE, uv.outer_priority(positions, faces))
         points = np.full((TEXEL_SIDE, TEXEL_SIDE, 3), np.nan, np.float32)
         points[texels.rows, texels.cols] = texels.interpolate(faces, positions)
         points.setflags(write=False)

@@ -54,7 +54,7 @@ def from_seed(
     (0.6-1) by its odds, the other two sharing the rest; muscle and weight normal about
     average (sd 0.15 and 0.18). Local targets (``sample_targets``) come from
     ``target_names``, the packaged head's without them.
-    Today's fine shape amounts are normal with sd 0.3, and a woman's brow ridge sits 0.3
+    The fine shape amounts are normal with sd 0.3, and a woman's brow ridge sits 0.3
     lower, a man's 0.3 higher; sag grows with age past 35. Women get thinner brows
     (``brow_density`` 0.5-0.9: thinner still, they hid the brows' actions of sadness
     and anger) and tinted lips, men fuller brows and a beard shadow of 0-0.9.
@@ -615,14 +615,18 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
     a = anchors(the_rig)
     skin = the_rig.skin
     base = skin.positions.astype(np.float64)
-    made, eye_made = _people_offsets(the_rig, params, base, a)
+    targeted = people.uses_targets(params)
+    if targeted:
+        made, eye_made = _people_offsets(the_rig, params, base, a)
+    else:
+        made, eye_made = np.zeros_like(base), np.zeros((2, 3))
 
     def inside(p: np.ndarray) -> np.ndarray:  # both warps at points inside the head
         p = np.asarray(p, np.float64)
         return rigid_eyes(p, params, a) + people.field_at(p, base, made)
 
     offsets = made + skin_offsets(base, _skin_normals(the_rig), params, a)
-    if people.uses_targets(params):
+    if targeted:
         offsets = people.unfold(base, skin.faces, offsets)
     moved = base + offsets
     new_skin = dataclasses.replace(skin, positions=frozen(moved.astype(np.float32)))
@@ -675,9 +679,7 @@ def _people_offsets(
     the_rig: Rig, params: IdentityParams, base: np.ndarray, a: Anchors
 ) -> tuple[np.ndarray, np.ndarray]:
     """MakeHuman's skin offsets ``(V, 3)``, rigid around each eye, and the eyes' moves
-    ``(2, 3)`` (zeros where ``params`` asks nothing of MakeHuman's targets)."""
-    if not people.uses_targets(params):
-        return np.zeros_like(base), np.zeros((2, 3))
+    ``(2, 3)``."""
     data = people.load(the_rig.asset) if the_rig.asset else None
     if data is None:
         raise AssetError(
@@ -704,7 +706,8 @@ def _images(the_rig: Rig, params: IdentityParams) -> dict[str, np.ndarray]:
     images = {}
     tex = the_rig.textures
     if "skin_albedo" in tex:
-        painted = (params.brow_density, params.beard_shadow, params.lip_tint) != (1.0, 0.0, 0.0)
+        looks = ("brow_density", "beard_shadow", "lip_tint")
+        painted = any(getattr(params, k) != getattr(BASE, k) for k in looks)
         side = _linear_image(tex["skin_albedo"]).shape[0]
         with_uvs = painted and the_rig.skin.uvs is not None
         regions = appearance.masks(the_rig, side) if with_uvs else None

@@ -15,7 +15,7 @@ describes (``IdentityParams``' defaults): a person's skin moves by
 ``sum_t (w_t(person) - w_t(reference)) D_t``, the targets' deltas ``D_t`` carried onto
 the skin through the registration's barycentrics. From that, the rigid motion of the
 skull (MakeHuman's heads also move as its bodies change height and posture) is removed
-(Kabsch, weighted to the upper head), and the offset fades out toward the neck's cut.
+(Kabsch, weighted to the upper head), and the offset fades out down the neck.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.config.parse_head import people_targets
 from pipeline.config.person import ANCESTRIES, BASE, IdentityParams
 from pipeline.errors import AssetError
 
@@ -63,15 +64,6 @@ class People:
     head_vertices: int
     targets: dict[str, tuple[np.ndarray, np.ndarray]]  # name -> (index, delta float64)
 
-    @property
-    def local_names(self) -> tuple[str, ...]:
-        """The local targets a config may name (macros excluded)."""
-        return tuple(n for n in self.targets if "-" in n and not _is_macro(n))
-
-
-def _is_macro(name: str) -> bool:
-    return name.startswith(("universal-", *(f"{r}-" for r in ANCESTRIES)))
-
 
 @functools.lru_cache(maxsize=4)
 def load(folder: str) -> People | None:
@@ -92,9 +84,9 @@ def load(folder: str) -> People | None:
 
 
 def target_names(folder: str) -> frozenset[str] | None:
-    """The local target names of an asset's ``people.npz`` (None: it has none)."""
-    people = load(folder)
-    return None if people is None else frozenset(people.local_names)
+    """The local target names of an asset's ``people.npz`` (None: it has none), read
+    as the config's checks read them, without loading the targets."""
+    return people_targets(folder) or None
 
 
 def _age_weights(years: float) -> dict[str, float]:
@@ -221,13 +213,13 @@ def averaging(positions: np.ndarray, faces: np.ndarray):
 
 
 FOLD_COS = 0.0
-"""A triangle whose normal turns more than 60 degrees from its base is folded."""
+"""A triangle whose normal turns more than 90 degrees from its base is flipped."""
 
 
 def folded(positions: np.ndarray, moved: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``(F,) bool``: triangles of at least 0.5 mm^2 (at rest) that turn more than 60
-    degrees from their rest normal once moved (the decimated mesh's small slivers may
-    turn further without a visible fold)."""
+    """``(F,) bool``: triangles of at least 0.5 mm^2 (at rest) whose normal turns more
+    than 90 degrees from their rest normal once moved, i.e. flips (the decimated mesh's
+    small slivers may turn further without a visible fold)."""
     from pipeline.assets.mesh import face_normals
 
     p = np.asarray(positions, np.float64)
@@ -245,22 +237,28 @@ def unfold(positions: np.ndarray, faces: np.ndarray, offsets: np.ndarray) -> np.
     """``offsets`` with every fold (``folded``) smoothed out: per pass ``k`` (from 1), the
     offsets within ``k UNFOLD_RINGS`` rings of a folded triangle are averaged
     ``UNFOLD_ROUNDS`` more times (the rest stay), until no fold is left or
-    ``UNFOLD_PASSES`` passes are done. Where
-    MakeHuman's head and ours differ most (under the chin, behind the ears) a blend of
-    targets can compress the skin into a crease; elsewhere nothing changes. A fold that
+    ``UNFOLD_PASSES`` passes are done. Where MakeHuman's head and ours differ most (under
+    the chin, behind the ears) a blend of targets can compress the skin into a crease;
+    elsewhere nothing changes. A fold that
     averaging cannot undo is then faded toward the asset's own shape (halved under a
     smooth bump around it, pass after pass)."""
     step = averaging(positions, faces)
     f = np.asarray(faces, np.int64)
     out = np.asarray(offsets, np.float64)
+
+    def around(bad: np.ndarray, rings: int) -> np.ndarray:
+        """A smooth bump over the folded triangles' vertices, ``rings`` rings wide."""
+        region = np.zeros(len(out), np.float32)
+        region[f[bad].ravel()] = 1.0
+        for _ in range(rings):
+            region = step @ region
+        return region
+
     for attempt in range(UNFOLD_PASSES):
         bad = folded(positions, positions + out, f)
         if not bad.any():
             break
-        region = np.zeros(len(out), np.float32)
-        region[f[bad].ravel()] = 1.0
-        for _ in range(UNFOLD_RINGS * (1 + attempt)):  # a wider patch each pass
-            region = step @ region
+        region = around(bad, UNFOLD_RINGS * (1 + attempt))  # a wider patch each pass
         smooth = out.astype(np.float32)
         for _ in range(UNFOLD_ROUNDS):
             smooth = step @ smooth
@@ -269,10 +267,7 @@ def unfold(positions: np.ndarray, faces: np.ndarray, offsets: np.ndarray) -> np.
         bad = folded(positions, positions + out, f)
         if not bad.any():
             break
-        region = np.zeros(len(out), np.float32)
-        region[f[bad].ravel()] = 1.0
-        for _ in range(UNFOLD_RINGS * 4):
-            region = step @ region
+        region = around(bad, UNFOLD_RINGS * 4)
         out *= 1.0 - 0.5 * (region / region.max()).astype(np.float64)[:, None]
     return out
 

@@ -56,7 +56,7 @@ def from_seed(
     ``target_names``, the packaged head's without them.
     The fine shape amounts are normal with sd 0.3, and a woman's brow ridge sits 0.3
     lower, a man's 0.3 higher; sag grows with age past 35. Women get thinner brows
-    (``brow_density`` 0.5-0.9: thinner still, they hid the brows' actions of sadness
+    (``brow_density`` 0.5-0.9: thinner ones hide the brows' actions of sadness
     and anger) and tinted lips, men fuller brows and a beard shadow of 0-0.9.
 
     Pigments follow ancestry: melanin is log-uniform within the ancestry's span

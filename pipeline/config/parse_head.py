@@ -1,4 +1,5 @@
-"""The head's sections: ``head.asset``, ``head.identity`` and ``zones``."""
+"""The head's sections: ``head.asset``, ``head.identity``, the strand hair
+(``head.hair``, ``head.brows``, ``head.beard``) and ``zones``."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ from typing import Any
 
 from pipeline.config.checker import Checker, is_file
 from pipeline.config.messages import KeyPath, hint
-from pipeline.config.person import ANCESTRIES, Identity, is_macro_target
-from pipeline.config.sections import CONFIG, IDENTITY, ZONE
+from pipeline.config.person import ANCESTRIES, Grooming, Identity, is_macro_target
+from pipeline.config.sections import BEARD, BROWS, CONFIG, HAIR, IDENTITY, ZONE
 from pipeline.config.spec import keys_of
 from pipeline.config.types import ZoneConfig, default_head
 from pipeline.errors import excerpt
@@ -21,9 +22,9 @@ MAX_LANDMARKS_BYTES = 1 << 20
 """``landmarks.json`` is at most 1 MiB (the packaged head's is a few kB)."""
 
 
-def head(ck: Checker, value: Any, base_dir: Path) -> tuple[str, Identity]:
-    """``head``: the asset folder (the packaged head without ``asset``) and the person.
-    ``value`` is what the config wrote (``{}`` where it left ``head`` out)."""
+def head(ck: Checker, value: Any, base_dir: Path) -> tuple[str, Identity, Grooming]:
+    """``head``: the asset folder (the packaged head without ``asset``), the person and
+    their hair. ``value`` is what the config wrote (``{}`` where it left ``head`` out)."""
     if value is None:  # it would silently swap a base's head for the packaged one
         ck.fail(
             ("head",),
@@ -32,7 +33,35 @@ def head(ck: Checker, value: Any, base_dir: Path) -> tuple[str, Identity]:
         )
     spec = ck.section(HEAD, value, ("head",))
     asset = _asset(ck, spec["asset"], base_dir) if "asset" in spec else str(default_head())
-    return asset, identity(ck, spec.get("identity"), ("head", "identity"), asset)
+    person = identity(ck, spec.get("identity"), ("head", "identity"), asset)
+    return asset, person, grooming(ck, spec)
+
+
+def grooming(ck: Checker, head_spec: dict[str, Any]) -> Grooming:
+    """``head.hair``, ``head.brows`` and ``head.beard``: each a style name or a mapping
+    (``pipeline.config.person.Grooming``'s fields)."""
+    fields: dict[str, Any] = {}
+    for key, spec, names in (
+        ("hair", HAIR, {"style": "hair", "seed": "seed", "length": "length", "density": "density"}),
+        ("brows", BROWS, {"style": "brows", "density": "brow_density"}),
+        ("beard", BEARD, {"style": "beard", "length": "beard_length", "density": "beard_density"}),
+    ):
+        if key not in head_spec:
+            continue
+        value, path = head_spec[key], ("head", key)
+        name_form, mapping_form = spec.options
+        if isinstance(value, str):
+            style = ck.check(name_form, value, path)
+            if style is not None:
+                fields[names["style"]] = style
+            continue
+        written = ck.section(mapping_form, value, path)
+        for field_key, attr in names.items():
+            if field_key in written:
+                checked = ck.get(mapping_form, written, field_key, path)
+                if checked is not None:
+                    fields[attr] = checked
+    return Grooming(**fields)
 
 
 def _asset(ck: Checker, value: Any, base_dir: Path) -> str:

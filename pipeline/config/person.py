@@ -125,6 +125,15 @@ class PeopleDistribution:
     """``(lo, hi, weight)`` histogram of ages in years: a bin by weight, then uniform in it."""
     ancestry: tuple[float, float, float] = (1.0, 1.0, 1.0)
     """Odds (``ANCESTRIES`` order) that each ancestry is the person's dominant one."""
+    hair_female: tuple[tuple[str, float], ...] = ()
+    """``(style, weight)`` a woman's scalp style is drawn by (``none`` among them: bald);
+    empty: every woman bald."""
+    hair_male: tuple[tuple[str, float], ...] = ()
+    """The same for men."""
+    beard: tuple[tuple[str, float], ...] = ()
+    """``(style, weight)`` a man's facial hair is drawn by; women have none."""
+    brows: str = "painted"
+    """Everyone's brows (``BROW_STYLES``)."""
 
 
 PEOPLE = PeopleDistribution()
@@ -141,3 +150,52 @@ class Identity:
     seed: int | None = None
     fields: tuple[tuple[str, float], ...] = ()
     targets: tuple[tuple[str, float], ...] = ()
+
+
+SCALP_STYLES = (
+    "buzz",
+    "crew_cut",
+    "side_part",
+    "quiff",
+    "curly_short",
+    "bob",
+    "shoulder_straight",
+    "long_straight",
+    "long_wavy",
+    "curly_long",
+    "afro",
+    "ponytail",
+)
+"""Strand scalp styles (``pipeline.face.hair.STYLES``); ``none`` is bald."""
+BEARD_STYLES = ("stubble", "moustache", "goatee", "full_beard")
+"""Strand facial hair (``pipeline.face.hair.BEARDS``); ``none`` is clean-shaven."""
+BROW_STYLES = ("painted", "strands")
+"""``painted``: the brows of the skin's albedo only; ``strands``: hairs over them."""
+
+
+@dataclass(frozen=True)
+class Grooming:
+    """The person's hair (``head.hair``, ``head.brows``, ``head.beard``): strand styles
+    grown by ``pipeline.face.hair``, deterministic by ``seed``. ``length`` and ``density``
+    scale a style's lengths and strand counts; the colour is the identity's hair
+    melanin."""
+
+    hair: str = "none"
+    seed: int = 0
+    length: float = 1.0
+    density: float = 1.0
+    brows: str = "painted"
+    brow_density: float = 1.0
+    """Times the identity's ``brow_density``."""
+    beard: str = "none"
+    beard_length: float = 1.0
+    beard_density: float = 1.0
+
+    @property
+    def is_bare(self) -> bool:
+        """Whether no strand is grown (bald, painted brows, clean-shaven)."""
+        return self.hair == "none" and self.brows == "painted" and self.beard == "none"
+
+    def label(self) -> dict[str, object]:
+        """The groom as a label names it."""
+        return {"hair": self.hair, "brows": self.brows, "beard": self.beard, "seed": self.seed}

@@ -7,7 +7,14 @@ from __future__ import annotations
 import dataclasses
 
 from pipeline.config import mechanisms
-from pipeline.config.person import ANCESTRIES, PeopleDistribution, ranges
+from pipeline.config.person import (
+    ANCESTRIES,
+    BEARD_STYLES,
+    BROW_STYLES,
+    SCALP_STYLES,
+    PeopleDistribution,
+    ranges,
+)
 from pipeline.config.spec import (
     NAME_PATTERN,
     Spec,
@@ -270,6 +277,8 @@ DATASET_PRESET = section(
     mapping=choice(facs.MAPPINGS, doc="default: dataset.mapping"),
     aus=AUS,
 )
+HAIR_NAMES = ("none", *SCALP_STYLES)
+BEARD_NAMES = ("none", *BEARD_STYLES)
 MAX_AGE = ranges()["age"][:2]
 """Youngest and oldest age in years a person may have (``IdentityParams.age``)."""
 AGES = "expected [lo, hi] in years or {{bins: [[lo, hi, weight], ...]}}, got {got}"
@@ -296,6 +305,13 @@ DATASET_PEOPLE = record(
         "without 'ancestry' all three are even)",
         **{name: number(0.0, None, doc=f"odds of {name}") for name in ANCESTRIES},
     ),
+    hair=section(
+        "scalp styles by sex: style -> weight (none: bald); left out, everyone is bald",
+        female=entries(number(0.0, None), "a woman's style odds", _emotions(HAIR_NAMES)),
+        male=entries(number(0.0, None), "a man's style odds", _emotions(HAIR_NAMES)),
+    ),
+    beard=entries(number(0.0, None), "a man's facial-hair odds", _emotions(BEARD_NAMES)),
+    brows=choice(BROW_STYLES, doc="everyone's brows"),
 )
 DATASET = record(
     DatasetConfig,
@@ -368,11 +384,41 @@ IDENTITY = section(
         if name not in ANCESTRIES
     },
 )
+HAIR = any_of(
+    choice(("none", *SCALP_STYLES), doc="a style with its defaults; none: bald"),
+    section(
+        "strand scalp hair (pipeline/face/hair.py), grown deterministically from seed",
+        style=choice(("none", *SCALP_STYLES), doc="none: bald"),
+        seed=integer(0, MAX_SEED, doc="which strands: the same seed grows the same groom"),
+        length=number(0.2, 2.0, doc="times the style's lengths"),
+        density=number(0.1, 2.0, doc="times the style's strand count"),
+    ),
+    doc="a scalp style name, or {style, seed, length, density}",
+)
+BROWS = any_of(
+    choice(BROW_STYLES, doc="painted: the skin's own brows; strands: hairs over them"),
+    section(
+        "eyebrows",
+        style=choice(BROW_STYLES),
+        density=number(0.2, 2.0, doc="times the identity's brow_density"),
+    ),
+    doc="painted or strands, or {style, density}",
+)
+BEARD = any_of(
+    choice(("none", *BEARD_STYLES), doc="a facial-hair style; none: clean-shaven"),
+    section(
+        "facial hair",
+        style=choice(("none", *BEARD_STYLES)),
+        length=number(0.2, 3.0, doc="times the style's length"),
+        density=number(0.1, 2.0, doc="times the style's strand count"),
+    ),
+    doc="a facial-hair style name, or {style, length, density}",
+)
 CONFIG = section(
     "a Mimika job (pipeline/config/__init__.py)",
     extends=PATH,
     job=NAME,
-    head=section(asset=PATH, identity=IDENTITY),
+    head=section(asset=PATH, identity=IDENTITY, hair=HAIR, brows=BROWS, beard=BEARD),
     zones=entries(ZONE, "named deformation zones", NAME_PATTERN),
     mechanisms=MECHANISMS,
     expression=EXPRESSION,

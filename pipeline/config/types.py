@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from pipeline.config.mechanisms import MechanismsConfig
 from pipeline.config.messages import KeyPath, Mark, where
-from pipeline.config.person import PEOPLE, Identity, PeopleDistribution
+from pipeline.config.person import PEOPLE, Grooming, Identity, PeopleDistribution
 from pipeline.motion import facs
 from pipeline.motion.records import Envelope, Keyframe, LifeConfig, Pose
 
@@ -219,6 +219,7 @@ class JobConfig:
     output: OutputConfig
     config_hash: str
     identity: Identity = Identity()
+    grooming: Grooming = Grooming()
     is_atlas: bool = False
     dataset: DatasetConfig | None = None
     life: LifeConfig | None = None

@@ -91,7 +91,7 @@ def _sections(
 ) -> dict[str, Any]:
     """Every section checked, as ``JobConfig``'s fields (less source, hash and marks)."""
     job = ck.name(top.get("job", "job"), ("job",)) or "job"
-    asset, person = parse_head.head(ck, top.get("head", {}), base_dir)
+    asset, person, groom = parse_head.head(ck, top.get("head", {}), base_dir)
     zones = parse_head.zones(ck, top.get("zones"))
     landmarks = parse_head.landmark_names(asset)
     mechanism_config = mechanisms.parse(ck, top.get("mechanisms"), ("mechanisms",), landmarks)
@@ -118,6 +118,7 @@ def _sections(
         job=job,
         asset=asset,
         identity=person,
+        grooming=groom,
         zones=zones,
         mechanisms=mechanism_config,
         mapping=mapping,

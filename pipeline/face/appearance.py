@@ -71,18 +71,28 @@ def _brow_line(the_rig: Rig, x: np.ndarray) -> np.ndarray:
 
 
 def masks(the_rig: Rig, side: int) -> dict[str, np.ndarray]:
-    """``name -> (side, side) float32`` weights in [0, 1] of the painted regions, for an
-    albedo of ``side`` texels (cached per asset): ``brow`` (the brows' footprint, 2 cm
-    above the eyes), ``below`` (how far under the brow's centre line, in ``BROW_HALF``;
-    0 above it), ``beard`` (upper lip, cheeks below the cheekbones, jaw and chin, fading
-    onto the neck) and ``lips`` (the lips' footprint)."""
+    """``name -> (side, side) float32`` weights in [0, 1] of the painted regions
+    (``regions``) for an albedo of ``side`` texels, cached per asset."""
     key = (the_rig.asset_hash, side)
     if key in _MASKS:
         return _MASKS[key]
     p = texel_points(the_rig).astype(np.float64)
+    covered = np.isfinite(p[..., 0])
+    out = regions(the_rig, np.where(covered[..., None], p, 0.0))
+    repeat = max(side // TEXEL_SIDE, 1)  # the map's texels repeated to the albedo's side
+    _MASKS[key] = {
+        k: np.repeat(np.repeat(np.where(covered, v, 0.0), repeat, 0), repeat, 1).astype(np.float32)
+        for k, v in out.items()
+    }
+    return _MASKS[key]
+
+
+def regions(the_rig: Rig, p: np.ndarray) -> dict[str, np.ndarray]:
+    """``name -> (...)`` weights in [0, 1] at base-skin points ``p (..., 3)``: ``brow``
+    (the brows' footprint, 2 cm above the eyes), ``below`` (how far under the brow's
+    centre line, in ``BROW_HALF``; 0 above it), ``beard`` (upper lip, cheeks below the
+    cheekbones, jaw and chin, fading onto the neck) and ``lips`` (the lips' footprint)."""
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
-    covered = np.isfinite(x)
-    x, y, z = (np.where(covered, c, 0.0) for c in (x, y, z))
     skin = the_rig.skin.positions.astype(np.float64)
     named = {k: skin[v] for k, v in the_rig.landmarks["named"].items()}
     eye_y = 0.5 * (named["eye_inner_left"][1] + named["eye_inner_right"][1])
@@ -105,13 +115,7 @@ def masks(the_rig: Rig, side: int) -> dict[str, np.ndarray]:
     lips = np.hypot(x / (half_mouth + 0.001), (y - mouth_y) / 0.011)
     lips = smoothstep(1.1, 0.8, lips) * front
     beard *= 1.0 - lips
-    out = {"brow": brow, "below": below, "beard": beard, "lips": lips}
-    repeat = max(side // TEXEL_SIDE, 1)  # the map's texels repeated to the albedo's side
-    _MASKS[key] = {
-        k: np.repeat(np.repeat(np.where(covered, v, 0.0), repeat, 0), repeat, 1).astype(np.float32)
-        for k, v in out.items()
-    }
-    return _MASKS[key]
+    return {"brow": brow, "below": below, "beard": beard, "lips": lips}
 
 
 def paint(

@@ -317,7 +317,7 @@ def hair_fraction(albedo: np.ndarray, skin: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
-def _linear_image(path: Path) -> np.ndarray:
+def linear_image(path: Path) -> np.ndarray:
     """A texture PNG as linear float32 ``(H, W, 3)`` (row 0 on top), read-only, cached."""
     from PIL import Image
 
@@ -332,7 +332,7 @@ def _linear_image(path: Path) -> np.ndarray:
 @functools.lru_cache(maxsize=4)
 def _hair_of(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """``(hair fraction (H, W, 1), plain-skin colour (3,))`` of a skin albedo, cached."""
-    albedo = _linear_image(path)
+    albedo = linear_image(path)
     # Plain skin: the median of the brightest half of the texels (no hair, lips, creases).
     luminance = albedo @ np.float32([0.2126, 0.7152, 0.0722])
     bright = albedo[luminance >= np.median(luminance)]
@@ -353,7 +353,7 @@ def skin_albedo(
     ``regions`` (``appearance.masks``) the brows are first thinned or thickened, and the
     beard shadow and lip tint applied last (``appearance.paint``, ``appearance.tint``).
     """
-    base = _linear_image(path)
+    base = linear_image(path)
     hair, skin = _hair_of(path)
     hair_new, hair_base = _hair_of_params(params), _hair_of_params(BASE)
     if regions is not None:
@@ -375,7 +375,7 @@ def eye_albedo(
     ``pupil_angle`` and ``iris_angle`` radians. Its texels are scaled by the iris model's
     colour ratio; pupil and sclera are kept.
     """
-    base = _linear_image(path)
+    base = linear_image(path)
     rows = base.shape[0]
     theta = np.pi * (np.arange(rows) + 0.5) / rows
     mask = smoothstep(1.04 * iris_angle, 0.98 * iris_angle, theta) * smoothstep(
@@ -708,7 +708,7 @@ def _images(the_rig: Rig, params: IdentityParams) -> dict[str, np.ndarray]:
     if "skin_albedo" in tex:
         looks = ("brow_density", "beard_shadow", "lip_tint")
         painted = any(getattr(params, k) != getattr(BASE, k) for k in looks)
-        side = _linear_image(tex["skin_albedo"]).shape[0]
+        side = linear_image(tex["skin_albedo"]).shape[0]
         with_uvs = painted and the_rig.skin.uvs is not None
         regions = appearance.masks(the_rig, side) if with_uvs else None
         images["skin_albedo"] = frozen(skin_albedo(tex["skin_albedo"], params, regions))

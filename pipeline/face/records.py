@@ -206,6 +206,8 @@ class Rig:
     wrinkle_floor : (2, L) float32 or None
         Wrinkle layer weights (``pipeline.render.wrinkles``) an identity's age lines keep
         at rest, under every frame's own.
+    grooms : tuple of Groom
+        Strand hair, brows and beard (``pipeline.face.hair``); none for a bald head.
     """
 
     skin: MeshPart
@@ -226,6 +228,7 @@ class Rig:
     colours: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     asset: str = ""
     wrinkle_floor: np.ndarray | None = None
+    grooms: tuple[Groom, ...] = ()
 
     @property
     def n_vertices(self) -> int:
@@ -287,3 +290,60 @@ def eye_geometry(
         np.array([found["left"][0], found["right"][0]]),
         np.array([found["left"][1], found["right"][1]]),
     )
+
+
+@dataclass(frozen=True)
+class Groom:
+    """One strand shape (``pipeline.face.hair``): B-spline control points at rest.
+
+    Attributes
+    ----------
+    name : str
+        Shape name in the scene (``hair``, ``hair_grey``, ``brows``, ``beard``, ...).
+    kind : str
+        ``scalp`` (rigid with the skull), ``brows`` or ``beard`` (bound to the skin).
+    points : (N, K, 3) float32
+        Control points, head space, metres; point 0 is the root (just under the skin).
+    radii : (N, K) float32
+        Metres.
+    root_vertices : (N, 3) int64
+        Skin vertices of the triangle each strand grows from.
+    root_bary : (N, 3) float32
+        The root's barycentrics in it.
+    offsets : (N, K, 3) float32
+        Bound kinds: each control point in its root triangle's frame
+        (``pipeline.face.attach.frames``) relative to the root. Scalp: unused (zeros).
+    follow : (K,) float32
+        Scalp: how much of the root's own motion each control point takes (1 at the
+        root, 0 past ``hair.ROOT_FOLLOW``).
+    anchors : (A,) int64
+        Scalp: skull vertices whose rigid motion the strands take.
+    anchor_rest : (A, 3) float64
+        Their rest positions.
+    root_rest : (N, 3) float64
+        Each root's rest position on the skin.
+    eumelanin, pheomelanin : float
+        The ``hair`` BSDF's pigments (Mitsuba's units).
+    sides : (N,) int8
+        +1 where the root lies on the subject's left (x > 0), else -1.
+    """
+
+    name: str
+    kind: str
+    points: np.ndarray
+    radii: np.ndarray
+    root_vertices: np.ndarray
+    root_bary: np.ndarray
+    offsets: np.ndarray
+    follow: np.ndarray
+    anchors: np.ndarray
+    anchor_rest: np.ndarray
+    root_rest: np.ndarray
+    eumelanin: float
+    pheomelanin: float
+    sides: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(strands, control points per strand)``."""
+        return int(self.points.shape[0]), int(self.points.shape[1])

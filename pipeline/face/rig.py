@@ -40,7 +40,7 @@ from pipeline.config.mechanisms import (
 from pipeline.config.mechanisms import channel_names as mechanism_channels
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError
-from pipeline.face import attach, identity, people
+from pipeline.face import attach, hair, identity, people
 from pipeline.face import muscles as muscle_math
 from pipeline.face.records import (
     EyelidArrays,
@@ -872,7 +872,8 @@ def build(config: JobConfig) -> Rig:
     )
     # The zones, muscles and bases are built on the base head; a person is offsets on it.
     names = people.target_names(str(config.asset))
-    return identity.apply(base, identity.resolve(config.identity, names or ()))
+    params = identity.resolve(config.identity, names or ())
+    return hair.groomed(identity.apply(base, params), config.grooming, params)
 
 
 def _edge_distance(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:

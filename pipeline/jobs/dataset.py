@@ -39,8 +39,8 @@ import numpy as np
 from pipeline import files
 from pipeline.config import JobConfig
 from pipeline.config.person import IdentityParams
-from pipeline.face import identity, rig
-from pipeline.jobs import frame
+from pipeline.face import hair, identity, rig
+from pipeline.jobs import frame, sampling
 from pipeline.jobs.dataset_files import write_job_files
 from pipeline.jobs.sampling import Sample, au_order, dataset_config, person, samples_at
 from pipeline.jobs.summary import RunSummary, package_versions
@@ -83,8 +83,8 @@ class SampleRenderer:
         self.variant = render.select_variant(config.render.variant)
         self.base = rig.build(config)
         self.classes = segmentation.rig_classes(self.base)
-        self._renderers: dict[tuple[str, str], Any] = {}
-        self._holds: dict[tuple[str, str], int | None] = {}
+        self._renderers: dict[tuple, Any] = {}
+        self._holds: dict[tuple, int | None] = {}
         """Identity whose textures each renderer's scene holds."""
         self._rigs: dict[int, Any] = {}
         self.log = log
@@ -98,7 +98,11 @@ class SampleRenderer:
             if len(self._rigs) >= self.IDENTITY_CACHE:
                 self._rigs.pop(next(iter(self._rigs)))
             params = person(self.config, sample.identity)
-            self._rigs[sample.identity] = (identity.apply(self.base, params), params)
+            groom = sampling.grooming(self.config, sample.identity, params)
+            self._rigs[sample.identity] = (
+                hair.groomed(identity.apply(self.base, params), groom, params),
+                params,
+            )
         return self._rigs[sample.identity]
 
     def renderer_for(self, sample: Sample) -> Any:
@@ -107,8 +111,9 @@ class SampleRenderer:
         the sample's identity textures in it."""
         from pipeline.render import render
 
-        key = (sample.lighting, sample.mode)
         the_rig, params = self.rig_for(sample)
+        # A curve shape's size is fixed once loaded: a scene per set of groom sizes.
+        key = (sample.lighting, sample.mode, tuple((g.name, g.shape) for g in the_rig.grooms))
         identity = sample.identity if params is not None else None
         if key not in self._renderers:
             settings = dataclasses.replace(
@@ -160,7 +165,8 @@ class SampleRenderer:
             shapes = segmentation.shapes(
                 the_rig, posed.skin[k], parts, self.classes, renderer.part_names
             )
-            cover = segmentation.coverage(segmentation.classify(hits, shapes, eyes))
+            strands = segmentation.strand_shapes(the_rig, parts)
+            cover = segmentation.coverage(segmentation.classify(hits, shapes, eyes, strands))
             timings["segmentation"] = time.perf_counter() - t0
         finished = passes.finish()
         if cover is not None:
@@ -238,6 +244,8 @@ def _write_sample(
     label.pop("time")
     label.update(sample.to_json())
     label["identity_params"] = labels.identity_label(done.identity_params)
+    groom = sampling.grooming(config, sample.identity, done.identity_params)
+    label["groom"] = groom.label()
     t0 = time.perf_counter()
     names = frame.output_files(config, sample.index)
     label["files"] = names

@@ -17,7 +17,7 @@ import numpy as np
 from pipeline import files
 from pipeline.config import CameraConfig, JobConfig
 from pipeline.deform import deform, headpose
-from pipeline.face import attach, rig
+from pipeline.face import attach, hair, rig
 from pipeline.motion import expression
 from pipeline.outputs import labels, writers
 from pipeline.render import camera
@@ -34,7 +34,8 @@ WRITE_QUEUE = 2
 def pose_frames(the_rig: rig.Rig, factors: np.ndarray, backend=None) -> deform.Poses:
     """Deformation then head pose and gaze: the posed skin and parts of ``(T, K)`` factors."""
     posed = headpose.apply(the_rig, deform.apply(the_rig, factors, backend=backend), factors)
-    return attach.apply(the_rig.bindings, posed)  # lashes follow the posed skin
+    posed = attach.apply(the_rig.bindings, posed)  # lashes follow the posed skin
+    return hair.apply(the_rig.grooms, posed)
 
 
 def digits(config: JobConfig) -> int:

@@ -52,7 +52,7 @@ from pipeline.config import (
     DatasetConfig,
     JobConfig,
 )
-from pipeline.config.person import IdentityParams, PeopleDistribution
+from pipeline.config.person import Grooming, IdentityParams, PeopleDistribution
 from pipeline.face import identity as identities
 from pipeline.face import people
 from pipeline.motion import facs
@@ -237,3 +237,29 @@ def person(config: JobConfig, seed: int | None) -> IdentityParams | None:
 @functools.lru_cache(maxsize=1024)
 def _person(seed: int, names: frozenset[str], population: PeopleDistribution) -> IdentityParams:
     return identities.from_seed(seed, names, population)
+
+
+def grooming(config: JobConfig, seed: int | None, params: IdentityParams | None) -> Grooming:
+    """The hair of identity seed ``seed``'s person: a scalp style drawn by their sex's odds
+    (``dataset.people.hair``), a man's facial hair (``dataset.people.beard``), everyone's
+    ``brows``; the groom's seed is the identity's. Bald and painted for the base head."""
+    if seed is None or params is None:
+        return Grooming()
+    population = dataset_config(config).people
+    rng = np.random.default_rng([int(seed), GROOM_STREAM])
+    male = params.sex >= 0.5
+    hair = _draw(rng, population.hair_male if male else population.hair_female)
+    beard = _draw(rng, population.beard) if male else "none"
+    return Grooming(hair=hair, seed=int(seed), brows=population.brows, beard=beard)
+
+
+GROOM_STREAM = 7919
+"""Second word of a groom's random stream: apart from the person's own draws."""
+
+
+def _draw(rng: np.random.Generator, odds: tuple[tuple[str, float], ...]) -> str:
+    """A name by its odds; ``none`` without any."""
+    if not odds:
+        return "none"
+    weights = np.array([w for _, w in odds], np.float64)
+    return odds[int(rng.choice(len(odds), p=weights / weights.sum()))][0]

@@ -126,6 +126,8 @@ class Renderer:
             raise RenderError(f"building the Mitsuba scene failed: {exc}") from None
         self.params = mi.traverse(self.scene)
         self.part_names = {part.name for part in scene.rendered_parts(rig, render)}
+        self.strand_radii = {g.name: g.radii for g in rig.grooms}
+        """Strand shapes (``bsplinecurve``) by name, with their radii."""
         # The multijitter sampler renders the next rows x columns count; render with that
         # count (Mitsuba would otherwise warn on every frame) and say so once.
         self.spp = self.scene.sensors()[0].sampler().sample_count()
@@ -269,6 +271,9 @@ class Renderer:
         for name, positions in (parts or {}).items():
             if name in self.part_names:
                 buffers[f"{name}.vertex_positions"] = np.asarray(positions, np.float32)
+            elif name in self.strand_radii:
+                rows = scene.control_points(positions, self.strand_radii[name])
+                buffers[f"{name}.control_points"] = rows
         for key, values in buffers.items():
             # An unchanged buffer is not rewritten: a dirty shape costs its share of the
             # BVH rebuild in params.update(), and most parts hold still most frames.
@@ -327,6 +332,25 @@ class Renderer:
                     self.params[key] = type(current)(image)
             elif key.endswith("base_color.value") and shape.startswith("lashes") and lashes:
                 self.params[key] = type(current)(*map(float, lashes))
+        self.set_grooms(rig)
+
+    def set_grooms(self, rig: Rig) -> None:
+        """Give the scene ``rig``'s strands at rest and their pigments, in place of those
+        it holds; each groom must have the shape (strands, points) of the one it
+        replaces, since a curve shape's size is fixed once loaded."""
+        held = {name: radii.shape for name, radii in self.strand_radii.items()}
+        wanted = {g.name: g.shape for g in rig.grooms}
+        if held != wanted:
+            raise RenderError(f"the scene holds grooms {held}, not {wanted}")
+        for groom in rig.grooms:
+            self.strand_radii[groom.name] = groom.radii
+            key = f"{groom.name}.control_points"
+            rows = scene.control_points(groom.points, groom.radii)
+            scene.set_buffer(self.params, key, rows)
+            self._uploaded[key] = rows
+            name = f"{groom.name}.bsdf.sigma_a.value"
+            if name in self.params:
+                self.params[name] = type(self.params[name])(*scene.hair_absorption(groom))
 
     def _masks(self, pose: np.ndarray, aov: np.ndarray) -> dict[str, np.ndarray]:
         """Channel influence per pixel from the 1-spp mask pass: the hit triangle and

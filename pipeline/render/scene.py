@@ -38,14 +38,16 @@ colour is composited through alpha by ``render.py``.
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.face import identity
-from pipeline.face.records import MeshPart, Rig
+from pipeline.face.records import Groom, MeshPart, Rig
 from pipeline.render import integrator, wrinkles
 from pipeline.render.camera import camera_origin
 
@@ -216,6 +218,61 @@ def part_bsdf(part: MeshPart, rig: Rig, mode: str = "textured") -> dict[str, Any
             },
         }
     return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}
+
+
+HAIR_ROUGHNESS = (0.3, 0.3)
+"""Longitudinal and azimuthal roughness of the ``hair`` BSDF (Chiang et al. 2016's
+values for human hair, which fit Marschner et al. 2003's measured lobe widths)."""
+HAIR_TILT = 2.0
+"""Degrees the cuticle scales tilt the highlights (Marschner et al. 2003: 2-4)."""
+
+
+def hair_bsdf(groom: Groom, mode: str = "textured") -> dict[str, Any]:
+    """Mitsuba's ``hair`` BSDF with the groom's melanins; clay grey in the other modes."""
+    if mode != "textured":
+        return CLAY
+    longitudinal, azimuthal = HAIR_ROUGHNESS
+    # The absorption is given as sigma_a, not as melanins: with melanins Mitsuba 3.9's
+    # traverse holds a None sigma_a, which mi.render(scene, params) cannot take.
+    return {
+        "type": "hair",
+        "sigma_a": {"type": "rgb", "value": hair_absorption(groom).tolist()},
+        "longitudinal_roughness": longitudinal,
+        "azimuthal_roughness": azimuthal,
+        "scale_tilt": HAIR_TILT,
+    }  # and Mitsuba's default refractive index, 1.55: keratin's (Marschner et al. 2003)
+
+
+def hair_absorption(groom: Groom) -> np.ndarray:
+    """``(3,)`` absorption coefficient of the groom's fibres per unit radius (Chiang et
+    al. 2016's melanin model, the one Mitsuba's ``hair`` uses for its melanins)."""
+    return (
+        groom.eumelanin * identity.HAIR_EUMELANIN_SIGMA
+        + groom.pheomelanin * identity.HAIR_PHEOMELANIN_SIGMA
+    )
+
+
+def control_points(points: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """``(P, 4) float32`` rows ``x y z radius``: a curve shape's ``control_points``."""
+    return np.column_stack([points.reshape(-1, 3), radii.reshape(-1)]).astype(np.float32)
+
+
+def strands(mi: Any, groom: Groom, bsdf: dict[str, Any]) -> Any:
+    """A ``bsplinecurve`` holding every strand of the groom, one curve each. Mitsuba reads
+    curves from a file only: it is written to a temporary folder and removed once
+    loaded, and the control points are then set from the arrays, so that the scene
+    holds exactly the float32 values (not their text)."""
+    n, k = groom.shape
+    rows = control_points(groom.points, groom.radii)
+    text = (("%.7g %.7g %.7g %.7g\n" * k + "\n") * n) % tuple(rows.ravel().tolist())
+    with tempfile.TemporaryDirectory(prefix="mimika-hair-") as folder:
+        path = Path(folder) / f"{groom.name}.txt"
+        path.write_text(text)
+        shape = mi.load_dict({"type": "bsplinecurve", "filename": str(path), "bsdf": bsdf})
+    params = mi.traverse(shape)
+    set_buffer(params, "control_points", rows)
+    params.update()
+    return shape
 
 
 def albedo_texture(rig: Rig, role: str) -> dict[str, Any]:
@@ -415,6 +472,8 @@ def scene_dict(mi: Any, rig: Rig, camera: CameraConfig, render: RenderConfig) ->
         scene["skin"].add_attribute("vertex_color", 3, attribute)
     for part in rendered_parts(rig, render):
         scene[part.name] = mesh(mi, part, part_bsdf(part, rig, render.mode))
+    for groom in rig.grooms:
+        scene[groom.name] = strands(mi, groom, hair_bsdf(groom, render.mode))
     # Emitters are instantiated here, not left as nested dicts: the scene keeps
     # instances in dict order, while nested dicts come out in an allocation-dependent
     # order now and then, and emitter order decides which light each sample picks.

@@ -9,8 +9,12 @@ except on the eyeballs and corneas, where the polar angle of the hit from the ey
 axis (at rest, so gaze does not matter) picks sclera, iris or pupil exactly as the eye
 texture paints them.
 
+Strand hair (``Rig.grooms``) is a curve shape: a hit on it names a segment of one strand
+(``prim_index``), and it belongs to the groom whose strand passes that close to the hit
+point; scalp strands are ``hair``, brow strands their side's brow, beard strands ``beard``.
+
 Class ids (:data:`CLASSES`) follow Microsoft's Face Synthetics ids where they coincide
-(0-13; 14-18, beard, clothing, glasses, headwear and facewear, are never rendered here)
+(0-14; 15-18, clothing, glasses, headwear and facewear, are never rendered here)
 and add the finer classes this head has. "Right" is the subject's right (head-space -X),
 on the image's left in a frontal view. Skin regions come from the functions that paint
 the asset's textures (``pipeline.assets.textures``), evaluated at the rest skin vertices
@@ -29,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.assets import mesh
-from pipeline.face.records import MeshPart, Rig
+from pipeline.face.records import Groom, MeshPart, Rig
 from pipeline.render.render import ON_SURFACE, barycentric
 
 CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
@@ -46,7 +50,8 @@ CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
     (10, "lip_upper", (255, 0, 0)),  # upper vermilion
     (11, "lip_lower", (200, 0, 100)),  # lower vermilion
     (12, "neck", (0, 128, 255)),  # below the jaw line
-    (13, "hair", (96, 48, 160)),  # cropped scalp hair
+    (13, "hair", (96, 48, 160)),  # scalp hair: strands, or the painted crop of a bald head
+    (14, "beard", (64, 32, 0)),  # facial-hair strands (head.beard)
     (19, "iris_right", (0, 160, 0)),
     (20, "iris_left", (0, 220, 0)),
     (21, "pupil_right", (255, 255, 0)),
@@ -88,6 +93,58 @@ class Shape:
     rest: np.ndarray
     faces: np.ndarray
     vertex_classes: np.ndarray
+
+
+@dataclass(frozen=True)
+class StrandShape:
+    """One groom of a frame, for hit lookup: ``posed (N, K, 3)`` control points as
+    rendered, ``radius`` (the largest, m) and ``strand_classes (N,) uint8``."""
+
+    name: str
+    posed: np.ndarray
+    radius: float
+    strand_classes: np.ndarray
+
+
+GROOM_CLASS = {"scalp": "hair", "beard": "beard"}
+"""Class of a groom kind's strands; brows take their side's brow class."""
+
+
+def strand_classes(groom: Groom) -> np.ndarray:
+    """Class id ``(N,) uint8`` of every strand of a groom."""
+    if groom.kind == "brows":
+        return np.where(groom.sides > 0, CLASS_IDS["brow_left"], CLASS_IDS["brow_right"]).astype(
+            np.uint8
+        )
+    return np.full(groom.shape[0], CLASS_IDS[GROOM_CLASS[groom.kind]], np.uint8)
+
+
+def strand_shapes(rig: Rig, part_poses: dict[str, np.ndarray]) -> list[StrandShape]:
+    """The frame's grooms for ``classify``, posed as ``part_poses`` has them (else at rest)."""
+    out = []
+    for groom in rig.grooms:
+        posed = part_poses.get(groom.name, groom.points).reshape(groom.points.shape)
+        out.append(StrandShape(groom.name, posed, float(groom.radii.max()), strand_classes(groom)))
+    return out
+
+
+def _strand_hits(point: np.ndarray, prim: np.ndarray, strand: StrandShape) -> tuple:
+    """``(hits on the groom (P,) bool, their strand (P,))``: the cubic B-spline segment
+    ``prim`` of a strand of K points spans control points ``j .. j + 3`` (K - 3 segments a
+    strand) and lies in their convex hull, so a hit on it is within the radius plus the
+    hull's width of the chord through its middle points."""
+    n, k = strand.posed.shape[:2]
+    per_strand = k - 3
+    ok = prim < n * per_strand
+    index = np.where(ok, prim, 0)
+    which, j = index // per_strand, index % per_strand
+    a = strand.posed[which, j + 1].astype(np.float64)
+    b = strand.posed[which, j + 2].astype(np.float64)
+    ends = np.linalg.norm(strand.posed[which, j + 3] - strand.posed[which, j], axis=1)
+    ab = b - a
+    t = np.clip(np.einsum("pk,pk->p", point - a, ab) / np.maximum((ab * ab).sum(1), 1e-18), 0, 1)
+    gap = np.linalg.norm(a + t[:, None] * ab - point, axis=1)
+    return ok & (gap <= strand.radius + 0.5 * ends + 1e-5), which
 
 
 @dataclass(frozen=True)
@@ -243,7 +300,12 @@ def rig_classes(rig: Rig) -> dict[str, np.ndarray]:
     return classes
 
 
-def classify(hits: np.ndarray, frame_shapes: list[Shape], eyes: EyeClasses) -> np.ndarray:
+def classify(
+    hits: np.ndarray,
+    frame_shapes: list[Shape],
+    eyes: EyeClasses,
+    strands: list[StrandShape] | None = None,
+) -> np.ndarray:
     """Class id of every hit sample.
 
     Parameters
@@ -255,6 +317,8 @@ def classify(hits: np.ndarray, frame_shapes: list[Shape], eyes: EyeClasses) -> n
         The shapes as rendered (``shapes``).
     eyes
         From ``eye_classes``.
+    strands
+        The grooms as rendered (``strand_shapes``), tried after every mesh shape.
 
     Returns
     -------
@@ -300,6 +364,10 @@ def classify(hits: np.ndarray, frame_shapes: list[Shape], eyes: EyeClasses) -> n
             corner = np.where((b0 >= b1) & (b0 >= b2), 0, np.where(b1 >= b2, 1, 2))
             nearest = tri[np.arange(len(tri)), corner]
             label[sel] = shape.vertex_classes[nearest]
+    for strand in strands or ():
+        on, which = _strand_hits(point[pending], prim[pending], strand)
+        label[pending[on]] = strand.strand_classes[which[on]]
+        pending = pending[~on]
     out[hit] = label
     return out.reshape(hits.shape[:3])
 

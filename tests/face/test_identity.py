@@ -43,7 +43,7 @@ def test_identity_base_is_the_asset_head(head):
     assert head.images == {} and head.colours == {}
     # The base colours reproduce the texture exactly: no texel changes.
     path = head.textures["skin_albedo"]
-    assert np.array_equal(identity.skin_albedo(path, identity.BASE), identity._linear_image(path))
+    assert np.array_equal(identity.skin_albedo(path, identity.BASE), identity.linear_image(path))
 
 
 def test_identity_topology_and_bases_are_kept(head):
@@ -183,7 +183,7 @@ def test_identity_recolours_skin_eyes_and_lashes(head):
     light = identity.apply(
         head, person(melanin=0.012, hair_eumelanin=0.25, iris_eumelanin=0.0, iris_pheomelanin=0.0)
     )
-    base = identity._linear_image(head.textures["skin_albedo"])
+    base = identity.linear_image(head.textures["skin_albedo"])
     assert dark.images["skin_albedo"].mean() < 0.35 * base.mean()
     assert light.images["skin_albedo"].mean() > base.mean()
     assert sum(dark.colours["lashes"]) < sum(light.colours["lashes"])

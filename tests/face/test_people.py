@@ -137,7 +137,7 @@ def test_population_is_honoured():
 def test_appearance_by_sex_and_age(head):
     """A woman's brows lose their lower hair and her lips redden; a man's beard shadow
     darkens his chin; an old person keeps forehead and nasolabial lines at rest."""
-    base = identity._linear_image(head.textures["skin_albedo"])
+    base = identity.linear_image(head.textures["skin_albedo"])
     regions = appearance.masks(head, base.shape[0])
     woman = identity.apply(head, person(brow_density=0.4, lip_tint=1.0)).images["skin_albedo"]
     brow = regions["brow"] > 0.9

@@ -2,7 +2,7 @@
 
     .venv/bin/python docs/make_images.py [--config configs/happiness.yaml] [--size 512]
         [--panel 256] [--spp 64]
-        [--only modes,lighting,emotions,neutral,atlas,identities,people]
+        [--only modes,lighting,emotions,neutral,atlas,identities,people,hair]
         [--out docs] [--mode clay] [--lighting studio]
 
 Writes ``docs/modes.jpg`` (textured, clay, wireframe, zones) and ``docs/lighting.jpg``
@@ -19,7 +19,9 @@ own preset replaced; both restyle the identities sheet the same way);
 each neutral and at the happiness apex, ``docs/ages.jpg``, one woman and one man at 20,
 35, 50, 65 and 80 years, and ``docs/identity_fields.jpg``, the base head and each fine
 shape field at -1 and +1 (clay); ``docs/emotions_people.jpg`` (``people``), the seven
-emotion apexes on six people at yaw -30, 0 and +30.
+emotion apexes on six people at yaw -30, 0 and +30; ``docs/hair.jpg`` (``hair``), the 12
+strand scalp styles on women and men in black, brown and blond hair at yaw -30, 0 and
++30, and ``docs/beards.jpg``, clean-shaven and the four facial-hair styles.
 """
 
 from __future__ import annotations
@@ -35,8 +37,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pipeline import config, jit  # noqa: E402
-from pipeline.config.person import ANCESTRIES, PeopleDistribution  # noqa: E402
-from pipeline.face import identity, rig  # noqa: E402
+from pipeline.config.person import (  # noqa: E402
+    ANCESTRIES,
+    BEARD_STYLES,
+    SCALP_STYLES,
+    Grooming,
+    PeopleDistribution,
+)
+from pipeline.face import hair, identity, rig  # noqa: E402
 from pipeline.jobs import runner  # noqa: E402
 from pipeline.motion import facs  # noqa: E402
 from pipeline.outputs import media, writers  # noqa: E402
@@ -44,7 +52,7 @@ from pipeline.render import render  # noqa: E402
 
 jit.prepare_llvm()
 
-SHEETS = ("modes", "lighting", "emotions", "neutral", "atlas", "identities", "people")
+SHEETS = ("modes", "lighting", "emotions", "neutral", "atlas", "identities", "people", "hair")
 AGES = (20.0, 35.0, 50.0, 65.0, 80.0)
 EMOTIONS = ("happiness", "sadness", "anger", "fear", "surprise", "disgust", "contempt")
 PEOPLE_YAWS = (-30, 0, 30)
@@ -204,6 +212,60 @@ def main() -> None:
         people_sheets(args, styled, overrides, variant, suffix)
     if "people" in wanted:
         emotions_people(args, styled, overrides, variant, suffix)
+    if "hair" in wanted:
+        hair_sheets(args, styled, overrides, variant)
+
+
+HAIR_COLOURS = {"black": (8.0, 0.1), "brown": (1.3, 0.35), "blond": (0.3, 0.25)}
+"""Hair eumelanin and pheomelanin of the sheets' three colours."""
+HAIR_WOMEN = ("buzz", "curly_short", "bob", "long_straight", "long_wavy", "afro", "ponytail")
+"""Scalp styles the hair sheet shows on a woman (the others on a man)."""
+
+
+def hair_sheets(args, styled, overrides, variant) -> None:
+    """``hair.jpg``: each scalp style (columns) on a woman or a man, the colours in turn,
+    at yaw -30, 0 and +30 (rows); ``beards.jpg``: the facial-hair styles on men."""
+    cfg = styled(config.load(ROOT / "configs" / "happiness.yaml", overrides))
+    base = rig.build(cfg)
+    colours = list(HAIR_COLOURS.items())
+
+    def groomed(params, k: int, grooming: Grooming):
+        name, (eu, pheo) = colours[k % len(colours)]
+        params = dataclasses.replace(params, hair_eumelanin=eu, hair_pheomelanin=pheo, hair_grey=0)
+        built = hair.groomed(identity.apply(base, params), grooming, params)
+        return built, name
+
+    def sheet(name: str, looks: list, title: str) -> None:
+        columns = [
+            render_frames(cfg, built, cfg.render, variant, [0], PEOPLE_YAWS) for built, _ in looks
+        ]
+        images = [column[row] for row in range(len(PEOPLE_YAWS)) for column in columns]
+        captions = [caption for _ in PEOPLE_YAWS for _, caption in looks]
+        media.write_contact_sheet(
+            args.out / name,
+            images,
+            captions,
+            columns=len(looks),
+            max_width=full_width(len(looks), args.panel),
+            title=f"{title}, yaw {', '.join(map(str, PEOPLE_YAWS))} (rows), "
+            f"{args.panel}x{args.panel}, {args.spp} spp",
+        )
+        print(f"wrote {args.out / name}")
+
+    looks = []
+    for k, style in enumerate(SCALP_STYLES):
+        woman = style in HAIR_WOMEN
+        params = person(500 + k, woman, 22.0 + 3.0 * k, ANCESTRIES[k % 3])
+        built, colour = groomed(params, k, Grooming(hair=style, seed=k, brows="strands"))
+        looks.append((built, f"{style}, {colour}, {'woman' if woman else 'man'}"))
+    sheet("hair.jpg", looks, "the 12 strand scalp styles")
+    looks = []
+    for k, style in enumerate(("none", *BEARD_STYLES)):
+        params = person(600 + k, False, 30.0 + 6.0 * k, ANCESTRIES[k % 3])
+        grooming = Grooming(hair="crew_cut", seed=k, brows="strands", beard=style)
+        built, colour = groomed(params, k, grooming)
+        looks.append((built, f"{style}, {colour}"))
+    sheet("beards.jpg", looks, "facial hair (crew cut, strand brows)")
 
 
 def person(seed: int, woman: bool, age: float, ancestry: str) -> identity.IdentityParams:

@@ -809,7 +809,7 @@ def _groom(
     )
     if kind == "scalp":
         return groom
-    rest = pose(groom, the_rig.skin.positions[None])[0]
+    rest = pose(groom, the_rig.skin.positions[None], the_rig.skin.faces)[0]
     return dataclasses.replace(groom, points=frozen(rest.reshape(n, k, 3)))
 
 
@@ -844,8 +844,13 @@ def rigid_fit(rest: np.ndarray, posed: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return rotations, shifts
 
 
-def pose(groom: Groom, skin: np.ndarray) -> np.ndarray:
-    """Posed control points ``(T, N * K, 3) float32`` on skin poses ``(T, V, 3)``."""
+BOUND_CLEARANCE = 1.5e-4
+"""Metres a posed brow or beard point keeps off the posed skin."""
+
+
+def pose(groom: Groom, skin: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Posed control points ``(T, N * K, 3) float32`` on skin poses ``(T, V, 3)`` (the
+    skin's ``faces`` give its normals)."""
     n, k = groom.shape
     corners = skin.astype(np.float64)[:, groom.root_vertices]  # (T, N, 3, 3)
     root = np.einsum("nk,tnkj->tnj", groom.root_bary.astype(np.float64), corners)
@@ -854,6 +859,10 @@ def pose(groom: Groom, skin: np.ndarray) -> np.ndarray:
         turn = attach.frames(corners[:, :, 0], corners[:, :, 1], corners[:, :, 2])
         for t in range(len(skin)):
             placed = root[t][:, None] + np.einsum("nij,nkj->nki", turn[t], groom.offsets)
+            # A strand turns with its root triangle; the skin it lies along may not (the
+            # chin's triangles swing toward the neck as the jaw opens): keep it out.
+            distance = SkinDistance(skin[t], faces)
+            placed[:, 1:] = distance.push_out(placed[:, 1:], BOUND_CLEARANCE)
             out[t] = placed.reshape(-1, 3)
         return out
     rotations, shifts = rigid_fit(groom.anchor_rest, skin[:, groom.anchors])
@@ -918,11 +927,11 @@ def shaded_scalp(the_rig: Rig) -> np.ndarray:
     return frozen(shaded.astype(np.float32))
 
 
-def apply(grooms_: tuple[Groom, ...], poses):
-    """``poses`` (a ``deform.Poses``) with every groom posed on its skin, by name."""
-    if not grooms_:
+def apply(the_rig: Rig, poses):
+    """``poses`` (a ``deform.Poses``) with every groom of the rig posed on its skin."""
+    if not the_rig.grooms:
         return poses
     parts = dict(poses.parts)
-    for groom in grooms_:
-        parts[groom.name] = pose(groom, poses.skin)
+    for groom in the_rig.grooms:
+        parts[groom.name] = pose(groom, poses.skin, the_rig.skin.faces)
     return dataclasses.replace(poses, parts=parts)

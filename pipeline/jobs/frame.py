@@ -35,7 +35,7 @@ def pose_frames(the_rig: rig.Rig, factors: np.ndarray, backend=None) -> deform.P
     """Deformation then head pose and gaze: the posed skin and parts of ``(T, K)`` factors."""
     posed = headpose.apply(the_rig, deform.apply(the_rig, factors, backend=backend), factors)
     posed = attach.apply(the_rig.bindings, posed)  # lashes follow the posed skin
-    return hair.apply(the_rig.grooms, posed)
+    return hair.apply(the_rig, posed)
 
 
 def digits(config: JobConfig) -> int:

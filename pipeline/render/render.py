@@ -350,7 +350,9 @@ class Renderer:
             self._uploaded[key] = rows
             name = f"{groom.name}.bsdf.sigma_a.value"
             if name in self.params:
-                self.params[name] = type(self.params[name])(*scene.hair_absorption(groom))
+                self.params[name] = type(self.params[name])(
+                    *map(float, scene.hair_absorption(groom))
+                )
 
     def _masks(self, pose: np.ndarray, aov: np.ndarray) -> dict[str, np.ndarray]:
         """Channel influence per pixel from the 1-spp mask pass: the hit triangle and

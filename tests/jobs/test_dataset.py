@@ -426,3 +426,32 @@ def test_the_datasheet_counts_each_identity_once_by_sex_decade_and_ancestry():
     assert val["age"]["counts"] == [0, 0, 1, 0, 0, 0, 0, 1]
     empty = dataset_files.people_sheet([])
     assert empty["identities"] == 0 and sum(empty["age"]["counts"]) == 0
+
+
+def test_grooms_are_drawn_by_sex_and_are_the_same_for_a_seed(tmp_path):
+    path = tmp_path / "hair.yaml"
+    path.write_text(
+        f"extends: {REPO / 'configs' / 'base.yaml'}\njob: hair\n"
+        "dataset:\n  samples: 2\n  identities: 40\n  people:\n"
+        "    hair: {female: {bob: 1, ponytail: 1}, male: {crew_cut: 1}}\n"
+        "    beard: {stubble: 1, none: 1}\n    brows: strands\n"
+    )
+    cfg = config.load(path)
+    seen = {"female": set(), "male": set(), "beard": set()}
+    for seed in range(40):
+        params = sampling.person(cfg, seed)
+        groom = sampling.grooming(cfg, seed, params)
+        assert groom == sampling.grooming(cfg, seed, params) and groom.seed == seed
+        assert groom.brows == "strands"
+        if params.sex < 0.5:
+            seen["female"].add(groom.hair)
+            assert groom.beard == "none"
+        else:
+            seen["male"].add(groom.hair)
+            seen["beard"].add(groom.beard)
+    assert seen == {
+        "female": {"bob", "ponytail"},
+        "male": {"crew_cut"},
+        "beard": {"stubble", "none"},
+    }
+    assert sampling.grooming(cfg, None, None).is_bare

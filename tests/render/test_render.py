@@ -228,3 +228,42 @@ def test_frames_are_byte_identical_across_processes_and_thread_counts(tmp_path):
     for threads in ("2", "default"):
         differ = sorted(name for name in jobs["1"] if jobs[threads].get(name) != jobs["1"][name])
         assert not differ, f"{threads} threads: {differ}"
+
+
+def test_strand_hair_renders_in_every_layer_and_mode(happiness):
+    """A groom is in the picture, its albedo and normal layers and the segmentation; clay
+    shows it grey; set_grooms swaps a same-sized groom in (its pigment included) and
+    refuses one of another size."""
+    from pipeline.config.person import BASE, Grooming
+    from pipeline.face import hair
+    from pipeline.render import segmentation
+
+    cfg, built = happiness
+    small = dataclasses.replace(cfg.render, resolution=(48, 48), spp=4)
+    groom = Grooming(hair="bob", seed=1, density=0.08)
+    groomed = hair.groomed(built, groom, BASE)
+    variant = render.select_variant("auto")
+    bald = render.Renderer(built, cfg.camera, small, variant).frame(built.skin.positions)
+    renderer = render.Renderer(groomed, cfg.camera, small, variant)
+    hairy = renderer.frame(groomed.skin.positions)
+    # The bob's sides hang past the cheeks: coverage where the bald head had none.
+    assert (hairy.rgba[..., 3] > 0.5).sum() > (bald.rgba[..., 3] > 0.5).sum() + 20
+    grew = (hairy.rgba[..., 3] > 0.5) & (bald.rgba[..., 3] < 0.01)
+    assert np.abs(hairy.normal[grew]).sum(axis=-1).min() > 0.5  # strands' normals
+    assert hairy.albedo[grew].max() > 0.0
+    hits = renderer.hit_samples(1)
+    shapes = segmentation.shapes(
+        groomed, groomed.skin.positions, {}, segmentation.rig_classes(groomed), renderer.part_names
+    )
+    strands = segmentation.strand_shapes(groomed, {})
+    ids = segmentation.classify(hits, shapes, segmentation.eye_classes(groomed), strands)[0]
+    assert (ids[grew] == segmentation.CLASS_IDS["hair"]).mean() > 0.9
+    clay = render.Renderer(groomed, cfg.camera, dataclasses.replace(small, mode="clay"), variant)
+    grey = clay.frame(groomed.skin.positions).albedo[grew]
+    assert np.allclose(grey, grey[:, :1], atol=1e-3)  # no colour
+    blond = dataclasses.replace(BASE, hair_eumelanin=0.3)
+    renderer.set_grooms(hair.groomed(built, groom, blond))
+    lighter = renderer.frame(groomed.skin.positions).rgba[grew, :3].mean()
+    assert lighter > 1.5 * hairy.rgba[grew, :3].mean()
+    with pytest.raises(RenderError, match="the scene holds grooms"):
+        renderer.set_grooms(hair.groomed(built, dataclasses.replace(groom, density=0.1), BASE))

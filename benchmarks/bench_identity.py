@@ -4,7 +4,11 @@ stays the same across expressions and views, and what an identity costs.
 Plain script, one process, prints ratios against baselines measured in the same run:
 
     .venv/bin/python benchmarks/bench_identity.py [--people 40] [--seed-offset 5000]
-        [--size 320] [--spp 16] [--cost-only] [--json PATH]
+        [--size 320] [--spp 16] [--hair] [--same-people N] [--cost-only] [--json PATH]
+
+``--hair`` gives every person strand hair, brows and a man's facial hair, drawn by sex
+with the odds of ``configs/examples/dataset.yaml`` (``sampling.draw_grooming``);
+``--same-people N`` measures the same-person views on the first N people only.
 
 People (needs the ``bench`` extra: dlib's ResNet face descriptor from
 ``face_recognition_models``, 99.38 % on LFW; two faces under 0.6 apart are one person):
@@ -40,8 +44,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from pipeline import config, jit  # noqa: E402
-from pipeline.face import identity, rig  # noqa: E402
-from pipeline.jobs import runner  # noqa: E402
+from pipeline.config.person import Grooming  # noqa: E402
+from pipeline.face import hair, identity, rig  # noqa: E402
+from pipeline.jobs import runner, sampling  # noqa: E402
 from pipeline.outputs import writers  # noqa: E402
 from pipeline.render import render  # noqa: E402
 
@@ -107,10 +112,13 @@ class Views:
         linear = frame_.composited(cfg.render.background)
         return writers.display_from_linear(linear)
 
-    def person(self, params) -> dict[str, np.ndarray]:
-        """Neutral and the four ``VIEWS`` of one person."""
-        happy = identity.apply(self.bases["happiness"], params)
-        surprised = identity.apply(self.bases["surprise"], params)
+    def person(self, params, grooming=None, views: bool = True) -> dict[str, np.ndarray]:
+        """Neutral and (``views``) the four ``VIEWS`` of one person, with ``grooming``."""
+        groom = grooming or Grooming()
+        happy = hair.groomed(identity.apply(self.bases["happiness"], params), groom, params)
+        if not views:
+            return {"neutral": self.image(happy, "happiness", "neutral")}
+        surprised = hair.groomed(identity.apply(self.bases["surprise"], params), groom, params)
         return {
             "neutral": self.image(happy, "happiness", "neutral"),
             "happiness apex": self.image(happy, "happiness", "apex"),
@@ -126,14 +134,19 @@ def people(args) -> dict:
     views = Views(args.size, args.spp)
     seeds = [args.seed_offset + k for k in range(args.people)]
     neutral, same, missed = {}, [], []
-    for seed in seeds:
-        shots = views.person(identity.from_seed(seed))
+    odds = config.load(ROOT / "configs" / "examples" / "dataset.yaml").dataset.people
+    for k, seed in enumerate(seeds):
+        params = identity.from_seed(seed)
+        groom = sampling.draw_grooming(odds, seed, params) if args.hair else None
+        shots = views.person(params, groom, views=k < (args.same_people or len(seeds)))
         found = {name: describe(image) for name, image in shots.items()}
         if found["neutral"] is None:
             missed.append(f"seed {seed} neutral")
             continue
         neutral[seed] = found["neutral"]
         for name in VIEWS:
+            if name not in found:
+                continue
             if found[name] is None:
                 missed.append(f"seed {seed} {name}")
             else:
@@ -149,6 +162,7 @@ def people(args) -> dict:
         if base[n] is not None and base["neutral"] is not None
     ]
     return {
+        "hair": bool(args.hair),
         "people": len(seeds),
         "faces found": len(neutral),
         "missed": missed,
@@ -190,6 +204,8 @@ def main() -> None:
     p.add_argument("--size", type=int, default=320, help="render side, pixels")
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--identities", type=int, default=16, help="identities timed for cost")
+    p.add_argument("--hair", action="store_true", help="strand hair drawn by sex")
+    p.add_argument("--same-people", type=int, default=0, help="people with same-person views")
     p.add_argument("--cost-only", action="store_true")
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args()

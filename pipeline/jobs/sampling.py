@@ -245,7 +245,11 @@ def grooming(config: JobConfig, seed: int | None, params: IdentityParams | None)
     ``brows``; the groom's seed is the identity's. Bald and painted for the base head."""
     if seed is None or params is None:
         return Grooming()
-    population = dataset_config(config).people
+    return draw_grooming(dataset_config(config).people, int(seed), params)
+
+
+def draw_grooming(population: PeopleDistribution, seed: int, params: IdentityParams) -> Grooming:
+    """``grooming``'s draw for the person ``params`` of identity seed ``seed``."""
     rng = np.random.default_rng([int(seed), GROOM_STREAM])
     male = params.sex >= 0.5
     hair = _draw(rng, population.hair_male if male else population.hair_female)

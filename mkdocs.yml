@@ -53,6 +53,7 @@ nav:
       - Live authoring: live.md
       - Data sets: datasets.md
       - Identities: identities.md
+      - Hair: hair.md
       - Shards and Ray: shards.md
   - Reference:
       - Config: config.md

@@ -28,6 +28,7 @@ import yaml
 
 from pipeline import config
 from pipeline.app.console import LOG, exit_status, route_log, say
+from pipeline.config.person import BEARD_STYLES, SCALP_STYLES
 from pipeline.errors import ConfigError, MimikaError, OutputError, excerpt
 from pipeline.files import inside, write_bytes, write_json
 from pipeline.motion import facs
@@ -48,11 +49,16 @@ MAX_ID_CHARS = 64
 ACTIONS = ("render", "snapshot", "save")
 POSE_KEYS = config.POSE_KEYS
 CAMERA_KEYS = ("yaw", "pitch", "distance", "fov", "target")
-MESSAGE_KEYS = ("id", "action", "frame", *POSE_KEYS, "camera", "lighting", "mode")
+HEAD_KEYS = ("hair", "beard")
+"""Message keys that pick the person's strand hair (``head.hair``, ``head.beard``)."""
+MESSAGE_KEYS = ("id", "action", "frame", *POSE_KEYS, "camera", "lighting", "mode", *HEAD_KEYS)
 SEED_KEYS = ("qa", "ws", "ed", "rf", "tg")
 """Raise/lower key pairs of the seed's viewer, for the config's first five zones."""
 MAX_SCENES = 4
-"""Scenes (one per lighting and mode) kept loaded; the least recently used goes first."""
+"""Scenes (one per lighting, mode and groom) kept loaded; the least recently used goes
+first."""
+MAX_GROOMS = 4
+"""Groomed rigs kept (a groom takes seconds to grow); the least recently used goes first."""
 WEB = Path(__file__).resolve().parent / "web"
 WEB_FILES = {"index.html": "text/html", "app.js": "text/javascript", "style.css": "text/css"}
 
@@ -189,6 +195,7 @@ class Request:
     pose: dict[str, Any]
     camera: dict[str, Any]
     render: dict[str, Any]
+    head: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def starting_config(
@@ -217,7 +224,7 @@ class Studio:
 
     def __init__(self, base: config.JobConfig):
         from pipeline import jit
-        from pipeline.face import rig
+        from pipeline.face import hair, rig
         from pipeline.jobs import runner
         from pipeline.motion import timeline
         from pipeline.render import render as pipeline_render
@@ -240,7 +247,9 @@ class Studio:
                 )
         self.resolution = self.base.render.resolution
         self.variant = pipeline_render.select_variant(self.base.render.variant)
-        self.rig = rig.build(self.base)
+        self.bare, self.person = rig.build_person(self.base)
+        self.rig = hair.groomed(self.bare, self.base.grooming, self.person)
+        self._rigs: dict[Any, Any] = {self.base.grooming: self.rig}
         self.backend = jit.backend(prefer_cuda=self.variant.startswith("cuda"))
         self.job_dir = inside(Path(self.base.output.root), self.base.job)
         expr = runner.job_expression(self.base, self.rig)
@@ -248,7 +257,7 @@ class Studio:
             self.base.keyframes, self.rig.channel_names, self.base.n_frames, self.base.fps
         )
         self._frames = (expr, direct)
-        self._renderers: dict[tuple[str, str], Any] = {}
+        self._renderers: dict[tuple, Any] = {}
         self._last_preview: tuple[str, LiveFrame] | None = None
         self._lock = threading.Lock()  # numbering of files in live/
 
@@ -303,13 +312,18 @@ class Studio:
         render = {k: message[k] for k in ("lighting", "mode") if k in message}
         render.update(resolution=list(self.resolution), spp=PREVIEW["spp"])
         render["denoise"] = PREVIEW["denoise"]
-        job = self._validate(pose, camera, render)
+        head = {k: message[k] for k in HEAD_KEYS if k in message}
+        job = self._validate(pose, camera, render, head)
         return Request(
-            message.get("id"), message.get("action", "render"), job, pose, camera, render
+            message.get("id"), message.get("action", "render"), job, pose, camera, render, head
         )
 
     def _validate(
-        self, pose: dict[str, Any], camera: dict[str, Any], render: dict[str, Any]
+        self,
+        pose: dict[str, Any],
+        camera: dict[str, Any],
+        render: dict[str, Any],
+        head: dict[str, Any] | None = None,
     ) -> config.JobConfig:
         data = copy.deepcopy(self.data)
         marks = dict(self.marks)
@@ -320,6 +334,10 @@ class Studio:
         data["timeline"] = {**(data.get("timeline") or {}), **self._one_frame()}
         data["camera"] = {**(data.get("camera") or {}), **camera}
         data["render"] = {**(data.get("render") or {}), **render}
+        if head:
+            data["head"] = {**(data.get("head") or {}), **head}
+            for key in head:
+                marks[("head", key)] = here
         for path in _paths(pose, ("expression", "poses", LIVE_POSE)):
             marks[path] = here
         for path in _paths(camera, ("camera",)) + _paths(render, ("render",)):
@@ -336,19 +354,33 @@ class Studio:
 
     # ---- rendering
 
+    def rig_for(self, job: config.JobConfig) -> Any:
+        """The person with the job's strand hair (grown the first time it is asked for)."""
+        from pipeline.face import hair
+
+        if job.grooming in self._rigs:
+            self._rigs[job.grooming] = self._rigs.pop(job.grooming)  # most recently used last
+        else:
+            while len(self._rigs) >= MAX_GROOMS:
+                self._rigs.pop(next(iter(self._rigs)))
+            self._rigs[job.grooming] = hair.groomed(self.bare, job.grooming, self.person)
+        return self._rigs[job.grooming]
+
     def renderer(self, job: config.JobConfig) -> Any:
-        """The renderer for the job's lighting and mode, built the first time it is asked
-        for; poses, camera and AUs change per frame without a scene rebuild."""
+        """The renderer for the job's lighting, mode and groom, built the first time it is
+        asked for; poses, camera and AUs change per frame without a scene rebuild."""
         from pipeline.render import render
 
-        key = (job.render.lighting, job.render.mode)
+        key = (job.render.lighting, job.render.mode, job.grooming)
         if key in self._renderers:
             self._renderers[key] = self._renderers.pop(key)  # most recently used last
         else:
             while len(self._renderers) >= MAX_SCENES:  # each holds its textures and BVH
                 self._renderers.pop(next(iter(self._renderers)))
             started = time.perf_counter()
-            self._renderers[key] = render.Renderer(self.rig, job.camera, job.render, self.variant)
+            self._renderers[key] = render.Renderer(
+                self.rig_for(job), job.camera, job.render, self.variant
+            )
             LOG.info(
                 f"serve: scene for {key[0]} / {key[1]} built in "
                 f"{time.perf_counter() - started:.1f} s"
@@ -363,18 +395,17 @@ class Studio:
 
         started = time.perf_counter()
         job = request.job
-        expr = runner.job_expression(job, self.rig)
+        the_rig = self.rig_for(job)
+        expr = runner.job_expression(job, the_rig)
         if job.camera.fit_face is not None:  # as the runner aims it
-            face = self.rig.skin.positions[
-                labels.landmark_sets(self.rig.landmarks).get("ibug68", [])
-            ]
+            face = the_rig.skin.positions[labels.landmark_sets(the_rig.landmarks).get("ibug68", [])]
             job = dataclasses.replace(
                 job, camera=camera.fit_face(job.camera, face, job.render.resolution)
             )
         key = _frame_key(job, expr, stage)
         if self._last_preview is not None and self._last_preview[0] == key:
             return dataclasses.replace(self._last_preview[1], pose=request.pose)
-        posed = runner.pose_frames(self.rig, expr.factors[:1], self.backend)
+        posed = runner.pose_frames(the_rig, expr.factors[:1], self.backend)
         posed_s = time.perf_counter() - started
         renderer = self.renderer(job)
         renderer.spp, renderer.denoise = stage.spp, stage.denoise
@@ -392,7 +423,7 @@ class Studio:
                 mapping=job.mapping,
                 camera=camera.build(frame_camera, job.render.resolution),
                 pose=posed.skin[0],
-                landmarks=self.rig.landmarks,
+                landmarks=the_rig.landmarks,
                 depth=frame.depth,
             )
         )
@@ -466,6 +497,8 @@ class Studio:
         }
         if request.camera:
             data["camera"] = request.camera
+        if request.head:
+            data["head"] = request.head
         data["render"] = request.render
         header = (
             f"# Saved by run-pipeline serve from {self.path.name}: one frame, the pose and\n"
@@ -506,6 +539,12 @@ class Studio:
                 "ranges": {k: [cam[k].lo, cam[k].hi] for k in ("yaw", "pitch", "distance")},
             },
             "render": {"lighting": self.base.render.lighting, "mode": self.base.render.mode},
+            "head": {
+                "hair": self.base.grooming.hair,
+                "beard": self.base.grooming.beard,
+                "hair_styles": ["none", *SCALP_STYLES],
+                "beard_styles": ["none", *BEARD_STYLES],
+            },
             "stages": [dataclasses.asdict(s) for s in STAGES],
         }
 
@@ -563,6 +602,7 @@ def _frame_key(job: config.JobConfig, expr: Any, stage: Stage) -> str:
             stage,
             job.camera,
             job.render,
+            job.grooming,
             expr.au_keys,
             expr.au_values.tobytes(),
             expr.factors.tobytes(),

@@ -921,8 +921,10 @@ def shaded_scalp(the_rig: Rig) -> np.ndarray:
     seed = int(the_rig.metadata.get("build", {}).get("seed", 0))
     flat = np.where(covered[..., None], points, 0.0).reshape(-1, 3).astype(np.float32)
     scalp_texels = np.where(covered, textures.hairline_mask(flat, seed).reshape(covered.shape), 0)
-    repeat = max(albedo.shape[0] // scalp_texels.shape[0], 1)
-    scalp_texels = np.repeat(np.repeat(scalp_texels, repeat, 0), repeat, 1)[..., None]
+    # The texel-point map to the albedo's size (the mask is smooth: nearest texel).
+    rows = np.arange(albedo.shape[0]) * scalp_texels.shape[0] // albedo.shape[0]
+    cols = np.arange(albedo.shape[1]) * scalp_texels.shape[1] // albedo.shape[1]
+    scalp_texels = scalp_texels[rows][:, cols][..., None]
     shaded = albedo * (1.0 - (1.0 - SCALP_SHADE) * scalp_texels)
     return frozen(shaded.astype(np.float32))
 

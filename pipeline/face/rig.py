@@ -38,6 +38,7 @@ from pipeline.config.mechanisms import (
     PointRef,
 )
 from pipeline.config.mechanisms import channel_names as mechanism_channels
+from pipeline.config.person import IdentityParams
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError
 from pipeline.face import attach, hair, identity, people
@@ -816,7 +817,14 @@ def triangle_basis(positions: np.ndarray, mask: np.ndarray, corners: np.ndarray)
 
 
 def build(config: JobConfig) -> Rig:
-    """Load the asset, build every zone once and apply the config's identity.
+    """Load the asset, build every zone once and apply the config's identity and hair
+    (``build_person`` then ``hair.groomed``)."""
+    person, params = build_person(config)
+    return hair.groomed(person, config.grooming, params)
+
+
+def build_person(config: JobConfig) -> tuple[Rig, IdentityParams]:
+    """The config's person without hair, and their parameters.
 
     Raises ``AssetError`` (with the zone's config position) for a zone naming an
     unknown group or selecting no vertex.
@@ -873,7 +881,7 @@ def build(config: JobConfig) -> Rig:
     # The zones, muscles and bases are built on the base head; a person is offsets on it.
     names = people.target_names(str(config.asset))
     params = identity.resolve(config.identity, names or ())
-    return hair.groomed(identity.apply(base, params), config.grooming, params)
+    return identity.apply(base, params), params
 
 
 def _edge_distance(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:

@@ -360,3 +360,17 @@ def test_any_message_is_a_request_or_an_error_reply_never_a_crash(studio, messag
         assert exc.problems and all(p.startswith("message") for p in exc.problems), exc.problems
     else:
         assert request.job.n_frames == 1 and request.action in serve.ACTIONS
+
+
+def test_hair_and_beard_choices_regroom_the_person(studio):
+    bald = studio.render(studio.request({}), serve.STAGES[0])
+    request = studio.request({"hair": "buzz"})
+    assert request.job.grooming.hair == "buzz" and request.head == {"hair": "buzz"}
+    groomed = studio.render(request, serve.STAGES[0])
+    assert np.abs(decode_bytes(groomed.jpeg) - decode_bytes(bald.jpeg)).max() > 8
+    assert studio.rig_for(request.job).grooms and not studio.rig.grooms
+    assert "head: {hair: buzz}" in studio.yaml_text(request, "x", studio.live_dir())
+    (problem,) = problems(lambda: studio.request({"hair": "bobb"}))
+    assert problem.startswith("message: head.hair: 'bobb' is not one of none, buzz"), problem
+    info = studio.info()["head"]
+    assert info["hair"] == "none" and "long_wavy" in info["hair_styles"]

@@ -16,12 +16,13 @@ function initialState() {
     aus: {}, channels: {}, frame: null,
     camera: { yaw: info.camera.yaw, pitch: info.camera.pitch, distance: info.camera.distance },
     lighting: info.render.lighting, mode: info.render.mode,
+    hair: info.head.hair, beard: info.head.beard,
   };
 }
 
 function message(action) {
   const m = { id: nextId++, aus: state.aus, channels: state.channels, camera: state.camera,
-    lighting: state.lighting, mode: state.mode };
+    lighting: state.lighting, mode: state.mode, hair: state.hair, beard: state.beard };
   if (action) m.action = action;
   if (state.frame !== null) m.frame = state.frame;
   if (state.emotion) {
@@ -135,6 +136,10 @@ function build() {
   options($("mode"), info.modes, state.mode);
   $("lighting").addEventListener("change", (e) => { state.lighting = e.target.value; changed(); });
   $("mode").addEventListener("change", (e) => { state.mode = e.target.value; changed(); });
+  options($("hair"), info.head.hair_styles, state.hair);
+  options($("beard"), info.head.beard_styles, state.beard);
+  $("hair").addEventListener("change", (e) => { state.hair = e.target.value; changed(); });
+  $("beard").addEventListener("change", (e) => { state.beard = e.target.value; changed(); });
   for (const region of info.regions) {
     const box = document.createElement("details");
     box.open = ["mouth", "brow", "head", "eyes"].includes(region);
@@ -171,6 +176,8 @@ function reset() {
   $("emotion").value = $("blend-with").value = "";
   $("lighting").value = state.lighting;
   $("mode").value = state.mode;
+  $("hair").value = state.hair;
+  $("beard").value = state.beard;
   changed();
 }
 

@@ -73,8 +73,9 @@ class Style:
     ``lengths`` are (top, sides, front, back); ``flow`` is ``whorl`` (away from the
     crown), ``part`` (away from a parting at ``part_x``, behind the crown straight back),
     ``back``, ``quiff`` (front hair up and back), ``out`` (straight out: coils) or
-    ``gather`` (to ``GATHER``, then down as one tail). ``clearance`` is the range of a
-    strand's distance from the skin (volume); ``cut_y`` ends strands below that height.
+    ``gather`` (to ``GATHER``, then down as one tail); brows and beards pass their own
+    first directions, and their ``flow`` only names them. ``clearance`` is the range of
+    a strand's distance from the skin (volume); ``cut_y`` ends strands below that height.
     """
 
     strands: int

@@ -15,8 +15,9 @@ config's first frame) under each lighting preset (rows) at the same yaws; and
 (``--mode clay``: ``emotions_clay.jpg`` and ``au_atlas_clay.jpg``, where folds show;
 ``--lighting studio``: ``emotions_studio.jpg`` and ``au_atlas_studio.jpg``, the configs'
 own preset replaced; both restyle the identities sheet the same way);
-``docs/identities.jpg``, 24 people (12 women, 12 men, 20-80 years, three ancestries),
-each neutral and at the happiness apex, ``docs/ages.jpg``, one woman and one man at 20,
+``docs/identities.jpg``, 24 people (12 women, 12 men, 20-80 years, three ancestries,
+with hair drawn by sex as in the example data set), each neutral and at the happiness
+apex, ``docs/ages.jpg``, one woman and one man at 20,
 35, 50, 65 and 80 years, and ``docs/identity_fields.jpg``, the base head and each fine
 shape field at -1 and +1 (clay); ``docs/emotions_people.jpg`` (``people``), the seven
 emotion apexes on six people at yaw -30, 0 and +30; ``docs/hair.jpg`` (``hair``), the 12
@@ -45,7 +46,7 @@ from pipeline.config.person import (  # noqa: E402
     PeopleDistribution,
 )
 from pipeline.face import hair, identity, rig  # noqa: E402
-from pipeline.jobs import runner  # noqa: E402
+from pipeline.jobs import runner, sampling  # noqa: E402
 from pipeline.motion import facs  # noqa: E402
 from pipeline.outputs import media, writers  # noqa: E402
 from pipeline.render import render  # noqa: E402
@@ -289,10 +290,12 @@ def people_sheets(args, styled, overrides, variant, suffix: str) -> None:
     ``identity_fields.jpg``: the base head and each fine shape field at -1 and +1."""
     cfg = styled(config.load(ROOT / "configs" / "happiness.yaml", overrides))
     base = rig.build(cfg)
+    odds = config.load(ROOT / "configs" / "examples" / "dataset.yaml").dataset.people
     images, captions = [], []
     for k in range(24):
         params = person(100 + k, k % 2 == 0, 20.0 + 60.0 * (k // 2) / 11.0, ANCESTRIES[k % 3])
-        built = identity.apply(base, params)
+        groom = sampling.draw_grooming(odds, 100 + k, params)
+        built = hair.groomed(identity.apply(base, params), groom, params)
         apex = runner.job_expression(cfg, built).apex_frame
         images += render_frames(cfg, built, cfg.render, variant, [0, apex])
         captions += [caption(params), "happiness apex"]
@@ -302,8 +305,9 @@ def people_sheets(args, styled, overrides, variant, suffix: str) -> None:
         captions,
         columns=8,
         max_width=full_width(8, args.panel),
-        title=f"24 people (12 women, 12 men, 20-80 years, three ancestries), neutral and "
-        f"happiness apex, {args.mode}, {args.panel}x{args.panel}, {args.spp} spp",
+        title=f"24 people (12 women, 12 men, 20-80 years, three ancestries, hair drawn by sex "
+        f"as in the example data set), neutral and happiness apex, {args.mode}, "
+        f"{args.panel}x{args.panel}, {args.spp} spp",
     )
     print(f"wrote {args.out / f'identities{suffix}.jpg'}")
     images, captions = [], []

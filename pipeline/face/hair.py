@@ -148,7 +148,7 @@ STYLES: dict[str, Style] = {
         stiffness=0.05,
         clearance=(1.5e-3, 8e-3),
         cut_y=-0.095,
-        sweep=0.0,
+        sweep=0.25,
     ),
     "shoulder_straight": Style(
         40000,
@@ -159,7 +159,7 @@ STYLES: dict[str, Style] = {
         stiffness=0.05,
         clearance=(1.5e-3, 8e-3),
         cut_y=-0.24,
-        sweep=0.0,
+        sweep=0.25,
     ),
     "long_straight": Style(
         40000,
@@ -170,7 +170,7 @@ STYLES: dict[str, Style] = {
         stiffness=0.05,
         clearance=(1.5e-3, 8e-3),
         cut_y=-0.34,
-        sweep=0.0,
+        sweep=0.25,
     ),
     "long_wavy": Style(
         40000,
@@ -183,7 +183,7 @@ STYLES: dict[str, Style] = {
         clearance=(2e-3, 1.2e-2),
         clump=0.45,
         cut_y=-0.32,
-        sweep=0.0,
+        sweep=0.25,
     ),
     "curly_long": Style(
         36000,
@@ -197,7 +197,7 @@ STYLES: dict[str, Style] = {
         clump=0.6,
         frizz=0.001,
         cut_y=-0.24,
-        sweep=0.0,
+        sweep=0.25,
     ),
     "afro": Style(
         36000,
@@ -450,11 +450,13 @@ def scalp(
     faces (N,), root barycentrics (N, 3))``."""
     style = STYLES[style_name]
     n = max(int(round(style.strands * density)), 1)
+    # Full density up to the painted hairline's middle: a hairline is a sharp edge.
+    roots = np.clip(2.5 * scalp_weights(the_rig), 0.0, 1.0)
     grown = _strands(
         the_rig,
         style,
         np.random.default_rng(seed),
-        scalp_weights(the_rig),
+        roots,
         n,
         lambda roots: _lengths(style, roots, length),
         lambda roots, normals: _flow(style, roots, normals),

@@ -68,7 +68,7 @@ from pipeline.config.types import (
     ZoneConfig,
     default_head,
 )
-from pipeline.config.validate import load, parse_frame_spec, validate
+from pipeline.config.validate import load, load_mapping, parse_frame_spec, validate
 from pipeline.errors import ConfigError
 from pipeline.motion.records import Envelope, Keyframe, LifeConfig, Pose
 
@@ -107,6 +107,7 @@ __all__ = [
     "json_schema",
     "load",
     "load_file",
+    "load_mapping",
     "load_with_marks",
     "mechanisms",
     "parse_frame_spec",

@@ -262,10 +262,24 @@ def load_chain(path: Path, chain: tuple[Path, ...] = (), where: str | None = Non
     """
     source = str(path)
     data, marks = load_with_marks(_read_config(path, where or source), source)
+    return extend(data, marks, path, source, chain)
+
+
+def extend(
+    data: Any,
+    marks: dict[KeyPath, Mark],
+    path: Path,
+    source: str,
+    chain: tuple[Path, ...] = (),
+) -> Loaded:
+    """``data`` (parsed from ``path``, with its ``marks``) merged onto the file its
+    ``extends`` names, as ``load_chain`` merges a file; a mapping built in Python
+    (``config.load_mapping``) passes a ``path`` in the folder its relative paths start
+    from, and its name as ``source``."""
     if not isinstance(data, dict) or "extends" not in data:
         return Loaded(data, marks)
     parent_ref = data.pop("extends")
-    line = marks[("extends",)]
+    line = marks.get(("extends",), (source, 1, 1))
     at = f"{source}:{line[1]}:{line[2]}: extends"
     if not isinstance(parent_ref, str) or not parent_ref:
         raise ConfigError([f"{at}: expected a file path, got {kind(parent_ref)}"])

@@ -3,15 +3,17 @@ frozen ``JobConfig``; every problem found is reported at once (``ConfigError``).
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from pipeline.config import mechanisms, parse_expression, parse_head, parse_render
 from pipeline.config.checker import Checker
-from pipeline.config.loader import Shadowed, load_chain, resolve
+from pipeline.config.loader import Shadowed, extend, load_chain, resolve
 from pipeline.config.messages import KeyPath, Mark
 from pipeline.config.parse_dataset import dataset
 from pipeline.config.sections import CONFIG, REQUIRED, TOP_KEYS
@@ -44,6 +46,37 @@ def load(path: str | os.PathLike[str], overrides: dict[str, Any] | None = None) 
     return validate(
         loaded.data, loaded.marks, str(path), base_dir, overrides or {}, loaded.shadowed
     )
+
+
+def load_mapping(
+    data: Mapping[str, Any],
+    base_dir: str | os.PathLike[str] = ".",
+    overrides: dict[str, Any] | None = None,
+    source: str = "<dict>",
+) -> JobConfig:
+    """Validate a config given as a mapping, as ``load`` validates a file: the same
+    checks and one-line messages, ``source`` in place of the file name (no line
+    numbers: ``<dict>:1:1: render.spp: ...``). ``extends`` and relative paths start
+    from ``base_dir``."""
+    folder = resolve(Path(base_dir))
+    data = copy.deepcopy(dict(data))
+    # Every value the mapping gives is marked as its own, so that a message about it
+    # names the mapping, not the extended file whose value it replaced.
+    marks = {path: (source, 1, 1) for path in _key_paths(data, ())}
+    loaded = extend(data, marks, folder / source, source)
+    return validate(loaded.data, loaded.marks, source, folder, overrides or {}, loaded.shadowed)
+
+
+def _key_paths(value: Any, path: KeyPath) -> list[KeyPath]:
+    """``path`` and the path of every mapping key and list item below it."""
+    out = [path]
+    if isinstance(value, dict):
+        for key, child in value.items():
+            out += _key_paths(child, path + (key,))
+    elif isinstance(value, list):
+        for i, child in enumerate(value):
+            out += _key_paths(child, path + (i,))
+    return out
 
 
 def validate(

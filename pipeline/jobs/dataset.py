@@ -216,10 +216,9 @@ def input_hash(config: JobConfig, sample: Sample, asset_hash: str, versions: dic
     return digest.hexdigest()[:20]
 
 
-def _write_sample(
-    config: JobConfig, job_dir: Path, done: RenderedSample, hash_: str
-) -> dict[str, float]:
-    """Write one sample's files, its state record last; returns its timings."""
+def sample_label(config: JobConfig, done: RenderedSample) -> dict[str, Any]:
+    """A rendered sample's line of ``labels.jsonl``, less ``files`` (which ``_write_sample``
+    adds): what it drew, its person, landmarks and class pixel counts."""
     sample, finished = done.sample, done.frame
     label = labels.frame_label(
         labels.LabelInput(
@@ -238,11 +237,20 @@ def _write_sample(
     label.pop("time")
     label.update(sample.to_json())
     label["identity_params"] = labels.identity_label(done.identity_params)
+    if done.class_ids is not None:
+        label["segmentation"] = segmentation.counts(done.class_ids)
+    return label
+
+
+def _write_sample(
+    config: JobConfig, job_dir: Path, done: RenderedSample, hash_: str
+) -> dict[str, float]:
+    """Write one sample's files, its state record last; returns its timings."""
+    sample, finished = done.sample, done.frame
+    label = sample_label(config, done)
     t0 = time.perf_counter()
     names = frame.output_files(config, sample.index)
     label["files"] = names
-    if done.class_ids is not None:
-        label["segmentation"] = segmentation.counts(done.class_ids)
     seg_layers = None
     if "exr" in names and done.coverage is not None and done.class_ids is not None:
         seg_layers = segmentation.exr_layers(done.coverage, done.class_ids, config.output.exr_half)

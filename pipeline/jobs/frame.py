@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -109,13 +109,10 @@ class FrameRecord:
     """Seconds of the frame's share of its chunk's deformation."""
 
 
-def write_frame(record: FrameRecord) -> dict[str, float]:
-    """Finish one rendered frame and write its files, the state record last; returns the
-    frame's timings. Runs on the writer thread and touches no Mitsuba state."""
-    config, index, expr, job_dir = record.config, record.index, record.expr, record.job_dir
-    frame = record.passes.finish()
-    pose = record.passes.pose
-    label = labels.frame_label(
+def clip_label(record: FrameRecord, frame: render.Frame) -> dict[str, Any]:
+    """A clip frame's line of ``labels.jsonl``, from its record and finished ``frame``."""
+    config, index, expr = record.config, record.index, record.expr
+    return labels.frame_label(
         labels.LabelInput(
             index=index,
             time=index / config.fps,
@@ -124,11 +121,20 @@ def write_frame(record: FrameRecord) -> dict[str, float]:
             emotion=expr.emotions[index],
             mapping=config.mapping,
             camera=camera.build(record.camera, config.render.resolution),
-            pose=pose,
+            pose=record.passes.pose,
             landmarks=record.rig.landmarks,
             depth=frame.depth,
         )
     )
+
+
+def write_frame(record: FrameRecord) -> dict[str, float]:
+    """Finish one rendered frame and write its files, the state record last; returns the
+    frame's timings. Runs on the writer thread and touches no Mitsuba state."""
+    config, index, expr, job_dir = record.config, record.index, record.expr, record.job_dir
+    frame = record.passes.finish()
+    pose = record.passes.pose
+    label = clip_label(record, frame)
     t0 = time.perf_counter()
     names = output_files(config, index)
     write_images(config, job_dir, names, frame)

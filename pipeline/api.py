@@ -191,6 +191,8 @@ class Job:
         (the options are ``pipeline.jobs.runner.run``'s); re-runs skip finished frames."""
         from pipeline.jobs import runner
 
+        # A data set rendered here reuses the rig and scenes of earlier renders.
+        session = self._session if isinstance(self._session, _DatasetSession) else None
         return runner.run(
             self.config,
             dry_run=dry_run,
@@ -199,6 +201,7 @@ class Job:
             stop_requested=stop_requested,
             shard=shard,
             executor=executor,
+            sample_renderer=session.renderer if session is not None else None,
         )
 
     def finalize(self, log: Callable[[str], None] | None = None) -> Path:

@@ -24,6 +24,7 @@ ROOMS = (
     ("render",),
     ("outputs",),
     ("jobs",),
+    ("api", "export", "torch"),
     ("app",),
 )
 """Rooms from the bottom up. A room (a subpackage, or a shared module of the first row)
@@ -39,9 +40,12 @@ FORBIDDEN = {
     "motion": {"drjit", "mitsuba"},
     "face": {"drjit", "mitsuba"},
     "outputs": {"drjit", "mitsuba"},
+    "export": {"drjit", "mitsuba"},
+    "torch": {"drjit", "mitsuba"},
 }
 """Third-party packages a room never imports: the config loads with the standard library
-only (validation stays fast), and only the deformation and the renderer touch the JIT."""
+only (validation stays fast), only the deformation and the renderer touch the JIT, and
+the readers of rendered data sets (exports, the PyTorch dataset) run without either."""
 
 
 def module_name(path: Path) -> str:

@@ -1,5 +1,6 @@
-"""``run-pipeline``: the command line (a job, ``serve`` and ``finalize``) and the progress
-display. What each error prints and the exit codes are ``console``'s.
+"""``run-pipeline``: the command line (a job, ``serve``, ``finalize`` and ``export``) and
+the progress display, a thin layer over ``pipeline.api`` and ``pipeline.export``. What
+each error prints and the exit codes are ``console``'s.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ COMMANDS = {
     "serve": "author an expression live in the browser (see --help there)",
     "finalize": "write the manifest, labels and previews of a job whose shards (--shard) "
     "are all rendered; pass the shards' options",
+    "export": "write a rendered data set as a Hugging Face dataset (hf), WebDataset shards "
+    "or COCO keypoint JSON under DIR/<job>-<format>/",
 }
 """Subcommands and what they do; any other first argument is a job's config."""
 HELP_COLUMNS = 78
@@ -68,7 +71,10 @@ def parser() -> argparse.ArgumentParser:
 
 def _epilog() -> str:
     """The subcommands, one a row, then how re-runs behave and an example."""
-    usages = {name: f"  run-pipeline {name} CONFIG [options]" for name in COMMANDS}
+    usages = {
+        name: f"  run-pipeline {name} {'JOB_DIR' if name == 'export' else 'CONFIG'} [options]"
+        for name in COMMANDS
+    }
     column = 2 + max(map(len, usages.values()))
     rows = []
     for name, summary in COMMANDS.items():
@@ -86,8 +92,8 @@ def _epilog() -> str:
 
 
 def commands() -> argparse.ArgumentParser:
-    """``run-pipeline serve ...`` and ``run-pipeline finalize ...``, as subparsers; each
-    sets ``parser`` to its own parser (for its usage errors)."""
+    """``run-pipeline serve|finalize|export ...``, as subparsers; each sets ``parser`` to
+    its own parser (for its usage errors)."""
     p = argparse.ArgumentParser(prog="run-pipeline")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
     serve = sub.add_parser(
@@ -104,7 +110,15 @@ def commands() -> argparse.ArgumentParser:
         description=COMMANDS["finalize"].capitalize() + ".",
     )
     _job_arguments(finalize)
-    for command in (serve, finalize):
+    export = sub.add_parser(
+        "export",
+        help=COMMANDS["export"],
+        description="Write the data set rendered in JOB_DIR (run-pipeline of a config with a "
+        "dataset: section) in a format training code reads; labels the format has no field "
+        "for go into a side field (see docs/python.md).",
+    )
+    _export_arguments(export)
+    for command in (serve, finalize, export):
         command.set_defaults(parser=command)
     return p
 
@@ -264,6 +278,28 @@ def _serve_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
 
 
+def _export_arguments(p: argparse.ArgumentParser) -> None:
+    from pipeline import export
+
+    p.add_argument(
+        "job_dir", metavar="JOB_DIR", help="a data set's job folder, e.g. outputs/dataset"
+    )
+    p.add_argument("--format", required=True, choices=export.FORMATS, help="what to write")
+    p.add_argument(
+        "--output",
+        metavar="DIR",
+        help="writes DIR/<job>-<format>/ (default: the folder JOB_DIR is in)",
+    )
+    p.add_argument(
+        "--shard-samples",
+        type=_positive,
+        default=export.SHARD_SAMPLES,
+        metavar="N",
+        help=f"webdataset: samples per tar shard (default {export.SHARD_SAMPLES})",
+    )
+    p.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+
+
 def _overrides(args: argparse.Namespace) -> dict:
     keys = ("output", "frames", "resolution", "spp", "variant", "mode", "quality")
     out = {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
@@ -394,6 +430,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.command = None
     if args.command == "serve":
         return _serve(cli, args)
+    if args.command == "export":
+        return _export(args)
     return _job(cli, args)
 
 
@@ -412,6 +450,27 @@ def _serve(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         variant=args.variant,
         debug=args.debug,
     )
+
+
+def _export(args: argparse.Namespace) -> int:
+    """``run-pipeline export``: a data set in another format (``pipeline/export/``)."""
+    from pipeline import export
+    from pipeline.errors import OutputError
+
+    route_log(args.debug)
+    started = time.perf_counter()
+    output = (
+        args.output if args.output is not None else os.path.dirname(os.path.abspath(args.job_dir))
+    )
+    try:
+        if not os.path.isdir(args.job_dir):
+            raise OutputError(f"{args.job_dir}: no such folder (expected a data set's job folder)")
+        target = export.export(args.job_dir, args.format, output, args.shard_samples)
+    except (KeyboardInterrupt, Exception) as exc:
+        return exit_status(exc, args.debug)
+    seconds = time.perf_counter() - started
+    say(f"exported {args.job_dir} as {args.format} in {seconds:.1f} s -> {target}")
+    return 0
 
 
 def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -433,22 +492,19 @@ def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         return 0
     if args.config is None:
         cli.error("the config argument is required (or use --list-aus)")
-    from pipeline import config as config_module
-    from pipeline import jit
+    from pipeline import api, jit
 
     jit.prepare_llvm()
     route_log(args.debug)
     started = time.perf_counter()
     cfg = None
     try:
-        cfg = config_module.load(args.config, _overrides(args))
+        cfg = api.load_config(args.config, _overrides(args))
         for name in jit.NATIVE_MODULES:  # a bare root lacks their shared libraries: one line
             jit.import_native(name)
         jit.route_mitsuba_log(debug=args.debug)
         if args.command == "finalize":
-            from pipeline.jobs import runner
-
-            runner.finalize(cfg, log=LOG.info)
+            api.Job(cfg).finalize(log=LOG.info)
             return 0
         summary = _run(cfg, args, executor)
     except (KeyboardInterrupt, Exception) as exc:
@@ -467,11 +523,10 @@ def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 def _run(cfg, args: argparse.Namespace, executor):
     """Render the job the arguments ask for; returns the runner's summary."""
-    from pipeline.jobs import runner
+    from pipeline import api
 
     with _stop_on_interrupt() as stop_requested:
-        summary = runner.run(
-            cfg,
+        summary = api.Job(cfg).run(
             dry_run=args.dry_run,
             progress=_progress_factory(args.quiet),
             log=LOG.info,

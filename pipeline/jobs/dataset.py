@@ -314,9 +314,11 @@ def run(
     progress: Callable[[int], Callable[[int, int], None]] | None = None,
     log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
     stop_requested: Callable[[], bool] = lambda: False,
+    renderer: SampleRenderer | None = None,
 ) -> RunSummary:
     """Render the selected samples (``config.frame_indices``) under the job lock, then
-    ``write_job_files``; the data-set counterpart of ``clip.run``."""
+    ``write_job_files``; the data-set counterpart of ``clip.run``. ``renderer``: one
+    built earlier for this config, reused (``pipeline.api.Job`` keeps one)."""
     started = time.perf_counter()
     job_dir = files.inside(Path(config.output.root), config.job)
     indices = list(config.frame_indices)
@@ -336,7 +338,7 @@ def run(
         stale = files.remove_stale_temporaries(job_dir)
         if stale:
             log(f"{config.job}: removed {len(stale)} partial file(s) of an interrupted run")
-        renderer = SampleRenderer(config, log)
+        renderer = renderer or SampleRenderer(config, log)
         seconds = {"rig": time.perf_counter() - started}
         todo_count = len(indices)
         tick = progress(todo_count) if progress else None

@@ -41,6 +41,7 @@ def run(
     stop_requested: Callable[[], bool] = lambda: False,
     shard: shards.Shard | None = None,
     executor: ray_executor.RayExecutor | None = None,
+    sample_renderer: dataset.SampleRenderer | None = None,
 ) -> RunSummary:
     """Render the job's selected frames (a data set's selected samples).
 
@@ -65,6 +66,9 @@ def run(
         write its shard manifest, and finalize the job when it completes it.
     executor
         Render on Ray workers (``pipeline.jobs.ray_executor``) instead of in this process.
+    sample_renderer
+        A data set's renderer built earlier for this config, reused when the samples
+        render in this process (``pipeline.api.Job`` keeps one between renders).
     """
     if config.dataset is None:
         return clip.run(config, dry_run, progress, log, stop_requested, shard, executor)
@@ -72,7 +76,7 @@ def run(
         return dataset_parallel.run_dataset(
             config, dry_run, progress, log, stop_requested, shard, executor
         )
-    return dataset.run(config, dry_run, progress, log, stop_requested)
+    return dataset.run(config, dry_run, progress, log, stop_requested, sample_renderer)
 
 
 def finalize(config: JobConfig, log: Log = stderr_log) -> Path:

@@ -54,6 +54,7 @@ nav:
       - Data sets: datasets.md
       - Identities: identities.md
       - Shards and Ray: shards.md
+      - Python, PyTorch and exports: python.md
   - Reference:
       - Config: config.md
       - Outputs: outputs.md

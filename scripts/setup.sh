@@ -69,5 +69,20 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
     touch "$stamp"
 fi
 
+# tests/test_torch.py needs the torch extra, which only the test script asks for, apart
+# from the rest: pip takes torch 2.13.0's CPU wheel that lies on the CI machines for
+# Python 3.11 (about 30 s); another Python would download a CUDA build of several GB, so
+# it is left out there and the torch tests skip, saying so.
+if [ -n "${MIMIKA_TEST_TORCH:-}" ] \
+    && ! .venv/bin/python -c 'import importlib.util as u, sys; sys.exit(u.find_spec("torch") is None)'; then
+    if .venv/bin/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+        echo "setup: installing the torch extra (torch 2.13.0, CPU)" >&2
+        .venv/bin/python -m pip install -q -e '.[torch]' \
+            || echo "setup: torch could not be installed; tests/test_torch.py will skip" >&2
+    else
+        echo "setup: the torch extra is left out on Python != 3.11; tests/test_torch.py will skip" >&2
+    fi
+fi
+
 # The native modules must load now; otherwise one line names the missing library.
 .venv/bin/python -m pipeline.jit

@@ -29,3 +29,42 @@ def pytest_addoption(parser):
         action="store_true",
         help="re-render the golden references in tests/golden/ instead of comparing with them",
     )
+
+
+@pytest.fixture(scope="session")
+def rendered_dataset(tmp_path_factory):
+    """A small data set of the real head (3 samples, 2 identities: both splits, 32x32,
+    1 spp, one lighting preset) rendered once per session through ``pipeline.api``:
+    sample 0 in memory first, then the job to its files, reusing that sample renderer."""
+    import json
+    from types import SimpleNamespace
+
+    from pipeline import api
+
+    root = tmp_path_factory.mktemp("rendered")
+    job = api.load(
+        {
+            "extends": str(DEMO_CONFIG.parent / "examples" / "dataset.yaml"),
+            "job": "faces",
+            "dataset": {
+                "samples": 3,
+                "seed": 1,
+                "identities": 2,
+                "lighting": {"presets": ["studio"]},
+            },
+            "render": {"resolution": [32, 32], "spp": 1},
+            "outputs": {"kinds": ["jpg", "exr"]},
+        },
+        output=str(root),
+    )
+    first = job.render(0)
+    wrote_before_run = job.job_dir.exists()
+    job.run(log=lambda message: None)
+    lines = (job.job_dir / "labels.jsonl").read_text().splitlines()
+    return SimpleNamespace(
+        job=job,
+        dir=job.job_dir,
+        first=first,
+        wrote_before_run=wrote_before_run,
+        labels=[json.loads(line) for line in lines],
+    )

@@ -5,10 +5,10 @@ read lazily. ``run-pipeline`` is a thin layer over ``load_config`` and ``Job.run
 In a notebook (``docs/python.md``)::
 
     from pipeline import api
+
     job = api.load("configs/happiness.yaml", resolution=(128, 128), spp=4)
-    face = job.render(12)       # frame 13 (indices are 0-based); nothing is written
-    face                        # Jupyter shows the image (``Rendered._repr_png_``)
-    face.image.shape            # (128, 128, 3) uint8, as the JPG would hold it
+    face = job.render(12)  # frame 13 (indices are 0-based); nothing is written
+    face  # Jupyter shows the image (``Rendered._repr_png_``)
 
 A config validates exactly as on the command line (``pipeline.config``: the same checks
 and one-line messages, ``ConfigError``), and the keyword overrides are the command
@@ -237,36 +237,19 @@ class _ClipSession:
 
     def frames(self, indices: list[int]) -> Iterator[Rendered]:
         from pipeline.jobs import clip, frame
-        from pipeline.render import render
 
         prepared = self.prepared
-        config = prepared.config
         for start in range(0, len(indices), frame.DEFORM_CHUNK):
             chunk = indices[start : start + frame.DEFORM_CHUNK]
             posed = frame.pose_frames(prepared.rig, prepared.expr.factors[chunk], self.backend)
             if self.renderer is None:
-                self.renderer = render.Renderer(
-                    prepared.rig,
-                    config.camera,
-                    config.render,
-                    self.variant,
-                    with_masks="exr" in config.output.kinds,
-                )
+                self.renderer = clip.scene(prepared, self.variant)
             for k, index in enumerate(chunk):
                 frame_camera, passes = clip.frame_passes(prepared, self.renderer, posed, k, index)
                 finished = passes.finish()
-                record = frame.FrameRecord(
-                    config=config,
-                    rig=prepared.rig,
-                    job_dir=prepared.job_dir,
-                    index=index,
-                    camera=frame_camera,
-                    passes=passes,
-                    expr=prepared.expr,
-                    input_hash="",
-                    deform_s=0.0,
-                )
-                yield _rendered(config, index, finished, frame.clip_label(record, finished))
+                record = clip.frame_record(prepared, index, frame_camera, passes, 0.0)
+                label = frame.clip_label(record, finished)
+                yield _rendered(prepared.config, index, finished, label)
 
 
 class _DatasetSession:

@@ -28,6 +28,7 @@ import yaml
 
 from pipeline import config
 from pipeline.app.console import LOG, exit_status, route_log, say
+from pipeline.config.messages import key_paths
 from pipeline.errors import ConfigError, MimikaError, OutputError, excerpt
 from pipeline.files import inside, write_bytes, write_json
 from pipeline.motion import facs
@@ -320,9 +321,9 @@ class Studio:
         data["timeline"] = {**(data.get("timeline") or {}), **self._one_frame()}
         data["camera"] = {**(data.get("camera") or {}), **camera}
         data["render"] = {**(data.get("render") or {}), **render}
-        for path in _paths(pose, ("expression", "poses", LIVE_POSE)):
+        for path in key_paths(pose, ("expression", "poses", LIVE_POSE)):
             marks[path] = here
-        for path in _paths(camera, ("camera",)) + _paths(render, ("render",)):
+        for path in key_paths(camera, ("camera",)) + key_paths(render, ("render",)):
             marks[path] = here
         marks[("expression", "keyframes")] = here
         try:
@@ -521,18 +522,6 @@ def _canonical(values: Any, aus: bool) -> Any:
             out[str(facs.parse_au(key))] = value
         except (ValueError, TypeError):
             out[key] = value
-    return out
-
-
-def _paths(value: Any, prefix: tuple) -> list[tuple]:
-    """Every key path inside ``value``, under ``prefix`` (for error positions)."""
-    out = [prefix]
-    if isinstance(value, dict):
-        for key, item in value.items():
-            out += _paths(item, prefix + (key,))
-    elif isinstance(value, list):
-        for i, item in enumerate(value):
-            out += _paths(item, prefix + (i,))
     return out
 
 

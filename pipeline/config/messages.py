@@ -37,6 +37,19 @@ def dotted(path: KeyPath) -> str:
     return out or "<root>"
 
 
+def key_paths(value: Any, path: KeyPath = ()) -> list[KeyPath]:
+    """``path`` and the path of every mapping key and list item below it: the places a
+    value built in Python (not parsed, so without marks) gives."""
+    out = [path]
+    if isinstance(value, dict):
+        for key, child in value.items():
+            out += key_paths(child, path + (key,))
+    elif isinstance(value, list):
+        for i, child in enumerate(value):
+            out += key_paths(child, path + (i,))
+    return out
+
+
 def where(source: str, marks: dict[KeyPath, Mark], path: KeyPath) -> str:
     """``file:line:col: key.path`` of the nearest written ancestor of ``path``."""
     probe = path

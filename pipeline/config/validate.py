@@ -14,7 +14,7 @@ from typing import Any
 from pipeline.config import mechanisms, parse_expression, parse_head, parse_render
 from pipeline.config.checker import Checker
 from pipeline.config.loader import Shadowed, extend, load_chain, resolve
-from pipeline.config.messages import KeyPath, Mark
+from pipeline.config.messages import KeyPath, Mark, key_paths
 from pipeline.config.parse_dataset import dataset
 from pipeline.config.sections import CONFIG, REQUIRED, TOP_KEYS
 from pipeline.config.spec import spec_at
@@ -62,21 +62,9 @@ def load_mapping(
     data = copy.deepcopy(dict(data))
     # Every value the mapping gives is marked as its own, so that a message about it
     # names the mapping, not the extended file whose value it replaced.
-    marks = {path: (source, 1, 1) for path in _key_paths(data, ())}
+    marks = {path: (source, 1, 1) for path in key_paths(data)}
     loaded = extend(data, marks, folder / source, source)
     return validate(loaded.data, loaded.marks, source, folder, overrides or {}, loaded.shadowed)
-
-
-def _key_paths(value: Any, path: KeyPath) -> list[KeyPath]:
-    """``path`` and the path of every mapping key and list item below it."""
-    out = [path]
-    if isinstance(value, dict):
-        for key, child in value.items():
-            out += _key_paths(child, path + (key,))
-    elif isinstance(value, list):
-        for i, child in enumerate(value):
-            out += _key_paths(child, path + (i,))
-    return out
 
 
 def validate(

@@ -141,6 +141,33 @@ def frame_passes(
     return frame_camera, renderer.render_passes(posed.skin[k], frame_camera, parts, aus=aus)
 
 
+def scene(prepared: Plan, variant: str) -> render.Renderer:
+    """The clip's renderer: its scene, with channel masks when the job writes EXRs."""
+    from pipeline.render import render
+
+    config = prepared.config
+    with_masks = "exr" in config.output.kinds
+    return render.Renderer(prepared.rig, config.camera, config.render, variant, with_masks)
+
+
+def frame_record(
+    prepared: Plan, index: int, frame_camera: CameraConfig, passes: render.Passes, deform_s: float
+) -> frame.FrameRecord:
+    """Frame ``index`` rendered into ``passes``, as ``frame.write_frame`` and
+    ``frame.clip_label`` take it (a frame the job did not select has no input hash)."""
+    return frame.FrameRecord(
+        config=prepared.config,
+        rig=prepared.rig,
+        job_dir=prepared.job_dir,
+        index=index,
+        camera=frame_camera,
+        passes=passes,
+        expr=prepared.expr,
+        input_hash=prepared.hashes.get(index, ""),
+        deform_s=deform_s,
+    )
+
+
 class Executor(Protocol):
     """Renders a plan's frames elsewhere (``pipeline.jobs.ray_executor.RayExecutor``)."""
 
@@ -168,9 +195,7 @@ def render_here(
 ) -> None:
     """Pose ``todo`` in chunks, render each frame in this process and write it on the
     writer thread; appends each index to ``summary.rendered`` once queued."""
-    from pipeline.render import render
-
-    config, seconds = prepared.config, summary.seconds
+    seconds = summary.seconds
     backend = jit.backend(prefer_cuda=variant.startswith("cuda"))
     renderer = None
     # Files of frame n are written while frame n + 1 renders; the queue holds one
@@ -183,13 +208,7 @@ def render_here(
             deform_each = (time.perf_counter() - t0) / len(chunk)
             if renderer is None:
                 t0 = time.perf_counter()
-                renderer = render.Renderer(
-                    prepared.rig,
-                    config.camera,
-                    config.render,
-                    variant,
-                    with_masks="exr" in config.output.kinds,
-                )
+                renderer = scene(prepared, variant)
                 seconds["scene"] = time.perf_counter() - t0
             for k, index in enumerate(chunk):
                 if stop_requested():
@@ -197,17 +216,7 @@ def render_here(
                 frame_camera, passes = frame_passes(prepared, renderer, posed, k, index)
                 if stop_requested():
                     raise KeyboardInterrupt
-                record = frame.FrameRecord(
-                    config=config,
-                    rig=prepared.rig,
-                    job_dir=prepared.job_dir,
-                    index=index,
-                    camera=frame_camera,
-                    passes=passes,
-                    expr=prepared.expr,
-                    input_hash=prepared.hashes[index],
-                    deform_s=deform_each,
-                )
+                record = frame_record(prepared, index, frame_camera, passes, deform_each)
                 writer.submit(functools.partial(frame.write_frame, record))
                 summary.rendered.append(index)
                 if tick:

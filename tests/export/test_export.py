@@ -19,6 +19,9 @@ from pipeline.export import coco
 from pipeline.outputs.dataset_reader import AU_KEYS, EMOTIONS
 from pipeline.render import segmentation
 
+# pycocotools 2.0's own decode passes copy=False to numpy 2, which warns; not ours to fix.
+pytestmark = pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")
+
 
 @pytest.fixture(scope="module")
 def exports(rendered_dataset, tmp_path_factory):

@@ -6,7 +6,8 @@ Writes ``annotations/person_keypoints_<split>.json`` (``train``, ``val``) and
 - one ``face`` annotation (category ``FACE_CATEGORY``): the 68 iBUG landmarks as
   ``keypoints`` ``[x, y, v] * 68`` with COCO's flags, 2 visible, 1 inside the image but
   occluded, 0 outside it (then ``x = y = 0``, as COCO has it); its ``segmentation`` is
-  the head (every non-background pixel) as RLE, with that mask's ``bbox`` and ``area``;
+  the head (every non-background pixel) as RLE, with that mask's ``bbox`` and ``area``
+  (a data set rendered without segmentation gives the landmarks' box instead);
 - one annotation per segmentation class present: category id = the class id (the PNG's
   value), its pixels as RLE (``pycocotools.mask.encode``), ``bbox`` and ``area``.
 
@@ -89,6 +90,18 @@ def region(pixels: np.ndarray) -> dict[str, Any]:
     }
 
 
+def landmark_box(points: list[float]) -> dict[str, Any]:
+    """Without a segmentation: the box of the landmarks inside the image, as ``bbox`` and
+    ``area`` (no ``segmentation``)."""
+    xy = np.reshape(points, (-1, 3))
+    inside = xy[xy[:, 2] != ABSENT, :2]
+    if not len(inside):
+        return {"bbox": [0.0, 0.0, 0.0, 0.0], "area": 0.0, "iscrowd": 0}
+    (x0, y0), (x1, y1) = inside.min(axis=0), inside.max(axis=0)
+    box = [float(x0), float(y0), float(x1 - x0), float(y1 - y0)]
+    return {"bbox": box, "area": box[2] * box[3], "iscrowd": 0}
+
+
 def write(reader: DatasetReader, folder: Path) -> None:
     """The annotation files and image copies into ``folder``."""
     width, height = reader.resolution
@@ -113,17 +126,18 @@ def write(reader: DatasetReader, folder: Path) -> None:
                     "mimika": label,
                 }
             )
-            ids = reader.arrays(label, ("segmentation",)).layers["segmentation"]
             points = keypoints(label, width, height)
-            annotations.append(
-                {
-                    "image_id": image_id,
-                    "category_id": FACE_CATEGORY,
-                    "keypoints": points,
-                    "num_keypoints": sum(1 for v in points[2::3] if v != ABSENT),
-                    **region(ids != 0),
-                }
-            )
+            face = {
+                "image_id": image_id,
+                "category_id": FACE_CATEGORY,
+                "keypoints": points,
+                "num_keypoints": sum(1 for v in points[2::3] if v != ABSENT),
+            }
+            if "segmentation" not in label.get("files", {}):  # dataset.segmentation: false
+                annotations.append({**face, **landmark_box(points)})
+                continue
+            ids = reader.arrays(label, ("segmentation",)).layers["segmentation"]
+            annotations.append({**face, **region(ids != 0)})
             for cid in sorted(int(c) for c in np.unique(ids) if c != 0):
                 annotations.append({"image_id": image_id, "category_id": cid, **region(ids == cid)})
         for number, annotation in enumerate(annotations, start=1):

@@ -71,7 +71,11 @@ def row(reader: DatasetReader, label: dict[str, Any]) -> dict[str, Any]:
     identity = label.get("identity")
     return {
         "image": {"bytes": reader.path(label, "jpg").read_bytes(), "path": None},
-        "segmentation": {"bytes": reader.path(label, "segmentation").read_bytes(), "path": None},
+        "segmentation": (
+            {"bytes": reader.path(label, "segmentation").read_bytes(), "path": None}
+            if "segmentation" in files
+            else None  # dataset.segmentation: false
+        ),
         "exr": exr,
         "sample": int(label["sample"]),
         "identity": -1 if identity is None else int(identity),

@@ -94,9 +94,14 @@ def main() -> None:
         step += 1
         if step % 500 == 0:
             seconds = time.perf_counter() - started
-            print(f"step {step}: loss {float(loss):.5f}, {seconds:.0f} s")
+            print(f"step {step}: loss {loss.item():.5f}, {seconds:.0f} s")
     print(f"{step} steps in {time.perf_counter() - started:.0f} s")
+    # What the labels taught, against the mean training shape placed on every face.
+    mean_shape = points.mean(dim=0, keepdim=True) * size
+    truth = torch.cat([b["landmarks"] for b in val_loader])
+    baseline = float(nme(mean_shape.expand_as(truth), truth).mean())
     print(f"NME on unseen identities: {evaluate(net, val_loader, size):.4f}")
+    print(f"(the mean training shape on every face: {baseline:.4f})")
 
 
 if __name__ == "__main__":

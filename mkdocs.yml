@@ -55,6 +55,7 @@ nav:
       - Identities: identities.md
       - Hair: hair.md
       - Shards and Ray: shards.md
+      - Python, PyTorch and exports: python.md
   - Reference:
       - Config: config.md
       - Outputs: outputs.md

@@ -222,10 +222,9 @@ def input_hash(config: JobConfig, sample: Sample, asset_hash: str, versions: dic
     return digest.hexdigest()[:20]
 
 
-def _write_sample(
-    config: JobConfig, job_dir: Path, done: RenderedSample, hash_: str
-) -> dict[str, float]:
-    """Write one sample's files, its state record last; returns its timings."""
+def sample_label(config: JobConfig, done: RenderedSample) -> dict[str, Any]:
+    """A rendered sample's line of ``labels.jsonl``, less ``files`` (which ``_write_sample``
+    adds): what it drew, its person, landmarks and class pixel counts."""
     sample, finished = done.sample, done.frame
     label = labels.frame_label(
         labels.LabelInput(
@@ -246,11 +245,20 @@ def _write_sample(
     label["identity_params"] = labels.identity_label(done.identity_params)
     groom = sampling.grooming(config, sample.identity, done.identity_params)
     label["groom"] = groom.label()
+    if done.class_ids is not None:
+        label["segmentation"] = segmentation.counts(done.class_ids)
+    return label
+
+
+def _write_sample(
+    config: JobConfig, job_dir: Path, done: RenderedSample, hash_: str
+) -> dict[str, float]:
+    """Write one sample's files, its state record last; returns its timings."""
+    sample, finished = done.sample, done.frame
+    label = sample_label(config, done)
     t0 = time.perf_counter()
     names = frame.output_files(config, sample.index)
     label["files"] = names
-    if done.class_ids is not None:
-        label["segmentation"] = segmentation.counts(done.class_ids)
     seg_layers = None
     if "exr" in names and done.coverage is not None and done.class_ids is not None:
         seg_layers = segmentation.exr_layers(done.coverage, done.class_ids, config.output.exr_half)
@@ -314,9 +322,11 @@ def run(
     progress: Callable[[int], Callable[[int, int], None]] | None = None,
     log: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
     stop_requested: Callable[[], bool] = lambda: False,
+    renderer: SampleRenderer | None = None,
 ) -> RunSummary:
     """Render the selected samples (``config.frame_indices``) under the job lock, then
-    ``write_job_files``; the data-set counterpart of ``clip.run``."""
+    ``write_job_files``; the data-set counterpart of ``clip.run``. ``renderer``: one
+    built earlier for this config, reused (``pipeline.api.Job`` keeps one)."""
     started = time.perf_counter()
     job_dir = files.inside(Path(config.output.root), config.job)
     indices = list(config.frame_indices)
@@ -336,7 +346,7 @@ def run(
         stale = files.remove_stale_temporaries(job_dir)
         if stale:
             log(f"{config.job}: removed {len(stale)} partial file(s) of an interrupted run")
-        renderer = SampleRenderer(config, log)
+        renderer = renderer or SampleRenderer(config, log)
         seconds = {"rig": time.perf_counter() - started}
         todo_count = len(indices)
         tick = progress(todo_count) if progress else None

@@ -1,4 +1,4 @@
-"""Every performance figure of issue 12 in one run: ``python -m benchmarks``.
+"""Every performance figure of issues 12 and 35 in one run: ``python -m benchmarks``.
 
 Prints ratios measured in this run (and in the child processes it starts) and writes
 ``benchmarks/results/<date>.json`` with the keys
@@ -18,6 +18,9 @@ Prints ratios measured in this run (and in the child processes it starts) and wr
 - ``ray``: images/s of the plain executor and of Ray with 1 and 2 local workers on the
   demo job at 256^2, Ray's overhead, and a projection for N machines (``bench_ray.py``,
   issue 14; null when ray is missing, with the install hint printed).
+- ``startup``: issue 35's waits (``bench_startup.py``): the dry run's wall time against
+  1.0 s and the first frame of a 64^2, 1-spp job against 2.0 s, each with the rig cache
+  warm, cold and off, and ``rig.build`` uncached / cached.
 
 Options: ``--quick`` (fewer frames, spp and a 256-spp Cycles reference: minutes, not an
 hour), ``--skip cycles scaling ...`` to leave parts out, ``--out`` for the JSON path.
@@ -42,8 +45,9 @@ import bench_cycles  # noqa: E402
 import bench_overhead  # noqa: E402
 import bench_ray  # noqa: E402
 import bench_scaling  # noqa: E402
+import bench_startup  # noqa: E402
 
-PARTS = ("overhead", "deform", "cycles", "scaling", "ray")
+PARTS = ("overhead", "deform", "cycles", "scaling", "ray", "startup")
 
 
 def machine() -> dict:
@@ -154,9 +158,14 @@ def main() -> None:
         print(bench_ray.report(row))
         result["ray"] = row
 
+    def startup() -> None:
+        row = bench_startup.measure(args.config, 1 if args.quick else 3)
+        print("\n".join(bench_startup.report(row)))
+        result["startup"] = row
+
     result["cycles_undenoised"] = result["cycles_denoised"] = result["ray"] = None
-    for name, measure in (("deform", deform), ("cycles", cycles), ("overhead", overhead),
-                          ("scaling", scaling), ("ray", ray)):  # fmt: skip
+    for name, measure in (("startup", startup), ("deform", deform), ("cycles", cycles),
+                          ("overhead", overhead), ("scaling", scaling), ("ray", ray)):  # fmt: skip
         part(name, measure)
     print(f"wrote {out}")
 

@@ -17,6 +17,7 @@ logger, so the CLI prints them as its own lines, not into its progress bar.
 
 from __future__ import annotations
 
+import ast
 import atexit
 import ctypes
 import glob
@@ -141,6 +142,49 @@ def import_native(name: str) -> ModuleType:
         return importlib.import_module(name)
     except (ImportError, NameError, OSError) as exc:
         raise RenderError(import_failure(name, exc)) from None
+
+
+PROBE_LIBRARIES = {"mitsuba": "libmitsuba.so", "OpenEXR": None}
+"""Modules ``probe_native`` checks without importing them, and the shared library it loads
+for each (None: the extension module's own file): a dry run renders nothing, and importing
+Mitsuba and OpenEXR costs it a quarter of a second."""
+
+
+def probe_native(name: str) -> None:
+    """Check that ``import name`` would find the module and its native code, without
+    importing it: the package is installed and its shared library
+    (``PROBE_LIBRARIES``) loads. Raises ``RenderError`` with ``import_failure``'s line,
+    as ``import_native`` would."""
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError) as exc:
+        raise RenderError(import_failure(name, exc)) from None
+    if spec is None or spec.origin is None:
+        missing = ModuleNotFoundError(f"No module named '{name}'", name=name)
+        raise RenderError(import_failure(name, missing))
+    library = PROBE_LIBRARIES.get(name)
+    path = Path(spec.origin) if library is None else Path(spec.origin).parent / library
+    try:
+        ctypes.CDLL(str(path))
+    except OSError as exc:
+        raise RenderError(import_failure(name, exc)) from None
+
+
+def mitsuba_variants() -> tuple[str, ...]:
+    """The Mitsuba variants installed, without importing Mitsuba: those its build lists
+    (``mitsuba/config.py``'s ``MI_VARIANTS``) whose extension module is present. Empty
+    when Mitsuba is not installed."""
+    spec = importlib.util.find_spec("mitsuba")
+    if spec is None or not spec.submodule_search_locations:
+        return ()
+    folder = Path(next(iter(spec.submodule_search_locations)))
+    try:
+        text = (folder / "config.py").read_text()
+    except OSError:
+        return ()
+    match = re.search(r"^MI_VARIANTS\s*=\s*(\[.*?\])", text, re.MULTILINE | re.DOTALL)
+    listed = ast.literal_eval(match.group(1)) if match else []
+    return tuple(v for v in listed if any(folder.glob(f"{v}.*.so")))
 
 
 MITSUBA_LOG = logging.getLogger("pipeline.mitsuba")

@@ -1,7 +1,18 @@
-"""Shared fixtures. Dr.Jit must see a good libLLVM before it is first imported."""
+"""Shared fixtures. Dr.Jit must see a good libLLVM before it is first imported.
+
+The rig's disk cache (``pipeline.face.cache``) is a folder of this session, made before
+the first test: every rig of the same inputs is derived once per session (the real head's
+in about 6 s, then read back in a few hundredths), nothing is written to the user's
+cache, and no entry of an earlier run or another checkout is read. Set
+``MIMIKA_CACHE_DIR`` to keep the entries between sessions instead. Subprocesses the tests
+start inherit the folder.
+"""
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -9,6 +20,21 @@ import pytest
 from pipeline import jit
 
 jit.prepare_llvm()
+
+_SESSION_CACHE: list[str] = []
+"""The session's own cache folder, removed at the end (none when the user chose one)."""
+
+
+def pytest_configure(config):
+    if not os.environ.get("MIMIKA_CACHE_DIR"):
+        _SESSION_CACHE.append(tempfile.mkdtemp(prefix="mimika-test-cache-"))
+        os.environ["MIMIKA_CACHE_DIR"] = _SESSION_CACHE[0]
+
+
+def pytest_unconfigure(config):
+    for folder in _SESSION_CACHE:
+        shutil.rmtree(folder, ignore_errors=True)
+
 
 DEMO_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "happiness.yaml"
 

@@ -200,6 +200,12 @@ def _output_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="validate the config, build the rig, print the plan; render nothing",
     )
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="derive the rig anew and leave the rig cache (~/.cache/mimika) alone; the same "
+        "as MIMIKA_CACHE=0",
+    )
 
 
 def _executor_arguments(p: argparse.ArgumentParser) -> None:
@@ -436,6 +442,8 @@ def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from pipeline import config as config_module
     from pipeline import jit
 
+    if args.no_cache:  # through the environment, so that workers this run starts see it too
+        os.environ["MIMIKA_CACHE"] = "0"
     jit.prepare_llvm()
     route_log(args.debug)
     started = time.perf_counter()
@@ -443,8 +451,12 @@ def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         cfg = config_module.load(args.config, _overrides(args))
         for name in jit.NATIVE_MODULES:  # a bare root lacks their shared libraries: one line
-            jit.import_native(name)
-        jit.route_mitsuba_log(debug=args.debug)
+            if args.dry_run and name in jit.PROBE_LIBRARIES:  # checked, not loaded
+                jit.probe_native(name)
+            else:
+                jit.import_native(name)
+        if not args.dry_run:  # a dry run starts no Mitsuba, so it has no log to route
+            jit.route_mitsuba_log(debug=args.debug)
         if args.command == "finalize":
             from pipeline.jobs import runner
 

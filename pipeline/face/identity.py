@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.assets.sdf import mirror, smoothstep
-from pipeline.assets.wrinkles import LAYERS
 from pipeline.config.person import (
     ANCESTRIES,
     BASE,
@@ -597,6 +596,14 @@ def _skin_normals(the_rig: Rig) -> np.ndarray:
     return _NORMALS[key]
 
 
+def wrinkle_layers() -> tuple[str, ...]:
+    """``pipeline.assets.wrinkles.LAYERS``, imported on first use: the wrinkle bake's module
+    pulls in scipy.ndimage, which building a base rig (a dry run) never needs."""
+    from pipeline.assets.wrinkles import LAYERS
+
+    return LAYERS
+
+
 def apply(the_rig: Rig, params: IdentityParams) -> Rig:
     """A new rig with this identity's rest positions and colours.
 
@@ -650,7 +657,7 @@ def apply(the_rig: Rig, params: IdentityParams) -> Rig:
         "images": {**the_rig.images, **_images(the_rig, params)},
         "colours": {**the_rig.colours, "lashes": _lash_colour(params)},
         "metadata": _moved_metadata(the_rig.metadata, eye_moves),
-        "wrinkle_floor": appearance.wrinkle_floor(params, LAYERS),
+        "wrinkle_floor": appearance.wrinkle_floor(params, wrinkle_layers()),
     }
     if the_rig.eyelids is not None:
         changes["eyelids"] = _moved_eyelids(the_rig.eyelids, new_skin.positions, eye_moves)

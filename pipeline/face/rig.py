@@ -15,10 +15,16 @@ order), muscles, ``jaw_open``, then the eyelid channels.
 
 The asset folder holds ``asset.json`` (parts, textures, metadata), one OBJ per part,
 ``groups.npz`` (named vertex groups of the skin) and ``landmarks.json``.
+
+The parsed meshes and the derived arrays (``derive``) are kept in the disk cache
+(``pipeline.face.cache``), keyed by the asset's bytes, the zones and mechanisms and the
+code that derives them (``derivation_version``); a rebuild takes seconds, a cache hit
+a few hundredths.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass
@@ -26,7 +32,6 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.assets.mesh import vertex_normals
 from pipeline.config import JobConfig, ZoneConfig
 from pipeline.config.mechanisms import (
     EYELID_CHANNELS,
@@ -40,7 +45,7 @@ from pipeline.config.mechanisms import (
 from pipeline.config.mechanisms import channel_names as mechanism_channels
 from pipeline.conventions import FACE_DTYPE, FORWARD_AXIS, POSITION_DTYPE, UP_AXIS
 from pipeline.errors import AssetError
-from pipeline.face import attach, identity, people
+from pipeline.face import attach, cache, identity, people, records
 from pipeline.face import muscles as muscle_math
 from pipeline.face.records import (
     EyelidArrays,
@@ -78,14 +83,18 @@ def load_mesh(path: Path, name: str, role: str) -> MeshPart:
     )
 
 
-def load_asset(folder: str | Path) -> tuple[MeshPart, tuple[MeshPart, ...], dict, dict, dict]:
-    """Read an asset folder: (skin, other parts, textures, landmarks, metadata)."""
-    folder = Path(folder)
-    meta_path = folder / "asset.json"
+def read_metadata(folder: str | Path) -> dict:
+    """``asset.json`` of an asset folder."""
+    meta_path = Path(folder) / "asset.json"
     try:
-        metadata = json.loads(meta_path.read_text())
+        return json.loads(meta_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise AssetError(f"{meta_path}: cannot read asset metadata: {exc}") from None
+
+
+def parse_parts(folder: str | Path, metadata: dict) -> tuple[MeshPart, tuple[MeshPart, ...]]:
+    """(skin, other parts) parsed from the asset's OBJ files, in ``asset.json`` order."""
+    folder = Path(folder)
     skin = None
     parts = []
     for entry in metadata.get("parts", []):
@@ -95,14 +104,34 @@ def load_asset(folder: str | Path) -> tuple[MeshPart, tuple[MeshPart, ...], dict
         else:
             parts.append(part)
     if skin is None:
-        raise AssetError(f"{meta_path}: no part with role 'skin'")
+        raise AssetError(f"{folder / 'asset.json'}: no part with role 'skin'")
+    return skin, tuple(parts)
+
+
+def load_asset(
+    folder: str | Path, key: str | None = None
+) -> tuple[MeshPart, tuple[MeshPart, ...], dict, dict, dict]:
+    """Read an asset folder: (skin, other parts, textures, landmarks, metadata).
+
+    With ``key`` (``asset_digests``' folder digest) the parsed meshes come from the disk
+    cache (``pipeline.face.cache``, entry ``meshes``) when it has them: an npz reads in a
+    fraction of the OBJ parse and needs no trimesh.
+    """
+    folder = Path(folder)
+    metadata = read_metadata(folder)
+    if key is None:
+        skin, parts = parse_parts(folder, metadata)
+    else:
+        mesh_key = cache.digest([derivation_version(), key])
+        skin, parts = cache.cached("meshes", mesh_key, lambda: parse_parts(folder, metadata))
+    meta_path = folder / "asset.json"
     textures = {role: folder / name for role, name in metadata.get("textures", {}).items()}
     for role, path in textures.items():
         if not path.is_file():
             raise AssetError(f"{meta_path}: texture '{role}' missing: {path}")
     landmarks_path = folder / "landmarks.json"
     landmarks = json.loads(landmarks_path.read_text()) if landmarks_path.is_file() else {}
-    return skin, tuple(parts), textures, landmarks, metadata
+    return skin, parts, textures, landmarks, metadata
 
 
 def load_groups(folder: str | Path) -> dict[str, np.ndarray]:
@@ -227,6 +256,10 @@ def build_muscles(
     A linear muscle's raw Waters basis slides along the skin and gains its bulge, and a
     ``smooth`` one is then smoothed before its restriction (``pipeline.face.muscles``).
     """
+    # Here, not at the top: pipeline.assets.mesh pulls in scikit-image and scipy.sparse,
+    # which a rig read from the cache (a dry run) never needs.
+    from pipeline.assets.mesh import vertex_normals
+
     positions = points.positions
     normals = None if points.faces is None else vertex_normals(positions, points.faces)
     along = None if normals is None else muscle_math.slide_normals(positions, normals)
@@ -818,10 +851,60 @@ def triangle_basis(positions: np.ndarray, mask: np.ndarray, corners: np.ndarray)
 def build(config: JobConfig) -> Rig:
     """Load the asset, build every zone once and apply the config's identity.
 
+    The derived arrays (zones, muscles, jaw, eyelids) and the parsed meshes come from
+    the disk cache (``pipeline.face.cache``) when an entry for exactly these inputs
+    exists: the asset's bytes, the zones and mechanisms, and ``derivation_version``.
+    A cache hit is the same arrays, bit for bit, as the build that wrote it.
+
     Raises ``AssetError`` (with the zone's config position) for a zone naming an
     unknown group or selecting no vertex.
     """
-    skin, parts, textures, landmarks, metadata = load_asset(config.asset)
+    folder_key, whole = asset_digests(config)
+    skin, parts, textures, landmarks, metadata = load_asset(config.asset, folder_key)
+    derived = cache.cached(
+        "rig",
+        cache.digest([derivation_version(), whole]),
+        lambda: derive(config, skin, parts, landmarks, metadata),
+    )
+    zone_masks, zone_weights, zone_basis, muscle_arrays, jaw_arrays, eyelid_arrays = derived
+    n_vertices = skin.positions.shape[0]
+    base = Rig(
+        skin=skin,
+        parts=parts,
+        channel_names=tuple(z.name for z in config.zones) + mechanism_channels(config.mechanisms),
+        zone_masks=zone_masks,
+        zone_weights=zone_weights,
+        zone_basis=zone_basis,
+        textures=textures,
+        landmarks=landmarks,
+        metadata=metadata,
+        asset_hash=whole[:16],
+        muscles=muscle_arrays,
+        jaw=jaw_arrays,
+        eyelids=eyelid_arrays,
+        bindings=attach.load(config.asset, {p.name: len(p.positions) for p in parts}, n_vertices),
+        asset=str(config.asset),
+    )
+    # The zones, muscles and bases are built on the base head; a person is offsets on it.
+    names = people.target_names(str(config.asset))
+    return identity.apply(base, identity.resolve(config.identity, names or ()))
+
+
+Derived = tuple[
+    np.ndarray, np.ndarray, np.ndarray, MuscleArrays | None, JawArrays | None, EyelidArrays | None
+]
+"""What ``derive`` computes: zone masks, weights and bases, muscles, jaw, eyelids."""
+
+
+def derive(
+    config: JobConfig,
+    skin: MeshPart,
+    parts: tuple[MeshPart, ...],
+    landmarks: dict,
+    metadata: dict,
+) -> Derived:
+    """The rig's derived arrays from the asset and the config (``Rig``'s fields of the
+    same names): the expensive part of ``build``, which the disk cache keeps."""
     groups = load_groups(config.asset)
     positions = skin.positions
     n_vertices = positions.shape[0]
@@ -853,26 +936,33 @@ def build(config: JobConfig) -> Rig:
     muscle_arrays, jaw_arrays, eyelid_arrays = build_mechanisms(
         config.mechanisms, points, parts, metadata, len(config.zones)
     )
-    base = Rig(
-        skin=skin,
-        parts=parts,
-        channel_names=tuple(z.name for z in config.zones) + mechanism_channels(config.mechanisms),
-        zone_masks=frozen(zone_masks),
-        zone_weights=frozen(zone_weights),
-        zone_basis=frozen(zone_basis),
-        textures=textures,
-        landmarks=landmarks,
-        metadata=metadata,
-        asset_hash=asset_hash(config),
-        muscles=muscle_arrays,
-        jaw=jaw_arrays,
-        eyelids=eyelid_arrays,
-        bindings=attach.load(config.asset, {p.name: len(p.positions) for p in parts}, n_vertices),
-        asset=str(config.asset),
+    return (
+        frozen(zone_masks),
+        frozen(zone_weights),
+        frozen(zone_basis),
+        muscle_arrays,
+        jaw_arrays,
+        eyelid_arrays,
     )
-    # The zones, muscles and bases are built on the base head; a person is offsets on it.
-    names = people.target_names(str(config.asset))
-    return identity.apply(base, identity.resolve(config.identity, names or ()))
+
+
+DERIVATION_SOURCES = (
+    Path(__file__),
+    Path(muscle_math.__file__),
+    Path(records.__file__),
+    Path(cache.__file__),
+    Path(__file__).parents[1] / "assets" / "mesh.py",  # vertex_normals (not imported here)
+)
+"""Source files whose code computes what the cache keeps (a change to any of them is a
+new code version)."""
+DERIVATION_PACKAGES = ("numpy", "scipy", "trimesh")
+"""Packages whose results the cache keeps (the parser, the KD-tree and sparse sums)."""
+
+
+@functools.cache
+def derivation_version() -> str:
+    """``cache.source_digest`` of ``DERIVATION_SOURCES`` and ``DERIVATION_PACKAGES``."""
+    return cache.source_digest(DERIVATION_SOURCES, DERIVATION_PACKAGES)
 
 
 def _edge_distance(positions: np.ndarray, zone: ZoneConfig) -> np.ndarray:
@@ -933,19 +1023,31 @@ def _zone_mask(
     return select_triangle(positions, zone)
 
 
-def asset_hash(config: JobConfig) -> str:
-    """Content hash of every file of the asset folder plus the zone definitions."""
+def asset_digests(config: JobConfig) -> tuple[str, str]:
+    """``(folder, whole)`` hex SHA-256 digests: of every file of the asset folder (names
+    and bytes), and of that plus the zone definitions and mechanisms. ``whole[:16]`` is
+    ``asset_hash``; both key the disk cache."""
     digest = hashlib.sha256()
-    for path in sorted(Path(config.asset).iterdir()):
+    try:
+        listing = sorted(Path(config.asset).iterdir())
+    except OSError:  # no folder: ``load_asset`` says so in its own words
+        listing = []
+    for path in listing:
         if path.is_file():
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
+    folder = digest.hexdigest()
     geometry = [
         (z.name, z.shape, z.x, z.up, z.depth, z.points, z.group, z.feather) for z in config.zones
     ]
     digest.update(repr(geometry).encode())
     digest.update(_without_where(config.mechanisms).encode())
-    return digest.hexdigest()[:16]
+    return folder, digest.hexdigest()
+
+
+def asset_hash(config: JobConfig) -> str:
+    """Content hash of every file of the asset folder plus the zone definitions."""
+    return asset_digests(config)[1][:16]
 
 
 def _without_where(mechanisms: MechanismsConfig) -> str:

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline.config import JobConfig
-from pipeline.jobs import clip, dataset, dataset_parallel, shards
+from pipeline.jobs import clip, shards
 from pipeline.jobs.clip import Plan, job_expression, plan
 from pipeline.jobs.frame import pose_frames
 from pipeline.jobs.summary import Log, Progress, RunSummary, package_versions, stderr_log
@@ -68,6 +68,10 @@ def run(
     """
     if config.dataset is None:
         return clip.run(config, dry_run, progress, log, stop_requested, shard, executor)
+    # Imported here: a data set's modules pull in the renderer's (segmentation, wrinkle
+    # maps), which a clip's dry run never needs.
+    from pipeline.jobs import dataset, dataset_parallel
+
     if shard is not None or executor is not None:
         return dataset_parallel.run_dataset(
             config, dry_run, progress, log, stop_requested, shard, executor
@@ -82,5 +86,7 @@ def finalize(config: JobConfig, log: Log = stderr_log) -> Path:
     Raises ``OutputError`` when a frame is missing or a run still holds the job.
     """
     if config.dataset is not None:
+        from pipeline.jobs import dataset_parallel
+
         return dataset_parallel.finalize(config, log)
     return clip.finalize(config, log)

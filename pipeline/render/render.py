@@ -50,9 +50,10 @@ def select_variant(requested: str) -> str:
     """
     jit.prepare_llvm()
     import drjit as dr
-    import mitsuba as mi
 
-    available = set(mi.variants())
+    # Read from the installed package, not mi.variants(): choosing needs no Mitsuba import
+    # (a dry run only reports the choice).
+    available = set(jit.mitsuba_variants())
     has = {
         "cuda": dr.has_backend(dr.JitBackend.CUDA) and VARIANTS["cuda"] in available,
         "llvm": dr.has_backend(dr.JitBackend.LLVM) and VARIANTS["llvm"] in available,

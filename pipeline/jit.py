@@ -155,6 +155,8 @@ def probe_native(name: str) -> None:
     importing it: the package is installed and its shared library
     (``PROBE_LIBRARIES``) loads. Raises ``RenderError`` with ``import_failure``'s line,
     as ``import_native`` would."""
+    if name in sys.modules:  # imported already, so it loads
+        return
     try:
         spec = importlib.util.find_spec(name)
     except (ImportError, ValueError) as exc:
@@ -174,6 +176,9 @@ def mitsuba_variants() -> tuple[str, ...]:
     """The Mitsuba variants installed, without importing Mitsuba: those its build lists
     (``mitsuba/config.py``'s ``MI_VARIANTS``) whose extension module is present. Empty
     when Mitsuba is not installed."""
+    loaded = sys.modules.get("mitsuba")
+    if loaded is not None:  # imported: its own list costs nothing now, and the module that
+        return tuple(loaded.variants())  # replaced the package has no folder to read
     spec = importlib.util.find_spec("mitsuba")
     if spec is None or not spec.submodule_search_locations:
         return ()

@@ -134,3 +134,72 @@ def test_real_missing_library_in_a_subprocess(tmp_path):
     assert "cannot load nativepkg: the shared library libmimikagone.so.1 is missing" in (
         result.stdout
     ), result.stdout + result.stderr
+
+
+PROBE_IN_A_FRESH_PROCESS = """
+import json, sys
+from pipeline import jit
+variants = jit.mitsuba_variants()
+jit.probe_native("mitsuba")
+jit.probe_native("OpenEXR")
+print(json.dumps({"variants": variants, "imported": "mitsuba" in sys.modules}))
+"""
+
+
+def test_variants_and_probe_need_no_mitsuba_import():
+    """Read from the installed package, the variant list is Mitsuba's own, and neither it
+    nor the probes import Mitsuba (or OpenEXR)."""
+    import json
+
+    import mitsuba as mi
+
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE_IN_A_FRESH_PROCESS], capture_output=True, text=True,
+        cwd=REPO, timeout=120, check=True,
+    )  # fmt: skip
+    fresh = json.loads(done.stdout)
+    assert fresh["imported"] is False
+    assert set(fresh["variants"]) == set(mi.variants()) and "llvm_ad_rgb" in fresh["variants"]
+    assert set(jit.mitsuba_variants()) == set(mi.variants())  # and once it is imported
+
+
+def test_probe_names_a_missing_package_or_library(tmp_path, monkeypatch):
+    with pytest.raises(RenderError, match="the Python package 'nopkg' is not installed"):
+        jit.probe_native("nopkg")
+    package = tmp_path / "fakemitsuba"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "libmitsuba.so").write_bytes(b"not an ELF file")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(jit.PROBE_LIBRARIES, "fakemitsuba", "libmitsuba.so")
+
+    def cdll(path):
+        raise OSError(f"{path}: libgomp.so.1: cannot open shared object file: No such file")
+
+    monkeypatch.setattr(jit.ctypes, "CDLL", cdll)
+    with pytest.raises(RenderError, match="libgomp.so.1 is missing.*apt-get install libgomp1"):
+        jit.probe_native("fakemitsuba")
+
+
+DRY_RUN_IN_A_FRESH_PROCESS = """
+import sys
+from pipeline.app import cli
+code = cli.main(sys.argv[1:])
+print(code, sorted(m for m in ("mitsuba", "OpenEXR", "trimesh") if m in sys.modules))
+"""
+
+
+def test_dry_run_on_a_warm_cache_imports_no_mitsuba_nor_the_mesh_parser(tmp_path):
+    config = write_config(
+        tmp_path, asset=str(make_toy_asset(tmp_path / "asset")), root=str(tmp_path / "out")
+    )
+    runs = []
+    for _ in range(2):  # the first fills the rig cache (it parses the OBJ files)
+        done = subprocess.run(
+            [sys.executable, "-c", DRY_RUN_IN_A_FRESH_PROCESS, str(config), "--dry-run"],
+            capture_output=True, text=True, cwd=REPO, timeout=120,
+        )  # fmt: skip
+        assert "5 frame(s) selected, 5 to render" in done.stderr, done.stderr
+        runs.append(done.stdout.split(maxsplit=1))
+    assert runs[0] == ["0", "['trimesh']\n"] and runs[1] == ["0", "[]\n"]
+    assert not (tmp_path / "out").exists()

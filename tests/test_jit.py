@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -193,11 +194,13 @@ def test_dry_run_on_a_warm_cache_imports_no_mitsuba_nor_the_mesh_parser(tmp_path
     config = write_config(
         tmp_path, asset=str(make_toy_asset(tmp_path / "asset")), root=str(tmp_path / "out")
     )
+    # A cache folder of its own: the session's may hold this toy asset's meshes already.
+    env = {**os.environ, "MIMIKA_CACHE_DIR": str(tmp_path / "cache")}
     runs = []
     for _ in range(2):  # the first fills the rig cache (it parses the OBJ files)
         done = subprocess.run(
             [sys.executable, "-c", DRY_RUN_IN_A_FRESH_PROCESS, str(config), "--dry-run"],
-            capture_output=True, text=True, cwd=REPO, timeout=120,
+            capture_output=True, text=True, cwd=REPO, timeout=120, env=env,
         )  # fmt: skip
         assert "5 frame(s) selected, 5 to render" in done.stderr, done.stderr
         runs.append(done.stdout.split(maxsplit=1))

@@ -250,18 +250,21 @@ def test_cli_killed_run_keeps_finished_frames_and_resumes(tmp_path, toy):
 
     from PIL import Image
 
-    args, process, job = start_long_job(tmp_path, toy, wait_for=3)
+    # 12 frames: killed 3 frames in, the re-run renders 9 (not 37 of LONG_JOB_FRAMES), and
+    # the 9 left cannot render in the 50 ms between the third frame's state and the kill.
+    frames = 12
+    args, process, job = start_long_job(tmp_path, toy, wait_for=3, frames=frames)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
     done = done_states(job)
-    assert 3 <= len(done) < LONG_JOB_FRAMES, "the job finished before it could be killed"
+    assert 3 <= len(done) < frames, "the job finished before it could be killed"
     for jpg in (job / "frames").glob("toy.*.jpg"):
         with Image.open(jpg) as image:
             image.load()  # a truncated JPG raises here
     result = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     assert f"skipped {len(done)} already done" in result.stderr
-    assert len(list((job / "frames").glob("toy.*.jpg"))) == LONG_JOB_FRAMES
+    assert len(list((job / "frames").glob("toy.*.jpg"))) == frames
     leftovers = [p for d in ("frames", "exr", "state") for p in (job / d).glob(".*")]
     assert leftovers == []
 

@@ -154,12 +154,18 @@ class FoldMeasure:
         normals = mesh.area_weighted_normals(posed, self.faces)
         affine = self._moments(posed, normals) @ self.gram_inverse
         edge_map = 0.5 * (affine[self.edges[:, 0]] + affine[self.edges[:, 1]])
-        # Normals map by the inverse transpose.
-        cotransform = np.linalg.inv(edge_map).transpose(0, 2, 1)
-        mapped = [
-            np.einsum("eij,ej->ei", cotransform, self.normals[self.pairs[:, k]]) for k in (0, 1)
-        ]
-        mapped = [m / np.linalg.norm(m, axis=1, keepdims=True) for m in mapped]
+        # Normals map by the inverse transpose, which is the cofactor matrix over the
+        # determinant: with columns c0, c1, c2, inv(M)^T n = (n0 c1 x c2 + n1 c2 x c0 +
+        # n2 c0 x c1) / det M. Both mapped normals are normalised and then only their dot
+        # product is used, so the determinant (a common scale and sign) drops out; the
+        # cross products cost a fifth of np.linalg.inv over 120k edges.
+        c0, c1, c2 = edge_map[:, :, 0], edge_map[:, :, 1], edge_map[:, :, 2]
+        cofactors = (np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1))
+        mapped = []
+        for k in (0, 1):
+            n_k = self.normals[self.pairs[:, k]]
+            m = sum(n_k[:, j, None] * cofactors[j] for j in range(3))
+            mapped.append(m / np.linalg.norm(m, axis=1, keepdims=True))
         expected = np.arccos(np.clip((mapped[0] * mapped[1]).sum(1), -1.0, 1.0))
         n = mesh.face_normals(posed, self.faces)
         angle = dihedral(n, self.pairs)

@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 Array = np.ndarray
 
@@ -57,6 +56,10 @@ class TexelSamples:
         covered = np.zeros((s, s), bool)
         covered[self.rows, self.cols] = True
         if dilate > 0:
+            # Imported here: scipy.ndimage takes a third of a second to import, and a
+            # render imports this module for the wrinkle layers' names alone.
+            from scipy import ndimage
+
             dist, (ir, ic) = ndimage.distance_transform_edt(~covered, return_indices=True)
             grow = (~covered) & (dist <= dilate)
             img[grow] = img[ir[grow], ic[grow]]

@@ -10,11 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-import fast_simplification
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix, diags, identity
 from scipy.sparse.csgraph import connected_components
-from skimage.measure import marching_cubes
 
 Array = np.ndarray
 SDF = Callable[[Array], Array]
@@ -95,6 +93,10 @@ def sdf_to_mesh(fn: SDF, lo, hi, step: float, narrow: bool = True) -> tuple[Arra
     else:
         g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
         vol = _chunked(fn, g, 400_000).reshape(tuple(len(a) for a in axes))
+    # Imported here: scikit-image is only for building an asset, and this module's mesh
+    # helpers are also on every render's and rig build's path.
+    from skimage.measure import marching_cubes
+
     verts, faces, _, _ = marching_cubes(vol, 0.0, spacing=(step, step, step))
     verts = verts + np.array([axes[0][0], axes[1][0], axes[2][0]])
     # skimage's default ("descent") winding already faces increasing SDF, i.e. outward.
@@ -146,6 +148,8 @@ def decimate(
     inv[perm] = np.arange(len(perm))
     faces = inv[faces.astype(np.int64)][rng.permutation(len(faces))]
     positions = positions[perm]
+    import fast_simplification  # only for building an asset (see marching_cubes above)
+
     pts, tri = fast_simplification.simplify(
         positions.astype(np.float64),
         faces.astype(np.int64),

@@ -244,10 +244,12 @@ def run(
     executor: Executor | None = None,
 ) -> RunSummary:
     """Render the clip's selected frames (the options are ``runner.run``'s)."""
-    from pipeline.render import render
+    # Not pipeline.render.render: its scene modules are for rendering (render_here), and
+    # a dry run only reports the variant.
+    from pipeline.render.variant import select_variant
 
     started = time.perf_counter()
-    variant = render.select_variant(config.render.variant)
+    variant = select_variant(config.render.variant)
     if executor is not None and not dry_run:
         executor.start(config)  # its workers build rig and scene while this process plans
     prepared = plan(config, log)

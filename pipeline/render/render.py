@@ -22,16 +22,15 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import jit
 from pipeline.config import CameraConfig, RenderConfig
 from pipeline.errors import RenderError
 from pipeline.face.records import Rig
 from pipeline.render import camera as pipeline_camera
 from pipeline.render import scene, wrinkles
+from pipeline.render.variant import VARIANTS, select_variant  # noqa: F401 (callers' names)
 
 LOG = logging.getLogger(__name__)
 
-VARIANTS = {"cuda": "cuda_ad_rgb", "llvm": "llvm_ad_rgb", "scalar": "scalar_rgb"}
 ON_SURFACE = 2e-5
 """Metres a mask-pass hit may lie off the skin triangle it names (float32 rounding)."""
 AOV_SPP = 4
@@ -41,35 +40,6 @@ GUIDE_SHARE = 4
 OIDN's result is only as clean as its albedo and normal guides (one demo frame at 256^2,
 64 spp: 16-spp guides cut the denoised error by ~13 % for ~5 % more time; 5 % more shading
 samples would cut it by ~3 %)."""
-
-
-def select_variant(requested: str) -> str:
-    """Mitsuba variant for ``auto|cuda|llvm|scalar``: auto takes CUDA, then LLVM, then scalar.
-
-    Raises ``RenderError`` when an explicitly requested backend is unavailable.
-    """
-    jit.prepare_llvm()
-    import drjit as dr
-
-    # Read from the installed package, not mi.variants(): choosing needs no Mitsuba import
-    # (a dry run only reports the choice).
-    available = set(jit.mitsuba_variants())
-    has = {
-        "cuda": dr.has_backend(dr.JitBackend.CUDA) and VARIANTS["cuda"] in available,
-        "llvm": dr.has_backend(dr.JitBackend.LLVM) and VARIANTS["llvm"] in available,
-        "scalar": VARIANTS["scalar"] in available,
-    }
-    if has["llvm"]:
-        jit.backend(prefer_cuda=False)  # fails cleanly on a libLLVM that would crash the JIT
-    if requested == "auto":
-        for name in ("cuda", "llvm", "scalar"):
-            if has[name]:
-                return VARIANTS[name]
-        raise RenderError("no Mitsuba variant is usable on this machine")
-    if not has[requested]:
-        hint = jit.INSTALL_HINT if requested == "llvm" else "try --variant auto"
-        raise RenderError(f"Mitsuba variant '{VARIANTS[requested]}' is not usable here; {hint}")
-    return VARIANTS[requested]
 
 
 @dataclass(frozen=True)

@@ -127,6 +127,8 @@ class FoldMeasure:
         self.edges, self.pairs = edges[keep], pairs[keep]
         self.normals = mesh.face_normals(self.rest, self.faces)
         self.rest_dihedral = dihedral(self.normals, self.pairs)
+        # Each interior edge's two rest face normals, which every pose maps.
+        self.pair_normals = tuple(self.normals[self.pairs[:, k]] for k in (0, 1))
         self.rings = two_rings(self.faces, len(self.rest))
         self.rest_normals = mesh.area_weighted_normals(self.rest, self.faces)
         gram = self._moments(self.rest, self.rest_normals)
@@ -162,8 +164,7 @@ class FoldMeasure:
         c0, c1, c2 = edge_map[:, :, 0], edge_map[:, :, 1], edge_map[:, :, 2]
         cofactors = (np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1))
         mapped = []
-        for k in (0, 1):
-            n_k = self.normals[self.pairs[:, k]]
+        for n_k in self.pair_normals:
             m = sum(n_k[:, j, None] * cofactors[j] for j in range(3))
             mapped.append(m / np.linalg.norm(m, axis=1, keepdims=True))
         expected = np.arccos(np.clip((mapped[0] * mapped[1]).sum(1), -1.0, 1.0))

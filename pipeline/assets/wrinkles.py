@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bake, mesh, uv
+from . import bake, uv
 from .noise import lattice_hash, value_noise
 from .npz import save_npz
 from .sdf import mirror, smoothstep
@@ -443,6 +443,10 @@ def bake_layers(
     positions: Array, faces: Array, uvs: Array, landmarks: dict, size: int
 ) -> dict[str, Array]:
     """Every layer's sparse offsets, the arrays :data:`FILE` holds (see the module doc)."""
+    # Imported here: .mesh pulls in scipy.sparse, and a render imports this module for
+    # LAYERS alone (pipeline.render.wrinkles).
+    from . import mesh
+
     normals = mesh.vertex_normals(positions, faces)
     ts = bake.rasterize(uvs, faces, size, uv.outer_priority(positions, faces))
     p_all = ts.interpolate(faces, positions).astype(np.float64)

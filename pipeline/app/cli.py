@@ -214,6 +214,12 @@ def _output_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="validate the config, build the rig, print the plan; render nothing",
     )
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="derive the rig anew and leave the rig cache (~/.cache/mimika) alone; the same "
+        "as MIMIKA_CACHE=0",
+    )
 
 
 def _executor_arguments(p: argparse.ArgumentParser) -> None:
@@ -494,6 +500,8 @@ def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         cli.error("the config argument is required (or use --list-aus)")
     from pipeline import api, jit
 
+    if args.no_cache:  # through the environment, so that workers this run starts see it too
+        os.environ["MIMIKA_CACHE"] = "0"
     jit.prepare_llvm()
     route_log(args.debug)
     started = time.perf_counter()
@@ -501,8 +509,12 @@ def _job(cli: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         cfg = api.load_config(args.config, _overrides(args))
         for name in jit.NATIVE_MODULES:  # a bare root lacks their shared libraries: one line
-            jit.import_native(name)
-        jit.route_mitsuba_log(debug=args.debug)
+            if args.dry_run and name in jit.PROBE_LIBRARIES:  # checked, not loaded
+                jit.probe_native(name)
+            else:
+                jit.import_native(name)
+        if not args.dry_run:  # a dry run starts no Mitsuba, so it has no log to route
+            jit.route_mitsuba_log(debug=args.debug)
         if args.command == "finalize":
             api.Job(cfg).finalize(log=LOG.info)
             return 0

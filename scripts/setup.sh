@@ -77,8 +77,15 @@ if [ -n "${MIMIKA_TEST_TORCH:-}" ] \
     && ! .venv/bin/python -c 'import importlib.util as u, sys; sys.exit(u.find_spec("torch") is None)'; then
     if .venv/bin/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
         echo "setup: installing the torch extra (torch 2.13.0, CPU)" >&2
-        .venv/bin/python -m pip install -q -e '.[torch]' \
-            || echo "setup: torch could not be installed; tests/test_torch.py will skip" >&2
+        # torch itself from the local wheel only (--no-index): where there is none, pip
+        # fails at once instead of downloading a CUDA build; its dependencies then come
+        # from the package index as usual.
+        if .venv/bin/python -m pip install -q --no-index --no-deps 'torch==2.13.0'; then
+            .venv/bin/python -m pip install -q -e '.[torch]' \
+                || echo "setup: the torch extra's dependencies failed; tests/test_torch.py will skip" >&2
+        else
+            echo "setup: no local torch 2.13.0 wheel; tests/test_torch.py will skip" >&2
+        fi
     else
         echo "setup: the torch extra is left out on Python != 3.11; tests/test_torch.py will skip" >&2
     fi

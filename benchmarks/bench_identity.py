@@ -7,7 +7,7 @@ Plain script, one process, prints ratios against baselines measured in the same 
         [--size 320] [--spp 16] [--hair] [--same-people N] [--cost-only] [--json PATH]
 
 ``--hair`` gives every person strand hair, brows and a man's facial hair, drawn by sex
-with the odds of ``configs/examples/dataset.yaml`` (``sampling.draw_grooming``);
+with the odds of ``configs/examples/dataset_hair.yaml`` (``sampling.draw_grooming``);
 ``--same-people N`` measures the same-person views on the first N people only.
 
 People (needs the ``bench`` extra: dlib's ResNet face descriptor from
@@ -134,7 +134,7 @@ def people(args) -> dict:
     views = Views(args.size, args.spp)
     seeds = [args.seed_offset + k for k in range(args.people)]
     neutral, same, missed = {}, [], []
-    odds = config.load(ROOT / "configs" / "examples" / "dataset.yaml").dataset.people
+    odds = config.load(ROOT / "configs" / "examples" / "dataset_hair.yaml").dataset.people
     for k, seed in enumerate(seeds):
         params = identity.from_seed(seed)
         groom = sampling.draw_grooming(odds, seed, params) if args.hair else None

@@ -16,9 +16,9 @@ config's first frame) under each lighting preset (rows) at the same yaws; and
 ``--lighting studio``: ``emotions_studio.jpg`` and ``au_atlas_studio.jpg``, the configs'
 own preset replaced; both restyle the identities sheet the same way);
 ``docs/identities.jpg``, 24 people (12 women, 12 men, 20-80 years, three ancestries,
-with hair drawn by sex as in the example data set), each neutral and at the happiness
-apex, ``docs/ages.jpg``, one woman and one man at 20,
-35, 50, 65 and 80 years, and ``docs/identity_fields.jpg``, the base head and each fine
+with hair drawn by sex as in ``configs/examples/dataset_hair.yaml``), each neutral and
+at the happiness apex, ``docs/ages.jpg``, one woman and one man at 20, 35, 50, 65 and
+80 years, and ``docs/identity_fields.jpg``, the base head and each fine
 shape field at -1 and +1 (clay); ``docs/emotions_people.jpg`` (``people``), the seven
 emotion apexes on six people at yaw -30, 0 and +30; ``docs/hair.jpg`` (``hair``), the 12
 strand scalp styles on women and men in black, brown and blond hair at yaw -30, 0 and
@@ -290,7 +290,7 @@ def people_sheets(args, styled, overrides, variant, suffix: str) -> None:
     ``identity_fields.jpg``: the base head and each fine shape field at -1 and +1."""
     cfg = styled(config.load(ROOT / "configs" / "happiness.yaml", overrides))
     base = rig.build(cfg)
-    odds = config.load(ROOT / "configs" / "examples" / "dataset.yaml").dataset.people
+    odds = config.load(ROOT / "configs" / "examples" / "dataset_hair.yaml").dataset.people
     images, captions = [], []
     for k in range(24):
         params = person(100 + k, k % 2 == 0, 20.0 + 60.0 * (k // 2) / 11.0, ANCESTRIES[k % 3])

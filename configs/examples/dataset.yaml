@@ -11,11 +11,6 @@ dataset:
     female: 0.5                 # share of women
     age: {bins: [[18, 30, 2], [30, 50, 2], [50, 80, 1]]}   # [lo, hi, weight] years; or [lo, hi]
     ancestry: {african: 1, asian: 1, caucasian: 1}         # odds of each being dominant
-    hair:                       # strand scalp styles by sex, style: odds (none: bald)
-      female: {bob: 2, shoulder_straight: 2, long_straight: 1, long_wavy: 2, curly_long: 1, afro: 1, ponytail: 2, side_part: 1}
-      male: {none: 1, buzz: 2, crew_cut: 3, side_part: 2, quiff: 1, curly_short: 2, afro: 1}
-    beard: {none: 4, stubble: 3, moustache: 1, goatee: 1, full_beard: 1}   # men's facial hair
-    brows: strands
   mapping: thesis
   emotions: {neutral: 1, happiness: 1, sadness: 1, surprise: 1, fear: 1, anger: 1, disgust: 1, contempt: 1}
   presets:                      # the emotion configs' apex poses, so the labels read as they do

@@ -104,6 +104,8 @@ class Style:
 
 GATHER = np.array([0.0, 0.035, -0.115])
 """Where a ponytail is tied: the back of the head, above the occiput."""
+UNGATHERED = 0.2
+"""Metres a ponytail's strand may grow without reaching the tie (it is then cut)."""
 TAIL = np.array([0.0, -0.92, -0.39])
 """Direction a ponytail hangs from its tie (unit after normalising)."""
 
@@ -381,6 +383,8 @@ def grow(
         d = _unit(d - inward[:, None] * near_n)
         if style.cut_y is not None:
             alive &= step[:, 1] > style.cut_y
+        if style.flow == "gather":  # a strand that misses the tie ends short of it
+            alive &= gathered | (s < UNGATHERED)
         p = np.where(alive[:, None], step, p)
         out[:, i] = p
     return out

@@ -249,7 +249,8 @@ def test_strand_hair_renders_in_every_layer_and_mode(happiness):
     # The bob's sides hang past the cheeks: coverage where the bald head had none.
     assert (hairy.rgba[..., 3] > 0.5).sum() > (bald.rgba[..., 3] > 0.5).sum() + 20
     grew = (hairy.rgba[..., 3] > 0.5) & (bald.rgba[..., 3] < 0.01)
-    assert np.abs(hairy.normal[grew]).sum(axis=-1).min() > 0.5  # strands' normals
+    # Strands' normals (shorter than 1 where a pixel's samples partly missed them).
+    assert np.linalg.norm(hairy.normal[grew], axis=-1).min() > 0.2
     assert hairy.albedo[grew].max() > 0.0
     hits = renderer.hit_samples(1)
     shapes = segmentation.shapes(

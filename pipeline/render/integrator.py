@@ -124,7 +124,13 @@ def _make_class(mi: Any) -> type:
                     break
                 active_next = active & si.is_valid()
                 bsdf = si.bsdf(ray)
-                fibre = (depth > 0) & ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Diffuse)
+                # A fibre: glossy without a diffuse lobe (hair; not a smooth dielectric).
+                flags = bsdf.flags()
+                fibre = (
+                    (depth > 0)
+                    & ~mi.has_flag(flags, mi.BSDFFlags.Diffuse)
+                    & mi.has_flag(flags, mi.BSDFFlags.Glossy)
+                )
                 # Next-event estimation: every emitter, one shadow ray each.
                 active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                 for emitter in emitters:

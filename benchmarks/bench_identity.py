@@ -21,9 +21,10 @@ People (needs the ``bench`` extra: dlib's ResNet face descriptor from
 - **baseline:** the same two numbers for the asset's own head at those views, and the
   separation ratio ``median different / median same``.
 
-Cost (the baseline is ``rig.build``): ``identity.apply`` for the first identity of the
-process (it also caches textures, normals and the smoothing operator) and the median
-after it, and ``identity.from_seed``. Target: an identity costs at most 5 % of a build.
+Cost (the baseline is ``rig.build`` with the rig cache off): ``identity.apply`` for the
+first identity of the process (it also caches textures, normals and the smoothing
+operator) and the median after it, and ``identity.from_seed``. Target: an identity
+costs at most 5 % of a build.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import argparse
 import dataclasses
 import itertools
 import json
+import os
 import statistics
 import sys
 import time
@@ -45,7 +47,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from pipeline import config, jit  # noqa: E402
 from pipeline.config.person import Grooming  # noqa: E402
-from pipeline.face import hair, identity, rig  # noqa: E402
+from pipeline.face import cache, hair, identity, rig  # noqa: E402
 from pipeline.jobs import runner, sampling  # noqa: E402
 from pipeline.outputs import writers  # noqa: E402
 from pipeline.render import render  # noqa: E402
@@ -181,7 +183,12 @@ def people(args) -> dict:
 
 def cost(args) -> dict:
     cfg = config.load(ROOT / "configs" / "happiness.yaml")
-    build, base = seconds(rig.build, cfg)
+    # The baseline is a whole build, as before the rig cache: a cached one only reads it.
+    os.environ[cache.SWITCH_VARIABLE] = "0"
+    try:
+        build, base = seconds(rig.build, cfg)
+    finally:
+        del os.environ[cache.SWITCH_VARIABLE]
     first, _ = seconds(identity.apply, base, identity.from_seed(0))
     applies = [
         seconds(identity.apply, base, identity.from_seed(seed))[0]

@@ -7,10 +7,17 @@ import dataclasses
 from typing import Any
 
 from pipeline.config.checker import Checker
-from pipeline.config.messages import KeyPath, hint, kind
+from pipeline.config.messages import KeyPath, kind
 from pipeline.config.parse_expression import au_amounts
 from pipeline.config.person import ANCESTRIES, PEOPLE, PeopleDistribution
-from pipeline.config.sections import DATASET, DATASET_PEOPLE, DATASET_PRESET, MAX_AGE
+from pipeline.config.sections import (
+    BEARD_NAMES,
+    DATASET,
+    DATASET_PEOPLE,
+    DATASET_PRESET,
+    HAIR_NAMES,
+    MAX_AGE,
+)
 from pipeline.config.types import DATASET_EMOTIONS, DatasetConfig
 from pipeline.motion import facs
 
@@ -95,30 +102,29 @@ def people(ck: Checker, value: Any, path: KeyPath) -> PeopleDistribution:
         for sex in ("female", "male"):
             if sex in by_sex:
                 item = (hair_spec.fields or {})[sex]
-                values[f"hair_{sex}"] = _weights(ck, by_sex[sex], path + ("hair", sex), item)
+                values[f"hair_{sex}"] = _weights(
+                    ck, by_sex[sex], path + ("hair", sex), item, HAIR_NAMES
+                )
     if "beard" in spec:
-        values["beard"] = _weights(ck, spec["beard"], path + ("beard",), fields["beard"])
+        values["beard"] = _weights(
+            ck, spec["beard"], path + ("beard",), fields["beard"], BEARD_NAMES
+        )
     return dataclasses.replace(PEOPLE, **values)
 
 
-def _weights(ck: Checker, value: Any, path: KeyPath, spec: Any) -> tuple[tuple[str, float], ...]:
-    """Style -> odds, sorted by name; at least one above 0."""
+def _weights(
+    ck: Checker, value: Any, path: KeyPath, spec: Any, names: tuple[str, ...]
+) -> tuple[tuple[str, float], ...]:
+    """Style (one of ``names``) -> odds, sorted by name; at least one above 0."""
     out = []
     for name, weight in ck.mapping(value, path).items():
-        if not isinstance(name, str) or name not in _names(spec):
-            ck.fail(path + (str(name),), f"unknown style '{name}'{hint(str(name), _names(spec))}")
-            continue
-        checked = ck.check(spec.item, weight, path + (name,))
-        if checked is not None:
-            out.append((name, float(checked)))
+        if ck.choice(name, path + (name,), names) is not None:
+            checked = ck.check(spec.item, weight, path + (name,))
+            if checked is not None:
+                out.append((name, float(checked)))
     if out and not any(w > 0 for _, w in out):
         ck.fail(path, "the style odds sum to 0; give at least one odds above 0")
     return tuple(sorted(out))
-
-
-def _names(spec: Any) -> list[str]:
-    """The names an ``entries`` spec's pattern ``^(a|b|...)$`` allows."""
-    return (spec.pattern or "^()$")[2:-2].split("|")
 
 
 def _ages(ck: Checker, value: Any, path: KeyPath, spec: Any) -> dict[str, Any]:

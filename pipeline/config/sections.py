@@ -268,7 +268,8 @@ def _choices(options: tuple[str, ...], doc: str) -> Spec:
     return listed(choice(options), lo=1, doc=doc, message=message)
 
 
-def _emotions(names: tuple[str, ...]) -> str:
+def _one_of(names: tuple[str, ...]) -> str:
+    """The schema pattern of a name that is one of ``names``."""
     return "^(" + "|".join(names) + ")$"
 
 
@@ -307,10 +308,10 @@ DATASET_PEOPLE = record(
     ),
     hair=section(
         "scalp styles by sex: style -> weight (none: bald); left out, everyone is bald",
-        female=entries(number(0.0, None), "a woman's style odds", _emotions(HAIR_NAMES)),
-        male=entries(number(0.0, None), "a man's style odds", _emotions(HAIR_NAMES)),
+        female=entries(number(0.0, None), "a woman's style odds", _one_of(HAIR_NAMES)),
+        male=entries(number(0.0, None), "a man's style odds", _one_of(HAIR_NAMES)),
     ),
-    beard=entries(number(0.0, None), "a man's facial-hair odds", _emotions(BEARD_NAMES)),
+    beard=entries(number(0.0, None), "a man's facial-hair odds", _one_of(BEARD_NAMES)),
     brows=choice(BROW_STYLES, doc="everyone's brows"),
 )
 DATASET = record(
@@ -324,12 +325,12 @@ DATASET = record(
     emotions=entries(
         number(0.0, 1e6),
         "sampling weight per emotion (neutral included)",
-        _emotions(DATASET_EMOTIONS),
+        _one_of(DATASET_EMOTIONS),
     ),
     presets=entries(
         DATASET_PRESET,
         "per emotion, another preset than the mapping's (as the emotion configs' poses)",
-        _emotions(facs.EMOTIONS),
+        _one_of(facs.EMOTIONS),
     ),
     intensity=_range(0.0, 1.0),
     au_jitter=number(0.0, 1.0, doc="AU scale spread around the preset"),

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -816,7 +817,7 @@ def _groom(
     )
     if kind == "scalp":
         return groom
-    rest = pose(groom, the_rig.skin.positions[None], the_rig.skin.faces)[0]
+    rest = pose(groom, the_rig.skin.positions[None], the_rig.skin.faces, [_distance(the_rig)])[0]
     return dataclasses.replace(groom, points=frozen(rest.reshape(n, k, 3)))
 
 
@@ -851,25 +852,37 @@ def rigid_fit(rest: np.ndarray, posed: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return rotations, shifts
 
 
+def posed_distances(skin: np.ndarray, faces: np.ndarray) -> list[SkinDistance]:
+    """A ``SkinDistance`` of each posed skin ``(T, V, 3)``."""
+    return [SkinDistance(frame, faces) for frame in skin]
+
+
 BOUND_CLEARANCE = 1.5e-4
 """Metres a posed brow or beard point keeps off the posed skin."""
 
 
-def pose(groom: Groom, skin: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def pose(
+    groom: Groom,
+    skin: np.ndarray,
+    faces: np.ndarray,
+    distances: Sequence[SkinDistance] | None = None,
+) -> np.ndarray:
     """Posed control points ``(T, N * K, 3) float32`` on skin poses ``(T, V, 3)`` (the
-    skin's ``faces`` give its normals)."""
+    skin's ``faces`` give its normals). Bound grooms are kept out of each posed skin,
+    by ``distances`` (one a frame; built here without them)."""
     n, k = groom.shape
     corners = skin.astype(np.float64)[:, groom.root_vertices]  # (T, N, 3, 3)
     root = np.einsum("nk,tnkj->tnj", groom.root_bary.astype(np.float64), corners)
     out = np.empty((len(skin), n * k, 3), np.float32)
     if groom.kind != "scalp":
         turn = attach.frames(corners[:, :, 0], corners[:, :, 1], corners[:, :, 2])
+        if distances is None:
+            distances = posed_distances(skin, faces)
         for t in range(len(skin)):
             placed = root[t][:, None] + np.einsum("nij,nkj->nki", turn[t], groom.offsets)
             # A strand turns with its root triangle; the skin it lies along may not (the
             # chin's triangles swing toward the neck as the jaw opens): keep it out.
-            distance = SkinDistance(skin[t], faces)
-            placed[:, 1:] = distance.push_out(placed[:, 1:], BOUND_CLEARANCE)
+            placed[:, 1:] = distances[t].push_out(placed[:, 1:], BOUND_CLEARANCE)
             out[t] = placed.reshape(-1, 3)
         return out
     rotations, shifts = rigid_fit(groom.anchor_rest, skin[:, groom.anchors])
@@ -941,6 +954,10 @@ def apply(the_rig: Rig, poses):
     if not the_rig.grooms:
         return poses
     parts = dict(poses.parts)
+    faces = the_rig.skin.faces
+    # One search structure a frame, shared by every bound groom (brows, beard, greys).
+    bound = any(g.kind != "scalp" for g in the_rig.grooms)
+    distances = posed_distances(poses.skin, faces) if bound else None
     for groom in the_rig.grooms:
-        parts[groom.name] = pose(groom, poses.skin, the_rig.skin.faces)
+        parts[groom.name] = pose(groom, poses.skin, faces, distances)
     return dataclasses.replace(poses, parts=parts)

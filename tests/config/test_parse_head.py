@@ -94,5 +94,7 @@ def test_the_dataset_reads_hair_odds_by_sex(tmp_path):
     assert people.beard == (("none", 3.0), ("stubble", 1.0))
     assert people.brows == "strands"
     bad = write(tmp_path, "identity: {seed: 1}\n", extra.replace("bob: 2", "bobb: 2"))
-    with pytest.raises(ConfigError, match=r"hair.female.bobb: unknown style 'bobb'"):
+    with pytest.raises(
+        ConfigError, match=r"hair.female.bobb: 'bobb' is not one of none, buzz.*did you mean 'bob'"
+    ):
         config.load(bad)
